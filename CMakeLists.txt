@@ -1,0 +1,48 @@
+# HIL testbench for energy-optimal vibration control of adaptive structures.
+# One library per component plus thin executables; binaries land in build/bin.
+cmake_minimum_required(VERSION 3.25)
+project(hil_adaptive_structures VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+option(HIL_WERROR "Treat warnings as errors" OFF)
+option(HIL_SANITIZE_ADDRESS "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(HIL_SANITIZE_THREAD "Build with ThreadSanitizer" OFF)
+
+# Warnings apply to the project's own code only (generated DDS code is compiled with its own flags).
+set(HIL_WARNING_FLAGS -Wall -Wextra)
+if(HIL_WERROR)
+  list(APPEND HIL_WARNING_FLAGS -Werror)
+endif()
+if(HIL_SANITIZE_ADDRESS)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+if(HIL_SANITIZE_THREAD)
+  add_compile_options(-fsanitize=thread)
+  add_link_options(-fsanitize=thread)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_SOURCE_DIR}/cmake)
+include(HilDependencies)
+include(HilHelpers)
+
+enable_testing()
+
+add_subdirectory(idl)
+add_subdirectory(model)
+add_subdirectory(plant_sim)
+add_subdirectory(estimator)
+add_subdirectory(mpc)
+add_subdirectory(actuator_gw)
+add_subdirectory(tests)

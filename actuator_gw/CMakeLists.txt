@@ -1,0 +1,1 @@
+# actuator_gw: library + process (not built yet, see README)

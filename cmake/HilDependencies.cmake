@@ -1,0 +1,17 @@
+# Every third-party dependency is a Debian 12 package (see deploy/packages.txt).
+find_package(fastcdr REQUIRED)
+find_package(fastrtps REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(Ceres 2.1 REQUIRED)
+find_package(SUNDIALS 6.4 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(tomlplusplus REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+pkg_check_modules(MATIO REQUIRED IMPORTED_TARGET matio)
+find_package(Threads REQUIRED)
+
+find_program(FASTDDSGEN fastddsgen REQUIRED)

@@ -1,0 +1,1 @@
+# estimator: library + process (not built yet, see README)

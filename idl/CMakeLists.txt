@@ -1,0 +1,22 @@
+# Topic types are generated from hil_types.idl by fastddsgen at build time (never committed).
+set(HIL_IDL ${CMAKE_CURRENT_SOURCE_DIR}/hil_types.idl)
+set(HIL_GEN_DIR ${CMAKE_BINARY_DIR}/idl)
+set(HIL_GEN_SOURCES
+  ${HIL_GEN_DIR}/hil_types.cxx
+  ${HIL_GEN_DIR}/hil_typesPubSubTypes.cxx)
+add_custom_command(
+  OUTPUT ${HIL_GEN_SOURCES} ${HIL_GEN_DIR}/hil_types.h ${HIL_GEN_DIR}/hil_typesPubSubTypes.h
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${HIL_GEN_DIR}
+  COMMAND ${FASTDDSGEN} -replace -d ${HIL_GEN_DIR} ${HIL_IDL} > ${HIL_GEN_DIR}/fastddsgen.log
+  DEPENDS ${HIL_IDL}
+  COMMENT "fastddsgen: generating topic types from hil_types.idl"
+  VERBATIM)
+
+# Generated code: compiled without the project's warning flags (it is not ours to fix).
+add_library(hil_idl_types ${HIL_GEN_SOURCES})
+target_include_directories(hil_idl_types PUBLIC ${CMAKE_BINARY_DIR})
+target_link_libraries(hil_idl_types PUBLIC fastcdr fastrtps)
+
+hil_add_library(hil_dds
+  SOURCES dds.cpp
+  DEPS hil_idl_types fastrtps fastcdr spdlog::spdlog Threads::Threads)

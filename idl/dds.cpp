@@ -1,0 +1,161 @@
+#include "idl/dds.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <spdlog/spdlog.h>
+
+namespace hil::dds {
+namespace fdds = eprosima::fastdds::dds;
+using eprosima::fastrtps::types::ReturnCode_t;
+
+namespace {
+
+std::filesystem::path executable_dir() {
+  std::error_code ec;
+  auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::filesystem::path(".") : exe.parent_path();
+}
+
+// Fast DDS keeps loaded profiles process-wide; load each file once.
+void load_profiles_once(const std::string& file) {
+  static std::mutex mutex;
+  static std::map<std::string, bool> loaded;
+  std::lock_guard<std::mutex> lock(mutex);
+  if (loaded.count(file)) return;
+  if (fdds::DomainParticipantFactory::get_instance()->load_XML_profiles_file(file) != ReturnCode_t::RETCODE_OK) {
+    throw std::runtime_error("DDS QoS profiles: cannot load '" + file + "' (not valid Fast DDS XML)");
+  }
+  loaded[file] = true;
+}
+
+// XML profile name of a topic's writer/reader: the topic name itself.
+std::string profile_for(const std::string& topic_name) {
+  return topic_name.rfind("test/", 0) == 0 ? std::string("test/echo") : topic_name;
+}
+
+}  // namespace
+
+std::string resolve_profiles_file(const std::string& requested) {
+  namespace fs = std::filesystem;
+  if (!requested.empty()) {
+    if (!fs::exists(requested)) throw std::runtime_error("DDS QoS profiles: file '" + requested + "' does not exist");
+    return fs::absolute(requested).string();
+  }
+  if (const char* env = std::getenv("HIL_DDS_PROFILES"); env && *env) {
+    if (!fs::exists(env))
+      throw std::runtime_error(std::string("DDS QoS profiles: HIL_DDS_PROFILES='") + env + "' does not exist");
+    return fs::absolute(env).string();
+  }
+  for (const fs::path& candidate : {executable_dir() / "../../deploy/dds/profiles.xml",
+                                    fs::path("deploy/dds/profiles.xml")}) {
+    if (fs::exists(candidate)) return fs::canonical(candidate).string();
+  }
+  throw std::runtime_error(
+      "DDS QoS profiles: deploy/dds/profiles.xml not found; set HIL_DDS_PROFILES or pass --dds-profiles");
+}
+
+int resolve_domain_id(int requested) {
+  if (requested >= 0) return requested;
+  if (const char* env = std::getenv("HIL_DOMAIN_ID"); env && *env) {
+    char* end = nullptr;
+    long id = std::strtol(env, &end, 10);
+    if (*end != '\0' || id < 0 || id > 232)
+      throw std::runtime_error(std::string("HIL_DOMAIN_ID='") + env + "' is not a DDS domain id (0..232)");
+    return static_cast<int>(id);
+  }
+  return 0;
+}
+
+Participant::Participant(const std::string& name, ParticipantOptions options) : name_(name) {
+  profiles_file_ = resolve_profiles_file(options.profiles_file);
+  domain_id_ = resolve_domain_id(options.domain_id);
+  load_profiles_once(profiles_file_);
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  fdds::DomainParticipantQos qos;
+  if (factory->get_participant_qos_from_profile(options.participant_profile, qos) != ReturnCode_t::RETCODE_OK) {
+    throw std::runtime_error("DDS QoS profiles: no participant profile '" + options.participant_profile + "' in " +
+                             profiles_file_);
+  }
+  qos.name(name);
+  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(domain_id_), qos);
+  if (!participant_) throw std::runtime_error("DDS: cannot create participant '" + name + "'");
+  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (!publisher_ || !subscriber_) throw std::runtime_error("DDS: cannot create publisher/subscriber for " + name);
+  spdlog::debug("dds: participant '{}' on domain {} (profiles {})", name, domain_id_, profiles_file_);
+}
+
+Participant::~Participant() {
+  if (!participant_) return;
+  participant_->delete_contained_entities();
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+}
+
+void Participant::register_type(fdds::TypeSupport type, const std::string& type_name) {
+  if (participant_->find_type(type_name).empty()) {
+    if (type.register_type(participant_, type_name) != ReturnCode_t::RETCODE_OK)
+      throw std::runtime_error("DDS: cannot register type " + type_name);
+  }
+}
+
+fdds::Topic* Participant::find_or_create_topic(const std::string& topic_name, const std::string& type_name) {
+  if (auto* desc = participant_->lookup_topicdescription(topic_name)) {
+    if (desc->get_type_name() != type_name)
+      throw std::runtime_error("DDS: topic '" + topic_name + "' already has type " + desc->get_type_name());
+    return static_cast<fdds::Topic*>(desc);
+  }
+  auto* topic = participant_->create_topic(topic_name, type_name, fdds::TOPIC_QOS_DEFAULT);
+  if (!topic) throw std::runtime_error("DDS: cannot create topic '" + topic_name + "'");
+  return topic;
+}
+
+fdds::DataWriter* Participant::create_writer(fdds::Topic* topic) {
+  fdds::DataWriterQos qos;
+  const auto profile = profile_for(topic->get_name());
+  if (publisher_->get_datawriter_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
+    throw std::runtime_error("DDS QoS profiles: no data_writer profile '" + profile + "' in " + profiles_file_);
+  auto* writer = publisher_->create_datawriter(topic, qos);
+  if (!writer) throw std::runtime_error("DDS: cannot create writer for '" + topic->get_name() + "'");
+  return writer;
+}
+
+fdds::DataReader* Participant::create_reader(fdds::Topic* topic) {
+  fdds::DataReaderQos qos;
+  const auto profile = profile_for(topic->get_name());
+  if (subscriber_->get_datareader_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
+    throw std::runtime_error("DDS QoS profiles: no data_reader profile '" + profile + "' in " + profiles_file_);
+  auto* reader = subscriber_->create_datareader(topic, qos);
+  if (!reader) throw std::runtime_error("DDS: cannot create reader for '" + topic->get_name() + "'");
+  return reader;
+}
+
+void Participant::delete_writer(fdds::DataWriter* writer) {
+  if (writer) publisher_->delete_datawriter(writer);
+}
+void Participant::delete_reader(fdds::DataReader* reader) {
+  if (reader) subscriber_->delete_datareader(reader);
+}
+
+namespace detail {
+bool wait_until(const std::function<bool()>& predicate, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!predicate()) {
+    if (std::chrono::steady_clock::now() >= deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return true;
+}
+}  // namespace detail
+
+}  // namespace hil::dds

@@ -1,0 +1,220 @@
+#pragma once
+// The typed publish/subscribe layer every process uses instead of Fast DDS boilerplate.
+//
+//   hil::dds::Participant participant("plant_sim");          // domain and QoS profiles: see ParticipantOptions
+//   hil::dds::Writer<hil::msg::SensorFrame> out(participant, hil::dds::topics::kSensors);
+//   hil::dds::Reader<hil::msg::ActuatorCommand> in(participant, hil::dds::topics::kCommand);
+//   out.write(frame);
+//   hil::msg::ActuatorCommand cmd;
+//   if (in.take(cmd, std::chrono::milliseconds(10))) { ... }
+//
+// QoS comes from the XML profiles file (deploy/dds/profiles.xml): a writer of topic "mpc/command" uses the
+// data_writer profile "mpc/command", a reader the data_reader profile "mpc/command". A topic without a
+// profile is an error at construction (std::runtime_error naming topic and file), never a silent default.
+//
+// Participant, Writer and Reader own their DDS entities and delete them in the destructor; none is copyable.
+// take() may be called from one thread per Reader; write() from any thread (Fast DDS serialises writers).
+
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
+#include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include "idl/hil_typesPubSubTypes.h"
+
+namespace hil::dds {
+
+// Topic names of the design (README, "Topics").
+namespace topics {
+inline constexpr std::string_view kModelInfo = "model/info";
+inline constexpr std::string_view kSensors = "plant/sensors";
+inline constexpr std::string_view kTruth = "plant/truth";
+inline constexpr std::string_view kEstimate = "estimator/state";
+inline constexpr std::string_view kCommand = "mpc/command";
+inline constexpr std::string_view kActuatorState = "actuators/state";
+inline constexpr std::string_view kMpcDiagnostics = "mpc/diagnostics";
+inline constexpr std::string_view kHealth = "system/health";
+inline constexpr std::string_view kFault = "system/fault";
+}  // namespace topics
+
+// Maps a generated type to its generated TypeSupport.
+template <class T>
+struct TypeTraits;
+#define HIL_DDS_TYPE(T)                                  \
+  template <>                                            \
+  struct TypeTraits<hil::msg::T> {                       \
+    using PubSubType = hil::msg::T##PubSubType;          \
+    static constexpr std::string_view kName = "hil::msg::" #T; \
+  }
+HIL_DDS_TYPE(ModelInfo);
+HIL_DDS_TYPE(SensorFrame);
+HIL_DDS_TYPE(PlantTruth);
+HIL_DDS_TYPE(StateEstimate);
+HIL_DDS_TYPE(ActuatorCommand);
+HIL_DDS_TYPE(ActuatorState);
+HIL_DDS_TYPE(MpcDiagnostics);
+HIL_DDS_TYPE(HealthEvent);
+HIL_DDS_TYPE(FaultCommand);
+#undef HIL_DDS_TYPE
+
+struct ParticipantOptions {
+  // DDS domain; -1 means: the environment variable HIL_DOMAIN_ID, else 0.
+  int domain_id = -1;
+  // QoS profiles file; empty means: HIL_DDS_PROFILES, else deploy/dds/profiles.xml found from the
+  // executable's directory (build/bin/../../deploy/dds) or the working directory.
+  std::string profiles_file;
+  // Participant profile in the profiles file.
+  std::string participant_profile = "hil_participant";
+};
+
+// Resolves the profiles file as ParticipantOptions documents; throws if none is found.
+std::string resolve_profiles_file(const std::string& requested);
+int resolve_domain_id(int requested);
+
+class Participant final {
+ public:
+  explicit Participant(const std::string& name, ParticipantOptions options = {});
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  const std::string& name() const { return name_; }
+  int domain_id() const { return domain_id_; }
+  const std::string& profiles_file() const { return profiles_file_; }
+
+  // Registers T (once) and returns the topic, creating it on first use.
+  template <class T>
+  eprosima::fastdds::dds::Topic* topic(std::string_view topic_name) {
+    register_type(eprosima::fastdds::dds::TypeSupport(new typename TypeTraits<T>::PubSubType()),
+                  std::string(TypeTraits<T>::kName));
+    return find_or_create_topic(std::string(topic_name), std::string(TypeTraits<T>::kName));
+  }
+  eprosima::fastdds::dds::DataWriter* create_writer(eprosima::fastdds::dds::Topic* topic);
+  eprosima::fastdds::dds::DataReader* create_reader(eprosima::fastdds::dds::Topic* topic);
+  void delete_writer(eprosima::fastdds::dds::DataWriter* writer);
+  void delete_reader(eprosima::fastdds::dds::DataReader* reader);
+
+ private:
+  void register_type(eprosima::fastdds::dds::TypeSupport type, const std::string& type_name);
+  eprosima::fastdds::dds::Topic* find_or_create_topic(const std::string& topic_name, const std::string& type_name);
+
+  std::string name_;
+  int domain_id_ = 0;
+  std::string profiles_file_;
+  eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
+  eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
+  eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
+};
+
+template <class T>
+class Writer final {
+ public:
+  Writer(Participant& participant, std::string_view topic_name)
+      : participant_(participant), topic_name_(topic_name) {
+    writer_ = participant_.create_writer(participant_.topic<T>(topic_name));
+  }
+  ~Writer() { participant_.delete_writer(writer_); }
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  // Publishes one sample; false when Fast DDS refuses it (for example a full history of a reliable writer).
+  bool write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
+  // Number of readers currently matched.
+  int matched() const {
+    eprosima::fastdds::dds::PublicationMatchedStatus status;
+    writer_->get_publication_matched_status(status);
+    return status.current_count;
+  }
+  // Waits until at least `count` readers are matched; false on timeout.
+  bool wait_for_readers(int count, std::chrono::milliseconds timeout) const;
+  // Blocks until every reliable sample has been acknowledged by all matched readers (or timeout).
+  bool wait_for_acknowledgments(std::chrono::milliseconds timeout) const {
+    return writer_->wait_for_acknowledgments(to_duration(timeout)) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
+  }
+  const std::string& topic_name() const { return topic_name_; }
+
+  static eprosima::fastrtps::Duration_t to_duration(std::chrono::nanoseconds d) {
+    return eprosima::fastrtps::Duration_t(static_cast<int32_t>(d.count() / 1000000000),
+                                          static_cast<uint32_t>(d.count() % 1000000000));
+  }
+
+ private:
+  Participant& participant_;
+  std::string topic_name_;
+  eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
+};
+
+template <class T>
+class Reader final {
+ public:
+  Reader(Participant& participant, std::string_view topic_name)
+      : participant_(participant), topic_name_(topic_name) {
+    reader_ = participant_.create_reader(participant_.topic<T>(topic_name));
+  }
+  ~Reader() { participant_.delete_reader(reader_); }
+  Reader(const Reader&) = delete;
+  Reader& operator=(const Reader&) = delete;
+
+  // Takes the next valid sample without waiting; false if there is none.
+  bool take(T& sample) {
+    eprosima::fastdds::dds::SampleInfo info;
+    while (reader_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
+      if (info.valid_data) return true;
+    }
+    return false;
+  }
+  // Waits up to `timeout` for a sample, then takes it; false on timeout.
+  bool take(T& sample, std::chrono::nanoseconds timeout) {
+    const auto deadline = std::chrono::steady_clock::now() + timeout;
+    for (;;) {
+      if (take(sample)) return true;
+      const auto now = std::chrono::steady_clock::now();
+      if (now >= deadline) return false;
+      reader_->wait_for_unread_message(Writer<T>::to_duration(deadline - now));
+    }
+  }
+  int matched() const {
+    eprosima::fastdds::dds::SubscriptionMatchedStatus status;
+    reader_->get_subscription_matched_status(status);
+    return status.current_count;
+  }
+  bool wait_for_writers(int count, std::chrono::milliseconds timeout) const;
+  const std::string& topic_name() const { return topic_name_; }
+
+ private:
+  Participant& participant_;
+  std::string topic_name_;
+  eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+};
+
+namespace detail {
+bool wait_until(const std::function<bool()>& predicate, std::chrono::milliseconds timeout);
+}
+
+template <class T>
+bool Writer<T>::wait_for_readers(int count, std::chrono::milliseconds timeout) const {
+  return detail::wait_until([&] { return matched() >= count; }, timeout);
+}
+template <class T>
+bool Reader<T>::wait_for_writers(int count, std::chrono::milliseconds timeout) const {
+  return detail::wait_until([&] { return matched() >= count; }, timeout);
+}
+
+// Simulation time in nanoseconds <-> seconds.
+inline double stamp_to_s(uint64_t stamp_ns) { return static_cast<double>(stamp_ns) * 1e-9; }
+inline uint64_t s_to_stamp(double t_s) { return static_cast<uint64_t>(t_s * 1e9 + 0.5); }
+
+}  // namespace hil::dds

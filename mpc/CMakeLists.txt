@@ -1,0 +1,1 @@
+# mpc: library + process (not built yet, see README)

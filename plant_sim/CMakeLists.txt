@@ -1,0 +1,1 @@
+# plant_sim: library + process (not built yet, see README)
