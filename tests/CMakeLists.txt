@@ -2,3 +2,7 @@
 # registered with ctest by hil_add_test; multi-process tests start the real executables from build/bin.
 add_subdirectory(idl)
 add_subdirectory(model)
+add_subdirectory(plant_sim)
+add_subdirectory(estimator)
+add_subdirectory(mpc)
+add_subdirectory(actuator_gw)

@@ -1,0 +1,1 @@
+# tests of actuator_gw (see tests/CMakeLists.txt for the convention)

@@ -1,0 +1,1 @@
+# tests of estimator (see tests/CMakeLists.txt for the convention)

@@ -1,0 +1,1 @@
+# tests of mpc (see tests/CMakeLists.txt for the convention)

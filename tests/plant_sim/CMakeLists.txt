@@ -1,0 +1,1 @@
+# tests of plant_sim (see tests/CMakeLists.txt for the convention)
