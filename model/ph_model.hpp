@@ -39,6 +39,12 @@ struct SensorInfo {
   std::string name;
   SensorKind kind = SensorKind::kDisplacement;
   double noise_std = 0.0;    // standard deviation of additive white noise, in the sensor's SI unit
+  // Where it sits (0-based; -1 = not applicable): kStroke/kStrokeRate: actuator; kDisplacement/kVelocity:
+  // node and component 0..5 (ux..rz); kStrain: element.
+  int actuator = -1;
+  int node = -1;
+  int component = -1;
+  int element = -1;
 };
 
 struct PhModel {
@@ -53,6 +59,7 @@ struct PhModel {
   std::vector<Eigen::Vector3d> nodes;    // node coordinates in m
   std::vector<ActuatorInfo> actuators;   // n_inputs
   std::vector<SensorInfo> sensors;       // n_sensors
+  double mass_kg = 0.0;                  // total structural mass (0 if unknown, e.g. imported models)
 
   int n_dof() const { return static_cast<int>(M.rows()); }
   int n_state() const { return static_cast<int>(Q.rows()); }
