@@ -15,6 +15,8 @@ struct Echo {
   Echo(hil::dds::Participant& p, const std::string& type)
       : in(p, "test/in/" + type), out(p, "test/out/" + type) {}
   bool pump() {
+    // The echo is volatile: echo only once our writer has matched the test's reader, or it would be lost.
+    if (out.matched() < 1) return false;
     T sample;
     bool any = false;
     while (in.take(sample)) { out.write(sample); ++echoed; any = true; }
