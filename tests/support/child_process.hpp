@@ -1,6 +1,6 @@
 #pragma once
 // A real child process for multi-process tests: started with fork/exec, its stdout and stderr captured in a
-// file, waited for with a timeout, killed (SIGKILL to its process group) if still running when destroyed.
+// file (optionally a pipe to its stdin), waited for with a timeout, killed (SIGKILL to its process group) if still running when destroyed.
 #include <signal.h>
 #include <sys/types.h>
 #include <sys/wait.h>
@@ -35,14 +35,17 @@ inline int unique_domain_id() { return 1 + static_cast<int>(::getpid() % 200); }
 class ChildProcess {
  public:
   ChildProcess(std::vector<std::string> argv, std::map<std::string, std::string> env = {},
-               std::string log_file = "")
+               std::string log_file = "", bool pipe_stdin = false)
       : argv_(std::move(argv)) {
+    int in_pipe[2] = {-1, -1};
+    if (pipe_stdin && ::pipe(in_pipe) != 0) throw std::runtime_error("pipe failed");
     if (log_file.empty()) log_file = "/tmp/hil_child_" + std::to_string(::getpid()) + "_" + std::to_string(counter()++) + ".log";
     log_file_ = log_file;
     pid_ = ::fork();
     if (pid_ < 0) throw std::runtime_error("fork failed");
     if (pid_ == 0) {
       ::setpgid(0, 0);
+      if (pipe_stdin) { ::dup2(in_pipe[0], 0); ::close(in_pipe[0]); ::close(in_pipe[1]); }
       int fd = ::open(log_file_.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
       if (fd >= 0) { ::dup2(fd, 1); ::dup2(fd, 2); ::close(fd); }
       for (auto& [k, v] : env) ::setenv(k.c_str(), v.c_str(), 1);
@@ -52,8 +55,16 @@ class ChildProcess {
       ::execv(args[0], args.data());
       ::_exit(127);
     }
+    if (pipe_stdin) { ::close(in_pipe[0]); stdin_fd_ = in_pipe[1]; }
   }
+  // Writes to the child's stdin (only with pipe_stdin); false if the pipe is closed.
+  bool write_stdin(const std::string& text) {
+    if (stdin_fd_ < 0) return false;
+    return ::write(stdin_fd_, text.data(), text.size()) == static_cast<ssize_t>(text.size());
+  }
+  void close_stdin() { if (stdin_fd_ >= 0) { ::close(stdin_fd_); stdin_fd_ = -1; } }
   ~ChildProcess() {
+    close_stdin();
     if (running()) { ::kill(-pid_, SIGKILL); ::kill(pid_, SIGKILL); int st; ::waitpid(pid_, &st, 0); }
   }
   ChildProcess(const ChildProcess&) = delete;
@@ -94,6 +105,7 @@ class ChildProcess {
   pid_t pid_ = -1;
   bool exited_ = false;
   int exit_code_ = -1;
+  int stdin_fd_ = -1;
 };
 
 }  // namespace hil::test
