@@ -1,0 +1,153 @@
+// hil-model: building file (TOML) or MAT model -> model summary, and MAT export.
+//
+//   hil-model info BUILDING [--json] [--modes r] [--max-frequency-hz f] [--static-correction]
+//   hil-model export BUILDING OUT.mat
+//
+// BUILDING is a building file (*.toml, see the README) or a MAT model (*.mat, model/mat_io.hpp). `info`
+// prints DOFs, state dimension, actuators, sensors, total mass, the lowest ten natural frequencies, the
+// initial energy and the size of the reduced model (the file's [reduction] options unless overridden);
+// with --json its last line is one JSON object with these figures.
+#include <cstdio>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "model/building.hpp"
+#include "model/mat_io.hpp"
+#include "model/reduction.hpp"
+
+namespace {
+
+using hil::model::PhModel;
+
+constexpr int kReportedFrequencies = 10;
+
+bool ends_with(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+std::string json_string(const std::string& s) {
+  std::string o = "\"";
+  for (char c : s) {
+    if (c == '"' || c == '\\') { o += '\\'; o += c; }
+    else if (static_cast<unsigned char>(c) < 0x20) { char b[8]; std::snprintf(b, sizeof b, "\\u%04x", c); o += b; }
+    else o += c;
+  }
+  return o + "\"";
+}
+
+std::string num(double v) {
+  if (!std::isfinite(v)) return "null";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+struct Loaded {
+  PhModel model;
+  hil::model::ReductionOptions reduction;
+};
+
+Loaded load(const std::string& path) {
+  Loaded l;
+  if (ends_with(path, ".mat")) {
+    l.model = hil::model::load_mat_model(path);
+  } else {
+    const hil::model::Building b = hil::model::parse_building_file(path);
+    l.model = hil::model::assemble_model(b);
+    l.reduction = b.reduction;
+  }
+  return l;
+}
+
+int run_info(const std::string& path, bool json, int modes, double max_f_hz, bool static_correction) {
+  Loaded l = load(path);
+  const PhModel& m = l.model;
+  if (modes >= 0) l.reduction.n_modes = modes;
+  if (max_f_hz >= 0.0) l.reduction.max_frequency_hz = max_f_hz;
+  if (static_correction) l.reduction.static_correction = true;
+
+  const bool second_order = m.M.size() > 0;
+  Eigen::VectorXd f_hz;
+  int reduced_order = -1, reduced_modes = -1, reduced_static = -1;
+  double reduced_energy = 0.0;
+  if (second_order) {
+    f_hz = hil::model::natural_frequencies_hz(m, kReportedFrequencies);
+    const hil::model::ReducedModel red = hil::model::reduce_modal(m, l.reduction);
+    reduced_order = red.order();
+    reduced_modes = red.n_modes;
+    reduced_static = red.n_static;
+    reduced_energy = hil::model::hamiltonian(red.model, red.model.x0);
+  }
+  const double H0 = hil::model::hamiltonian(m, m.x0);
+  std::map<std::string, int> kinds;
+  for (const auto& s : m.sensors) ++kinds[hil::model::sensor_kind_name(s.kind)];
+
+  std::cout << "model            " << m.name << " (" << path << ")\n";
+  std::cout << "DOFs             " << m.n_dof() << "\n";
+  std::cout << "state dimension  " << m.n_state() << "\n";
+  std::cout << "actuators        " << m.n_inputs();
+  if (m.n_inputs() > 0) std::cout << " (max force " << m.u_max.minCoeff() << " .. " << m.u_max.maxCoeff() << " N)";
+  std::cout << "\n";
+  std::cout << "sensors          " << m.n_sensors();
+  for (const auto& [k, c] : kinds) std::cout << (k == kinds.begin()->first ? " (" : ", ") << c << " " << k;
+  std::cout << (kinds.empty() ? "" : ")") << "\n";
+  std::cout << "total mass       " << m.mass_kg << " kg" << (m.mass_kg == 0.0 ? " (unknown)" : "") << "\n";
+  std::cout << "frequencies (Hz)";
+  for (Eigen::Index i = 0; i < f_hz.size(); ++i) std::cout << " " << num(f_hz(i));
+  std::cout << (second_order ? "" : " (not available: model has no M, K)") << "\n";
+  std::cout << "initial energy   " << num(H0) << " J\n";
+  if (second_order) {
+    std::cout << "reduced model    " << reduced_modes << " modes";
+    if (l.reduction.max_frequency_hz > 0.0) std::cout << " (f <= " << l.reduction.max_frequency_hz << " Hz)";
+    if (l.reduction.n_modes > 0) std::cout << " (at most " << l.reduction.n_modes << ")";
+    std::cout << " + " << reduced_static << " static shapes -> state dimension " << reduced_order
+              << ", initial energy " << num(reduced_energy) << " J\n";
+  }
+  if (json) {
+    std::ostringstream o;
+    o << "{\"model\":" << json_string(m.name) << ",\"n_dof\":" << m.n_dof() << ",\"n_state\":" << m.n_state()
+      << ",\"n_actuators\":" << m.n_inputs() << ",\"n_sensors\":" << m.n_sensors() << ",\"mass_kg\":" << num(m.mass_kg)
+      << ",\"eigenfrequencies_hz\":[";
+    for (Eigen::Index i = 0; i < f_hz.size(); ++i) o << (i ? "," : "") << num(f_hz(i));
+    o << "],\"initial_energy_J\":" << num(H0) << ",\"reduced_order\":" << reduced_order
+      << ",\"reduced_n_modes\":" << reduced_modes << ",\"reduced_n_static\":" << reduced_static
+      << ",\"reduced_initial_energy_J\":" << num(reduced_energy) << "}";
+    std::cout << o.str() << std::endl;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hil-model: building model summary and export (README, \"Building model (model/)\")"};
+  app.require_subcommand(1);
+  std::string path, out;
+  bool json = false, static_correction = false;
+  int modes = -1;
+  double max_f_hz = -1.0;
+  CLI::App* info = app.add_subcommand("info", "print the model's figures (last line JSON with --json)");
+  info->add_option("BUILDING", path, "building file (.toml) or MAT model (.mat)")->required();
+  info->add_flag("--json", json, "end with one JSON object");
+  info->add_option("--modes", modes, "reduced model: keep at most this many modes (overrides the file)");
+  info->add_option("--max-frequency-hz", max_f_hz, "reduced model: keep modes up to this frequency (overrides the file)");
+  info->add_flag("--static-correction", static_correction, "reduced model: add the static correction shapes");
+  CLI::App* exp = app.add_subcommand("export", "write the assembled model as a MAT file (M, K, D, F_u, J, R, Q, B, C, x0, u_max)");
+  exp->add_option("BUILDING", path, "building file (.toml) or MAT model (.mat)")->required();
+  exp->add_option("OUT", out, "output MAT file")->required();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (info->parsed()) return run_info(path, json, modes, max_f_hz, static_correction);
+    const PhModel m = load(path).model;
+    hil::model::save_mat_model(m, out);
+    std::cout << "wrote " << out << " (" << m.n_state() << " states, " << m.n_inputs() << " inputs)\n";
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "hil-model: " << e.what() << "\n";
+    return 1;
+  }
+}

@@ -1,0 +1,119 @@
+#include "model/reduction.hpp"
+
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+
+namespace hil::model {
+
+namespace {
+// Relative size below which a direction of the enlarged (static-correction) basis counts as dependent.
+constexpr double kDependentDirection = 1e-10;
+
+void require_second_order(const PhModel& model) {
+  if (model.M.size() == 0 || model.K.size() == 0)
+    throw std::invalid_argument(
+        "modal reduction needs M and K; this model has only J, R, Q (an imported general pH model)");
+}
+}  // namespace
+
+Eigen::VectorXd ModalBasis::frequencies_hz() const { return omega_rad_s / (2.0 * std::numbers::pi); }
+
+ModalBasis modal_analysis(const PhModel& model) {
+  require_second_order(model);
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> es(model.K, model.M, Eigen::ComputeEigenvectors | Eigen::Ax_lBx);
+  if (es.info() != Eigen::Success) throw std::runtime_error("modal analysis: the eigen solver did not converge");
+  ModalBasis b;
+  b.omega_rad_s = es.eigenvalues().cwiseMax(0.0).cwiseSqrt();
+  b.Phi = es.eigenvectors();  // M-normalised by the solver
+  return b;
+}
+
+Eigen::VectorXd natural_frequencies_hz(const PhModel& model, int count) {
+  const Eigen::VectorXd f = modal_analysis(model).frequencies_hz();
+  if (count < 0 || count >= f.size()) return f;
+  return f.head(count);
+}
+
+ReducedModel reduce_modal(const PhModel& model, const ReductionOptions& options) {
+  require_second_order(model);
+  if (options.n_modes < 0 || options.max_frequency_hz < 0.0)
+    throw std::invalid_argument("reduction options: n_modes and max_frequency_hz must not be negative");
+  const int n = model.n_dof();
+  const ModalBasis modes = modal_analysis(model);
+  const Eigen::VectorXd f_hz = modes.frequencies_hz();
+  int r = n;
+  if (options.max_frequency_hz > 0.0) {
+    r = 0;
+    while (r < n && f_hz(r) <= options.max_frequency_hz) ++r;
+  }
+  if (options.n_modes > 0) r = std::min(r, options.n_modes);
+  if (r == 0)
+    throw std::invalid_argument("reduction keeps no mode: the lowest natural frequency is " + std::to_string(f_hz(0)) +
+                                " Hz; raise max_frequency_hz or set n_modes");
+
+  ReducedModel out;
+  Eigen::MatrixXd Phi = modes.Phi.leftCols(r);
+  out.n_modes = r;
+  if (options.static_correction && r < n) {
+    // Enlarge the basis by the static shapes and the initial state's shapes, M-orthogonalise against the
+    // kept modes, drop dependent directions, and re-diagonalise (Rayleigh-Ritz).
+    Eigen::LLT<Eigen::MatrixXd> K_llt(model.K);
+    if (K_llt.info() != Eigen::Success)
+      throw std::invalid_argument("static correction needs a positive definite K (a supported structure)");
+    Eigen::MatrixXd extra(n, model.Fu.cols() + 2);
+    extra.leftCols(model.Fu.cols()) = K_llt.solve(model.Fu);
+    extra.col(model.Fu.cols()) = model.x0.tail(n);
+    extra.col(model.Fu.cols() + 1) = model.Q.topLeftCorner(n, n) * model.x0.head(n);
+    extra -= Phi * (Phi.transpose() * (model.M * extra));  // M-orthogonal to the kept modes
+    const Eigen::MatrixXd G = extra.transpose() * model.M * extra;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> gs(G);
+    const double g_max = std::max(gs.eigenvalues().maxCoeff(), 0.0);
+    std::vector<int> keep;
+    for (int i = 0; i < G.rows(); ++i)
+      if (gs.eigenvalues()(i) > kDependentDirection * g_max && g_max > 0.0) keep.push_back(i);
+    const int k = static_cast<int>(keep.size());
+    if (k > 0) {
+      Eigen::MatrixXd S(n, k);  // M-orthonormal extra directions
+      for (int j = 0; j < k; ++j)
+        S.col(j) = extra * gs.eigenvectors().col(keep[static_cast<std::size_t>(j)]) /
+                   std::sqrt(gs.eigenvalues()(keep[static_cast<std::size_t>(j)]));
+      Eigen::MatrixXd T(n, r + k);
+      T << Phi, S;
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ks(T.transpose() * model.K * T);
+      Phi = T * ks.eigenvectors();
+      out.n_static = k;
+    }
+  }
+  const int rr = static_cast<int>(Phi.cols());
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(rr, rr);
+  Eigen::MatrixXd Kr = Phi.transpose() * model.K * Phi;
+  Eigen::MatrixXd Dr = Phi.transpose() * model.D * Phi;
+  Kr = 0.5 * (Kr + Kr.transpose());
+  Dr = 0.5 * (Dr + Dr.transpose());
+  out.model = make_ph_model(I, Dr, Kr, Phi.transpose() * model.Fu);
+  out.model.name = model.name + " (modal, " + std::to_string(rr) + " shapes)";
+  out.model.nodes = model.nodes;
+  out.model.actuators = model.actuators;
+  out.model.sensors = model.sensors;
+  out.model.u_max = model.u_max;
+  out.model.mass_kg = model.mass_kg;
+
+  const Eigen::MatrixXd MPhi = model.M * Phi;
+  out.V = Eigen::MatrixXd::Zero(2 * n, 2 * rr);
+  out.V.topLeftCorner(n, rr) = MPhi;
+  out.V.bottomRightCorner(n, rr) = Phi;
+  out.W = Eigen::MatrixXd::Zero(2 * n, 2 * rr);
+  out.W.topLeftCorner(n, rr) = Phi;
+  out.W.bottomRightCorner(n, rr) = MPhi;
+  out.model.C = model.C.rows() > 0 ? Eigen::MatrixXd(model.C * out.V) : Eigen::MatrixXd::Zero(0, 2 * rr);
+  out.model.x0 = out.W.transpose() * model.x0;
+  out.Phi = Phi;
+  out.frequencies_hz = Kr.diagonal().cwiseMax(0.0).cwiseSqrt() / (2.0 * std::numbers::pi);
+  return out;
+}
+
+}  // namespace hil::model
