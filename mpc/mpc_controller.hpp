@@ -1,0 +1,84 @@
+#pragma once
+// The receding-horizon energy-optimal controller (no DDS): every control period, solve the paper's OCP
+// (mpc/ocp.hpp) over the horizon from the current state estimate, apply the first input, keep the plan
+// to warm-start the next period.
+//
+//   MpcController mpc(model, config);
+//   for each period:  MpcStep step = mpc.step(x_estimate);   // step.force_N is always within the limits
+//
+// Time budget: the solver runs under an iteration budget derived from the measured cost of one outer
+// iteration (a running median), so that a solve ends within config.solve_budget_s. When the budget ends
+// before convergence, the best admissible iterate (the solver's iterates are always projected on the box)
+// is used and the step reports budget_exhausted; when the result is not finite, the shifted previous plan
+// is used (used_shifted_plan). Either way a command within the limits is produced: never nothing.
+//
+// Actuator health: set_actuator_health() takes the actuators out of the problem whose cylinder is faulty;
+// their column of F_u is removed from the prediction model (a second prepared OCP, cached per health mask)
+// and their command is the measured force, clamped to the limits. They come back when healthy again.
+// Approximation, stated: the prediction treats a removed actuator's force as zero, not as the measured
+// constant; feedback corrects the difference every period.
+
+#include <deque>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "model/ph_model.hpp"
+#include "mpc/ocp.hpp"
+#include "mpc/ocp_solver.hpp"
+
+namespace hil::mpc {
+
+struct MpcConfig {
+  double control_period_s = 0.01;  // h of the prediction grid = the control period
+  int horizon_steps = 50;          // N; horizon N h
+  ControlCost cost = ControlCost::kSuppliedEnergy;
+  double mu = 0.0;                 // for kQuadratic
+  StateWeight weight = StateWeight::hamiltonian();
+  double solve_budget_s = 0.005;   // wall time allowed per solve
+  OcpSolverOptions solver;         // tolerances; max_iterations is the hard cap
+};
+
+struct MpcStep {
+  Eigen::VectorXd force_N;       // the command, |force_N(i)| <= u_max(i), finite
+  OcpSolution solution;          // of this period's solve
+  bool budget_exhausted = false; // stopped by the iteration budget before convergence
+  bool overrun = false;          // the solve took longer than solve_budget_s
+  bool used_shifted_plan = false;// the solve failed; the previous plan, shifted, was used
+  int excluded_actuators = 0;    // actuators out of the problem (faulty)
+};
+
+class MpcController final {
+ public:
+  MpcController(const hil::model::PhModel& model, const MpcConfig& config);
+  MpcController(const MpcController&) = delete;
+  MpcController& operator=(const MpcController&) = delete;
+
+  // One control period from state estimate x (n_state). Throws std::invalid_argument on a wrong length.
+  MpcStep step(const Eigen::VectorXd& x);
+
+  // healthy(i) false: actuator i leaves the problem and is commanded measured_force_N(i).
+  void set_actuator_health(const std::vector<bool>& healthy, const Eigen::VectorXd& measured_force_N);
+
+  const Eigen::VectorXd& u_max() const { return u_max_; }
+  const MpcConfig& config() const { return config_; }
+  int n_inputs() const { return static_cast<int>(u_max_.size()); }
+  int n_state() const { return model_.n_state(); }
+
+ private:
+  const ModalOcp& ocp_for_mask();
+
+  hil::model::PhModel model_;
+  MpcConfig config_;
+  Eigen::VectorXd u_max_;
+  std::vector<bool> healthy_;
+  Eigen::VectorXd measured_force_N_;
+  std::map<std::vector<bool>, std::unique_ptr<ModalOcp>> ocps_;  // prepared per health mask
+  Eigen::MatrixXd plan_v_;           // previous plan (scaled), m x N
+  std::deque<double> iteration_s_;   // recent wall time per outer iteration
+};
+
+}  // namespace hil::mpc

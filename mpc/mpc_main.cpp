@@ -1,0 +1,246 @@
+// mpc: the energy-optimal MPC process (README, "MPC process").
+//
+// Inputs:  estimator/state (StateEstimate), or with --state-source truth the plant's plant/truth (a mode for
+//          tests and for runs without an estimator, named as such in every log line and diagnostics);
+//          actuators/state (ActuatorState: a cylinder in FAULT_HOLD / FAULT_DISABLED or with a lost
+//          heartbeat leaves the problem until it recovers).
+// Outputs: mpc/command (ActuatorCommand, stamp = the state's stamp, valid_until = stamp + 2 periods),
+//          mpc/diagnostics (MpcDiagnostics), system/health (HealthEvent: bad samples, overruns, exclusions).
+// It answers every state sample exactly once (duplicates by stamp are ignored), so it follows plant_sim's
+// lockstep as well as real time.
+#include <signal.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include "idl/dds.hpp"
+#include "model/building.hpp"
+#include "mpc/mpc_controller.hpp"
+
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+constexpr uint32_t kHealthMpcStarted = 7000;
+constexpr uint32_t kHealthMpcBadState = 7001;
+constexpr uint32_t kHealthMpcOverrun = 7002;
+constexpr uint32_t kHealthMpcActuatorExcluded = 7003;
+constexpr uint32_t kHealthMpcActuatorRestored = 7004;
+constexpr uint32_t kHealthMpcShiftedPlan = 7005;
+constexpr uint32_t kHealthMpcFinished = 7006;
+
+constexpr uint8_t kDeviceStateMask = 0x07;
+constexpr uint8_t kDeviceFaultHold = 3, kDeviceFaultDisabled = 4;
+constexpr uint8_t kStatusNodeLost = 0x40;
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+double p99(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  const size_t i = std::min(v.size() - 1, static_cast<size_t>(std::ceil(0.99 * v.size())) - 1);
+  std::nth_element(v.begin(), v.begin() + i, v.end());
+  return v[i];
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"mpc: energy-optimal model predictive control of an adaptive structure over DDS"};
+  std::string building = "deploy/buildings/paper-6storey.toml";
+  std::string cost = "ph", weight = "hamiltonian", state_source = "estimator", profiles;
+  double mu = 1e-6, control_rate_hz = 100.0, horizon_s = 0.5, budget_ms = 5.0, duration_s = 0.0, idle_exit_s = 0.0;
+  bool json = false;
+  app.add_option("--building", building, "building file (TOML)")->check(CLI::ExistingFile);
+  app.add_option("--cost", cost, "ph: supplied energy u^T y (the paper's); lq: mu |u|^2")
+      ->check(CLI::IsMember({"ph", "lq"}));
+  app.add_option("--mu", mu, "quadratic cost weight (with --cost lq)")->check(CLI::PositiveNumber);
+  app.add_option("--weight", weight, "state weight W")->check(CLI::IsMember({"hamiltonian", "top-storey"}));
+  app.add_option("--control-rate-hz", control_rate_hz, "control rate = 1 / prediction step")
+      ->check(CLI::Range(1.0, 10000.0));
+  app.add_option("--horizon-s", horizon_s, "prediction horizon")->check(CLI::Range(1e-3, 60.0));
+  app.add_option("--solve-budget-ms", budget_ms, "wall time allowed per solve")->check(CLI::PositiveNumber);
+  app.add_option("--state-source", state_source, "estimator (estimator/state) or truth (plant/truth: tests only)")
+      ->check(CLI::IsMember({"estimator", "truth"}));
+  app.add_option("--duration-s", duration_s, "exit after answering the state at this simulation time (0: run)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--idle-exit-s", idle_exit_s, "exit when no state arrived for this wall time (0: never)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
+  app.add_flag("--json", json, "print a JSON summary as the last line");
+  CLI11_PARSE(app, argc, argv);
+  ::signal(SIGINT, on_signal);
+  ::signal(SIGTERM, on_signal);
+
+  try {
+    const hil::model::PhModel model = hil::model::load_model(building);
+    hil::mpc::MpcConfig cfg;
+    cfg.control_period_s = 1.0 / control_rate_hz;
+    cfg.horizon_steps = std::max(1, static_cast<int>(std::lround(horizon_s * control_rate_hz)));
+    cfg.cost = cost == "ph" ? hil::mpc::ControlCost::kSuppliedEnergy : hil::mpc::ControlCost::kQuadratic;
+    cfg.mu = mu;
+    cfg.weight = weight == "hamiltonian" ? hil::mpc::StateWeight::hamiltonian()
+                                         : hil::mpc::StateWeight::dof_subset(hil::model::dofs_at_top_level(model));
+    cfg.solve_budget_s = budget_ms * 1e-3;
+    hil::mpc::MpcController controller(model, cfg);
+    const int m = controller.n_inputs();
+    const uint64_t period_ns = hil::dds::s_to_stamp(cfg.control_period_s);
+
+    hil::dds::ParticipantOptions opt;
+    opt.profiles_file = profiles;
+    hil::dds::Participant participant("mpc", opt);
+    std::optional<hil::dds::Reader<hil::msg::StateEstimate>> r_est;
+    std::optional<hil::dds::Reader<hil::msg::PlantTruth>> r_truth;
+    if (state_source == "truth") r_truth.emplace(participant, hil::dds::topics::kTruth);
+    else r_est.emplace(participant, hil::dds::topics::kEstimate);
+    hil::dds::Reader<hil::msg::ActuatorState> r_act(participant, hil::dds::topics::kActuatorState);
+    hil::dds::Writer<hil::msg::ActuatorCommand> w_cmd(participant, hil::dds::topics::kCommand);
+    hil::dds::Writer<hil::msg::MpcDiagnostics> w_diag(participant, hil::dds::topics::kMpcDiagnostics);
+    hil::dds::Writer<hil::msg::HealthEvent> w_health(participant, hil::dds::topics::kHealth);
+
+    auto health = [&](uint64_t stamp, hil::msg::Severity sev, uint32_t code, const std::string& text) {
+      hil::msg::HealthEvent e;
+      e.stamp_ns(stamp);
+      e.source("mpc");
+      e.severity(sev);
+      e.code(code);
+      e.text(text);
+      w_health.write(e);
+      if (sev >= hil::msg::SEVERITY_WARNING) spdlog::warn("mpc: {}", text);
+    };
+    const std::string mode_tag = state_source == "truth" ? " [state from plant/truth: test mode]" : "";
+    {
+      std::ostringstream s;
+      s << "cost " << cost << (cost == "lq" ? " mu=" + std::to_string(mu) : "") << ", weight " << weight << ", "
+        << cfg.horizon_steps << " steps of " << cfg.control_period_s * 1e3 << " ms, " << m << " inputs, n_state "
+        << controller.n_state() << ", budget " << budget_ms << " ms" << mode_tag;
+      spdlog::info("mpc: {}", s.str());
+      health(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
+    }
+
+    std::vector<bool> healthy(static_cast<size_t>(m), true);
+    Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
+    std::optional<uint64_t> last_answered;
+    uint64_t seq = 0, overruns = 0, bad_states = 0;
+    std::vector<double> solve_ms;
+    auto last_state_wall = std::chrono::steady_clock::now();
+    Eigen::VectorXd last_force = Eigen::VectorXd::Zero(m);
+
+    while (!g_stop) {
+      // Actuator health from the cylinders' status.
+      hil::msg::ActuatorState as;
+      while (r_act.take(as)) {
+        if (as.status().size() != static_cast<size_t>(m) || as.force_N().size() != static_cast<size_t>(m)) continue;
+        std::vector<bool> now(static_cast<size_t>(m));
+        for (int i = 0; i < m; ++i) {
+          const uint8_t st = as.status()[static_cast<size_t>(i)];
+          const uint8_t dev = st & kDeviceStateMask;
+          now[static_cast<size_t>(i)] = !(dev == kDeviceFaultHold || dev == kDeviceFaultDisabled || (st & kStatusNodeLost));
+          measured(i) = std::isfinite(as.force_N()[static_cast<size_t>(i)]) ? as.force_N()[static_cast<size_t>(i)] : 0.0;
+        }
+        for (int i = 0; i < m; ++i) {
+          if (now[static_cast<size_t>(i)] != healthy[static_cast<size_t>(i)]) {
+            health(as.stamp_ns(), now[static_cast<size_t>(i)] ? hil::msg::SEVERITY_INFO : hil::msg::SEVERITY_WARNING,
+                   now[static_cast<size_t>(i)] ? kHealthMpcActuatorRestored : kHealthMpcActuatorExcluded,
+                   "actuator " + model.actuators[static_cast<size_t>(i)].name +
+                       (now[static_cast<size_t>(i)] ? " back in the problem" : " faulty: out of the problem"));
+          }
+        }
+        healthy = now;
+        controller.set_actuator_health(healthy, measured);
+      }
+
+      // The next state sample.
+      uint64_t stamp = 0;
+      std::vector<double> xs;
+      bool got = false;
+      if (r_truth) {
+        hil::msg::PlantTruth t;
+        if (r_truth->take(t, std::chrono::milliseconds(20))) { got = true; stamp = t.stamp_ns(); xs = t.x(); }
+      } else {
+        hil::msg::StateEstimate e;
+        if (r_est->take(e, std::chrono::milliseconds(20))) { got = true; stamp = e.stamp_ns(); xs = e.x(); }
+      }
+      if (!got) {
+        if (idle_exit_s > 0 && last_answered &&
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - last_state_wall).count() > idle_exit_s)
+          break;
+        continue;
+      }
+      last_state_wall = std::chrono::steady_clock::now();
+      if (last_answered && stamp <= *last_answered) continue;  // duplicate or stale
+
+      Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(xs.data(), static_cast<Eigen::Index>(xs.size()));
+      Eigen::VectorXd force;
+      hil::msg::MpcDiagnostics diag;
+      if (x.size() != controller.n_state() || !x.allFinite()) {
+        ++bad_states;
+        health(stamp, hil::msg::SEVERITY_ERROR, kHealthMpcBadState,
+               "state sample at t=" + std::to_string(hil::dds::stamp_to_s(stamp)) + " s rejected: " +
+                   (x.size() != controller.n_state() ? "length " + std::to_string(x.size()) + " != " +
+                                                           std::to_string(controller.n_state())
+                                                     : std::string("not finite")) +
+                   "; previous command repeated");
+        force = last_force;
+        diag.status(2);
+      } else {
+        const hil::mpc::MpcStep step = controller.step(x);
+        force = step.force_N;
+        solve_ms.push_back(step.solution.solve_s * 1e3);
+        diag.solve_us(static_cast<uint32_t>(step.solution.solve_s * 1e6));
+        diag.iterations(static_cast<uint32_t>(step.solution.iterations));
+        diag.cost(step.solution.objective);
+        diag.active_set_size(static_cast<uint32_t>(step.solution.active_bounds));
+        diag.status(step.solution.converged ? 0 : 1);
+        diag.overrun(step.overrun);
+        if (step.overrun) {
+          ++overruns;
+          if (overruns <= 5 || overruns % 100 == 0)
+            health(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcOverrun,
+                   "solve took " + std::to_string(step.solution.solve_s * 1e3) + " ms > budget " +
+                       std::to_string(budget_ms) + " ms (" + std::to_string(overruns) + " overruns)");
+        }
+        if (step.used_shifted_plan)
+          health(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcShiftedPlan, "solver result not finite: shifted plan sent");
+      }
+      last_force = force;
+      hil::msg::ActuatorCommand cmd;
+      cmd.stamp_ns(stamp);
+      cmd.seq(seq);
+      cmd.force_N(std::vector<double>(force.data(), force.data() + force.size()));
+      cmd.valid_until_ns(stamp + 2 * period_ns);
+      w_cmd.write(cmd);
+      diag.stamp_ns(stamp);
+      diag.seq(seq);
+      w_diag.write(diag);
+      ++seq;
+      last_answered = stamp;
+      if (seq % 100 == 0)
+        spdlog::info("mpc: t = {:.3f} s, {} commands, solve median {:.2f} ms{}", hil::dds::stamp_to_s(stamp), seq,
+                     median(solve_ms), mode_tag);
+      if (duration_s > 0 && hil::dds::stamp_to_s(stamp) + 0.5 * cfg.control_period_s >= duration_s) break;
+    }
+    w_cmd.wait_for_acknowledgments(std::chrono::seconds(2));
+    std::ostringstream js;
+    js << "{\"commands\":" << seq << ",\"solve_median_ms\":" << median(solve_ms) << ",\"solve_p99_ms\":" << p99(solve_ms)
+       << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states << "}";
+    health(last_answered.value_or(0), hil::msg::SEVERITY_INFO, kHealthMpcFinished, js.str());
+    w_health.wait_for_acknowledgments(std::chrono::seconds(2));
+    spdlog::info("mpc: finished: {}", js.str());
+    if (json) std::cout << js.str() << std::endl;
+    return 0;
+  } catch (const std::exception& e) {
+    spdlog::error("mpc: {}", e.what());
+    return 1;
+  }
+}
