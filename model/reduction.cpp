@@ -11,7 +11,7 @@ namespace hil::model {
 
 namespace {
 // Relative size below which a direction of the enlarged (static-correction) basis counts as dependent.
-constexpr double kDependentDirection = 1e-10;
+constexpr double kDependentDirection = 1e-12;  // Gram eigenvalue of M-normalised shapes: relative norm 1e-6
 
 void require_second_order(const PhModel& model) {
   if (model.M.size() == 0 || model.K.size() == 0)
@@ -68,22 +68,35 @@ ReducedModel reduce_modal(const PhModel& model, const ReductionOptions& options)
     extra.leftCols(model.Fu.cols()) = K_llt.solve(model.Fu);
     extra.col(model.Fu.cols()) = model.x0.tail(n);
     extra.col(model.Fu.cols() + 1) = model.Q.topLeftCorner(n, n) * model.x0.head(n);
-    extra -= Phi * (Phi.transpose() * (model.M * extra));  // M-orthogonal to the kept modes
+    // Normalise each shape (M-norm), orthogonalise against the kept modes twice (classical Gram-Schmidt
+    // loses orthogonality once), drop shapes already in their span, then an M-orthonormal basis of the
+    // rest from the eigen-decomposition of its Gram matrix.
+    for (Eigen::Index j = 0; j < extra.cols(); ++j) {
+      const double nj = std::sqrt(std::max(extra.col(j).dot(model.M * extra.col(j)), 0.0));
+      if (nj > 0.0) extra.col(j) /= nj;
+    }
+    for (int pass = 0; pass < 2; ++pass) extra -= Phi * (Phi.transpose() * (model.M * extra));
     const Eigen::MatrixXd G = extra.transpose() * model.M * extra;
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> gs(G);
-    const double g_max = std::max(gs.eigenvalues().maxCoeff(), 0.0);
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> gs(0.5 * (G + G.transpose()));
     std::vector<int> keep;
     for (int i = 0; i < G.rows(); ++i)
-      if (gs.eigenvalues()(i) > kDependentDirection * g_max && g_max > 0.0) keep.push_back(i);
+      if (gs.eigenvalues()(i) > kDependentDirection) keep.push_back(i);
     const int k = static_cast<int>(keep.size());
     if (k > 0) {
-      Eigen::MatrixXd S(n, k);  // M-orthonormal extra directions
+      Eigen::MatrixXd S(n, k);
       for (int j = 0; j < k; ++j)
         S.col(j) = extra * gs.eigenvectors().col(keep[static_cast<std::size_t>(j)]) /
                    std::sqrt(gs.eigenvalues()(keep[static_cast<std::size_t>(j)]));
+      S -= Phi * (Phi.transpose() * (model.M * S));
       Eigen::MatrixXd T(n, r + k);
       T << Phi, S;
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ks(T.transpose() * model.K * T);
+      // Restore exact M-orthonormality of the enlarged basis: T <- T L^-T with L L^T = T^T M T.
+      const Eigen::MatrixXd TMT = T.transpose() * model.M * T;
+      Eigen::LLT<Eigen::MatrixXd> gram(0.5 * (TMT + TMT.transpose()));
+      if (gram.info() != Eigen::Success) throw std::runtime_error("static correction: the enlarged basis is degenerate");
+      T = gram.matrixU().solve<Eigen::OnTheRight>(T);
+      Eigen::MatrixXd TKT = T.transpose() * model.K * T;
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ks(0.5 * (TKT + TKT.transpose()));
       Phi = T * ks.eigenvectors();
       out.n_static = k;
     }
