@@ -81,6 +81,8 @@ Participant::Participant(const std::string& name, ParticipantOptions options) : 
   profiles_file_ = resolve_profiles_file(options.profiles_file);
   domain_id_ = resolve_domain_id(options.domain_id);
   load_profiles_once(profiles_file_);
+  if (const char* env = std::getenv("HIL_DDS_PARTICIPANT_PROFILE"); env && *env && options.participant_profile == "hil_participant")
+    options.participant_profile = env;
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   fdds::DomainParticipantQos qos;
   if (factory->get_participant_qos_from_profile(options.participant_profile, qos) != ReturnCode_t::RETCODE_OK) {

@@ -76,7 +76,8 @@ struct ParticipantOptions {
   // QoS profiles file; empty means: HIL_DDS_PROFILES, else deploy/dds/profiles.xml found from the
   // executable's directory (build/bin/../../deploy/dds) or the working directory.
   std::string profiles_file;
-  // Participant profile in the profiles file.
+  // Participant profile in the profiles file; the default one may be replaced through the environment
+  // variable HIL_DDS_PARTICIPANT_PROFILE (hil-launch sets hil_participant_udp: UDP only, no shared memory).
   std::string participant_profile = "hil_participant";
 };
 

@@ -6,6 +6,23 @@
      stall the loop. Consumers discard what is stale by stamp, seq and valid_until. -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>hil_udp</transport_id>
+        <type>UDPv4</type>
+      </transport_descriptor>
+    </transport_descriptors>
+    <!-- UDP only (select with HIL_DDS_PARTICIPANT_PROFILE=hil_participant_udp): what hil-launch uses, so
+         that no shared-memory segment outlives a killed process and namespaces (own hosts) can talk. -->
+    <participant profile_name="hil_participant_udp">
+      <rtps>
+        <name>hil</name>
+        <userTransports>
+          <transport_id>hil_udp</transport_id>
+        </userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+      </rtps>
+    </participant>
     <participant profile_name="hil_participant" is_default_profile="true">
       <rtps>
         <name>hil</name>
@@ -16,6 +33,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -23,6 +41,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -31,6 +50,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -38,6 +58,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -46,6 +67,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -53,6 +75,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -60,6 +83,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -67,6 +91,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -75,6 +100,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -82,6 +108,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -89,6 +116,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -96,6 +124,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -103,6 +132,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>BEST_EFFORT</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>VOLATILE</kind></durability>
       </qos>
     </data_writer>
@@ -110,6 +140,7 @@
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
       <qos>
         <reliability><kind>BEST_EFFORT</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>VOLATILE</kind></durability>
       </qos>
     </data_reader>
@@ -118,6 +149,7 @@
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -125,6 +157,7 @@
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -132,6 +165,7 @@
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -139,6 +173,7 @@
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
@@ -148,6 +183,7 @@
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_writer>
@@ -155,6 +191,7 @@
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
+        <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
     </data_reader>
