@@ -1,3 +1,6 @@
 hil_add_test(ph_model_test SOURCES ph_model_test.cpp DEPS hil_model LABELS model)
 hil_add_test(building_test SOURCES building_test.cpp DEPS hil_model LABELS model)
 hil_add_test(reduction_test SOURCES reduction_test.cpp DEPS hil_model LABELS model)
+hil_add_test(mat_io_test SOURCES mat_io_test.cpp DEPS hil_model LABELS model)
+hil_add_test(hil_model_cli_test SOURCES hil_model_cli_test.cpp DEPS hil_model LABELS model TIMEOUT 120)
+add_dependencies(hil_model_cli_test hil-model)
