@@ -1,1 +1,6 @@
-# mpc: library + process (not built yet, see README)
+# mpc: the paper's OCPs, the fast structured solver, the Ipopt reference and the paper study (no DDS in
+# hil_mpc_ocp), the hil-ocp tool and its benchmark.
+hil_add_library(hil_mpc_ocp
+  SOURCES ocp.cpp ocp_solver.cpp ipopt_reference.cpp paper_study.cpp plots.cpp
+  DEPS hil_model Eigen3::Eigen PkgConfig::IPOPT)
+hil_add_executable(hil-ocp SOURCES hil_ocp_main.cpp DEPS hil_mpc_ocp CLI11::CLI11)

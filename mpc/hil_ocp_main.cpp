@@ -1,0 +1,147 @@
+// hil-ocp: the paper's open-loop optimal-control study and its theory checks.
+//
+//   hil-ocp paper --weight hamiltonian|top-storey | --all  [--building FILE] [--out DIR] [--json]
+//   hil-ocp turnpike [--building FILE] [--out DIR] [--json]
+//
+// `paper` writes, per weight, table_<weight>.md / .csv (ours beside the paper's figures), the time series
+// series_<weight>.csv, plots (PNG and SVG via gnuplot) and DIR/report.md. `turnpike` solves the pH problem
+// for T = 1, 2, 4, 8 s and writes the integral of |x|^2 per horizon with a plot.
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <sstream>
+
+#include <CLI/CLI.hpp>
+
+#include "model/building.hpp"
+#include "mpc/paper_study.hpp"
+#include "mpc/plots.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using hil::mpc::PaperWeight;
+
+void write_file(const fs::path& p, const std::string& text) {
+  std::ofstream f(p);
+  if (!f) throw std::runtime_error("hil-ocp: cannot write " + p.string() + " (check that the directory is writable)");
+  f << text;
+}
+
+std::string json_number(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.10g", v);
+  return b;
+}
+
+std::string case_json(const hil::mpc::StudyCase& c) {
+  const auto& e = c.energy;
+  std::ostringstream os;
+  os << "{\"withdrawn_J\":" << json_number(e.withdrawn_J) << ",\"dissipated_J\":" << json_number(e.dissipated_J)
+     << ",\"remaining_J\":" << json_number(e.remaining_J) << ",\"initial_J\":" << json_number(e.initial_J)
+     << ",\"balance_residual_J\":" << json_number(e.balance_residual_J) << ",\"solve_s\":" << json_number(c.solve_s)
+     << ",\"iterations\":" << c.iterations << ",\"objective\":" << json_number(c.objective)
+     << ",\"active_bounds\":" << c.active_bounds << ",\"converged\":" << (c.converged ? "true" : "false") << "}";
+  return os.str();
+}
+
+int run_paper(const std::string& building, const std::vector<std::string>& weights, const fs::path& out, bool json) {
+  const hil::model::PhModel model = hil::model::load_model(building);
+  fs::create_directories(out);
+  std::ostringstream report, js;
+  report << "# The paper's optimal-control study reproduced\n\n"
+         << "Building: `" << building << "` (" << model.n_dof() << " DOFs, state dimension " << model.n_state()
+         << ", " << model.n_inputs() << " actuators). Exact discrete energy account of the implicit midpoint rule: "
+         << "initial = withdrawn + dissipated + remaining + residual.\n\n";
+  js << "{";
+  bool first = true;
+  for (const auto& w : weights) {
+    const PaperWeight weight = w == "hamiltonian" ? PaperWeight::kHamiltonian : PaperWeight::kTopStorey;
+    const auto study = hil::mpc::run_paper_study(model, weight);
+    const std::string md = hil::mpc::study_markdown(study, weight);
+    write_file(out / ("table_" + w + ".md"), md);
+    write_file(out / ("table_" + w + ".csv"), hil::mpc::study_csv(study, weight));
+    const auto plots = hil::mpc::write_study_plots(study, model, out);
+    report << md << "\n";
+    for (const auto& c : study.cases)
+      if (!c.converged) report << "WARNING: case " << c.key << " did not converge (KKT residual " << c.kkt_residual << ")\n\n";
+    for (const auto& p : plots) report << "![" << p << "](" << p << ")\n";
+    report << "\n";
+    std::cerr << md << "\n";
+    js << (first ? "" : ",") << "\"" << w << "\":{";
+    for (size_t i = 0; i < study.cases.size(); ++i)
+      js << (i ? "," : "") << "\"" << study.cases[i].key << "\":" << case_json(study.cases[i]);
+    js << "}";
+    first = false;
+  }
+  js << "}";
+  write_file(out / "report.md", report.str());
+  if (json)
+    std::cout << js.str() << std::endl;
+  else
+    std::cout << (out / "report.md").string() << std::endl;
+  return 0;
+}
+
+int run_turnpike(const std::string& building, const fs::path& out, bool json) {
+  const hil::model::PhModel model = hil::model::load_model(building);
+  fs::create_directories(out);
+  const auto result = hil::mpc::run_turnpike_study(model, {1.0, 2.0, 4.0, 8.0});
+  write_file(out / "turnpike.md", hil::mpc::turnpike_markdown(result));
+  hil::mpc::write_turnpike_plot(result, out);
+  std::cerr << hil::mpc::turnpike_markdown(result);
+  if (json) {
+    std::ostringstream js;
+    js << "{\"horizons\":[";
+    for (size_t i = 0; i < result.size(); ++i)
+      js << (i ? "," : "") << "{\"T_s\":" << json_number(result[i].horizon_s)
+         << ",\"integral_x2\":" << json_number(result[i].integral_x2)
+         << ",\"integral_W\":" << json_number(result[i].integral_w) << ",\"withdrawn_J\":" << json_number(result[i].withdrawn_J)
+         << ",\"solve_s\":" << json_number(result[i].solve_s) << "}";
+    js << "]}";
+    std::cout << js.str() << std::endl;
+  } else {
+    std::cout << (out / "turnpike.md").string() << std::endl;
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"hil-ocp: the paper's energy-optimal and quadratic OCPs on the building model"};
+  app.require_subcommand(1);
+  std::string building = "deploy/buildings/paper-6storey.toml";
+  std::string out = "out/ocp";
+  bool json = false, all = false;
+  std::string weight = "hamiltonian";
+
+  auto* paper = app.add_subcommand("paper", "the paper's tables and figures (T = 1 s, 301 grid points)");
+  paper->add_option("--weight", weight, "state weight: hamiltonian (W = Q) or top-storey")
+      ->check(CLI::IsMember({"hamiltonian", "top-storey"}));
+  paper->add_flag("--all", all, "both weights");
+  paper->add_option("--building", building, "building file")->capture_default_str();
+  paper->add_option("--out", out, "output directory")->capture_default_str();
+  paper->add_flag("--json", json, "print one JSON object as the last line");
+
+  auto* turnpike = app.add_subcommand("turnpike", "the pH problem for T = 1, 2, 4, 8 s: integral of |x|^2");
+  turnpike->add_option("--building", building, "building file")->capture_default_str();
+  turnpike->add_option("--out", out, "output directory")->capture_default_str();
+  turnpike->add_flag("--json", json, "print one JSON object as the last line");
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*paper) {
+      std::vector<std::string> weights = all ? std::vector<std::string>{"hamiltonian", "top-storey"}
+                                             : std::vector<std::string>{weight};
+      return run_paper(building, weights, out, json);
+    }
+    if (*turnpike) return run_turnpike(building, out, json);
+  } catch (const std::exception& e) {
+    std::cerr << "hil-ocp: " << e.what() << std::endl;
+    return 1;
+  }
+  return 0;
+}

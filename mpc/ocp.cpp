@@ -1,0 +1,291 @@
+#include "mpc/ocp.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace hil::mpc {
+
+namespace {
+
+// Symmetric square-root factor L^T with L^T L = S for a symmetric positive semidefinite S (eigen-based, so a
+// semidefinite block is fine).
+Eigen::MatrixXd psd_factor(const Eigen::MatrixXd& S) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (S + S.transpose()));
+  const Eigen::VectorXd lambda = es.eigenvalues().cwiseMax(0.0);
+  return lambda.cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
+}
+
+}  // namespace
+
+ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec_(spec) {
+  const int n = model.n_dof();
+  const int m = model.n_inputs();
+  if (n == 0 || m == 0) throw std::invalid_argument("ModalOcp: the model has no DOFs or no inputs");
+  if (!(spec.h_s > 0.0) || !std::isfinite(spec.h_s) || spec.n_steps < 1)
+    throw std::invalid_argument("ModalOcp: h_s must be positive and n_steps >= 1 (got h_s = " +
+                                std::to_string(spec.h_s) + ", n_steps = " + std::to_string(spec.n_steps) + ")");
+  u_max_ = model.u_max;
+  for (int i = 0; i < m; ++i)
+    if (!(u_max_[i] > 0.0) || !std::isfinite(u_max_[i]))
+      throw std::invalid_argument("ModalOcp: u_max of input " + std::to_string(i) +
+                                  " must be positive and finite: set the actuators' force_max_N in the building file");
+  if (spec.cost == ControlCost::kQuadratic && !(spec.mu > 0.0))
+    throw std::invalid_argument("ModalOcp: the quadratic cost needs mu > 0");
+
+  // Modal basis: K v = w^2 M v, V^T M V = I.
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(model.K, model.M, Eigen::ComputeEigenvectors | Eigen::Ax_lBx);
+  if (ges.info() != Eigen::Success) throw std::invalid_argument("ModalOcp: generalised eigenproblem K v = w^2 M v failed");
+  V_ = ges.eigenvectors();
+  omega2_ = ges.eigenvalues().cwiseMax(0.0);
+  VtM_ = V_.transpose() * model.M;
+  const Eigen::MatrixXd Dm = V_.transpose() * model.D * V_;
+  damping_ = Dm.diagonal();
+  const double off = (Dm - Eigen::MatrixXd(damping_.asDiagonal())).cwiseAbs().maxCoeff();
+  if (off > kModalDampingTolerance * std::max(1.0, damping_.cwiseAbs().maxCoeff()))
+    throw std::invalid_argument("ModalOcp: D is not diagonal in the modal basis of (K, M) (largest off-diagonal " +
+                                std::to_string(off) + "): the modal solver needs Rayleigh (classical) damping "
+                                "D = a M + b K; use the Ipopt reference for other damping models");
+  phi_s_ = V_.transpose() * model.Fu * u_max_.asDiagonal();
+
+  // 2x2 midpoint step per mode on z = (a, b) = (eta_dot, eta): A_i = [[-d, -w^2], [1, 0]], forcing e1 w.
+  const double h = spec.h_s;
+  const Eigen::ArrayXd d = damping_.array(), w2 = omega2_.array();
+  const Eigen::ArrayXd det = (1.0 + 0.5 * h * d) + 0.25 * h * h * w2;
+  c11_ = 1.0 / det;
+  c12_ = -0.5 * h * w2 / det;
+  c21_ = 0.5 * h / det;
+  c22_ = (1.0 + 0.5 * h * d) / det;
+  cm1_ = 0.5 * h * c11_;
+  cm2_ = 0.5 * h * c21_;
+
+  // Stage weights: h z^T S z at the midpoints.
+  stage_a_ = Eigen::ArrayXd::Zero(n);
+  stage_b_ = Eigen::ArrayXd::Zero(n);
+  W_physical_ = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+  const Eigen::MatrixXd Minv = model.Q.topLeftCorner(n, n);
+  switch (spec.weight.kind) {
+    case StateWeight::Kind::kZero:
+      break;
+    case StateWeight::Kind::kHamiltonian:
+      stage_a_ += h;
+      stage_b_ += h * w2;
+      W_physical_ = model.Q;
+      break;
+    case StateWeight::Kind::kDofSubset: {
+      const auto& S = spec.weight.dofs;
+      if (S.empty()) throw std::invalid_argument("ModalOcp: the DOF-subset weight has no DOFs");
+      const int s = static_cast<int>(S.size());
+      Eigen::MatrixXd Mss(s, s), Kss(s, s), Vs(s, n);
+      Eigen::MatrixXd E = Eigen::MatrixXd::Zero(n, s);
+      for (int i = 0; i < s; ++i) {
+        if (S[i] < 0 || S[i] >= n)
+          throw std::invalid_argument("ModalOcp: weighted DOF " + std::to_string(S[i]) + " is out of range 0.." +
+                                      std::to_string(n - 1));
+        E(S[i], i) = 1.0;
+        Vs.row(i) = V_.row(S[i]);
+        for (int j = 0; j < s; ++j) {
+          Mss(i, j) = model.M(S[i], S[j]);
+          Kss(i, j) = model.K(S[i], S[j]);
+        }
+      }
+      // qdot_S = V_S a, q_S = V_S b.
+      Pa_ = std::sqrt(h) * psd_factor(Mss) * Vs;
+      Pb_ = std::sqrt(h) * psd_factor(Kss) * Vs;
+      W_physical_.topLeftCorner(n, n) = Minv * E * Mss * E.transpose() * Minv;
+      W_physical_.bottomRightCorner(n, n) = E * Kss * E.transpose();
+      break;
+    }
+  }
+  if (spec.cost == ControlCost::kSuppliedEnergy) {
+    terminal_energy_ = true;
+    stage_a_ += h * d;  // |R^1/2 Q x|^2 = qdot^T D qdot = sum d_i a_i^2
+  } else {
+    input_scale_ = spec.mu * h * u_max_.array().square();
+  }
+
+  // Diagonal Hessian blocks. A unit modal force w at step k gives, at lag j, z_mid = r_j with
+  // r_0 = c, z_{k+1} = 2 c, and z_mid_{j} = C z_{k+j}, z_{k+j+1} = 2 z_mid - z_{k+j}. The Hessian block for
+  // L = N - k remaining steps is 2 Phi_s^T [ sum_{j<L} stage(r_j) ] Phi_s (+ terminal) (+ input weight).
+  const int N = spec.n_steps;
+  diag_blocks_.assign(static_cast<size_t>(N), Eigen::MatrixXd());
+  Eigen::ArrayXd za = Eigen::ArrayXd::Zero(n), zb = Eigen::ArrayXd::Zero(n);  // z_{k+j}
+  Eigen::ArrayXd diag_sum = Eigen::ArrayXd::Zero(n);
+  Eigen::MatrixXd lowrank_sum = Eigen::MatrixXd::Zero(m, m);
+  for (int j = 0; j < N; ++j) {
+    Eigen::ArrayXd ra, rb;
+    if (j == 0) {
+      ra = cm1_;
+      rb = cm2_;
+    } else {
+      ra = c11_ * za + c12_ * zb;
+      rb = c21_ * za + c22_ * zb;
+    }
+    za = 2.0 * ra - za;
+    zb = 2.0 * rb - zb;
+    diag_sum += 2.0 * (stage_a_ * ra.square() + stage_b_ * rb.square());
+    if (Pa_.size() > 0) {
+      const Eigen::MatrixXd Ga = Pa_ * (ra.matrix().asDiagonal() * phi_s_);
+      const Eigen::MatrixXd Gb = Pb_ * (rb.matrix().asDiagonal() * phi_s_);
+      lowrank_sum.noalias() += 2.0 * (Ga.transpose() * Ga + Gb.transpose() * Gb);
+    }
+    // j + 1 = L remaining steps: z_{k+L} = z_N.
+    Eigen::ArrayXd weights = diag_sum;
+    if (terminal_energy_) weights += za.square() + w2 * zb.square();
+    Eigen::MatrixXd blk = phi_s_.transpose() * weights.matrix().asDiagonal() * phi_s_ + lowrank_sum;
+    if (input_scale_.size() > 0) blk.diagonal().array() += 2.0 * input_scale_;
+    diag_blocks_[static_cast<size_t>(j)] = 0.5 * (blk + blk.transpose());
+  }
+}
+
+Eigen::VectorXd ModalOcp::to_modal(const Eigen::VectorXd& x) const {
+  const int n = n_modes();
+  Eigen::VectorXd z(2 * n);
+  z.head(n) = V_.transpose() * x.head(n);
+  z.tail(n) = VtM_ * x.tail(n);
+  return z;
+}
+
+double ModalOcp::energy(const Eigen::VectorXd& x) const {
+  const Eigen::VectorXd z = to_modal(x);
+  const int n = n_modes();
+  return 0.5 * (z.head(n).squaredNorm() + z.tail(n).dot(omega2_.cwiseProduct(z.tail(n))));
+}
+
+Eigen::VectorXd ModalOcp::from_modal(const Eigen::VectorXd& z) const {
+  const int n = n_modes();
+  // p = M V a, q = V b; M V = VtM^T.
+  Eigen::VectorXd x(2 * n);
+  x.head(n) = VtM_.transpose() * z.head(n);
+  x.tail(n) = V_ * z.tail(n);
+  return x;
+}
+
+double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
+                       bool constant_terms, Eigen::MatrixXd* grad) const {
+  const int n = n_modes();
+  const int N = n_steps();
+  if (v.rows() != n_inputs() || v.cols() != N)
+    throw std::invalid_argument("ModalOcp: inputs must be " + std::to_string(n_inputs()) + " x " + std::to_string(N));
+  const Eigen::MatrixXd w = phi_s_ * v;  // modal forces per step
+  Eigen::MatrixXd Am(n, N), Bm(n, N);
+  Eigen::ArrayXd a = a0.array(), b = b0.array();
+  double J = 0.0;
+  if (terminal_energy_ && constant_terms) J -= 0.5 * (a.square() + omega2_.array() * b.square()).sum();
+  for (int k = 0; k < N; ++k) {
+    const auto wk = w.col(k).array();
+    const Eigen::ArrayXd am = c11_ * a + c12_ * b + cm1_ * wk;
+    const Eigen::ArrayXd bm = c21_ * a + c22_ * b + cm2_ * wk;
+    Am.col(k) = am.matrix();
+    Bm.col(k) = bm.matrix();
+    a = 2.0 * am - a;
+    b = 2.0 * bm - b;
+  }
+  // Stage cost and its gradient with respect to z_mid: G = 2 S z_mid.
+  Eigen::MatrixXd Ga = 2.0 * (stage_a_.matrix().asDiagonal() * Am);
+  Eigen::MatrixXd Gb = 2.0 * (stage_b_.matrix().asDiagonal() * Bm);
+  if (Pa_.size() > 0) {
+    const Eigen::MatrixXd PaA = Pa_ * Am, PbB = Pb_ * Bm;
+    J += PaA.squaredNorm() + PbB.squaredNorm();
+    if (grad) {
+      Ga.noalias() += 2.0 * Pa_.transpose() * PaA;
+      Gb.noalias() += 2.0 * Pb_.transpose() * PbB;
+    }
+  }
+  J += (Am.array().square().colwise() * stage_a_).sum() + (Bm.array().square().colwise() * stage_b_).sum();
+  if (terminal_energy_) J += 0.5 * (a.square() + omega2_.array() * b.square()).sum();
+  if (input_scale_.size() > 0) J += (v.array().square().colwise() * input_scale_).sum();
+  if (!grad) return J;
+
+  // Adjoint: lambda_k = dJ/dz_k (cost to go). mu_k = G_k + 2 lambda_{k+1}, dJ/dw_k = c^T mu_k,
+  // lambda_k = C^T mu_k - lambda_{k+1}.
+  Eigen::ArrayXd la = Eigen::ArrayXd::Zero(n), lb = Eigen::ArrayXd::Zero(n);
+  if (terminal_energy_) {
+    la = a;
+    lb = omega2_.array() * b;
+  }
+  Eigen::MatrixXd gw(n, N);
+  for (int k = N - 1; k >= 0; --k) {
+    const Eigen::ArrayXd ma = Ga.col(k).array() + 2.0 * la;
+    const Eigen::ArrayXd mb = Gb.col(k).array() + 2.0 * lb;
+    gw.col(k) = (cm1_ * ma + cm2_ * mb).matrix();
+    const Eigen::ArrayXd la_new = c11_ * ma + c21_ * mb - la;
+    lb = c12_ * ma + c22_ * mb - lb;
+    la = la_new;
+  }
+  grad->noalias() = phi_s_.transpose() * gw;
+  if (input_scale_.size() > 0) grad->array() += 2.0 * (v.array().colwise() * input_scale_);
+  return J;
+}
+
+double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad) const {
+  if (x0.size() != 2 * n_modes())
+    throw std::invalid_argument("ModalOcp: x0 has " + std::to_string(x0.size()) + " entries, expected " +
+                                std::to_string(2 * n_modes()));
+  const Eigen::VectorXd z0 = to_modal(x0);
+  return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad);
+}
+
+void ModalOcp::hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const {
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(n_modes());
+  sweep(zero, zero, s, false, hs);
+}
+
+Eigen::MatrixXd ModalOcp::adjoint_trajectory(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v) const {
+  // Re-run the sweep keeping the modal adjoints lambda_k = dJ/dz_k of the least-squares form, map them to
+  // physical coordinates (dJ/dx = T^T dJ/dz with a = V^T p, b = V^T M q) and subtract Q x_k, the adjoint of
+  // H(x_k) (the least-squares form is the paper's cost plus H(x_N) - H(x_0)). Per unit time: the discrete
+  // gradient is h times the continuous one, which the cost-to-go derivative already is (no 1/h needed).
+  const int n = n_modes();
+  const int N = n_steps();
+  const Eigen::VectorXd z0 = to_modal(x0);
+  const Eigen::MatrixXd w = phi_s_ * v;
+  Eigen::MatrixXd Am(n, N), Bm(n, N), Z(2 * n, N + 1);
+  Eigen::ArrayXd a = z0.head(n).array(), b = z0.tail(n).array();
+  Z.col(0) = z0;
+  for (int k = 0; k < N; ++k) {
+    const auto wk = w.col(k).array();
+    const Eigen::ArrayXd am = c11_ * a + c12_ * b + cm1_ * wk;
+    const Eigen::ArrayXd bm = c21_ * a + c22_ * b + cm2_ * wk;
+    Am.col(k) = am.matrix();
+    Bm.col(k) = bm.matrix();
+    a = 2.0 * am - a;
+    b = 2.0 * bm - b;
+    Z.col(k + 1).head(n) = a.matrix();
+    Z.col(k + 1).tail(n) = b.matrix();
+  }
+  Eigen::MatrixXd Ga = 2.0 * (stage_a_.matrix().asDiagonal() * Am);
+  Eigen::MatrixXd Gb = 2.0 * (stage_b_.matrix().asDiagonal() * Bm);
+  if (Pa_.size() > 0) {
+    Ga.noalias() += 2.0 * Pa_.transpose() * (Pa_ * Am);
+    Gb.noalias() += 2.0 * Pb_.transpose() * (Pb_ * Bm);
+  }
+  Eigen::ArrayXd la = Eigen::ArrayXd::Zero(n), lb = Eigen::ArrayXd::Zero(n);
+  if (terminal_energy_) {
+    la = a;
+    lb = omega2_.array() * b;
+  }
+  Eigen::MatrixXd L(2 * n, N + 1);
+  auto store = [&](int k) {
+    Eigen::VectorXd lam(2 * n);
+    lam.head(n) = V_ * la.matrix();              // dJ/dp = V dJ/da
+    lam.tail(n) = VtM_.transpose() * lb.matrix();  // dJ/dq = M V dJ/db
+    const Eigen::VectorXd x = from_modal(Z.col(k));
+    Eigen::VectorXd Qx(2 * n);
+    Qx.head(n) = V_ * (V_.transpose() * x.head(n));   // M^-1 p = V V^T p
+    Qx.tail(n) = VtM_.transpose() * (omega2_.asDiagonal() * (VtM_ * x.tail(n)));  // K q = M V W^2 V^T M q
+    L.col(k) = lam - (terminal_energy_ ? Qx : Eigen::VectorXd::Zero(2 * n));
+  };
+  store(N);
+  for (int k = N - 1; k >= 0; --k) {
+    const Eigen::ArrayXd ma = Ga.col(k).array() + 2.0 * la;
+    const Eigen::ArrayXd mb = Gb.col(k).array() + 2.0 * lb;
+    const Eigen::ArrayXd la_new = c11_ * ma + c21_ * mb - la;
+    lb = c12_ * ma + c22_ * mb - lb;
+    la = la_new;
+    store(k);
+  }
+  return L;
+}
+
+}  // namespace hil::mpc

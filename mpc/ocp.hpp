@@ -1,0 +1,135 @@
+#pragma once
+// The paper's optimal control problems on the implicit midpoint grid, condensed over the inputs and
+// written in the modal basis of the (Rayleigh-damped) structure.
+//
+// Problem (paper, eq. (lqrocp) and (phocp), discretised as in README "Optimal control"):
+//   N steps of h, inputs u_k held over [t_k, t_k+1), x_{k+1} = x_k + h (A x_{k+1/2} + B u_k),
+//   x_{k+1/2} = (x_k + x_{k+1}) / 2, box |u_i| <= u_max_i, and one of the costs
+//     quadratic:        J = h sum_k ( x_{k+1/2}^T W x_{k+1/2} + mu |u_k|^2 )
+//     supplied energy:  J = h sum_k ( x_{k+1/2}^T W x_{k+1/2} + u_k^T y_{k+1/2} )
+//                         = H(x_N) - H(x_0) + h sum_k ( x_{k+1/2}^T W x_{k+1/2} + |R^1/2 Q x_{k+1/2}|^2 ),
+//   the second line by the exact discrete energy balance of the midpoint rule. Both are convex
+//   bound-constrained linear least-squares problems in the inputs.
+//
+// Why modal: for Rayleigh damping D = a M + b K the generalised eigenvectors K v = w^2 M v (M-normalised,
+// V^T M V = I) diagonalise M, D and K at once. The coordinates eta_dot = V^T p, eta = V^T M q are an exact
+// change of coordinates of the full model (every mode is kept; this is not a reduction). In them the
+// dynamics are n_dof independent 2x2 systems driven by the modal forces Phi u, Phi = V^T F_u, and W = Q,
+// R and the terminal H are diagonal; the top-storey weight is diagonal-free but of low rank. A forward
+// simulation plus an adjoint sweep (the gradient, or a Hessian-vector product) then costs
+// O(N n_dof m) instead of O(N n_dof^2).
+//
+// ModalOcp is prepared once per (model, weight, cost, h, N) and is then immutable: everything that does
+// not depend on the initial state (modal basis, 2x2 step matrices, the diagonal blocks of the Hessian used
+// as preconditioner) is computed in the constructor. The decision variables are the scaled inputs
+// v = u / u_max in [-1, 1], stored as an m x N matrix (column k = step k), column-major flattened.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "model/ph_model.hpp"
+
+namespace hil::mpc {
+
+// The state weight W of the cost term x^T W x.
+struct StateWeight {
+  enum class Kind {
+    kZero,         // W = 0
+    kHamiltonian,  // W = Q: x^T W x = 2 H(x) = qdot^T M qdot + q^T K q
+    kDofSubset,    // x^T W x = qdot_S^T M_SS qdot_S + q_S^T K_SS q_S, S = dofs (e.g. the top storey's DOFs)
+  };
+  Kind kind = Kind::kHamiltonian;
+  std::vector<int> dofs;  // S, for kDofSubset (0-based DOF indices)
+
+  static StateWeight zero() { return {Kind::kZero, {}}; }
+  static StateWeight hamiltonian() { return {Kind::kHamiltonian, {}}; }
+  static StateWeight dof_subset(std::vector<int> dofs) { return {Kind::kDofSubset, std::move(dofs)}; }
+};
+
+enum class ControlCost {
+  kSuppliedEnergy,  // the paper's pH cost u^T y
+  kQuadratic,       // mu |u|^2
+};
+
+struct OcpSpec {
+  double h_s = 1.0 / 300.0;  // step of the midpoint grid
+  int n_steps = 300;         // N; the horizon is T = N h
+  StateWeight weight = StateWeight::hamiltonian();
+  ControlCost cost = ControlCost::kSuppliedEnergy;
+  double mu = 0.0;           // quadratic cost weight, J / (N^2 s); only for kQuadratic, must be > 0 there
+};
+
+// Relative size of the off-diagonal part of V^T D V above which the model is rejected as not classically
+// (Rayleigh-like) damped: the modal solver would no longer be exact.
+inline constexpr double kModalDampingTolerance = 1e-8;
+
+class ModalOcp final {
+ public:
+  // Prepares the problem. Throws std::invalid_argument when the model is not classically damped (D not
+  // diagonal in the modal basis), when u_max is not positive and finite, when mu <= 0 for the quadratic
+  // cost, or when a weighted DOF is out of range.
+  ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec);
+  ModalOcp(const ModalOcp&) = delete;
+  ModalOcp& operator=(const ModalOcp&) = delete;
+
+  int n_steps() const { return spec_.n_steps; }
+  int n_inputs() const { return static_cast<int>(u_max_.size()); }
+  int n_modes() const { return static_cast<int>(omega2_.size()); }
+  int n_variables() const { return n_inputs() * n_steps(); }
+  const OcpSpec& spec() const { return spec_; }
+  const Eigen::VectorXd& u_max() const { return u_max_; }
+
+  // Modal coordinates of a physical state x = (p, q): (eta_dot, eta) stacked as [a; b].
+  Eigen::VectorXd to_modal(const Eigen::VectorXd& x) const;
+  // Physical state from modal coordinates.
+  Eigen::VectorXd from_modal(const Eigen::VectorXd& z) const;
+
+  // H(x) = 1/2 x^T Q x, evaluated in modal coordinates.
+  double energy(const Eigen::VectorXd& x) const;
+
+  // The cost J(u) of the problem for inputs u = u_max .* v (v: m x N) from physical initial state x0,
+  // and its gradient with respect to v (if grad != nullptr, resized to m x N).
+  double objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad = nullptr) const;
+
+  // The Hessian of J with respect to v times s (m x N), into hs. Costs one forward and one adjoint sweep.
+  void hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const;
+
+  // The m x m diagonal block of the Hessian belonging to step k (it depends only on N - k).
+  const Eigen::MatrixXd& hessian_block(int k) const { return diag_blocks_[static_cast<size_t>(n_steps() - k - 1)]; }
+
+  // The continuous adjoint of the paper's optimality system (eq. (OC_2)) recovered from the discrete one
+  // at the grid points, in physical coordinates: lambda_k (n_state x (N+1)) for inputs v from x0.
+  // Convention as in the paper: lambda' = -QBu - 2Wx + Q(J+R) lambda, lambda(T) = 0 for the pH cost in
+  // the paper's form, switching function s = B^T (Q x + lambda).
+  Eigen::MatrixXd adjoint_trajectory(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v) const;
+
+  // The physical W of x^T W x (n_state x n_state), for documentation, tests and the Ipopt reference.
+  Eigen::MatrixXd physical_weight() const { return W_physical_; }
+
+ private:
+  // Forward simulation from modal state (a0, b0) under w = Phi_s v, then (if grad) the adjoint sweep.
+  // constant_terms: include the -H(x0) offset of the supplied-energy cost.
+  double sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
+               bool constant_terms, Eigen::MatrixXd* grad) const;
+
+  OcpSpec spec_;
+  Eigen::VectorXd u_max_;
+  Eigen::MatrixXd V_;        // n_dof x n_modes, V^T M V = I
+  Eigen::MatrixXd VtM_;      // V^T M
+  Eigen::VectorXd omega2_;   // w_i^2
+  Eigen::VectorXd damping_;  // d_i = (V^T D V)_ii
+  Eigen::MatrixXd phi_s_;    // V^T F_u diag(u_max): n_modes x m
+  // Midpoint step per mode: z_mid = C z_k + c w_k, z_{k+1} = 2 z_mid - z_k, z = (a, b).
+  Eigen::ArrayXd c11_, c12_, c21_, c22_, cm1_, cm2_;
+  // Stage weight h (z_mid^T S z_mid): diagonal parts on a and b, low-rank parts |Pa a|^2 + |Pb b|^2.
+  Eigen::ArrayXd stage_a_, stage_b_;
+  Eigen::MatrixXd Pa_, Pb_;  // rank x n_modes (empty if none)
+  bool terminal_energy_ = false;  // + H(x_N) - H(x_0) (supplied-energy cost)
+  Eigen::ArrayXd input_scale_;    // mu h u_max_i^2
+  std::vector<Eigen::MatrixXd> diag_blocks_;  // index L-1 for L = N - k remaining steps
+  Eigen::MatrixXd W_physical_;
+};
+
+}  // namespace hil::mpc

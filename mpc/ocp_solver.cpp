@@ -1,0 +1,243 @@
+#include "mpc/ocp_solver.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <vector>
+
+namespace hil::mpc {
+
+namespace {
+
+constexpr double kLower = -1.0, kUpper = 1.0;
+// Sufficient-decrease constant of the projected searches and the backtracking factor.
+constexpr double kArmijo = 1e-4;
+constexpr double kBacktrack = 0.5;
+constexpr int kMaxBacktracks = 30;
+// A GP phase ends when a step decreases q by less than this fraction of the best GP decrease so far.
+constexpr double kGpStallFraction = 0.25;
+
+using Vec = Eigen::VectorXd;
+using Map = Eigen::Map<Vec>;
+using CMap = Eigen::Map<const Vec>;
+
+bool binding(double v, double g) { return (v <= kLower && g > 0.0) || (v >= kUpper && g < 0.0); }
+
+double projected_gradient_norm(const Vec& v, const Vec& g) {
+  double r = 0.0;
+  for (Eigen::Index i = 0; i < v.size(); ++i)
+    if (!binding(v[i], g[i])) r = std::max(r, std::abs(g[i]));
+  return r;
+}
+
+Vec project(const Vec& v) { return v.cwiseMax(kLower).cwiseMin(kUpper); }
+
+}  // namespace
+
+Eigen::MatrixXd shift_inputs(const Eigen::MatrixXd& v) {
+  Eigen::MatrixXd s(v.rows(), v.cols());
+  if (v.cols() == 0) return s;
+  s.leftCols(v.cols() - 1) = v.rightCols(v.cols() - 1);
+  s.col(v.cols() - 1) = v.col(v.cols() - 1);
+  return s;
+}
+
+OcpSolver::OcpSolver(const ModalOcp& ocp, OcpSolverOptions options) : ocp_(ocp), options_(options) {}
+
+OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start) const {
+  const auto t_start = std::chrono::steady_clock::now();
+  const int m = ocp_.n_inputs(), N = ocp_.n_steps();
+  const Eigen::Index nv = static_cast<Eigen::Index>(m) * N;
+  OcpSolution sol;
+
+  Eigen::MatrixXd Vm = (v_start.size() == 0) ? Eigen::MatrixXd::Zero(m, N) : v_start;
+  if (Vm.rows() != m || Vm.cols() != N)
+    throw std::invalid_argument("OcpSolver: warm start must be " + std::to_string(m) + " x " + std::to_string(N));
+  Vec v = project(CMap(Vm.data(), nv));
+  Eigen::MatrixXd Gm(m, N), Sm(m, N), HSm(m, N);
+  auto hess = [&](const Vec& s, Vec& hs) {
+    Sm = Eigen::Map<const Eigen::MatrixXd>(s.data(), m, N);
+    ocp_.hessian_times(Sm, &HSm);
+    hs = Map(HSm.data(), nv);
+    ++sol.hessian_products;
+  };
+
+  Vm = Eigen::Map<const Eigen::MatrixXd>(v.data(), m, N);
+  double q = ocp_.objective(x0, Vm, &Gm);
+  ++sol.hessian_products;
+  Vec g = Map(Gm.data(), nv);
+
+  const double scale = std::max({ocp_.energy(x0), std::abs(q), 1.0});
+  sol.kkt_tolerance = options_.kkt_tol_rel * scale;
+
+  Vec d(nv), Hd(nv), s(nv), Hs(nv), r(nv), z(nv), p(nv), Hp(nv), dx(nv), Hdx(nv);
+  std::vector<char> free_mask(static_cast<size_t>(nv));
+  std::vector<Eigen::LLT<Eigen::MatrixXd>> blocks(static_cast<size_t>(N));
+  std::vector<std::vector<int>> block_index(static_cast<size_t>(N));
+  double r_first = -1.0;
+
+  for (sol.iterations = 0; sol.iterations < options_.max_iterations; ++sol.iterations) {
+    const double kkt = projected_gradient_norm(v, g);
+    sol.kkt_residual = kkt;
+    if (kkt <= sol.kkt_tolerance) {
+      sol.converged = true;
+      break;
+    }
+
+    // Gradient projection phase.
+    double best_decrease = 0.0;
+    for (int gp = 0; gp < options_.max_gp_steps; ++gp) {
+      for (Eigen::Index i = 0; i < nv; ++i) d[i] = binding(v[i], g[i]) ? 0.0 : -g[i];
+      const double dd = d.squaredNorm();
+      if (dd == 0.0) break;
+      hess(d, Hd);
+      const double dHd = d.dot(Hd);
+      double alpha = dHd > 0.0 ? dd / dHd : 1.0;
+      bool accepted = false;
+      double q_new = q;
+      for (int bt = 0; bt < kMaxBacktracks; ++bt) {
+        s = project(v + alpha * d) - v;
+        const bool clipped = (s - alpha * d).cwiseAbs().maxCoeff() > 0.0;
+        if (clipped) {
+          hess(s, Hs);
+        } else {
+          Hs = alpha * Hd;
+        }
+        const double gs = g.dot(s);
+        q_new = q + gs + 0.5 * s.dot(Hs);
+        if (q_new <= q + kArmijo * gs) {
+          accepted = true;
+          break;
+        }
+        alpha *= kBacktrack;
+      }
+      if (!accepted) break;
+      int changed = 0;
+      for (Eigen::Index i = 0; i < nv; ++i) {
+        const double vn = v[i] + s[i];
+        const bool was = v[i] <= kLower || v[i] >= kUpper;
+        const bool now = vn <= kLower || vn >= kUpper;
+        changed += (was != now);
+      }
+      v += s;
+      v = project(v);
+      g += Hs;
+      const double decrease = q - q_new;
+      q = q_new;
+      best_decrease = std::max(best_decrease, decrease);
+      if (changed == 0 || decrease <= kGpStallFraction * best_decrease) break;
+    }
+
+    // CG phase on the non-binding variables.
+    int n_free = 0;
+    for (Eigen::Index i = 0; i < nv; ++i) {
+      free_mask[static_cast<size_t>(i)] = !binding(v[i], g[i]);
+      n_free += free_mask[static_cast<size_t>(i)];
+    }
+    if (n_free == 0) continue;
+    for (int k = 0; k < N; ++k) {
+      auto& idx = block_index[static_cast<size_t>(k)];
+      idx.clear();
+      for (int i = 0; i < m; ++i)
+        if (free_mask[static_cast<size_t>(k * m + i)]) idx.push_back(i);
+      if (idx.empty()) continue;
+      const Eigen::MatrixXd& Hk = ocp_.hessian_block(k);
+      const int f = static_cast<int>(idx.size());
+      Eigen::MatrixXd sub(f, f);
+      for (int a = 0; a < f; ++a)
+        for (int b = 0; b < f; ++b) sub(a, b) = Hk(idx[a], idx[b]);
+      const double ridge = 1e-12 * std::max(sub.diagonal().maxCoeff(), 1e-300);
+      sub.diagonal().array() += ridge;
+      blocks[static_cast<size_t>(k)].compute(sub);
+    }
+    auto precondition = [&](const Vec& res, Vec& out) {
+      out.setZero();
+      Eigen::VectorXd rk, zk;
+      for (int k = 0; k < N; ++k) {
+        const auto& idx = block_index[static_cast<size_t>(k)];
+        if (idx.empty()) continue;
+        const int f = static_cast<int>(idx.size());
+        rk.resize(f);
+        for (int a = 0; a < f; ++a) rk[a] = res[k * m + idx[a]];
+        zk = blocks[static_cast<size_t>(k)].solve(rk);
+        for (int a = 0; a < f; ++a) out[k * m + idx[a]] = zk[a];
+      }
+    };
+
+    for (Eigen::Index i = 0; i < nv; ++i) r[i] = free_mask[static_cast<size_t>(i)] ? -g[i] : 0.0;
+    const double gF = r.norm();
+    if (r_first < 0.0) r_first = gF;
+    const double eta = std::min(options_.cg_forcing_max, gF / std::max(r_first, 1e-300));
+    const double cg_target = std::max(eta * gF, 0.1 * sol.kkt_tolerance);
+    dx.setZero();
+    Hdx.setZero();
+    precondition(r, z);
+    p = z;
+    double rz = r.dot(z);
+    for (int it = 0; it < options_.max_cg_steps; ++it) {
+      hess(p, Hp);
+      for (Eigen::Index i = 0; i < nv; ++i)
+        if (!free_mask[static_cast<size_t>(i)]) Hp[i] = 0.0;
+      const double pHp = p.dot(Hp);
+      ++sol.cg_steps;
+      if (!(pHp > 0.0)) break;
+      const double alpha = rz / pHp;
+      dx += alpha * p;
+      // Hdx must be the full product (also on fixed rows) for the gradient update: recompute below.
+      r -= alpha * Hp;
+      if (r.norm() <= cg_target) break;
+      precondition(r, z);
+      const double rz_new = r.dot(z);
+      p = z + (rz_new / rz) * p;
+      rz = rz_new;
+    }
+    if (dx.squaredNorm() == 0.0) continue;
+
+    // Projected search along P(v + alpha dx).
+    double alpha = 1.0;
+    bool full_computed = false;
+    for (int bt = 0; bt < kMaxBacktracks; ++bt) {
+      s = project(v + alpha * dx) - v;
+      const bool clipped = (s - alpha * dx).cwiseAbs().maxCoeff() > 0.0;
+      if (clipped || !full_computed) {
+        if (!clipped) {
+          hess(dx, Hdx);
+          full_computed = true;
+          Hs = alpha * Hdx;
+        } else {
+          hess(s, Hs);
+        }
+      } else {
+        Hs = alpha * Hdx;
+      }
+      const double gs = g.dot(s);
+      const double q_new = q + gs + 0.5 * s.dot(Hs);
+      if (q_new <= q + kArmijo * gs) {
+        v = project(v + s);
+        g += Hs;
+        q = q_new;
+        break;
+      }
+      alpha *= kBacktrack;
+    }
+  }
+
+  // Final objective and gradient from a fresh sweep (removes the drift of the incremental updates).
+  Vm = Eigen::Map<const Eigen::MatrixXd>(v.data(), m, N);
+  sol.objective = ocp_.objective(x0, Vm, &Gm);
+  ++sol.hessian_products;
+  g = Map(Gm.data(), nv);
+  sol.kkt_residual = projected_gradient_norm(v, g);
+  sol.converged = sol.kkt_residual <= sol.kkt_tolerance;
+  sol.status = sol.converged ? "converged"
+                             : "not converged: KKT residual " + std::to_string(sol.kkt_residual) + " J > " +
+                                   std::to_string(sol.kkt_tolerance) + " J after " +
+                                   std::to_string(sol.iterations) + " iterations";
+  sol.v = Vm;
+  sol.u_N = ocp_.u_max().asDiagonal() * Vm;
+  sol.active_bounds = static_cast<int>((v.array().abs() >= kUpper).count());
+  sol.solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return sol;
+}
+
+}  // namespace hil::mpc

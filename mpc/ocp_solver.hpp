@@ -1,0 +1,73 @@
+#pragma once
+// The fast solver of the condensed OCP (mpc/ocp.hpp): a bound-constrained convex QP in the scaled inputs
+// v in [-1, 1]^(m N), solved by gradient projection plus preconditioned conjugate gradients on the free
+// variables (the GPCG scheme of More and Toraldo, SIAM J. Optim. 1 (1991) 93-113), matrix-free:
+//
+//   * every Hessian-vector product is one forward and one adjoint sweep of ModalOcp, O(N n_dof m);
+//   * gradient-projection steps (exact Cauchy step length along the projected gradient, then a projected
+//     backtracking search) change many active bounds at once, which the bang-bang start of the
+//     supplied-energy problem needs;
+//   * CG on the non-binding variables is preconditioned block-Jacobi: per step k the m x m diagonal
+//     Hessian block (prepared once by ModalOcp, it depends only on N - k) restricted to the free inputs of
+//     step k, Cholesky-factored per CG phase;
+//   * it stops on the KKT residual: the infinity norm of the projected gradient (gradient on free
+//     variables, the violating sign of the gradient on variables at a bound; complementarity holds by
+//     construction) below kkt_tol_rel times the energy scale max(H(x0), |J|, 1 J);
+//   * it is warm-startable: any v (clipped to the box) is a valid start; for receding horizon use
+//     shift_inputs() on the previous solution.
+//
+// Cost of a call: a few hundred Hessian products on the paper's problem from a cold start, tens from a
+// warm start. OcpSolver holds no state between calls except its workspace; it is not thread-safe.
+
+#include <string>
+
+#include <Eigen/Dense>
+
+#include "mpc/ocp.hpp"
+
+namespace hil::mpc {
+
+struct OcpSolverOptions {
+  double kkt_tol_rel = 1e-9;   // stop when |projected gradient|_inf <= kkt_tol_rel * energy scale (J)
+  int max_iterations = 500;    // outer iterations (gradient-projection phase + CG phase)
+  int max_gp_steps = 8;        // gradient-projection steps per outer iteration
+  int max_cg_steps = 250;      // CG steps per outer iteration
+  double cg_forcing_max = 0.1; // CG stops at |r| <= min(cg_forcing_max, |g_F| / |g_F,0|) |g_F|
+};
+
+struct OcpSolution {
+  Eigen::MatrixXd v;           // scaled inputs u / u_max, m x N
+  Eigen::MatrixXd u_N;         // inputs in N, m x N
+  double objective = 0.0;      // J (see ocp.hpp), J
+  double kkt_residual = 0.0;   // |projected gradient|_inf, J per unit scaled input
+  double kkt_tolerance = 0.0;  // the threshold it was compared with
+  int iterations = 0;          // outer iterations
+  int cg_steps = 0;
+  int hessian_products = 0;    // forward+adjoint sweeps, including the gradient evaluations
+  int active_bounds = 0;       // inputs at |u| = u_max at the solution
+  double solve_s = 0.0;        // wall time of solve()
+  bool converged = false;
+  std::string status;          // "converged" or why not
+};
+
+class OcpSolver final {
+ public:
+  explicit OcpSolver(const ModalOcp& ocp, OcpSolverOptions options = {});
+  OcpSolver(const OcpSolver&) = delete;
+  OcpSolver& operator=(const OcpSolver&) = delete;
+
+  // Solves from physical initial state x0, starting at v_start (m x N, clipped to the box; empty = zeros).
+  OcpSolution solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start = Eigen::MatrixXd()) const;
+
+  const ModalOcp& ocp() const { return ocp_; }
+  const OcpSolverOptions& options() const { return options_; }
+
+ private:
+  const ModalOcp& ocp_;
+  OcpSolverOptions options_;
+};
+
+// Receding-horizon warm start: drop the first step, repeat the last one.
+Eigen::MatrixXd shift_inputs(const Eigen::MatrixXd& v);
+
+}  // namespace hil::mpc

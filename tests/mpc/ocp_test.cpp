@@ -1,0 +1,130 @@
+// ModalOcp: the modal, condensed form of the OCP is the same function as the physical midpoint problem,
+// its gradient and Hessian products are exact, and OcpSolver reaches a KKT point.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "mpc/ocp.hpp"
+#include "mpc/ocp_solver.hpp"
+#include "tests/mpc/synthetic_models.hpp"
+
+namespace hil::mpc {
+namespace {
+
+using hil::model::PhModel;
+
+// The paper's form of the cost, simulated in physical coordinates with model/ph_model.hpp (independent of
+// the modal code): h sum (x_mid^T W x_mid + u^T y_mid) or h sum (x_mid^T W x_mid + mu |u|^2).
+double physical_cost(const PhModel& model, const OcpSpec& spec, const Eigen::MatrixXd& W, const Eigen::MatrixXd& u) {
+  const auto disc = hil::model::discretise_midpoint(model, spec.h_s);
+  Eigen::VectorXd x = model.x0;
+  double J = 0.0;
+  for (int k = 0; k < spec.n_steps; ++k) {
+    const Eigen::VectorXd x1 = disc.step(x, u.col(k));
+    const Eigen::VectorXd xm = 0.5 * (x + x1);
+    J += spec.h_s * xm.dot(W * xm);
+    if (spec.cost == ControlCost::kSuppliedEnergy)
+      J += spec.h_s * hil::model::supplied_power(model, xm, u.col(k));
+    else
+      J += spec.h_s * spec.mu * u.col(k).squaredNorm();
+    x = x1;
+  }
+  return J;
+}
+
+std::vector<OcpSpec> specs(const test::SyntheticFrame& f) {
+  std::vector<OcpSpec> s;
+  for (auto cost : {ControlCost::kSuppliedEnergy, ControlCost::kQuadratic})
+    for (const auto& w : {StateWeight::hamiltonian(), StateWeight::dof_subset(f.top_dofs), StateWeight::zero()}) {
+      OcpSpec spec;
+      spec.h_s = 0.01;
+      spec.n_steps = 40;
+      spec.cost = cost;
+      spec.mu = 1e-7;
+      spec.weight = w;
+      s.push_back(spec);
+    }
+  return s;
+}
+
+TEST(ModalOcp, ObjectiveEqualsThePhysicalMidpointCost) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const auto& spec : specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(ocp.n_inputs(), spec.n_steps, [&] { return U(rng); });
+    const Eigen::MatrixXd u = f.model.u_max.asDiagonal() * v;
+    const double J_phys = physical_cost(f.model, spec, ocp.physical_weight(), u);
+    const double J_modal = ocp.objective(f.model.x0, v);
+    EXPECT_NEAR(J_modal, J_phys, 1e-9 * std::max(1.0, std::abs(J_phys)) + 1e-9 * hil::model::hamiltonian(f.model, f.model.x0));
+  }
+}
+
+TEST(ModalOcp, GradientAndHessianProductsAreExact) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const auto& spec : specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    const int m = ocp.n_inputs(), N = spec.n_steps;
+    Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(m, N, [&] { return U(rng); });
+    Eigen::MatrixXd s = Eigen::MatrixXd::NullaryExpr(m, N, [&] { return U(rng); });
+    Eigen::MatrixXd g, g2, Hs;
+    const double J = ocp.objective(f.model.x0, v, &g);
+    ocp.objective(f.model.x0, v + s, &g2);
+    ocp.hessian_times(s, &Hs);
+    // Quadratic: J(v+s) = J + g.s + 1/2 s.Hs exactly, and g(v+s) - g(v) = H s.
+    const double J2 = ocp.objective(f.model.x0, v + s);
+    const double scale = std::abs(J) + std::abs(J2) + 1.0;
+    EXPECT_NEAR(J2, J + (g.array() * s.array()).sum() + 0.5 * (s.array() * Hs.array()).sum(), 1e-9 * scale);
+    EXPECT_LE((g2 - g - Hs).cwiseAbs().maxCoeff(), 1e-9 * (Hs.cwiseAbs().maxCoeff() + g.cwiseAbs().maxCoeff()));
+    // Diagonal blocks: H e_j restricted to step k.
+    for (int k : {0, N / 2, N - 1}) {
+      for (int j : {0, m - 1}) {
+        Eigen::MatrixXd e = Eigen::MatrixXd::Zero(m, N), He;
+        e(j, k) = 1.0;
+        ocp.hessian_times(e, &He);
+        EXPECT_LE((He.col(k) - ocp.hessian_block(k).col(j)).cwiseAbs().maxCoeff(),
+                  1e-9 * ocp.hessian_block(k).cwiseAbs().maxCoeff());
+      }
+    }
+  }
+}
+
+TEST(ModalOcp, RejectsNonProportionalDamping) {
+  auto f = test::make_shear_frame();
+  const int n = f.model.n_dof();
+  Eigen::MatrixXd D = f.model.D;
+  D(0, 0) *= 3.0;
+  const auto model = hil::model::make_ph_model(f.model.M, D, f.model.K, f.model.Fu);
+  PhModel m2 = model;
+  m2.u_max = f.model.u_max;
+  (void)n;
+  EXPECT_THROW(ModalOcp(m2, OcpSpec{}), std::invalid_argument);
+}
+
+TEST(OcpSolver, ReachesAKktPointAndBeatsFeasiblePerturbations) {
+  const auto f = test::make_shear_frame();
+  for (const auto& spec : specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    OcpSolver solver(ocp);
+    const auto sol = solver.solve(f.model.x0);
+    EXPECT_TRUE(sol.converged) << sol.status;
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<double> U(-0.05, 0.05);
+    for (int t = 0; t < 5; ++t) {
+      Eigen::MatrixXd v = (sol.v + Eigen::MatrixXd::NullaryExpr(sol.v.rows(), sol.v.cols(), [&] { return U(rng); }))
+                              .cwiseMax(-1.0)
+                              .cwiseMin(1.0);
+      EXPECT_GE(ocp.objective(f.model.x0, v), sol.objective - 1e-9 * std::abs(sol.objective));
+    }
+    // Warm start from the solution: converged immediately.
+    const auto again = solver.solve(f.model.x0, sol.v);
+    EXPECT_TRUE(again.converged);
+    EXPECT_LE(again.iterations, 1);
+  }
+}
+
+}  // namespace
+}  // namespace hil::mpc

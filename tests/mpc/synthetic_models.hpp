@@ -1,0 +1,67 @@
+#pragma once
+// Small synthetic structures for the OCP tests: a Rayleigh-damped shear frame (a chain of storeys with two
+// lateral DOFs each, coupled by springs) with actuators between neighbouring storeys, initially deflected by
+// a static lateral load. They have the paper's structure (pH form, Rayleigh damping, box constraints) at a
+// size where Ipopt and dense checks are quick.
+
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "model/ph_model.hpp"
+
+namespace hil::mpc::test {
+
+struct SyntheticFrame {
+  hil::model::PhModel model;
+  std::vector<int> top_dofs;  // the DOFs of the upmost storey
+};
+
+// storeys levels, 2 DOFs (x, y) each; storey masses m_kg, storey stiffness k_N_per_m (x) and 1.3 k (y), a
+// weak x-y coupling; an actuator per storey and direction between level i-1 and i; x0 = K^-1 f, f lateral.
+inline SyntheticFrame make_shear_frame(int storeys = 6, double u_max_N = 1e5, double load_N = 1e5) {
+  const int n = 2 * storeys;
+  const double m_kg = 2000.0, k = 4e7;
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n, n), K = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < storeys; ++i)
+    for (int c = 0; c < 2; ++c) M(2 * i + c, 2 * i + c) = m_kg * (1.0 + 0.1 * i);
+  // consistent-like coupling in the mass so that M is not diagonal
+  for (int i = 0; i + 1 < storeys; ++i)
+    for (int c = 0; c < 2; ++c) {
+      M(2 * i + c, 2 * (i + 1) + c) = M(2 * (i + 1) + c, 2 * i + c) = 0.05 * m_kg;
+    }
+  Eigen::MatrixXd Fu = Eigen::MatrixXd::Zero(n, 2 * storeys);
+  for (int i = 0; i < storeys; ++i)
+    for (int c = 0; c < 2; ++c) {
+      const double kc = (c == 0 ? 1.0 : 1.3) * k * (1.0 - 0.05 * i);
+      const int a = 2 * i + c;
+      K(a, a) += kc;
+      if (i > 0) {
+        const int b = 2 * (i - 1) + c;
+        K(b, b) += kc;
+        K(a, b) -= kc;
+        K(b, a) -= kc;
+        Fu(b, 2 * i + c) = -1.0;
+      }
+      Fu(a, 2 * i + c) = 1.0;
+    }
+  for (int i = 0; i < storeys; ++i) {  // x-y coupling, positive semidefinite: c (e_x - e_y)(e_x - e_y)^T
+    const double c = 0.1 * k;
+    K(2 * i, 2 * i) += c;
+    K(2 * i + 1, 2 * i + 1) += c;
+    K(2 * i, 2 * i + 1) -= c;
+    K(2 * i + 1, 2 * i) -= c;
+  }
+  const Eigen::MatrixXd D = 0.05 * M + 0.005 * K;
+  SyntheticFrame f{hil::model::make_ph_model(M, D, K, Fu), {}};
+  f.model.name = "synthetic shear frame";
+  f.model.u_max = Eigen::VectorXd::Constant(Fu.cols(), u_max_N);
+  Eigen::VectorXd load = Eigen::VectorXd::Zero(n);
+  for (int i = 0; i < storeys; ++i) load[2 * i] = load_N * (i + 1) / storeys;
+  f.model.x0 = Eigen::VectorXd::Zero(2 * n);
+  f.model.x0.tail(n) = K.ldlt().solve(load);
+  f.top_dofs = {n - 2, n - 1};
+  return f;
+}
+
+}  // namespace hil::mpc::test
