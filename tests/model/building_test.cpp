@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <iostream>
 #include <random>
 
@@ -351,6 +352,37 @@ TEST(BuildingParser, GivenStateInitialCondition) {
   bad.initial.q_m.resize(5);
   bad.initial.qdot_m_s.resize(5);
   EXPECT_THROW(assemble_model(bad), BuildingError);
+}
+
+TEST(BuildingParser, EveryShippedBuildingAssembles) {
+  const std::filesystem::path dir = std::filesystem::path(hil::test::paper_building()).parent_path();
+  int count = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().extension() != ".toml") continue;
+    SCOPED_TRACE(entry.path().string());
+    const PhModel m = load_model(entry.path().string());
+    EXPECT_GT(m.n_dof(), 0);
+    EXPECT_EQ(static_cast<int>(m.actuators.size()), m.n_inputs());
+    EXPECT_EQ(static_cast<int>(m.sensors.size()), m.n_sensors());
+    ++count;
+  }
+  EXPECT_GE(count, 2);
+}
+
+TEST(BuildingParser, ExamplePortalFromTheReadme) {
+  const std::filesystem::path dir = std::filesystem::path(hil::test::paper_building()).parent_path();
+  const PhModel m = load_model((dir / "example-portal.toml").string());
+  EXPECT_EQ(m.n_dof(), 12);  // nodes 3 and 4, six components each
+  EXPECT_EQ(m.n_sensors(), 5);
+  // Velocity sensor: C x = (M^-1 p)_ux(node 4).
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(24);
+  const int k = dof_index(m, 3, 0);
+  Eigen::VectorXd v = Eigen::VectorXd::Zero(12);
+  v(k) = 0.5;
+  x.head(12) = m.M * v;
+  EXPECT_NEAR((m.C * x)(3), 0.5, 1e-12);
+  // The +x load at the top stretches the brace 1 -> 4 (it runs up and to +x): its stroke F_u^T q0 is positive.
+  EXPECT_GT((m.C * m.x0)(0), 0.0);
 }
 
 TEST(BuildingParser, MissingFileSaysSo) {
