@@ -30,3 +30,6 @@ if(HIL_FUZZ AND HIL_CLANGXX)
             sh ${CMAKE_BINARY_DIR}/fuzz/can_codec ${_fuzzer} ${HIL_FUZZ_SECONDS} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
   set_tests_properties(can_codec_fuzz_test PROPERTIES TIMEOUT 300 LABELS fuzz)
 endif()
+
+hil_add_test(cylinder_node_test SOURCES cylinder_node_test.cpp DEPS hil_cylinder)
+hil_add_test(gateway_test SOURCES gateway_test.cpp DEPS hil_gateway hil_cylinder)

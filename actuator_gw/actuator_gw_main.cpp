@@ -1,0 +1,228 @@
+// actuator_gw: mpc/command -> CAN RPDOs and SYNC; CAN TPDOs -> actuators/state; faults -> system/health.
+//
+//   actuator_gw --config deploy/buildings/paper-6storey.toml [--cylinders can|ideal] [--lockstep]
+//
+// --cylinders can (default): the cylinders of the configuration on their CAN interfaces, through the
+//   gateway logic of actuator_gw/gateway.hpp (NMT start-up, RPDO1 + SYNC every control period or, with
+//   --lockstep, one SYNC per command sample; TPDO1 -> ActuatorState; heartbeat consumer; command
+//   watchdog; link supervision; bus load per interface as HealthEvent code 800 once per second).
+// --cylinders ideal: no CAN at all; every valid command is echoed as the state the cylinders reach
+//   (clamped to force_max_N), stale commands hold the last force. The same topics, so swapping simulated,
+//   ideal and real cylinders is configuration only.
+// Publishes ActuatorState on actuators/state and HealthEvent (source "actuator_gw") on system/health.
+// Runs until SIGINT/SIGTERM (or --duration-s); with --json prints one JSON line of counters at the end.
+#include <signal.h>
+#include <time.h>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <optional>
+
+#include "actuator_gw/can_config.hpp"
+#include "actuator_gw/gateway.hpp"
+#include "actuator_gw/health_codes.hpp"
+#include "actuator_gw/socketcan_transport.hpp"
+#include "idl/dds.hpp"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+int64_t monotonic_ns() {
+  struct timespec ts;
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+constexpr int64_t kMaxWaitNs = 1'000'000;  // wake at least every 1 ms to take commands
+
+struct Publisher {
+  hil::dds::Writer<hil::msg::ActuatorState>& state;
+  hil::dds::Writer<hil::msg::HealthEvent>& health;
+  uint64_t health_count = 0;
+  uint64_t state_count = 0;
+
+  void event(const hil::can::HealthReport& r) {
+    switch (r.severity) {
+      case hil::can::HealthSeverity::kInfo: spdlog::info("[{}] {}", r.code, r.text); break;
+      case hil::can::HealthSeverity::kWarning: spdlog::warn("[{}] {}", r.code, r.text); break;
+      default: spdlog::error("[{}] {}", r.code, r.text); break;
+    }
+    hil::msg::HealthEvent e;
+    e.stamp_ns(static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()));
+    e.source("actuator_gw");
+    e.severity(static_cast<hil::msg::Severity>(r.severity));
+    e.code(r.code);
+    e.text(r.text);
+    health.write(e);
+    ++health_count;
+  }
+  void publish(const hil::can::StateSample& s) {
+    hil::msg::ActuatorState m;
+    m.stamp_ns(s.stamp_ns);
+    m.seq(s.seq);
+    m.force_N(s.force_N);
+    m.stroke_m(s.stroke_m);
+    m.status(s.status);
+    state.write(m);
+    ++state_count;
+  }
+};
+
+hil::can::CommandSample to_sample(const hil::msg::ActuatorCommand& c) {
+  hil::can::CommandSample s;
+  s.stamp_ns = c.stamp_ns();
+  s.seq = c.seq();
+  s.force_N = c.force_N();
+  s.valid_until_ns = c.valid_until_ns();
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"actuator_gw: SocketCAN gateway between mpc/command and the cylinders (see README, actuator_gw)"};
+  std::string config_path;
+  std::string cylinders = "can";
+  std::optional<double> period_s;
+  double heartbeat_timeout_s = 0.0;
+  double duration_s = 0.0;
+  bool lockstep = false;
+  bool json = false;
+  hil::can::GatewayOptions options;
+  app.add_option("--config", config_path, "building file or cylinder file")->required();
+  app.add_option("--cylinders", cylinders, "can: cylinders on CAN; ideal: no CAN, commands are the forces")
+      ->check(CLI::IsMember({"can", "ideal"}));
+  app.add_option("--period-s", period_s, "control period (default: the file's, else 0.01 s)");
+  app.add_flag("--lockstep", lockstep, "one SYNC per command sample instead of a periodic SYNC");
+  app.add_option("--lockstep-timeout-s", options.lockstep_timeout_s, "lockstep: HOLD when no command for this long");
+  app.add_option("--heartbeat-timeout-s", heartbeat_timeout_s, "heartbeat consumer timeout (default 3.5 periods)");
+  app.add_option("--tpdo-missing-periods", options.tpdo_missing_periods, "periods without TPDO before an event");
+  app.add_option("--bus-load-window-s", options.bus_load_window_s, "bus load averaging window");
+  app.add_option("--duration-s", duration_s, "exit after this many seconds (0: run until a signal)");
+  app.add_flag("--json", json, "print counters as one JSON line at exit");
+  CLI11_PARSE(app, argc, argv);
+
+  ::signal(SIGINT, on_signal);
+  ::signal(SIGTERM, on_signal);
+  try {
+    const hil::can::CanConfig config = hil::can::load_can_config(config_path);
+    options.control_period_s =
+        period_s.value_or(config.control_period_s.value_or(hil::can::CanConfig::kDefaultControlPeriod_s));
+    options.heartbeat_timeout_s = heartbeat_timeout_s > 0.0
+                                      ? heartbeat_timeout_s
+                                      : hil::can::GatewayOptions::kDefaultHeartbeatTimeoutFactor * config.heartbeat_period_s;
+    options.sync_on_command = lockstep;
+    const int64_t period_ns = static_cast<int64_t>(std::llround(options.control_period_s * 1e9));
+
+    hil::dds::Participant participant("actuator_gw");
+    hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
+    hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
+    hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
+    Publisher out{state_writer, health_writer};
+
+    const int64_t t0 = monotonic_ns();
+    const int64_t t_end = duration_s > 0.0 ? t0 + static_cast<int64_t>(duration_s * 1e9) : 0;
+    uint64_t commands_taken = 0, frames_sent = 0, frames_dropped = 0, frames_received = 0;
+
+    if (cylinders == "ideal") {
+      // Ideal actuators: the force is the (clamped) command; a stale command holds the last force.
+      std::vector<double> limit, force(config.cylinders.size(), 0.0);
+      for (const auto& c : config.cylinders) limit.push_back(std::floor(c.dynamics.force_max_N));
+      out.event({hil::can::HealthSeverity::kInfo, hil::can::health::kStarted,
+                 "actuator_gw started with ideal cylinders (" + std::to_string(limit.size()) + ")"});
+      while (!g_stop && (t_end == 0 || monotonic_ns() < t_end)) {
+        hil::msg::ActuatorCommand cmd;
+        if (!commands.take(cmd, std::chrono::milliseconds(10))) continue;
+        ++commands_taken;
+        if (cmd.force_N().size() != force.size() ||
+            !std::all_of(cmd.force_N().begin(), cmd.force_N().end(), [](double f) { return std::isfinite(f); })) {
+          out.event({hil::can::HealthSeverity::kError, hil::can::health::kCommandRejected,
+                     "mpc/command seq " + std::to_string(cmd.seq()) + " rejected (length or non-finite force)"});
+          continue;
+        }
+        for (std::size_t i = 0; i < force.size(); ++i) force[i] = std::clamp(cmd.force_N()[i], -limit[i], limit[i]);
+        hil::can::StateSample s;
+        s.stamp_ns = cmd.stamp_ns();
+        s.seq = cmd.seq();
+        s.force_N = force;
+        s.stroke_m.assign(force.size(), 0.0);
+        s.status.assign(force.size(), static_cast<uint8_t>(hil::can::DeviceState::kActive));
+        out.publish(s);
+      }
+    } else {
+      hil::can::Gateway gw(config, options);
+      hil::can::SocketCanTransport bus(gw.interfaces());
+      auto send = [&](const std::vector<hil::can::OutgoingFrame>& frames, int64_t now) {
+        for (const auto& o : frames) {
+          hil::can::TransportError err;
+          if (bus.send(o.interface_index, o.frame, &err)) {
+            ++frames_sent;
+          } else {
+            ++frames_dropped;
+            gw.on_transport_error(err, now);
+          }
+        }
+      };
+      auto flush = [&]() {
+        for (const auto& h : gw.take_health()) out.event(h);
+        if (auto s = gw.take_state()) out.publish(*s);
+      };
+      send(gw.start(monotonic_ns()), monotonic_ns());
+      flush();
+      int64_t next_tick = monotonic_ns() + period_ns;
+      std::vector<hil::can::TransportError> errors;
+      while (!g_stop) {
+        int64_t now = monotonic_ns();
+        if (t_end > 0 && now >= t_end) break;
+        errors.clear();
+        const int64_t wait = std::clamp<int64_t>(next_tick - now, 0, kMaxWaitNs);
+        for (const auto& rf : bus.receive(wait, &errors)) {
+          ++frames_received;
+          send(gw.on_frame(rf, monotonic_ns()), monotonic_ns());
+        }
+        for (const auto& e : errors) gw.on_transport_error(e, monotonic_ns());
+        hil::msg::ActuatorCommand cmd;
+        while (commands.take(cmd)) {
+          ++commands_taken;
+          send(gw.on_command(to_sample(cmd), monotonic_ns()), monotonic_ns());
+        }
+        now = monotonic_ns();
+        if (now >= next_tick) {
+          bus.maintain();
+          for (std::size_t i = 0; i < bus.size(); ++i) send(gw.on_link(i, bus.link_up(i), now), now);
+          send(gw.tick(now), now);
+          next_tick += period_ns;
+          if (next_tick < now) next_tick = now + period_ns;  // overrun: skip, do not burst
+        }
+        flush();
+      }
+      for (std::size_t i = 0; i < bus.size(); ++i)
+        spdlog::info("bus_load {} {:.2f} %", bus.interface_name(i), gw.bus_load_percent(i));
+      if (json) {
+        std::printf("{\"commands\": %llu, \"frames_sent\": %llu, \"frames_dropped\": %llu, \"frames_received\": %llu, "
+                    "\"frames_rejected\": %llu, \"syncs\": %llu, \"states\": %llu, \"health_events\": %llu, "
+                    "\"bus_load_percent\": %.3f}\n",
+                    static_cast<unsigned long long>(commands_taken), static_cast<unsigned long long>(frames_sent),
+                    static_cast<unsigned long long>(frames_dropped), static_cast<unsigned long long>(frames_received),
+                    static_cast<unsigned long long>(gw.rejected_frames()),
+                    static_cast<unsigned long long>(gw.sync_count()), static_cast<unsigned long long>(out.state_count),
+                    static_cast<unsigned long long>(out.health_count), gw.bus_load_percent(0));
+        std::fflush(stdout);
+      }
+    }
+    health_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
+    state_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
+    return 0;
+  } catch (const std::exception& e) {
+    spdlog::error("actuator_gw: {}", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,215 @@
+// cylinder_sim: the configured hydraulic cylinders as CANopen nodes on SocketCAN interfaces.
+//
+//   cylinder_sim --config deploy/buildings/paper-6storey.toml [--interface vcan0] [--no-dds]
+//
+// Every cylinder of the configuration (a building file or a cylinder file, actuator_gw/can_config.hpp) on
+// the selected interfaces becomes a CylinderNode (actuator_gw/cylinder_node.hpp): boot-up heartbeat,
+// NMT, RPDO1 in, TPDO1 out on every SYNC (one control period of force dynamics per SYNC, so it runs in
+// lockstep with whoever sends SYNC), heartbeat, EMCY.
+// Faults arrive as FaultCommand on system/fault:
+//   target  "cylinder_sim" (all cylinders) or a cylinder name (e.g. "A03") or "cylinder_sim/A03"
+//   kind    "stuck" | "pressure_loss" | "silent" | "clear" (clears every fault of the target)
+//   duration_s > 0 clears the fault again after that many seconds (wall clock); 0 keeps it.
+// Health events (source "cylinder_sim") on system/health say what was injected or rejected.
+// Runs until SIGINT/SIGTERM (or --duration-s). Stroke is not simulated: TPDO1 reports --stroke-m (default 0).
+#include <signal.h>
+#include <time.h>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <cmath>
+#include <map>
+#include <memory>
+#include <optional>
+
+#include "actuator_gw/can_config.hpp"
+#include "actuator_gw/cylinder_node.hpp"
+#include "actuator_gw/health_codes.hpp"
+#include "actuator_gw/socketcan_transport.hpp"
+#include "idl/dds.hpp"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+
+double monotonic_s() {
+  struct timespec ts;
+  ::clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+struct SimNode {
+  std::unique_ptr<hil::can::CylinderNode> node;
+  std::size_t interface_index = 0;
+  std::map<hil::can::CylinderFault, double> clear_at_s;  // pending automatic clears
+};
+
+constexpr int64_t kPollNs = 1'000'000;  // 1 ms: heartbeat resolution and fault-command latency
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cylinder_sim: simulated hydraulic cylinders as CANopen nodes (see README, actuator_gw)"};
+  std::string config_path;
+  std::vector<std::string> only_interfaces;
+  std::optional<double> period_s, tau_s, rate_limit;
+  double stroke_m = 0.0;
+  double duration_s = 0.0;
+  bool no_dds = false;
+  uint32_t rpdo_timeout_syncs = hil::can::CylinderNodeConfig::kDefaultRpdoTimeoutSyncs;
+  app.add_option("--config", config_path, "building file or cylinder file")->required();
+  app.add_option("--interface", only_interfaces, "simulate only the cylinders on these interfaces");
+  app.add_option("--period-s", period_s, "control period advanced per SYNC (default: the file's, else 0.01)");
+  app.add_option("--time-constant-s", tau_s, "force time constant of every cylinder (default 0.005)");
+  app.add_option("--rate-limit-N-per-s", rate_limit, "force rate limit of every cylinder (default 2e7)");
+  app.add_option("--stroke-m", stroke_m, "stroke reported in TPDO1 (stroke is not simulated)");
+  app.add_option("--rpdo-timeout-syncs", rpdo_timeout_syncs, "node-side watchdog, SYNCs without RPDO (0: off)");
+  app.add_option("--duration-s", duration_s, "exit after this many seconds (0: run until a signal)");
+  app.add_flag("--no-dds", no_dds, "no DDS (no fault commands, no health events)");
+  CLI11_PARSE(app, argc, argv);
+
+  ::signal(SIGINT, on_signal);
+  ::signal(SIGTERM, on_signal);
+  try {
+    const hil::can::CanConfig config = hil::can::load_can_config(config_path);
+    std::vector<std::string> interfaces;
+    for (const auto& i : config.interfaces())
+      if (only_interfaces.empty() || std::find(only_interfaces.begin(), only_interfaces.end(), i) != only_interfaces.end())
+        interfaces.push_back(i);
+    if (interfaces.empty()) throw std::runtime_error("no configured cylinder sits on the interfaces given by --interface");
+    hil::can::SocketCanTransport bus(interfaces);
+
+    std::vector<SimNode> nodes;
+    const double now0 = monotonic_s();
+    for (const auto& spec : config.cylinders) {
+      const auto index = bus.index_of(spec.interface);
+      if (!index) continue;
+      hil::can::CylinderNodeConfig nc;
+      nc.name = spec.name;
+      nc.node_id = static_cast<uint8_t>(spec.node_id);
+      nc.dynamics = spec.dynamics;
+      if (tau_s) nc.dynamics.time_constant_s = *tau_s;
+      if (rate_limit) nc.dynamics.rate_limit_N_per_s = *rate_limit;
+      nc.control_period_s = period_s.value_or(config.control_period_s.value_or(hil::can::CanConfig::kDefaultControlPeriod_s));
+      nc.heartbeat_period_s = config.heartbeat_period_s;
+      nc.rpdo_timeout_syncs = rpdo_timeout_syncs;
+      SimNode n;
+      n.node = std::make_unique<hil::can::CylinderNode>(nc);
+      n.node->set_stroke_m(stroke_m);
+      n.interface_index = *index;
+      nodes.push_back(std::move(n));
+    }
+
+    std::unique_ptr<hil::dds::Participant> participant;
+    std::unique_ptr<hil::dds::Reader<hil::msg::FaultCommand>> faults;
+    std::unique_ptr<hil::dds::Writer<hil::msg::HealthEvent>> health;
+    if (!no_dds) {
+      participant = std::make_unique<hil::dds::Participant>("cylinder_sim");
+      faults = std::make_unique<hil::dds::Reader<hil::msg::FaultCommand>>(*participant, hil::dds::topics::kFault);
+      health = std::make_unique<hil::dds::Writer<hil::msg::HealthEvent>>(*participant, hil::dds::topics::kHealth);
+    }
+    auto publish = [&](hil::can::HealthSeverity sev, uint32_t code, const std::string& text) {
+      if (sev == hil::can::HealthSeverity::kInfo) spdlog::info("{}", text); else spdlog::warn("{}", text);
+      if (!health) return;
+      hil::msg::HealthEvent e;
+      e.stamp_ns(static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()));
+      e.source("cylinder_sim");
+      e.severity(static_cast<hil::msg::Severity>(sev));
+      e.code(code);
+      e.text(text);
+      health->write(e);
+    };
+    auto send_all = [&](std::size_t iface, const std::vector<hil::can::CanFrame>& frames) {
+      for (const auto& f : frames) {
+        hil::can::TransportError err;
+        if (!bus.send(iface, f, &err)) spdlog::warn("{}", err.text);
+      }
+    };
+
+    for (auto& n : nodes) send_all(n.interface_index, n.node->power_on(now0));
+    publish(hil::can::HealthSeverity::kInfo, hil::can::health::kStarted,
+            "cylinder_sim started: " + std::to_string(nodes.size()) + " cylinders on " + std::to_string(bus.size()) +
+                " interface(s)");
+
+    auto apply_fault = [&](const hil::msg::FaultCommand& cmd) {
+      static const std::map<std::string, hil::can::CylinderFault> kinds = {
+          {"stuck", hil::can::CylinderFault::kStuck},
+          {"pressure_loss", hil::can::CylinderFault::kPressureLoss},
+          {"silent", hil::can::CylinderFault::kSilent}};
+      std::string target = cmd.target();
+      const std::string prefix = "cylinder_sim/";
+      if (target.rfind(prefix, 0) == 0) target = target.substr(prefix.size());
+      std::vector<SimNode*> hit;
+      for (auto& n : nodes)
+        if (target == "cylinder_sim" || target == n.node->config().name) hit.push_back(&n);
+      const bool ours = target == "cylinder_sim" || cmd.target().rfind(prefix, 0) == 0;
+      if (hit.empty()) {
+        if (ours)
+          publish(hil::can::HealthSeverity::kWarning, hil::can::health::kFaultCommandRejected,
+                  "fault command for unknown cylinder '" + cmd.target() + "' ignored");
+        return;  // a fault for another process
+      }
+      const bool clear = cmd.kind() == "clear";
+      const auto kind = kinds.find(cmd.kind());
+      if (!clear && kind == kinds.end()) {
+        publish(hil::can::HealthSeverity::kWarning, hil::can::health::kFaultCommandRejected,
+                "fault kind '" + cmd.kind() + "' unknown (stuck, pressure_loss, silent, clear); ignored");
+        return;
+      }
+      for (SimNode* n : hit) {
+        if (clear) {
+          for (const auto& [name, k] : kinds) send_all(n->interface_index, n->node->set_fault(k, false));
+          n->clear_at_s.clear();
+        } else {
+          send_all(n->interface_index, n->node->set_fault(kind->second, true));
+          if (cmd.duration_s() > 0.0) n->clear_at_s[kind->second] = monotonic_s() + cmd.duration_s();
+        }
+        publish(clear ? hil::can::HealthSeverity::kInfo : hil::can::HealthSeverity::kWarning,
+                clear ? hil::can::health::kFaultCleared : hil::can::health::kFaultInjected,
+                n->node->config().name + ": fault " + cmd.kind() +
+                    (cmd.duration_s() > 0.0 ? " for " + std::to_string(cmd.duration_s()) + " s" : ""));
+      }
+    };
+
+    const double t_end = duration_s > 0.0 ? monotonic_s() + duration_s : 0.0;
+    std::vector<hil::can::TransportError> errors;
+    while (!g_stop) {
+      const double now = monotonic_s();
+      if (t_end > 0.0 && now >= t_end) break;
+      errors.clear();
+      for (const auto& rf : bus.receive(kPollNs, &errors)) {
+        for (auto& n : nodes)
+          if (n.interface_index == rf.interface_index) send_all(n.interface_index, n.node->receive(rf.frame));
+      }
+      for (const auto& e : errors) spdlog::warn("{}", e.text);
+      if (!errors.empty()) bus.maintain();
+      const double t = monotonic_s();
+      for (auto& n : nodes) {
+        send_all(n.interface_index, n.node->poll(t));
+        for (auto it = n.clear_at_s.begin(); it != n.clear_at_s.end();) {
+          if (t >= it->second) {
+            send_all(n.interface_index, n.node->set_fault(it->first, false));
+            publish(hil::can::HealthSeverity::kInfo, hil::can::health::kFaultCleared,
+                    n.node->config().name + ": fault duration over, cleared");
+            it = n.clear_at_s.erase(it);
+          } else {
+            ++it;
+          }
+        }
+      }
+      if (faults) {
+        hil::msg::FaultCommand cmd;
+        while (faults->take(cmd)) apply_fault(cmd);
+      }
+    }
+    if (health) health->wait_for_acknowledgments(std::chrono::milliseconds(500));
+    spdlog::info("cylinder_sim: stopped");
+    return 0;
+  } catch (const std::exception& e) {
+    spdlog::error("cylinder_sim: {}", e.what());
+    return 1;
+  }
+}

@@ -1,0 +1,440 @@
+#include "actuator_gw/gateway.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+namespace hil::can {
+namespace {
+
+constexpr double kNsPerS = 1e9;
+// A measured force may overshoot the limit a little on a real cylinder; beyond this factor it is rejected.
+constexpr double kMeasuredForceTolerance = 1.1;
+
+int64_t to_ns(double s) { return static_cast<int64_t>(std::llround(s * kNsPerS)); }
+
+std::string fmt_percent(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", v);
+  return buf;
+}
+
+bool is_fault(uint8_t state) {
+  return state == static_cast<uint8_t>(DeviceState::kFaultHold) ||
+         state == static_cast<uint8_t>(DeviceState::kFaultDisabled);
+}
+
+}  // namespace
+
+Gateway::Gateway(CanConfig config, GatewayOptions options) : config_(std::move(config)), options_(options) {
+  if (const std::string e = config_.validate(); !e.empty()) throw std::invalid_argument(e);
+  if (!(options_.control_period_s > 0.0)) throw std::invalid_argument("gateway: control_period_s must be > 0");
+  interfaces_ = config_.interfaces();
+  for (const auto& name : interfaces_) {
+    Iface i;
+    i.name = name;
+    ifaces_.push_back(i);
+  }
+  for (const auto& spec : config_.cylinders) {
+    Cylinder c;
+    c.spec = spec;
+    c.interface_index =
+        static_cast<std::size_t>(std::find(interfaces_.begin(), interfaces_.end(), spec.interface) - interfaces_.begin());
+    c.force_limit_N = static_cast<int32_t>(std::floor(spec.dynamics.force_max_N));
+    cylinders_.push_back(c);
+  }
+}
+
+void Gateway::report(HealthSeverity severity, uint32_t code, const std::string& subject, const std::string& text,
+                     int64_t now_ns) {
+  std::string t = text;
+  for (auto& r : repeats_) {
+    if (r.code != code || r.subject != subject) continue;
+    if (now_ns - r.last_ns < to_ns(options_.health_repeat_s)) {
+      ++r.suppressed;
+      return;
+    }
+    if (r.suppressed > 0) t += " (" + std::to_string(r.suppressed) + " similar events suppressed)";
+    r.last_ns = now_ns;
+    r.suppressed = 0;
+    health_.push_back({severity, code, t});
+    return;
+  }
+  repeats_.push_back({code, subject, now_ns, 0});
+  health_.push_back({severity, code, t});
+}
+
+std::optional<std::size_t> Gateway::cylinder_of(std::size_t iface, uint8_t node) const {
+  for (std::size_t i = 0; i < cylinders_.size(); ++i)
+    if (cylinders_[i].interface_index == iface && cylinders_[i].spec.node_id == node) return i;
+  return std::nullopt;
+}
+
+std::vector<OutgoingFrame> Gateway::nmt_start(std::size_t iface) {
+  std::vector<OutgoingFrame> out;
+  for (const auto& c : cylinders_) {
+    if (c.interface_index != iface) continue;
+    const CanFrame f = encode(NmtCommand{NmtCommandSpecifier::kStart, static_cast<uint8_t>(c.spec.node_id)});
+    count_bits(iface, f);
+    out.push_back({iface, f});
+  }
+  return out;
+}
+
+std::vector<OutgoingFrame> Gateway::start(int64_t now_ns) {
+  started_ = true;
+  start_ns_ = now_ns;
+  for (auto& i : ifaces_) i.window_start_ns = now_ns;
+  std::vector<OutgoingFrame> out;
+  for (std::size_t i = 0; i < ifaces_.size(); ++i) {
+    auto f = nmt_start(i);
+    out.insert(out.end(), f.begin(), f.end());
+  }
+  health_.push_back({HealthSeverity::kInfo, health::kStarted,
+                     "actuator_gw started: " + std::to_string(cylinders_.size()) + " cylinders on " +
+                         std::to_string(ifaces_.size()) + " interface(s); NMT start sent"});
+  return out;
+}
+
+std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int64_t now_ns) {
+  const std::string subject = "command";
+  if (sample.force_N.size() != cylinders_.size()) {
+    report(HealthSeverity::kError, health::kCommandRejected, subject + "/length",
+           "mpc/command seq " + std::to_string(sample.seq) + " rejected: " + std::to_string(sample.force_N.size()) +
+               " forces for " + std::to_string(cylinders_.size()) + " cylinders",
+           now_ns);
+    return {};
+  }
+  for (std::size_t i = 0; i < sample.force_N.size(); ++i) {
+    if (!std::isfinite(sample.force_N[i])) {
+      report(HealthSeverity::kError, health::kCommandRejected, subject + "/finite",
+             "mpc/command seq " + std::to_string(sample.seq) + " rejected: force of " + cylinders_[i].spec.name +
+                 " is not finite",
+             now_ns);
+      return {};
+    }
+  }
+  if (sample.valid_until_ns < sample.stamp_ns) {
+    report(HealthSeverity::kError, health::kCommandRejected, subject + "/valid_until",
+           "mpc/command seq " + std::to_string(sample.seq) + " rejected: valid_until_ns " +
+               std::to_string(sample.valid_until_ns) + " before stamp_ns " + std::to_string(sample.stamp_ns),
+           now_ns);
+    return {};
+  }
+  command_ = sample;
+  std::string clamped;
+  for (std::size_t i = 0; i < cylinders_.size(); ++i) {
+    const double limit = cylinders_[i].force_limit_N;
+    double& f = command_.force_N[i];
+    if (f > limit || f < -limit) {
+      if (!clamped.empty()) clamped += ", ";
+      clamped += cylinders_[i].spec.name + " " + std::to_string(f) + " N";
+      f = std::clamp(f, -limit, limit);
+    }
+  }
+  if (!clamped.empty())
+    report(HealthSeverity::kWarning, health::kCommandClamped, subject,
+           "mpc/command seq " + std::to_string(sample.seq) + ": clamped to force_max_N: " + clamped, now_ns);
+  have_command_ = true;
+  command_received_ns_ = now_ns;
+  ++command_counter_;
+  for (auto& i : ifaces_)
+    if (i.up && i.fresh_command_required && now_ns >= i.recovered_ns) i.fresh_command_required = false;
+  if (options_.sync_on_command) {
+    evaluate_command(now_ns);
+    return period_frames(now_ns);
+  }
+  return {};
+}
+
+bool Gateway::evaluate_command(int64_t now_ns) {
+  bool valid = false;
+  if (have_command_) {
+    const int64_t elapsed_ns = std::max<int64_t>(0, now_ns - command_received_ns_);
+    if (options_.sync_on_command) {
+      valid = elapsed_ns <= to_ns(options_.lockstep_timeout_s);
+    } else {
+      const uint64_t sim_now = command_.stamp_ns + static_cast<uint64_t>(elapsed_ns);
+      valid = sim_now <= command_.valid_until_ns;
+    }
+  }
+  if (!valid && (command_valid_ || !stale_reported_)) {
+    const std::string why = have_command_ ? "mpc/command seq " + std::to_string(command_.seq) +
+                                                " went stale (past valid_until_ns " +
+                                                std::to_string(command_.valid_until_ns) + ")"
+                                          : "no mpc/command received yet";
+    if (started_ && (have_command_ || now_ns - start_ns_ > to_ns(options_.control_period_s)))
+      health_.push_back({HealthSeverity::kError, health::kCommandStale, why + "; every cylinder to HOLD"});
+    stale_reported_ = true;
+  }
+  if (valid && !command_valid_) {
+    health_.push_back({HealthSeverity::kInfo, health::kCommandResumed,
+                       "mpc/command seq " + std::to_string(command_.seq) + " valid; cylinders enabled"});
+    stale_reported_ = false;
+  }
+  command_valid_ = valid;
+  return valid;
+}
+
+void Gateway::publish_pending_state() {
+  if (!state_pending_) return;
+  for (std::size_t i = 0; i < cylinders_.size(); ++i) {
+    const Cylinder& c = cylinders_[i];
+    pending_.force_N[i] = c.force_N;
+    pending_.stroke_m[i] = c.stroke_m;
+    uint8_t s = c.device_state;
+    if (!c.answered) s |= kStatusNoFeedback;
+    if (c.heartbeat_lost) s |= kStatusNodeLost;
+    pending_.status[i] = s;
+  }
+  pending_.complete = std::all_of(cylinders_.begin(), cylinders_.end(), [](const Cylinder& c) { return c.answered; });
+  ready_ = pending_;
+  state_pending_ = false;
+}
+
+std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
+  publish_pending_state();
+  std::vector<OutgoingFrame> out;
+  const bool valid = command_valid_;
+  for (auto& c : cylinders_) {
+    Iface& iface = ifaces_[c.interface_index];
+    // TPDO supervision of the previous SYNC.
+    if (sync_index_ > 0 && iface.up) {
+      if (!c.answered) {
+        ++c.periods_without_tpdo;
+        if (c.periods_without_tpdo >= options_.tpdo_missing_periods && !c.tpdo_missing_reported) {
+          c.tpdo_missing_reported = true;
+          health_.push_back({HealthSeverity::kError, health::kTpdoMissing,
+                             c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + iface.name +
+                                 "): no TPDO1 for " + std::to_string(c.periods_without_tpdo) + " SYNC periods"});
+        }
+      }
+    }
+    c.answered = false;
+    if (!iface.up) continue;
+    const bool hold = !valid || iface.fresh_command_required;
+    Rpdo p;
+    p.node_id = static_cast<uint8_t>(c.spec.node_id);
+    p.control.enable = true;
+    p.control.hold = hold;
+    p.control.counter = command_counter_;
+    if (!hold) {
+      const std::size_t index = static_cast<std::size_t>(&c - cylinders_.data());
+      // force_to_wire saturates at the wire range; the clamp above already keeps it within force_max_N.
+      p.force_setpoint_N = std::clamp(force_to_wire(command_.force_N[index]), -c.force_limit_N, c.force_limit_N);
+    }
+    c.holding = hold;
+    const CanFrame f = encode(p);
+    count_bits(c.interface_index, f);
+    out.push_back({c.interface_index, f});
+  }
+  for (std::size_t i = 0; i < ifaces_.size(); ++i) {
+    Iface& iface = ifaces_[i];
+    if (!iface.up) continue;
+    iface.sync_counter = static_cast<uint8_t>(iface.sync_counter % kMaxSyncCounter + 1);
+    const CanFrame f = encode(Sync{iface.sync_counter});
+    count_bits(i, f);
+    out.push_back({i, f});
+  }
+  ++sync_index_;
+  state_pending_ = true;
+  pending_ = StateSample{};
+  pending_.sync_index = sync_index_;
+  if (have_command_) {
+    const int64_t elapsed_ns = std::max<int64_t>(0, now_ns - command_received_ns_);
+    pending_.stamp_ns = options_.sync_on_command ? command_.stamp_ns
+                                                  : command_.stamp_ns + static_cast<uint64_t>(elapsed_ns);
+    pending_.seq = command_.seq;
+  }
+  pending_.force_N.assign(cylinders_.size(), 0.0);
+  pending_.stroke_m.assign(cylinders_.size(), 0.0);
+  pending_.status.assign(cylinders_.size(), 0);
+  return out;
+}
+
+std::vector<OutgoingFrame> Gateway::tick(int64_t now_ns) {
+  // Heartbeat consumer.
+  for (auto& c : cylinders_) {
+    const int64_t ref = std::max(c.last_heartbeat_ns, start_ns_);
+    if (started_ && !c.heartbeat_lost && now_ns - ref > to_ns(options_.heartbeat_timeout_s)) {
+      c.heartbeat_lost = true;
+      health_.push_back({HealthSeverity::kError, health::kHeartbeatLost,
+                         c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + c.spec.interface +
+                             "): no heartbeat for " + std::to_string(options_.heartbeat_timeout_s) + " s"});
+    }
+  }
+  // Bus load per interface over the window.
+  for (auto& i : ifaces_) {
+    const int64_t span = now_ns - i.window_start_ns;
+    if (span >= to_ns(options_.bus_load_window_s)) {
+      const double seconds = static_cast<double>(span) / kNsPerS;
+      i.load_percent = 100.0 * static_cast<double>(i.window_bits) / (config_.bitrate_bps * seconds);
+      health_.push_back({HealthSeverity::kInfo, health::kBusLoad,
+                         "bus_load " + i.name + " " + fmt_percent(i.load_percent) + " % (" +
+                             std::to_string(i.window_bits) + " bits in " + fmt_percent(seconds) + " s at " +
+                             std::to_string(static_cast<long long>(config_.bitrate_bps)) + " bit/s)"});
+      i.window_bits = 0;
+      i.window_start_ns = now_ns;
+    }
+  }
+  const bool was_valid = command_valid_;
+  const bool valid = evaluate_command(now_ns);
+  if (!options_.sync_on_command) return period_frames(now_ns);
+  // Lockstep: SYNCs come with commands; when they stop, HOLD goes out once (it acts on reception).
+  std::vector<OutgoingFrame> out;
+  if (was_valid && !valid) {
+    for (auto& c : cylinders_) {
+      if (!ifaces_[c.interface_index].up) continue;
+      Rpdo p;
+      p.node_id = static_cast<uint8_t>(c.spec.node_id);
+      p.control.enable = true;
+      p.control.hold = true;
+      p.control.counter = command_counter_;
+      c.holding = true;
+      const CanFrame f = encode(p);
+      count_bits(c.interface_index, f);
+      out.push_back({c.interface_index, f});
+    }
+  }
+  return out;
+}
+
+std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t now_ns) {
+  const std::size_t iface = rf.interface_index;
+  if (iface >= ifaces_.size()) return {};
+  const std::string& name = ifaces_[iface].name;
+  count_bits(iface, rf.frame);
+  if (rf.frame.error) {
+    const BusErrorReport r = classify_error_frame(rf.frame);
+    report(r.bus_off ? HealthSeverity::kError : HealthSeverity::kWarning, health::kBusError, name + "/buserror",
+           name + ": " + r.text, now_ns);
+    return {};
+  }
+  const DecodeResult d = decode(rf.frame);
+  if (!d.ok()) {
+    ++rejected_frames_;
+    report(HealthSeverity::kWarning, health::kMalformedFrame, name + "/malformed",
+           name + ": ignored malformed frame: " + d.reason, now_ns);
+    return {};
+  }
+  const Message& m = *d.message;
+  auto foreign = [&](const std::string& why) {
+    ++rejected_frames_;
+    report(HealthSeverity::kWarning, health::kForeignFrame, name + "/foreign",
+           name + ": ignored foreign frame (" + why + "): " + describe(m) + " [" + describe(rf.frame) + "]", now_ns);
+    return std::vector<OutgoingFrame>{};
+  };
+  if (std::holds_alternative<Rpdo>(m) || std::holds_alternative<Sync>(m) || std::holds_alternative<NmtCommand>(m))
+    return foreign("another master on the bus? only actuator_gw sends RPDO, SYNC and NMT");
+
+  if (const auto* t = std::get_if<Tpdo>(&m)) {
+    const auto ci = cylinder_of(iface, t->node_id);
+    if (!ci) return foreign("node " + std::to_string(t->node_id) + " is not configured on " + name);
+    Cylinder& c = cylinders_[*ci];
+    if (std::abs(static_cast<double>(t->force_N)) > kMeasuredForceTolerance * c.force_limit_N) {
+      ++rejected_frames_;
+      report(HealthSeverity::kWarning, health::kMalformedFrame, name + "/malformed",
+             name + ": ignored TPDO1 of " + c.spec.name + ": measured force " + std::to_string(t->force_N) +
+                 " N beyond the cylinder's limit " + std::to_string(c.force_limit_N) + " N",
+             now_ns);
+      return {};
+    }
+    const uint8_t state = static_cast<uint8_t>(t->status.state);
+    if (is_fault(state) && !c.in_fault) {
+      c.in_fault = true;
+      health_.push_back({HealthSeverity::kError, health::kNodeFault,
+                         c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + name + ") in " +
+                             std::string(to_string(t->status.state)) + (t->status.pressure_low ? ": pressure low" : "") +
+                             (t->status.stuck ? ": stuck" : "")});
+    } else if (!is_fault(state) && c.in_fault) {
+      c.in_fault = false;
+      health_.push_back({HealthSeverity::kInfo, health::kNodeFault,
+                         c.spec.name + " left its fault state: " + std::string(to_string(t->status.state))});
+    }
+    c.device_state = state;
+    c.force_N = force_from_wire(t->force_N);
+    c.stroke_m = stroke_from_wire(t->stroke_um);
+    c.answered = true;
+    c.periods_without_tpdo = 0;
+    if (c.tpdo_missing_reported) {
+      c.tpdo_missing_reported = false;
+      health_.push_back({HealthSeverity::kInfo, health::kTpdoMissing, c.spec.name + ": TPDO1 received again"});
+    }
+    if (state_pending_ &&
+        std::all_of(cylinders_.begin(), cylinders_.end(), [](const Cylinder& x) { return x.answered; }))
+      publish_pending_state();
+    return {};
+  }
+  if (const auto* h = std::get_if<Heartbeat>(&m)) {
+    const auto ci = cylinder_of(iface, h->node_id);
+    if (!ci) return foreign("node " + std::to_string(h->node_id) + " is not configured on " + name);
+    Cylinder& c = cylinders_[*ci];
+    c.last_heartbeat_ns = now_ns;
+    if (c.heartbeat_lost) {
+      c.heartbeat_lost = false;
+      health_.push_back({HealthSeverity::kInfo, health::kHeartbeatRestored,
+                         c.spec.name + " (node " + std::to_string(c.spec.node_id) + "): heartbeat restored"});
+    }
+    if (h->state == NmtState::kBootUp)
+      report(HealthSeverity::kWarning, health::kNodeBoot, c.spec.name + "/boot",
+             c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + name +
+                 ") booted; NMT start sent, it stays in HOLD until a valid command",
+             now_ns);
+    if (started_ && h->state != NmtState::kOperational) {
+      const CanFrame f = encode(NmtCommand{NmtCommandSpecifier::kStart, h->node_id});
+      count_bits(iface, f);
+      return {{iface, f}};
+    }
+    return {};
+  }
+  if (const auto* e = std::get_if<Emergency>(&m)) {
+    const auto ci = cylinder_of(iface, e->node_id);
+    if (!ci) return foreign("node " + std::to_string(e->node_id) + " is not configured on " + name);
+    const HealthSeverity sev = e->error_code == emcy::kNoError ? HealthSeverity::kInfo
+                               : (e->error_code == emcy::kSetpointOutOfRange || e->error_code == emcy::kPdoLength)
+                                   ? HealthSeverity::kWarning
+                                   : HealthSeverity::kError;
+    report(sev, health::kEmergency, cylinders_[*ci].spec.name + "/emcy/" + std::to_string(e->error_code),
+           cylinders_[*ci].spec.name + ": " + describe(m), now_ns);
+    return {};
+  }
+  return {};
+}
+
+std::vector<OutgoingFrame> Gateway::on_link(std::size_t index, bool up, int64_t now_ns) {
+  Iface& iface = ifaces_.at(index);
+  if (iface.up == up) return {};
+  iface.up = up;
+  if (!up) {
+    iface.fresh_command_required = true;
+    health_.push_back({HealthSeverity::kError, health::kLinkDown,
+                       iface.name + " is down: its cylinders get no commands (node-side watchdog holds them)"});
+    return {};
+  }
+  iface.fresh_command_required = true;
+  iface.recovered_ns = now_ns;
+  health_.push_back({HealthSeverity::kWarning, health::kLinkUp,
+                     iface.name + " is up again: NMT start sent; HOLD until a command received after recovery"});
+  return nmt_start(index);
+}
+
+void Gateway::on_transport_error(const TransportError& error, int64_t now_ns) {
+  const std::string name = error.interface_index < ifaces_.size() ? ifaces_[error.interface_index].name : "?";
+  report(HealthSeverity::kError, health::kTransportError, name + "/transport/" + std::to_string(error.errno_value),
+         error.text, now_ns);
+}
+
+std::optional<StateSample> Gateway::take_state() {
+  std::optional<StateSample> s;
+  s.swap(ready_);
+  return s;
+}
+
+std::vector<HealthReport> Gateway::take_health() {
+  std::vector<HealthReport> h;
+  h.swap(health_);
+  return h;
+}
+
+}  // namespace hil::can

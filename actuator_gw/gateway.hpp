@@ -1,0 +1,178 @@
+#pragma once
+// The gateway's logic between actuator commands and the CAN bus, pure: no sockets, no DDS, no clock.
+//
+// The actuator_gw process owns one Gateway and feeds it; a test can drive it alone. Times are monotonic
+// nanoseconds (now_ns) given by the caller; command stamps are simulation time (ActuatorCommand).
+//
+// Inputs                                    Outputs
+//   on_command(sample, now)                   frames to send (OutgoingFrame: interface index + frame)
+//   on_frame(received frame, now)             take_state(): the cylinders' measured force, stroke, status
+//   on_link(interface, up, now)               take_health(): health reports (codes in health_codes.hpp)
+//   tick(now) once per control period          bus_load_percent(interface)
+//
+// Lifecycle: start() returns NMT "start" for every configured node (one frame per node). Then every control
+// period tick() returns, per interface, one RPDO1 per cylinder followed by one SYNC (the nodes apply the
+// setpoints at the SYNC and answer with their TPDO1). In lockstep (sync_on_command) the RPDOs and SYNC are
+// returned by on_command() for every accepted sample instead, and tick() only runs the watchdogs.
+//
+// Safety rules (what reaches the bus):
+//   - a command is applied only while it is valid: its length equals the number of cylinders, all values
+//     are finite, and now (simulation time, = the sample's stamp plus the monotonic time since it arrived)
+//     is not past valid_until_ns. Otherwise every cylinder gets RPDO1 with hold = 1 (HOLD acts on reception),
+//     so the watchdog puts all cylinders into HOLD within one control period past valid_until;
+//   - forces beyond a cylinder's force_max_N are clamped to it (health event kCommandClamped); a rejected
+//     sample (kCommandRejected) leaves the previous one in force until it too goes stale;
+//   - when an interface goes down, its cylinders get nothing; when it comes back, they stay in HOLD until a
+//     command arrives that was received after the recovery (no stale command is ever sent), and the nodes
+//     of that interface get NMT start again;
+//   - frames that do not decode, or decode but are not expected (a node that is not configured, a second
+//     master sending RPDO/SYNC/NMT), only produce a health event; nothing else changes.
+//
+// ActuatorState status octet per cylinder: bits 0..2 the node's device state (DeviceState code), bit 6
+// kStatusNodeLost (heartbeat lost), bit 7 kStatusNoFeedback (no TPDO answered the last SYNC; force and stroke
+// are the last known values).
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "actuator_gw/can_codec.hpp"
+#include "actuator_gw/can_config.hpp"
+#include "actuator_gw/health_codes.hpp"
+#include "actuator_gw/socketcan_transport.hpp"
+
+namespace hil::can {
+
+inline constexpr uint8_t kStatusNodeLost = 0x40;
+inline constexpr uint8_t kStatusNoFeedback = 0x80;
+
+struct GatewayOptions {
+  static constexpr double kDefaultHeartbeatTimeoutFactor = 3.5;  // x heartbeat period
+  static constexpr uint32_t kDefaultTpdoMissingPeriods = 3;
+  static constexpr double kDefaultBusLoadWindow_s = 1.0;
+  static constexpr double kDefaultLockstepTimeout_s = 1.0;
+  static constexpr double kDefaultHealthRepeat_s = 1.0;
+
+  double control_period_s = CanConfig::kDefaultControlPeriod_s;
+  double heartbeat_timeout_s = kDefaultHeartbeatTimeoutFactor * CanConfig::kDefaultHeartbeatPeriod_s;
+  uint32_t tpdo_missing_periods = kDefaultTpdoMissingPeriods;
+  double bus_load_window_s = kDefaultBusLoadWindow_s;
+  bool sync_on_command = false;                          // lockstep: one SYNC per command sample
+  double lockstep_timeout_s = kDefaultLockstepTimeout_s; // lockstep: HOLD when no command for this long
+  double health_repeat_s = kDefaultHealthRepeat_s;       // the same event (code, subject) at most once per this
+};
+
+struct CommandSample {
+  uint64_t stamp_ns = 0;
+  uint64_t seq = 0;
+  std::vector<double> force_N;
+  uint64_t valid_until_ns = 0;
+};
+
+struct StateSample {
+  uint64_t stamp_ns = 0;  // simulation time of the command in force at the SYNC (or its estimate when holding)
+  uint64_t seq = 0;       // the command's seq at that SYNC
+  uint64_t sync_index = 0;
+  std::vector<double> force_N;
+  std::vector<double> stroke_m;
+  std::vector<uint8_t> status;
+  bool complete = false;  // every cylinder answered this SYNC
+};
+
+struct OutgoingFrame {
+  std::size_t interface_index = 0;
+  CanFrame frame;
+};
+
+class Gateway final {
+ public:
+  Gateway(CanConfig config, GatewayOptions options);
+
+  const CanConfig& config() const { return config_; }
+  const std::vector<std::string>& interfaces() const { return interfaces_; }
+  std::size_t cylinder_count() const { return cylinders_.size(); }
+
+  std::vector<OutgoingFrame> start(int64_t now_ns);
+  std::vector<OutgoingFrame> on_command(const CommandSample& sample, int64_t now_ns);
+  std::vector<OutgoingFrame> on_frame(const ReceivedFrame& frame, int64_t now_ns);
+  std::vector<OutgoingFrame> on_link(std::size_t interface_index, bool up, int64_t now_ns);
+  void on_transport_error(const TransportError& error, int64_t now_ns);
+  std::vector<OutgoingFrame> tick(int64_t now_ns);
+
+  // The state after the last SYNC, once all cylinders answered or the next tick came; empty otherwise.
+  std::optional<StateSample> take_state();
+  std::vector<HealthReport> take_health();
+
+  double bus_load_percent(std::size_t interface_index) const { return ifaces_.at(interface_index).load_percent; }
+  bool command_valid() const { return command_valid_; }
+  bool holding(std::size_t cylinder) const { return cylinders_.at(cylinder).holding; }
+  uint64_t sync_count() const { return sync_index_; }
+  uint64_t rejected_frames() const { return rejected_frames_; }
+
+ private:
+  struct Cylinder {
+    CylinderSpec spec;
+    std::size_t interface_index = 0;
+    int32_t force_limit_N = 0;
+    double force_N = 0.0;
+    double stroke_m = 0.0;
+    uint8_t device_state = 0;
+    bool answered = false;       // TPDO since the last SYNC
+    uint32_t periods_without_tpdo = 0;
+    bool tpdo_missing_reported = false;
+    int64_t last_heartbeat_ns = 0;
+    bool heartbeat_lost = false;
+    bool holding = true;
+    bool in_fault = false;
+  };
+  struct Iface {
+    std::string name;
+    bool up = true;
+    bool fresh_command_required = false;
+    int64_t recovered_ns = 0;
+    uint8_t sync_counter = 0;
+    uint64_t window_bits = 0;
+    int64_t window_start_ns = 0;
+    double load_percent = 0.0;
+  };
+
+  std::vector<OutgoingFrame> period_frames(int64_t now_ns);
+  bool evaluate_command(int64_t now_ns);
+  void publish_pending_state();
+  void report(HealthSeverity severity, uint32_t code, const std::string& subject, const std::string& text,
+              int64_t now_ns);
+  void count_bits(std::size_t iface, const CanFrame& f) { ifaces_[iface].window_bits += frame_bits_on_wire(f); }
+  std::optional<std::size_t> cylinder_of(std::size_t iface, uint8_t node) const;
+  std::vector<OutgoingFrame> nmt_start(std::size_t iface);
+
+  CanConfig config_;
+  GatewayOptions options_;
+  std::vector<std::string> interfaces_;
+  std::vector<Iface> ifaces_;
+  std::vector<Cylinder> cylinders_;
+
+  bool have_command_ = false;
+  CommandSample command_;
+  int64_t command_received_ns_ = 0;
+  uint8_t command_counter_ = 0;
+  bool command_valid_ = false;
+  bool stale_reported_ = false;
+  bool started_ = false;
+  int64_t start_ns_ = 0;
+
+  uint64_t sync_index_ = 0;
+  bool state_pending_ = false;
+  StateSample pending_;
+  std::optional<StateSample> ready_;
+  std::vector<HealthReport> health_;
+  struct Repeat {
+    uint32_t code;
+    std::string subject;
+    int64_t last_ns;
+    uint64_t suppressed;
+  };
+  std::vector<Repeat> repeats_;
+  uint64_t rejected_frames_ = 0;
+};
+
+}  // namespace hil::can

@@ -1,0 +1,224 @@
+// The gateway logic against simulated cylinder nodes on an in-process bus: start-up, commands to the bus,
+// clamping, the watchdog, link loss and recovery, malformed and foreign frames, heartbeat loss, bus load.
+#include "actuator_gw/gateway.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+
+#include "actuator_gw/cylinder_node.hpp"
+
+namespace hil::can {
+namespace {
+
+constexpr int64_t kPeriodNs = 10'000'000;  // 10 ms
+
+CanConfig two_buses() {
+  CanConfig c;
+  c.source = "test";
+  for (int i = 0; i < 3; ++i) {
+    CylinderSpec s;
+    s.name = std::string(1, static_cast<char>('A' + i));
+    s.interface = i < 2 ? "vcan0" : "vcan1";
+    s.node_id = i + 1;
+    s.dynamics.force_max_N = 1000.0;
+    s.dynamics.time_constant_s = 0.0;
+    c.cylinders.push_back(s);
+  }
+  return c;
+}
+
+// Gateway + nodes; frames from one side reach the other (and all nodes of the same interface).
+struct Bench {
+  CanConfig config = two_buses();
+  Gateway gw{config, GatewayOptions{}};
+  std::vector<std::unique_ptr<CylinderNode>> nodes;
+  int64_t now = 0;
+  std::vector<OutgoingFrame> sent;
+  std::vector<HealthReport> health;
+
+  Bench() {
+    for (const auto& s : config.cylinders) {
+      CylinderNodeConfig nc;
+      nc.name = s.name;
+      nc.node_id = static_cast<uint8_t>(s.node_id);
+      nc.dynamics = s.dynamics;
+      nodes.push_back(std::make_unique<CylinderNode>(nc));
+    }
+    deliver(gw.start(now));
+    for (std::size_t i = 0; i < nodes.size(); ++i) to_gateway(i, nodes[i]->power_on(0.0));
+  }
+  std::size_t iface_of(std::size_t node) const { return config.cylinders[node].interface == "vcan0" ? 0 : 1; }
+  void to_gateway(std::size_t node, const std::vector<CanFrame>& frames) {
+    for (const auto& f : frames) deliver(gw.on_frame({iface_of(node), f, 0}, now));
+  }
+  void deliver(const std::vector<OutgoingFrame>& frames) {
+    for (const auto& o : frames) {
+      sent.push_back(o);
+      for (std::size_t i = 0; i < nodes.size(); ++i)
+        if (iface_of(i) == o.interface_index) to_gateway(i, nodes[i]->receive(o.frame));
+    }
+  }
+  void step() {
+    now += kPeriodNs;
+    for (std::size_t i = 0; i < nodes.size(); ++i) to_gateway(i, nodes[i]->poll(static_cast<double>(now) * 1e-9));
+    deliver(gw.tick(now));
+    for (auto& h : gw.take_health()) health.push_back(h);
+  }
+  void command(std::vector<double> f, uint64_t valid_for_ns = 2 * kPeriodNs, uint64_t seq = 1) {
+    CommandSample s;
+    s.stamp_ns = static_cast<uint64_t>(now);
+    s.seq = seq;
+    s.force_N = std::move(f);
+    s.valid_until_ns = s.stamp_ns + valid_for_ns;
+    deliver(gw.on_command(s, now));
+    for (auto& h : gw.take_health()) health.push_back(h);
+  }
+  bool has(uint32_t code) const {
+    for (const auto& h : health)
+      if (h.code == code) return true;
+    return false;
+  }
+  std::vector<Rpdo> last_rpdos() const {
+    std::vector<Rpdo> r;
+    for (auto it = sent.rbegin(); it != sent.rend(); ++it) {
+      const DecodeResult d = decode(it->frame);
+      if (d.ok() && std::holds_alternative<Rpdo>(*d.message)) r.push_back(std::get<Rpdo>(*d.message));
+      if (r.size() == nodes.size()) break;
+    }
+    return r;
+  }
+};
+
+TEST(Gateway, StartsNodesCommandsThemAndReportsTheirState) {
+  Bench b;
+  for (const auto& n : b.nodes) EXPECT_EQ(n->nmt_state(), NmtState::kOperational);
+  for (int k = 0; k < 5; ++k) {
+    b.command({100.0, -200.0, 300.0}, 2 * kPeriodNs, static_cast<uint64_t>(k));
+    b.step();
+  }
+  EXPECT_EQ(b.nodes[0]->device_state(), DeviceState::kActive);
+  EXPECT_NEAR(b.nodes[1]->force_N(), -200.0, 1e-9);
+  const auto s = b.gw.take_state();
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->complete);
+  EXPECT_NEAR(s->force_N[2], 300.0, 1e-9);
+  EXPECT_EQ(s->status[0], static_cast<uint8_t>(DeviceState::kActive));
+  // Per interface: RPDOs first, then exactly one SYNC.
+  std::size_t syncs0 = 0;
+  for (const auto& o : b.sent)
+    if (o.interface_index == 0 && o.frame.id == kCobSync) ++syncs0;
+  EXPECT_EQ(syncs0, 5u);
+}
+
+TEST(Gateway, ClampsForcesBeyondTheLimitAndRejectsBadSamples) {
+  Bench b;
+  b.command({5000.0, -5000.0, 0.0});
+  b.step();
+  EXPECT_TRUE(b.has(health::kCommandClamped));
+  for (const Rpdo& p : b.last_rpdos()) EXPECT_LE(std::abs(p.force_setpoint_N), 1000);
+  b.health.clear();
+  b.command({1.0, 2.0});  // wrong length
+  EXPECT_TRUE(b.has(health::kCommandRejected));
+  b.health.clear();
+  b.command({1.0, std::nan(""), 3.0});
+  EXPECT_TRUE(b.has(health::kCommandRejected));
+}
+
+TEST(Gateway, WatchdogHoldsEveryCylinderWithinOnePeriodPastValidUntil) {
+  Bench b;
+  b.command({500.0, 500.0, 500.0}, 3 * kPeriodNs);
+  b.step();
+  b.step();
+  b.step();
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_FALSE(b.gw.holding(i));
+  EXPECT_EQ(b.nodes[0]->device_state(), DeviceState::kActive);
+  b.step();  // 4 periods after the stamp: past valid_until
+  EXPECT_TRUE(b.has(health::kCommandStale));
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_TRUE(b.gw.holding(i));
+  for (const auto& n : b.nodes) EXPECT_EQ(n->device_state(), DeviceState::kHold);
+  for (const Rpdo& p : b.last_rpdos()) EXPECT_TRUE(p.control.hold);
+  b.command({100.0, 100.0, 100.0});
+  b.step();
+  EXPECT_TRUE(b.has(health::kCommandResumed));
+  EXPECT_EQ(b.nodes[2]->device_state(), DeviceState::kActive);
+}
+
+TEST(Gateway, NeverSendsAStaleCommandAfterTheInterfaceComesBack) {
+  Bench b;
+  b.command({400.0, 400.0, 400.0}, 1000 * kPeriodNs);  // valid for a long time
+  b.step();
+  b.deliver(b.gw.on_link(0, false, b.now));
+  EXPECT_TRUE(b.gw.take_health().size() > 0);
+  const std::size_t before = b.sent.size();
+  b.step();
+  for (std::size_t i = before; i < b.sent.size(); ++i) EXPECT_NE(b.sent[i].interface_index, 0u);
+  b.deliver(b.gw.on_link(0, true, b.now));
+  b.step();
+  // The old command is still within valid_until, but vcan0's cylinders must hold until a fresh one.
+  EXPECT_TRUE(b.gw.holding(0));
+  EXPECT_TRUE(b.gw.holding(1));
+  EXPECT_FALSE(b.gw.holding(2));
+  b.command({-400.0, -400.0, -400.0}, 1000 * kPeriodNs, 2);
+  b.step();
+  EXPECT_FALSE(b.gw.holding(0));
+}
+
+TEST(Gateway, MalformedAndForeignFramesOnlyRaiseHealthEvents) {
+  Bench b;
+  b.command({250.0, 250.0, 250.0}, 100 * kPeriodNs);
+  b.step();
+  CanFrame bad;
+  bad.id = 0x181;
+  bad.dlc = 3;  // TPDO with wrong DLC
+  b.deliver(b.gw.on_frame({0, bad, 0}, b.now));
+  CanFrame foreign = encode(Tpdo{42, {}, 999, 0});  // unconfigured node
+  b.deliver(b.gw.on_frame({0, foreign, 0}, b.now));
+  CanFrame other_master = encode(Rpdo{1, {true, false, false, false, 0}, 900});
+  b.deliver(b.gw.on_frame({0, other_master, 0}, b.now));
+  b.step();
+  EXPECT_TRUE(b.has(health::kMalformedFrame));
+  EXPECT_TRUE(b.has(health::kForeignFrame));
+  EXPECT_EQ(b.gw.rejected_frames(), 3u);
+  const auto s = b.gw.take_state();
+  ASSERT_TRUE(s);
+  EXPECT_NEAR(s->force_N[0], 250.0, 1e-9);
+}
+
+TEST(Gateway, ReportsHeartbeatLossAndNodeFaults) {
+  Bench b;
+  b.command({100.0, 100.0, 100.0}, 1000 * kPeriodNs);
+  b.nodes[1]->set_fault(CylinderFault::kSilent, true);
+  b.to_gateway(0, b.nodes[0]->set_fault(CylinderFault::kPressureLoss, true));
+  for (int k = 0; k < 50; ++k) b.step();
+  EXPECT_TRUE(b.has(health::kHeartbeatLost));
+  EXPECT_TRUE(b.has(health::kTpdoMissing));
+  EXPECT_TRUE(b.has(health::kEmergency));
+  EXPECT_TRUE(b.has(health::kNodeFault));
+  const auto s = b.gw.take_state();
+  ASSERT_TRUE(s);
+  EXPECT_FALSE(s->complete);
+  EXPECT_TRUE(s->status[1] & kStatusNoFeedback);
+  EXPECT_TRUE(s->status[1] & kStatusNodeLost);
+  EXPECT_EQ(s->status[0] & 0x07, static_cast<uint8_t>(DeviceState::kFaultDisabled));
+}
+
+TEST(Gateway, ComputesBusLoadPerInterface) {
+  Bench b;
+  for (int k = 0; k < 120; ++k) {
+    b.command({1.0, 1.0, 1.0}, 2 * kPeriodNs, static_cast<uint64_t>(k));
+    b.step();
+  }
+  EXPECT_TRUE(b.has(health::kBusLoad));
+  // vcan0 per period: 2 RPDO (6 bytes) + SYNC (1 byte) + 2 TPDO (8 bytes) at 100 Hz, 1 Mbit/s.
+  const double bits = 2 * frame_bits_on_wire(encode(Rpdo{})) + frame_bits_on_wire(encode(Sync{1})) +
+                      2 * frame_bits_on_wire(encode(Tpdo{}));
+  const double expected = 100.0 * bits * 100.0 / 1e6;
+  EXPECT_GT(b.gw.bus_load_percent(0), 0.9 * expected);
+  EXPECT_LT(b.gw.bus_load_percent(0), 1.2 * expected);  // plus heartbeats
+  EXPECT_LT(b.gw.bus_load_percent(1), b.gw.bus_load_percent(0));
+}
+
+}  // namespace
+}  // namespace hil::can
