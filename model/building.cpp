@@ -401,6 +401,7 @@ Building parse_table(const toml::table& root, const std::string& origin) {
                 "unknown sensor kind '" + kind + "'; use stroke, stroke_rate, displacement, velocity or strain");
       }
       s.noise_std = rd.number(t, key, "noise_std", true);
+      s.line = line_of(&t);
       if (s.noise_std < 0.0) rd.fail(key + ".noise_std", t.get("noise_std"), "must not be negative");
       b.sensors.push_back(s);
     }
@@ -409,6 +410,7 @@ Building parse_table(const toml::table& root, const std::string& origin) {
   // [initial_condition]
   if (const toml::table* ic = rd.table(root, "", "initial_condition", false)) {
     const std::string kind = rd.string(*ic, "initial_condition", "kind", true);
+    b.initial.line = line_of(ic->get("kind"));
     if (kind == "rest") {
       rd.only_keys(*ic, "initial_condition", {"kind"});
       b.initial.kind = InitialCondition::Kind::kRest;
@@ -603,7 +605,7 @@ PhModel assemble_model(const Building& b) {
       case SensorKind::kVelocity: {
         const int k = index[static_cast<std::size_t>(sp.node)][static_cast<std::size_t>(sp.component)];
         if (k < 0)
-          throw BuildingError(b.source_path, key, 0,
+          throw BuildingError(b.source_path, key, sp.line,
                               "sensor '" + sp.name + "' measures " + kComponentNames[sp.component] + " of node " +
                                   std::to_string(b.node_ids[static_cast<std::size_t>(sp.node)]) +
                                   ", which is fixed or absent; move it to a free DOF");
@@ -636,11 +638,17 @@ PhModel assemble_model(const Building& b) {
     case InitialCondition::Kind::kRest:
       break;
     case InitialCondition::Kind::kStaticLoad:
-      model.x0 = static_deflection_state(model, nodal_load_vector(model, b.initial.loads));
+      try {
+        model.x0 = static_deflection_state(model, nodal_load_vector(model, b.initial.loads));
+      } catch (const BuildingError& e) {
+        throw BuildingError(b.source_path, "initial_condition", b.initial.line,
+                            "cannot apply the static load: K is singular (the structure is a mechanism or not "
+                            "supported enough); add supports or elements, or use kind = \"state\" or \"rest\"");
+      }
       break;
     case InitialCondition::Kind::kState:
       if (b.initial.q_m.size() != n)
-        throw BuildingError(b.source_path, "initial_condition.q_m", 0,
+        throw BuildingError(b.source_path, "initial_condition.q_m", b.initial.line,
                             "has " + std::to_string(b.initial.q_m.size()) + " entries but the model has " +
                                 std::to_string(n) + " DOFs (see the README for the DOF order)");
       model.x0.head(n) = M * b.initial.qdot_m_s;

@@ -119,6 +119,7 @@ struct SensorSpec {
   int component = -1;           // ... and component 0..5 (ux .. rz)
   int element = -1;             // kStrain: 0-based element index
   double noise_std = 0.0;       // in the sensor's SI unit (m, m/s, rad, rad/s, 1)
+  int line = 0;                 // where it is in the file (0 = unknown), for messages
 };
 
 // A nodal load (force in N, moment in N m) in global axes.
@@ -133,6 +134,7 @@ struct InitialCondition {
   std::vector<NodalLoad> loads;  // kStaticLoad: q0 = K^-1 f, p0 = 0
   Eigen::VectorXd q_m;           // kState: displacements (n_dof, DOF order above) ...
   Eigen::VectorXd qdot_m_s;      // ... and velocities (n_dof); p0 = M qdot
+  int line = 0;                  // line of [initial_condition] (0 = unknown), for messages
 };
 
 // A parsed building file. Indices are 0-based; ids and names are kept for messages and labels.

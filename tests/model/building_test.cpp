@@ -339,7 +339,31 @@ TEST(BuildingParser, SensorOnAFixedDofIsRejected) {
   const Building b = parse_building_string(
       small_building("sensor = [ { name = \"x\", kind = \"displacement\", node = 1, component = \"ux\", noise_std = 1e-4 } ]\n"),
       "test.toml");
-  EXPECT_THROW(assemble_model(b), BuildingError);
+  try {
+    assemble_model(b);
+    FAIL();
+  } catch (const BuildingError& e) {
+    EXPECT_EQ(e.key(), "sensor[0]");
+    EXPECT_EQ(e.line(), 13) << e.what();
+    EXPECT_NE(std::string(e.what()).find("fixed"), std::string::npos);
+  }
+}
+
+TEST(BuildingParser, StaticLoadOnAMechanismNamesTheInitialCondition) {
+  // Only the translations of the base are fixed: the beam can rotate rigidly about node 1 (a mechanism),
+  // so K is singular and no static deflection exists.
+  std::string text = small_building("[initial_condition]\nkind = \"static_load\"\nload = [ { node = 2, force_N = [1.0, 0.0, 0.0] } ]\n");
+  const std::string all = "fixed = [\"ux\", \"uy\", \"uz\", \"rx\", \"ry\", \"rz\"]";
+  text.replace(text.find(all), all.size(), "fixed = [\"ux\", \"uy\", \"uz\"]");
+  const Building b = parse_building_string(text, "test.toml");
+  try {
+    assemble_model(b);
+    FAIL();
+  } catch (const BuildingError& e) {
+    EXPECT_EQ(e.key(), "initial_condition");
+    EXPECT_EQ(e.line(), 14) << e.what();
+    EXPECT_NE(std::string(e.what()).find("singular"), std::string::npos) << e.what();
+  }
 }
 
 TEST(BuildingParser, GivenStateInitialCondition) {
