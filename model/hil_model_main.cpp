@@ -49,6 +49,8 @@ std::string num(double v) {
 struct Loaded {
   PhModel model;
   hil::model::ReductionOptions reduction;
+  int n_nodes = -1;     // -1: not known (MAT model)
+  int n_elements = -1;
 };
 
 Loaded load(const std::string& path) {
@@ -59,6 +61,8 @@ Loaded load(const std::string& path) {
     const hil::model::Building b = hil::model::parse_building_file(path);
     l.model = hil::model::assemble_model(b);
     l.reduction = b.reduction;
+    l.n_nodes = static_cast<int>(b.nodes.size());
+    l.n_elements = static_cast<int>(b.elements.size());
   }
   return l;
 }
@@ -87,6 +91,7 @@ int run_info(const std::string& path, bool json, int modes, double max_f_hz, boo
   for (const auto& s : m.sensors) ++kinds[hil::model::sensor_kind_name(s.kind)];
 
   std::cout << "model            " << m.name << " (" << path << ")\n";
+  if (l.n_nodes >= 0) std::cout << "nodes, elements  " << l.n_nodes << ", " << l.n_elements << "\n";
   std::cout << "DOFs             " << m.n_dof() << "\n";
   std::cout << "state dimension  " << m.n_state() << "\n";
   std::cout << "actuators        " << m.n_inputs();
@@ -110,7 +115,8 @@ int run_info(const std::string& path, bool json, int modes, double max_f_hz, boo
   if (json) {
     std::ostringstream o;
     o << "{\"model\":" << json_string(m.name) << ",\"n_dof\":" << m.n_dof() << ",\"n_state\":" << m.n_state()
-      << ",\"n_actuators\":" << m.n_inputs() << ",\"n_sensors\":" << m.n_sensors() << ",\"mass_kg\":" << num(m.mass_kg)
+      << ",\"n_actuators\":" << m.n_inputs() << ",\"n_sensors\":" << m.n_sensors() << ",\"n_nodes\":" << l.n_nodes
+      << ",\"n_elements\":" << l.n_elements << ",\"mass_kg\":" << num(m.mass_kg)
       << ",\"eigenfrequencies_hz\":[";
     for (Eigen::Index i = 0; i < f_hz.size(); ++i) o << (i ? "," : "") << num(f_hz(i));
     o << "],\"initial_energy_J\":" << num(H0) << ",\"reduced_order\":" << reduced_order
