@@ -27,6 +27,8 @@ std::string format_error(const std::string& file, const std::string& key, int li
 }
 
 constexpr const char* kComponentNames[6] = {"ux", "uy", "uz", "rx", "ry", "rz"};
+// A DOF whose mass is below this fraction of the largest diagonal mass counts as massless.
+constexpr double kMinRelativeDiagonalMass = 1e-12;
 
 int line_of(const toml::node* node) {
   if (node == nullptr) return 0;
@@ -307,6 +309,14 @@ Building parse_table(const toml::table& root, const std::string& origin) {
     b.elements.push_back(e);
   }
   if (b.elements.empty()) rd.fail("element", elems, "needs at least one element");
+  {
+    std::vector<bool> used(b.nodes.size(), false);
+    for (const Element& e : b.elements) used[static_cast<std::size_t>(e.node_a)] = used[static_cast<std::size_t>(e.node_b)] = true;
+    for (std::size_t i = 0; i < used.size(); ++i)
+      if (!used[i])
+        rd.fail("node[" + std::to_string(i) + "]", &(*nodes)[i],
+                "node " + std::to_string(b.node_ids[i]) + " is not connected to any element; connect or remove it");
+  }
   auto element_ref = [&](const toml::table& t, const std::string& key, const std::string& field) {
     const std::int64_t id = rd.integer(t, key, field, true);
     auto it = element_index.find(id);
@@ -566,6 +576,17 @@ PhModel assemble_model(const Building& b) {
   Eigen::MatrixXd Fu = Eigen::MatrixXd::Zero(n, m);
   for (int j = 0; j < m; ++j) Fu.col(j) = elongation_row(b.elements[static_cast<std::size_t>(b.actuators[static_cast<std::size_t>(j)].element)]).transpose();
 
+  // Every free DOF needs inertia: a node that only links attach to, all along one line, has none across it.
+  const double m_scale = M.diagonal().cwiseAbs().maxCoeff();
+  for (int k = 0; k < n; ++k)
+    if (!(M(k, k) > kMinRelativeDiagonalMass * m_scale)) {
+      const DofLabel& d = dofs[static_cast<std::size_t>(k)];
+      throw BuildingError(b.source_path, "element", 0,
+                          std::string("DOF ") + kComponentNames[d.component] + " of node " +
+                              std::to_string(b.node_ids[static_cast<std::size_t>(d.node)]) +
+                              " has no mass (only links attach to the node and none of them has a component "
+                              "along it); add a support for it or a beam or link that moves it");
+    }
   PhModel model;
   try {
     model = make_ph_model(M, D, K, Fu);

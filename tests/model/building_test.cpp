@@ -366,6 +366,25 @@ TEST(BuildingParser, StaticLoadOnAMechanismNamesTheInitialCondition) {
   }
 }
 
+TEST(BuildingParser, UnconnectedNodeAndMasslessDofAreRejected) {
+  // A third node that no element uses.
+  std::string text = small_building();
+  text.replace(text.find("]\nsupport"), 1, "  { id = 3, xyz_m = [1.0, 0.0, 0.0] },\n]");
+  expect_error(text, "node[2]", 7, "not connected to any element");
+  // A node hanging on a single link: no inertia across the link.
+  std::string hanging = small_building();
+  hanging.replace(hanging.find("]\nsupport"), 1, "  { id = 3, xyz_m = [1.0, 0.0, 3.0] },\n]");
+  const std::string link = "  { id = 2, type = \"link\", nodes = [2, 3], material = \"steel\", section = \"s\" },\n";
+  hanging.insert(hanging.find("]\nactuator"), link);
+  const Building b = parse_building_string(hanging, "test.toml");
+  try {
+    assemble_model(b);
+    FAIL();
+  } catch (const BuildingError& e) {
+    EXPECT_NE(std::string(e.what()).find("of node 3 has no mass"), std::string::npos) << e.what();
+  }
+}
+
 TEST(BuildingParser, GivenStateInitialCondition) {
   const Building b = parse_building_string(small_building(
       "[initial_condition]\nkind = \"state\"\nq_m = [0.01, 0.0, 0.0, 0.0, 0.0, 0.0]\nqdot_m_s = [0.0, 0.2, 0.0, 0.0, 0.0, 0.0]\n"));
