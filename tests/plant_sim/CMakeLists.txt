@@ -1,1 +1,4 @@
-# tests of plant_sim (see tests/CMakeLists.txt for the convention)
+# Tests of plant_sim (tests/<component>/<file>_test.cpp, one GoogleTest executable per file).
+hil_add_test(plant_integrator_test SOURCES integrator_test.cpp DEPS hil_plant_sim LABELS plant_sim TIMEOUT 300)
+hil_add_executable(plant_instant_responder SOURCES instant_responder.cpp DEPS hil_dds CLI11::CLI11)
+hil_add_test(plant_units_test SOURCES plant_units_test.cpp DEPS hil_plant_sim LABELS plant_sim TIMEOUT 120)

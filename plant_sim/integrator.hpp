@@ -1,0 +1,134 @@
+#pragma once
+// PlantIntegrator: the continuous-time plant, x' = (J - R) Q x + B u + [P; 0] s(t), integrated by SUNDIALS
+// CVODES (variable-order BDF, Newton iteration with a direct linear solver) with the actuator forces u held
+// constant between calls of set_forces(), and the energy account integrated as three QUADRATURE states
+// (CVodeQuadInit, error-controlled like the state):
+//
+//   supplied_J   = int u^T y dt,          y = B^T Q x          (actuators; paper eq. (2.2))
+//   dissipated_J = int |R^1/2 Q x|^2 dt                         (Rayleigh damping)
+//   external_J   = int f_ext^T q' dt                            (wind and gust loads, plant_sim/loads.hpp)
+//
+// so that H(x(t)) + dissipated_J - supplied_J - external_J = H(x(0)) up to the integration tolerance.
+//
+// Coordinates. The linear system is integrated in one of two exactly equivalent coordinate systems:
+//  - kModal: when the damping is classical (Phi^T D Phi diagonal for the M-orthonormal modes Phi of
+//    K phi = w^2 M phi, which Rayleigh damping D = a M + b K guarantees), x = T z with z = (v_1, eta_1,
+//    v_2, eta_2, ...), q = Phi eta, p = M Phi v. ALL modes are kept (no truncation): this is a change of
+//    variables, not a reduction. The Jacobian is then tridiagonal (2x2 blocks), so CVODES' band direct solver
+//    (SUNLinSol_Band, bandwidth 1) factorises it in O(n) instead of O(n^3); the right-hand side costs
+//    O(n (1 + m)). This is what makes the 304-state tower run faster than real time at 1 kHz.
+//  - kPhysical: x = (p, q) itself, with the dense direct solver (SUNLinSol_Dense) and the constant dense
+//    Jacobian A. Used for non-classical damping, and selectable to cross-check the modal path.
+// kAuto picks kModal when the damping check passes, else kPhysical.
+//
+// Forces are piecewise constant: every change restarts the BDF history at the switching time
+// (CVodeReInit), because a multistep method must not step across a discontinuity of the right-hand side.
+// advance_to() always stops exactly at the requested time (CVodeSetStopTime), never past it.
+//
+// Lifecycle: construct (validates the model, factorises once), reset(x0) (optional; the model's x0 is the
+// default), then any sequence of set_forces() and advance_to(t) with non-decreasing t. Not copyable.
+// Errors: std::invalid_argument for bad arguments (wrong length, non-finite value, time going backwards),
+// std::runtime_error when CVODES fails (the message carries its return flag and the time).
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "model/ph_model.hpp"
+#include "plant_sim/loads.hpp"
+
+namespace hil::plant {
+
+enum class Coordinates { kAuto, kPhysical, kModal };
+const char* coordinates_name(Coordinates c);
+
+struct IntegratorOptions {
+  // CVODES relative tolerance for the state and the quadratures.
+  double relative_tolerance = 1e-9;
+  // Absolute tolerances are set in the energy norm: a component may err by absolute_tolerance_fraction
+  // times the amplitude that would hold the reference energy (max(H(x0), energy_floor_J)) in it.
+  double absolute_tolerance_fraction = 1e-10;
+  double energy_floor_J = 1.0;
+  Coordinates coordinates = Coordinates::kAuto;
+  // Classical-damping test for kAuto/kModal: |(Phi^T D Phi)_ij| <= tol sqrt(c_ii c_jj) for i != j.
+  double modal_damping_tolerance = 1e-8;
+  long max_steps_per_call = 1000000;
+};
+
+struct IntegratorStats {
+  long steps = 0;
+  long rhs_evaluations = 0;
+  long linear_solver_setups = 0;
+  long restarts = 0;
+};
+
+class PlantIntegrator final {
+ public:
+  PlantIntegrator(const model::PhModel& model, IntegratorOptions options = {},
+                  std::vector<std::shared_ptr<const ExternalLoad>> loads = {});
+  ~PlantIntegrator();
+  PlantIntegrator(const PlantIntegrator&) = delete;
+  PlantIntegrator& operator=(const PlantIntegrator&) = delete;
+
+  // Restarts at time t0_s from state x0 (n_state) with zero energy account and zero forces.
+  void reset(const Eigen::VectorXd& x0, double t0_s = 0.0);
+  // Holds u_N (n_inputs) from the current time on. Not checked against the actuator limits (that is the
+  // job of plant_sim/force_input.hpp); must be finite and of length n_inputs.
+  void set_forces(const Eigen::VectorXd& u_N);
+  // Integrates to t_s >= time_s().
+  void advance_to(double t_s);
+
+  double time_s() const { return t_s_; }
+  Coordinates coordinates() const { return coordinates_; }
+  const Eigen::VectorXd& forces_N() const { return u_; }
+  // The state x = (p, q) in the model's coordinates (O(n^2) in modal coordinates: call at the control rate).
+  Eigen::VectorXd state() const;
+  // Outputs C x for a fixed matrix C (n_rows x n_state) via a map prepared once by prepare_output().
+  int prepare_output(const Eigen::MatrixXd& C);
+  Eigen::VectorXd output(int handle) const;
+  double hamiltonian_J() const;
+  double supplied_J() const { return quad_[0]; }
+  double dissipated_J() const { return quad_[1]; }
+  double external_J() const { return quad_[2]; }
+  double initial_hamiltonian_J() const { return h0_J_; }
+  // H + dissipated - supplied - external - H(x(t0)): zero up to the integration error.
+  double energy_residual_J() const;
+  IntegratorStats stats() const;
+  const std::vector<double>& natural_frequencies_rad_s() const { return omega_; }
+
+  // Callbacks for CVODES (public for the C trampolines; not part of the API).
+  struct Impl;
+
+ private:
+  void rhs(double t, const double* z, double* zdot) const;
+  void quadrature_rhs(double t, const double* z, double* qdot) const;
+  void restart();
+
+  model::PhModel model_;
+  IntegratorOptions options_;
+  std::vector<std::shared_ptr<const ExternalLoad>> loads_;
+  Coordinates coordinates_ = Coordinates::kPhysical;
+  int n_ = 0, n_dof_ = 0, m_ = 0, n_signals_ = 0;
+
+  // x = T z, z = T_inv x.
+  Eigen::MatrixXd T_, T_inv_;
+  // Modal: per mode damping c_i and w_i^2; forcing maps onto the modal velocities.
+  Eigen::VectorXd c_, w2_;
+  std::vector<double> omega_;
+  Eigen::MatrixXd Gu_, Ge_;  // modal: n_dof x m / n_dof x n_signals (Phi^T F_u, Phi^T P); physical: same on p
+  // Physical: M^-1, D M^-1, K, M^-1 D M^-1.
+  Eigen::MatrixXd Minv_, DMinv_, K_, Sdiss_;
+  std::vector<Eigen::MatrixXd> output_maps_;
+
+  Eigen::VectorXd u_, z_;
+  mutable Eigen::VectorXd s_, work_, work2_;
+  double quad_[3] = {0, 0, 0};
+  double t_s_ = 0.0, h0_J_ = 0.0;
+  bool needs_restart_ = true;
+  long restarts_ = 0;
+  IntegratorStats accumulated_;  // counters of CVODES before its last ReInit (which zeroes them)
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hil::plant

@@ -1,0 +1,285 @@
+#include "plant_sim/plant_loop.hpp"
+
+#include <time.h>
+
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+
+#include <spdlog/spdlog.h>
+
+namespace hil::plant {
+
+namespace {
+constexpr double kNsPerS = 1e9;
+constexpr const char* kSource = "plant_sim";
+
+int64_t monotonic_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
+
+double to_s(uint64_t ns) { return static_cast<double>(ns) / kNsPerS; }
+}  // namespace
+
+MonotonicPacer::MonotonicPacer() : epoch_ns_(monotonic_ns()) {}
+
+double MonotonicPacer::sleep_until(uint64_t offset_ns) const {
+  const int64_t deadline = epoch_ns_ + static_cast<int64_t>(offset_ns);
+  timespec ts{};
+  ts.tv_sec = deadline / 1000000000LL;
+  ts.tv_nsec = deadline % 1000000000LL;
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {
+  }
+  const int64_t late = monotonic_ns() - deadline;
+  return late > 0 ? static_cast<double>(late) / kNsPerS : 0.0;
+}
+
+double MonotonicPacer::elapsed_s() const { return static_cast<double>(monotonic_ns() - epoch_ns_) / kNsPerS; }
+
+std::string PlantSummary::to_json() const {
+  std::ostringstream os;
+  os.precision(17);
+  os << "{\"ticks\":" << ticks << ",\"frames\":" << frames << ",\"frames_resent\":" << frames_resent
+     << ",\"forces_accepted\":" << forces_accepted << ",\"forces_rejected\":" << forces_rejected
+     << ",\"inputs_ignored\":" << inputs_ignored << ",\"lockstep_timeouts\":" << lockstep_timeouts
+     << ",\"faults_applied\":" << faults_applied << ",\"faults_rejected\":" << faults_rejected
+     << ",\"max_lateness_s\":" << max_lateness_s << ",\"mean_lateness_s\":" << mean_lateness_s
+     << ",\"simulated_s\":" << simulated_s << ",\"wall_s\":" << wall_s << ",\"real_time_factor\":" << real_time_factor
+     << ",\"initial_J\":" << initial_J << ",\"final_J\":" << final_J << ",\"supplied_J\":" << supplied_J
+     << ",\"dissipated_J\":" << dissipated_J << ",\"external_J\":" << external_J
+     << ",\"energy_residual_J\":" << energy_residual_J << ",\"integrator_steps\":" << integrator.steps
+     << ",\"integrator_rhs\":" << integrator.rhs_evaluations
+     << ",\"integrator_setups\":" << integrator.linear_solver_setups << ",\"integrator_restarts\":" << integrator.restarts
+     << "}";
+  return os.str();
+}
+
+PlantLoop::PlantLoop(const model::PhModel& model, PlantIntegrator& integrator, SensorModel& sensors,
+                     PlantConfig config)
+    : model_(model), integrator_(integrator), sensors_(sensors), config_(config) {
+  if (!(config_.control_rate_hz > 0) || !(config_.sensor_rate_hz > 0) || !(config_.duration_s >= 0))
+    throw std::invalid_argument("plant_sim: rates must be positive and the duration non-negative");
+  const double ratio = config_.sensor_rate_hz / config_.control_rate_hz;
+  frames_per_tick_ = static_cast<int>(std::lround(ratio));
+  if (frames_per_tick_ < 1 || std::abs(ratio - frames_per_tick_) > 1e-9 * ratio)
+    throw std::invalid_argument("plant_sim: the sensor rate must be an integer multiple of the control rate (got " +
+                                std::to_string(config_.sensor_rate_hz) + " Hz and " +
+                                std::to_string(config_.control_rate_hz) + " Hz)");
+  control_period_ns_ = static_cast<uint64_t>(std::llround(kNsPerS / config_.control_rate_hz));
+  if (control_period_ns_ % frames_per_tick_ != 0)
+    throw std::invalid_argument("plant_sim: the sensor period must be a whole number of nanoseconds");
+  n_ticks_ = static_cast<uint64_t>(std::llround(config_.duration_s * config_.control_rate_hz));
+  if (model_.n_sensors() != sensors_.n_sensors())
+    throw std::invalid_argument("plant_sim: the sensor model and the model's C disagree on the number of sensors");
+  if (model_.n_sensors() > 0) sensor_output_ = integrator_.prepare_output(model_.C);
+}
+
+hil::msg::SensorFrame PlantLoop::sample(uint64_t stamp_ns, uint64_t seq) {
+  hil::msg::SensorFrame frame;
+  frame.stamp_ns(stamp_ns);
+  frame.seq(seq);
+  if (sensor_output_ >= 0) {
+    std::vector<double> values;
+    std::vector<bool> valid;
+    sensors_.sample(to_s(stamp_ns), integrator_.output(sensor_output_), values, valid);
+    frame.values(std::move(values));
+    frame.valid(std::move(valid));
+  }
+  return frame;
+}
+
+hil::msg::PlantTruth PlantLoop::truth(uint64_t stamp_ns, uint64_t seq, double lateness_s) const {
+  hil::msg::PlantTruth t;
+  t.stamp_ns(stamp_ns);
+  t.seq(seq);
+  const Eigen::VectorXd x = integrator_.state();
+  t.x(std::vector<double>(x.data(), x.data() + x.size()));
+  t.hamiltonian_J(integrator_.hamiltonian_J());
+  t.supplied_J(integrator_.supplied_J());
+  t.dissipated_J(integrator_.dissipated_J());
+  t.external_J(integrator_.external_J());
+  t.lateness_s(lateness_s);
+  return t;
+}
+
+void PlantLoop::health(PlantIo& io, uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code,
+                       const std::string& text) {
+  hil::msg::HealthEvent e;
+  e.stamp_ns(stamp_ns);
+  e.source(kSource);
+  e.severity(severity);
+  e.code(code);
+  e.text(text);
+  io.publish_health(e);
+  if (severity == hil::msg::SEVERITY_INFO) spdlog::info("health {}: {}", code, text);
+  else spdlog::warn("health {}: {}", code, text);
+}
+
+void PlantLoop::poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& s) {
+  hil::msg::FaultCommand cmd;
+  while (io.next_fault(cmd)) {
+    bool applied = false;
+    const auto error = sensors_.apply(cmd, to_s(now_ns), &applied);
+    if (error) {
+      ++s.faults_rejected;
+      health(io, now_ns, hil::msg::SEVERITY_WARNING, kHealthFaultRejected, "fault rejected: " + *error);
+    } else if (applied) {
+      ++s.faults_applied;
+      std::ostringstream os;
+      os << "fault applied at t = " << to_s(now_ns) << " s: " << cmd.kind() << " on " << cmd.target()
+         << " for " << (cmd.duration_s() > 0 ? std::to_string(cmd.duration_s()) + " s" : "ever");
+      health(io, now_ns, hil::msg::SEVERITY_INFO, kHealthFaultApplied, os.str());
+    }
+  }
+}
+
+bool PlantLoop::accept(PlantIo& io, const ForceInput& input, uint64_t tick_ns, Eigen::VectorXd& forces,
+                       PlantSummary& s) {
+  auto error = check_forces(input.force_N, model_.u_max, config_.limit_tolerance);
+  if (!error && input.valid_until_ns != 0 && input.valid_until_ns < tick_ns)
+    error = "expired: valid_until " + std::to_string(to_s(input.valid_until_ns)) + " s is before the tick";
+  if (error) {
+    ++s.forces_rejected;
+    std::ostringstream os;
+    os << "force input (stamp " << to_s(input.stamp_ns) << " s, seq " << input.seq << ") rejected at tick t = "
+       << to_s(tick_ns) << " s: " << *error << "; previous forces kept";
+    health(io, tick_ns, hil::msg::SEVERITY_ERROR, kHealthForceRejected, os.str());
+    return false;
+  }
+  ++s.forces_accepted;
+  forces = Eigen::Map<const Eigen::VectorXd>(input.force_N.data(), static_cast<int>(input.force_N.size()));
+  return true;
+}
+
+PlantSummary PlantLoop::run(PlantIo& io) {
+  PlantSummary s;
+  s.initial_J = integrator_.hamiltonian_J();
+  const bool lockstep = config_.mode == TimeMode::kLockstep;
+  const uint64_t frame_ns = sensor_period_ns();
+  const auto timeout = std::chrono::nanoseconds(static_cast<int64_t>(config_.lockstep_timeout_s * kNsPerS));
+  const auto resend = std::chrono::nanoseconds(static_cast<int64_t>(config_.resend_interval_s * kNsPerS));
+  const uint64_t progress_ticks =
+      config_.progress_every_s > 0 ? std::max<uint64_t>(1, std::llround(config_.progress_every_s * config_.control_rate_hz)) : 0;
+  {
+    std::ostringstream os;
+    os << "plant_sim started: model '" << model_.name << "', " << model_.n_state() << " states, "
+       << coordinates_name(integrator_.coordinates()) << " coordinates, "
+       << (lockstep ? "lockstep" : "real time") << ", "
+       << (config_.actuators == ActuatorSource::kIdeal ? "ideal actuators (mpc/command)" : "CAN actuators (actuators/state)")
+       << ", control " << config_.control_rate_hz << " Hz, sensors " << config_.sensor_rate_hz << " Hz, "
+       << config_.duration_s << " s, seed " << config_.seed;
+    health(io, 0, hil::msg::SEVERITY_INFO, kHealthStarted, os.str());
+  }
+
+  MonotonicPacer pacer;
+  Eigen::VectorXd forces = Eigen::VectorXd::Zero(model_.n_inputs());
+  hil::msg::SensorFrame pending = sample(0, 0);
+  double lateness_sum = 0.0;
+  uint64_t lateness_count = 0;
+  double last_late_warning_s = -1e300;
+  auto note_lateness = [&](double late_s, uint64_t stamp_ns) {
+    lateness_sum += late_s;
+    ++lateness_count;
+    s.max_lateness_s = std::max(s.max_lateness_s, late_s);
+    if (late_s > config_.late_warning_s && pacer.elapsed_s() - last_late_warning_s >= 1.0) {
+      last_late_warning_s = pacer.elapsed_s();
+      std::ostringstream os;
+      os << "late by " << late_s * 1e3 << " ms at t = " << to_s(stamp_ns) << " s";
+      health(io, stamp_ns, hil::msg::SEVERITY_WARNING, kHealthLate, os.str());
+    }
+  };
+
+  try {
+    for (uint64_t k = 0;; ++k) {
+      const uint64_t tick_ns = k * control_period_ns_;
+      double lateness_s = 0.0;
+      if (!lockstep) {
+        lateness_s = pacer.sleep_until(tick_ns);
+        note_lateness(lateness_s, tick_ns);
+      }
+      poll_faults(io, tick_ns, s);
+      io.publish_sensors(pending);
+      ++s.frames;
+      io.publish_truth(truth(tick_ns, k, lateness_s));
+      s.ticks = k + 1;
+      if (progress_ticks && k > 0 && k % progress_ticks == 0)
+        spdlog::info("t = {:.3f} s of {:.3f} s, H = {:.6g} J, supplied {:.6g} J, dissipated {:.6g} J, wall {:.2f} s",
+                     to_s(tick_ns), config_.duration_s, integrator_.hamiltonian_J(), integrator_.supplied_J(),
+                     integrator_.dissipated_J(), pacer.elapsed_s());
+      if (k >= n_ticks_) break;
+
+      // Forces for [t_k, t_{k+1}).
+      ForceInput input;
+      if (lockstep) {
+        bool answered = false;
+        const auto deadline = std::chrono::steady_clock::now() + timeout;
+        auto next_resend = std::chrono::steady_clock::now() + resend;
+        while (!answered) {
+          const auto now = std::chrono::steady_clock::now();
+          if (now >= deadline) break;
+          const auto wait = std::min(deadline, next_resend) - now;
+          if (io.next_force_input(input, std::chrono::duration_cast<std::chrono::nanoseconds>(wait))) {
+            if (input.stamp_ns != tick_ns) { ++s.inputs_ignored; continue; }
+            accept(io, input, tick_ns, forces, s);
+            answered = true;
+          } else if (std::chrono::steady_clock::now() >= next_resend) {
+            io.publish_sensors(pending);  // same seq and content: idempotent for the reader
+            ++s.frames_resent;
+            next_resend += resend;
+          }
+        }
+        if (!answered) {
+          ++s.lockstep_timeouts;
+          std::ostringstream os;
+          os << "no force input for tick " << k << " (t = " << to_s(tick_ns) << " s) within "
+             << config_.lockstep_timeout_s << " s; previous forces held";
+          health(io, tick_ns, hil::msg::SEVERITY_WARNING, kHealthLockstepTimeout, os.str());
+        }
+      } else {
+        // Real time: the newest input received so far that passes the check.
+        bool have = false;
+        ForceInput newest;
+        while (io.next_force_input(input, std::chrono::nanoseconds(0))) {
+          if (!have || input.stamp_ns >= newest.stamp_ns) { newest = input; have = true; }
+          else ++s.inputs_ignored;
+        }
+        if (have) accept(io, newest, tick_ns, forces, s);
+      }
+      integrator_.set_forces(forces);
+
+      for (int j = 1; j <= frames_per_tick_; ++j) {
+        const uint64_t t_ns = tick_ns + static_cast<uint64_t>(j) * frame_ns;
+        integrator_.advance_to(to_s(t_ns));
+        hil::msg::SensorFrame frame = sample(t_ns, k * frames_per_tick_ + j);
+        if (j < frames_per_tick_) {
+          if (!lockstep) note_lateness(pacer.sleep_until(t_ns), t_ns);
+          io.publish_sensors(frame);
+          ++s.frames;
+        } else {
+          pending = std::move(frame);
+        }
+      }
+    }
+  } catch (const std::runtime_error& e) {
+    health(io, 0, hil::msg::SEVERITY_FATAL, kHealthIntegratorFailed, e.what());
+    throw;
+  }
+
+  s.wall_s = pacer.elapsed_s();
+  s.simulated_s = to_s(n_ticks_ * control_period_ns_);
+  s.real_time_factor = s.wall_s > 0 ? s.simulated_s / s.wall_s : 0.0;
+  s.mean_lateness_s = lateness_count ? lateness_sum / static_cast<double>(lateness_count) : 0.0;
+  s.final_J = integrator_.hamiltonian_J();
+  s.supplied_J = integrator_.supplied_J();
+  s.dissipated_J = integrator_.dissipated_J();
+  s.external_J = integrator_.external_J();
+  s.energy_residual_J = integrator_.energy_residual_J();
+  s.integrator = integrator_.stats();
+  health(io, n_ticks_ * control_period_ns_, hil::msg::SEVERITY_INFO, kHealthFinished,
+         "plant_sim finished: " + s.to_json());
+  return s;
+}
+
+}  // namespace hil::plant

@@ -1,0 +1,140 @@
+#pragma once
+// PlantLoop: the plant simulator's clock and protocol (DESIGN.md, "Time"), independent of DDS. The process
+// (plant_sim_main.cpp) plugs DDS in through PlantIo; the benchmark and the tests plug in callbacks.
+//
+// Ticks and stamps. Control tick k is at t_k = k Tc (Tc = 1 / control rate, in integer nanoseconds); sensor
+// frames come r = sensor rate / control rate times per tick (r must be an integer), frame j at j Tc / r,
+// seq = j. PlantTruth k (stamp t_k, seq k) is published at tick k, after the sensor frame of t_k.
+//
+// Lockstep (plant_sim is the clock; deterministic):
+//   tick k: apply faults received so far; publish SensorFrame(s) up to t_k and PlantTruth k;
+//           wait for the force input whose stamp_ns == t_k (ActuatorCommand in ideal mode, ActuatorState in
+//           CAN mode); inputs with another stamp are duplicates or stale and are ignored (so DDS retransmits
+//           and duplicated answers are harmless: the first input for a stamp wins); every resend interval
+//           without an answer, the frame of t_k is published again with the SAME seq and content (readers
+//           must treat a repeated seq as a duplicate); after the lockstep timeout, a kHealthLockstepTimeout
+//           event and the previous forces are held;
+//           integrate to t_{k+1} with the accepted forces held, sampling the sensors at every frame time.
+//   Nothing depends on the wall clock: the same seed, inputs and fault stamps give bit-identical PlantTruth
+//   (lateness_s is 0 in lockstep). The process waits for its peers to match before tick 0 (PlantIo::wait_ready).
+// Real time: every frame and tick is published at its absolute deadline (clock_nanosleep(CLOCK_MONOTONIC,
+//   TIMER_ABSTIME) from the start); at tick k the newest force input received so far is applied (no waiting);
+//   lateness = wall time of publication - deadline, in PlantTruth::lateness_s and in the summary.
+// Forces are checked by plant_sim/force_input.hpp; a rejected vector gives kHealthForceRejected and the
+// previous forces stay.
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "idl/hil_types.h"
+#include "model/ph_model.hpp"
+#include "plant_sim/force_input.hpp"
+#include "plant_sim/integrator.hpp"
+#include "plant_sim/sensors.hpp"
+
+namespace hil::plant {
+
+enum class TimeMode { kLockstep, kRealTime };
+enum class ActuatorSource { kIdeal, kCan };
+
+struct PlantConfig {
+  double control_rate_hz = 100.0;
+  double sensor_rate_hz = 1000.0;
+  double duration_s = 1.0;
+  TimeMode mode = TimeMode::kLockstep;
+  ActuatorSource actuators = ActuatorSource::kIdeal;
+  uint64_t seed = 1;
+  double lockstep_timeout_s = 2.0;
+  double resend_interval_s = 0.2;
+  // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
+  double limit_tolerance = 0.0;
+  // Real time: a tick later than this gives a kHealthLate event (rate-limited to one per second).
+  double late_warning_s = 1e-3;
+  // A progress line every this many simulated seconds (0 = none).
+  double progress_every_s = 0.0;
+};
+
+// What the loop needs from the outside. All calls come from the loop's thread.
+class PlantIo {
+ public:
+  virtual ~PlantIo() = default;
+  virtual void publish_sensors(const hil::msg::SensorFrame& frame) = 0;
+  virtual void publish_truth(const hil::msg::PlantTruth& truth) = 0;
+  virtual void publish_health(const hil::msg::HealthEvent& event) = 0;
+  // Next force input, waiting up to `timeout` (0: do not wait); false if none.
+  virtual bool next_force_input(ForceInput& input, std::chrono::nanoseconds timeout) = 0;
+  // Next fault command without waiting; false if none.
+  virtual bool next_fault(hil::msg::FaultCommand& command) = 0;
+};
+
+struct PlantSummary {
+  uint64_t ticks = 0;
+  uint64_t frames = 0;
+  uint64_t frames_resent = 0;
+  uint64_t forces_accepted = 0;
+  uint64_t forces_rejected = 0;
+  uint64_t inputs_ignored = 0;   // duplicates, stale or future stamps
+  uint64_t lockstep_timeouts = 0;
+  uint64_t faults_applied = 0;
+  uint64_t faults_rejected = 0;
+  double max_lateness_s = 0.0;
+  double mean_lateness_s = 0.0;
+  double simulated_s = 0.0;
+  double wall_s = 0.0;
+  double real_time_factor = 0.0;
+  double initial_J = 0.0, final_J = 0.0, supplied_J = 0.0, dissipated_J = 0.0, external_J = 0.0;
+  double energy_residual_J = 0.0;
+  IntegratorStats integrator;
+  std::string to_json() const;
+};
+
+class PlantLoop final {
+ public:
+  // The integrator and sensor model are owned by the caller and must outlive the loop.
+  PlantLoop(const model::PhModel& model, PlantIntegrator& integrator, SensorModel& sensors, PlantConfig config);
+  PlantLoop(const PlantLoop&) = delete;
+  PlantLoop& operator=(const PlantLoop&) = delete;
+
+  // Runs the whole scenario from the integrator's current state (time 0). Throws std::invalid_argument for a
+  // bad configuration (rates), std::runtime_error if the integrator fails (after a kHealthIntegratorFailed).
+  PlantSummary run(PlantIo& io);
+
+  int frames_per_tick() const { return frames_per_tick_; }
+  uint64_t control_period_ns() const { return control_period_ns_; }
+  uint64_t sensor_period_ns() const { return control_period_ns_ / frames_per_tick_; }
+  uint64_t n_ticks() const { return n_ticks_; }
+
+ private:
+  hil::msg::SensorFrame sample(uint64_t stamp_ns, uint64_t seq);
+  hil::msg::PlantTruth truth(uint64_t stamp_ns, uint64_t seq, double lateness_s) const;
+  void health(PlantIo& io, uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text);
+  void poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& summary);
+  // Checks one input; true when accepted (then `forces` holds it).
+  bool accept(PlantIo& io, const ForceInput& input, uint64_t tick_ns, Eigen::VectorXd& forces, PlantSummary& s);
+
+  const model::PhModel& model_;
+  PlantIntegrator& integrator_;
+  SensorModel& sensors_;
+  PlantConfig config_;
+  int sensor_output_ = -1;
+  int frames_per_tick_ = 1;
+  uint64_t control_period_ns_ = 0;
+  uint64_t n_ticks_ = 0;
+};
+
+// Wall-clock pacing on CLOCK_MONOTONIC with absolute sleeps.
+class MonotonicPacer final {
+ public:
+  MonotonicPacer();  // the epoch is now
+  // Sleeps until epoch + offset_ns (absolute, TIMER_ABSTIME); returns the lateness in s (>= 0) on waking.
+  double sleep_until(uint64_t offset_ns) const;
+  double elapsed_s() const;
+
+ private:
+  int64_t epoch_ns_ = 0;
+};
+
+}  // namespace hil::plant

@@ -1,0 +1,342 @@
+// Library-level tests of plant_sim without DDS: force checks, bad inputs never applied, sensor noise and
+// faults, wind CSV and gust loads with their external work, the lockstep loop's protocol and determinism.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <deque>
+#include <fstream>
+#include <limits>
+
+#include "plant_sim/force_input.hpp"
+#include "plant_sim/integrator.hpp"
+#include "plant_sim/loads.hpp"
+#include "plant_sim/model_identity.hpp"
+#include "plant_sim/plant_loop.hpp"
+#include "plant_sim/sensors.hpp"
+#include "tests/plant_sim/test_models.hpp"
+
+namespace {
+namespace t = hil::plant::test;
+using hil::plant::ForceInput;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+TEST(ForceCheck, RejectsWrongLengthNaNInfinityAndOutOfLimit) {
+  const Eigen::VectorXd limits = Eigen::VectorXd::Constant(3, 100.0);
+  EXPECT_FALSE(hil::plant::check_forces({1.0, -100.0, 100.0}, limits));
+  EXPECT_TRUE(hil::plant::check_forces({1.0, 2.0}, limits));
+  EXPECT_TRUE(hil::plant::check_forces({1.0, 2.0, 3.0, 4.0}, limits));
+  EXPECT_TRUE(hil::plant::check_forces({1.0, kNaN, 3.0}, limits));
+  EXPECT_TRUE(hil::plant::check_forces({1.0, std::numeric_limits<double>::infinity(), 3.0}, limits));
+  const auto e = hil::plant::check_forces({1.0, 2.0, -100.5}, limits);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("force[2]"), std::string::npos) << *e;
+  EXPECT_FALSE(hil::plant::check_forces({1.0, 2.0, -100.5}, limits, 0.01));
+}
+
+// A scripted peer: answers tick k with script(k) (or nothing), records everything the plant publishes.
+class ScriptedIo final : public hil::plant::PlantIo {
+ public:
+  std::function<std::vector<ForceInput>(uint64_t stamp_ns)> script;
+  uint64_t period_ns = 0;
+  std::vector<hil::msg::SensorFrame> frames;
+  std::vector<hil::msg::PlantTruth> truths;
+  std::vector<hil::msg::HealthEvent> health;
+  std::deque<ForceInput> queue;
+  std::deque<hil::msg::FaultCommand> faults;
+  void publish_sensors(const hil::msg::SensorFrame& f) override {
+    frames.push_back(f);
+    if (f.stamp_ns() % period_ns == 0 && script)
+      for (auto& in : script(f.stamp_ns())) queue.push_back(in);
+  }
+  void publish_truth(const hil::msg::PlantTruth& x) override { truths.push_back(x); }
+  void publish_health(const hil::msg::HealthEvent& e) override { health.push_back(e); }
+  bool next_force_input(ForceInput& in, std::chrono::nanoseconds) override {
+    if (queue.empty()) return false;
+    in = queue.front();
+    queue.pop_front();
+    return true;
+  }
+  bool next_fault(hil::msg::FaultCommand& c) override {
+    if (faults.empty()) return false;
+    c = faults.front();
+    faults.pop_front();
+    return true;
+  }
+  int count(uint32_t code) const {
+    int n = 0;
+    for (auto& e : health) n += e.code() == code;
+    return n;
+  }
+};
+
+ForceInput input(uint64_t stamp, std::vector<double> f) {
+  ForceInput in;
+  in.stamp_ns = stamp;
+  in.force_N = std::move(f);
+  return in;
+}
+
+hil::plant::PlantConfig fast_config() {
+  hil::plant::PlantConfig c;
+  c.control_rate_hz = 100.0;
+  c.sensor_rate_hz = 500.0;
+  c.duration_s = 0.2;
+  c.lockstep_timeout_s = 0.05;
+  c.resend_interval_s = 0.02;
+  return c;
+}
+
+TEST(PlantLoop, BadCommandsAreRejectedWithHealthEventsAndNeverApplied) {
+  const auto model = t::chain_model(4, 2);
+  hil::plant::PlantIntegrator integrator(model);
+  auto sensors = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop(model, integrator, sensors, fast_config());
+  ScriptedIo io;
+  io.period_ns = loop.control_period_ns();
+  const uint64_t p = io.period_ns;
+  // Tick 0: a valid command. Ticks 1..3: NaN, wrong length, above the limit. Tick 4: a valid one again.
+  io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+    const uint64_t k = stamp / p;
+    if (k == 1) return {input(stamp, {kNaN, 1.0})};
+    if (k == 2) return {input(stamp, {1.0, 1.0, 1.0})};
+    if (k == 3) return {input(stamp, {1.0, 5000.0})};
+    if (k == 4) return {input(stamp, {-200.0, 300.0})};
+    return {input(stamp, {500.0, -400.0})};
+  };
+  const auto summary = loop.run(io);
+  EXPECT_EQ(summary.forces_rejected, 3u);
+  EXPECT_EQ(io.count(hil::plant::kHealthForceRejected), 3);
+  EXPECT_EQ(summary.lockstep_timeouts, 0u);
+  EXPECT_EQ(summary.ticks, loop.n_ticks() + 1);
+
+  // The same run with the bad ticks answered by the previous forces must give the same trajectory:
+  // the rejected vectors were never applied, not even partly or clipped.
+  hil::plant::PlantIntegrator integrator2(model);
+  auto sensors2 = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop2(model, integrator2, sensors2, fast_config());
+  ScriptedIo io2;
+  io2.period_ns = p;
+  io2.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+    const uint64_t k = stamp / p;
+    if (k == 4) return {input(stamp, {-200.0, 300.0})};
+    return {input(stamp, {500.0, -400.0})};
+  };
+  loop2.run(io2);
+  ASSERT_EQ(io.truths.size(), io2.truths.size());
+  for (size_t i = 0; i < io.truths.size(); ++i) EXPECT_EQ(io.truths[i].x(), io2.truths[i].x()) << "tick " << i;
+  EXPECT_LT(std::abs(summary.energy_residual_J), 1e-6 * summary.initial_J);
+}
+
+TEST(PlantLoop, LockstepProtocolIgnoresDuplicatesAndTimesOutWithoutDeadlock) {
+  const auto model = t::chain_model(4, 2);
+  hil::plant::PlantIntegrator integrator(model);
+  auto sensors = hil::plant::SensorModel::from_model(model, 7);
+  const auto config = fast_config();
+  hil::plant::PlantLoop loop(model, integrator, sensors, config);
+  ScriptedIo io;
+  io.period_ns = loop.control_period_ns();
+  const uint64_t p = io.period_ns;
+  // Every answer is sent twice (a DDS retransmission or a duplicated peer), plus a stale one; tick 5 gets none.
+  io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+    if (stamp / p == 5) return {};
+    std::vector<ForceInput> out = {input(stamp, {10.0, 20.0}), input(stamp, {10.0, 20.0})};
+    if (stamp >= p) out.push_back(input(stamp - p, {999.0, 999.0}));
+    return out;
+  };
+  const auto s = loop.run(io);
+  EXPECT_EQ(s.lockstep_timeouts, 1u);
+  EXPECT_EQ(io.count(hil::plant::kHealthLockstepTimeout), 1);
+  EXPECT_GE(s.frames_resent, 1u);  // the frame of tick 5 was re-sent while waiting
+  EXPECT_EQ(s.forces_accepted, loop.n_ticks() - 1);
+  // Truth: one per tick, seq 0..N, stamps k period, lateness 0 in lockstep.
+  ASSERT_EQ(io.truths.size(), loop.n_ticks() + 1);
+  for (size_t k = 0; k < io.truths.size(); ++k) {
+    EXPECT_EQ(io.truths[k].seq(), k);
+    EXPECT_EQ(io.truths[k].stamp_ns(), k * p);
+    EXPECT_EQ(io.truths[k].lateness_s(), 0.0);
+  }
+  // Frames: seq j at j * sensor period, each seq once apart from re-sends of the same frame.
+  std::map<uint64_t, hil::msg::SensorFrame> by_seq;
+  for (const auto& f : io.frames) {
+    auto [it, fresh] = by_seq.emplace(f.seq(), f);
+    if (!fresh) {
+      EXPECT_EQ(it->second.values(), f.values()) << "a re-sent frame must be identical";
+    }
+    EXPECT_EQ(f.stamp_ns(), f.seq() * loop.sensor_period_ns());
+  }
+  EXPECT_EQ(by_seq.size(), loop.n_ticks() * loop.frames_per_tick() + 1);
+}
+
+TEST(PlantLoop, SameSeedSameTruthDifferentSeedDifferentNoise) {
+  const auto model = t::chain_model(4, 2);
+  auto run = [&](uint64_t seed) {
+    hil::plant::PlantIntegrator integrator(model);
+    auto sensors = hil::plant::SensorModel::from_model(model, seed);
+    auto config = fast_config();
+    config.seed = seed;
+    hil::plant::PlantLoop loop(model, integrator, sensors, config);
+    auto io = std::make_unique<ScriptedIo>();
+    io->period_ns = loop.control_period_ns();
+    ScriptedIo* raw = io.get();
+    io->script = [raw](uint64_t stamp) -> std::vector<ForceInput> {
+      const auto& v = raw->frames.back().values();  // feedback on the noisy tip reading
+      return {input(stamp, {std::clamp(-1e5 * v[0], -1000.0, 1000.0), 0.0})};
+    };
+    loop.run(*io);
+    return io;
+  };
+  const auto a = run(11), b = run(11), c = run(12);
+  ASSERT_EQ(a->truths.size(), b->truths.size());
+  for (size_t i = 0; i < a->truths.size(); ++i) {
+    EXPECT_EQ(a->truths[i].x(), b->truths[i].x());
+    EXPECT_EQ(a->truths[i].hamiltonian_J(), b->truths[i].hamiltonian_J());
+    EXPECT_EQ(a->truths[i].supplied_J(), b->truths[i].supplied_J());
+  }
+  EXPECT_NE(a->frames[3].values(), c->frames[3].values());
+}
+
+TEST(Sensors, NoiseIsSeededAndHasTheGivenStandardDeviation) {
+  hil::plant::SensorModel a({"s0", "s1"}, Eigen::Vector2d(0.0, 0.5), 3), b({"s0", "s1"}, Eigen::Vector2d(0.0, 0.5), 3);
+  std::vector<double> va, vb;
+  std::vector<bool> ok;
+  double sum2 = 0.0;
+  constexpr int kSamples = 20000;
+  for (int i = 0; i < kSamples; ++i) {
+    a.sample(i * 1e-3, Eigen::Vector2d(1.0, 2.0), va, ok);
+    b.sample(i * 1e-3, Eigen::Vector2d(1.0, 2.0), vb, ok);
+    ASSERT_EQ(va, vb);
+    EXPECT_EQ(va[0], 1.0);
+    sum2 += (va[1] - 2.0) * (va[1] - 2.0);
+  }
+  EXPECT_NEAR(std::sqrt(sum2 / kSamples), 0.5, 0.02);
+}
+
+hil::msg::FaultCommand fault(std::string target, std::string kind, std::vector<double> p, double duration_s = 0,
+                             double begin_s = 0) {
+  hil::msg::FaultCommand c;
+  c.target(std::move(target));
+  c.kind(std::move(kind));
+  c.parameters(std::move(p));
+  c.duration_s(duration_s);
+  c.stamp_ns(static_cast<uint64_t>(begin_s * 1e9));
+  return c;
+}
+
+TEST(Sensors, FaultsBiasDropoutSpikeStuckAndClear) {
+  hil::plant::SensorModel s({"a", "b", "c"}, Eigen::Vector3d::Zero(), 1);
+  const Eigen::Vector3d clean(1.0, 2.0, 3.0);
+  std::vector<double> v;
+  std::vector<bool> ok;
+  EXPECT_FALSE(s.apply(fault("plant_sim:a", "sensor_bias", {0.25}, 0.1, 0.0), 0.0));
+  EXPECT_FALSE(s.apply(fault("plant_sim:#1", "sensor_dropout", {}), 0.0));
+  EXPECT_FALSE(s.apply(fault("plant_sim:c", "sensor_spike", {10.0, 1.0}, 0.0, 0.05), 0.0));  // begins at 0.05 s
+  s.sample(0.0, clean, v, ok);
+  EXPECT_EQ(v[0], 1.25);
+  EXPECT_FALSE(ok[1]);
+  EXPECT_TRUE(std::isnan(v[1]));
+  EXPECT_EQ(v[2], 3.0);
+  s.sample(0.06, clean, v, ok);
+  EXPECT_EQ(std::abs(v[2] - 3.0), 10.0);
+  s.sample(0.2, clean, v, ok);  // the bias lasted 0.1 s
+  EXPECT_EQ(v[0], 1.0);
+  EXPECT_FALSE(s.apply(fault("plant_sim", "clear", {}), 0.2));
+  s.sample(0.3, clean, v, ok);
+  EXPECT_TRUE(ok[1]);
+  EXPECT_EQ(v, std::vector<double>({1.0, 2.0, 3.0}));
+  EXPECT_FALSE(s.apply(fault("plant_sim:b", "sensor_stuck", {}), 0.3));
+  s.sample(0.31, clean, v, ok);
+  s.sample(0.32, Eigen::Vector3d(1.0, 7.0, 3.0), v, ok);
+  EXPECT_EQ(v[1], 2.0);
+  // Not for us, and bad ones.
+  bool applied = true;
+  EXPECT_FALSE(s.apply(fault("estimator", "sensor_bias", {1.0}), 0.0, &applied));
+  EXPECT_FALSE(applied);
+  EXPECT_TRUE(s.apply(fault("plant_sim:zz", "sensor_bias", {1.0}), 0.0));
+  EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_bias", {}), 0.0));
+  EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_melt", {}), 0.0));
+  EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_spike", {1.0, 2.0}), 0.0));
+  EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_bias", {kNaN}), 0.0));
+}
+
+TEST(Loads, WindCsvIsInterpolatedAndItsWorkEntersTheEnergyAccount) {
+  auto model = t::chain_model(4, 2);
+  for (int i = 0; i < 4; ++i) {
+    model.dofs.push_back({i, 0});
+    model.nodes.push_back(Eigen::Vector3d(i, 0, 0));
+  }
+  const std::string path = "/tmp/plant_wind_" + std::to_string(::getpid()) + ".csv";
+  {
+    std::ofstream f(path);
+    f << "# test wind\ntime_s,4:ux,2:ux\n0.0,0,0\n0.1,1000,-500\n0.3,0,200\n";
+  }
+  auto wind = std::make_shared<hil::plant::WindCsvLoad>(model, path);
+  Eigen::VectorXd s(2);
+  wind->signals(0.05, s);
+  EXPECT_DOUBLE_EQ(s[0], 500.0);
+  EXPECT_DOUBLE_EQ(s[1], -250.0);
+  wind->signals(1.0, s);
+  EXPECT_DOUBLE_EQ(s[0], 0.0);
+  EXPECT_EQ(wind->pattern()(3, 0), 1.0);
+  hil::plant::PlantIntegrator integrator(model, {}, {wind});
+  integrator.advance_to(0.5);
+  EXPECT_NE(integrator.external_J(), 0.0);
+  EXPECT_LT(std::abs(integrator.energy_residual_J()), 1e-6 * integrator.initial_hamiltonian_J());
+  {
+    std::ofstream f(path);
+    f << "time_s,9:ux\n0,1\n";
+  }
+  EXPECT_THROW(hil::plant::WindCsvLoad(model, path), std::runtime_error);
+  {
+    std::ofstream f(path);
+    f << "time_s,1:ux\n0,1\n0,2\n";
+  }
+  EXPECT_THROW(hil::plant::WindCsvLoad(model, path), std::runtime_error);
+  std::remove(path.c_str());
+}
+
+TEST(Loads, GustFollowsTheKaimalVarianceAndIsSeeded) {
+  auto model = t::chain_model(4, 2);
+  for (int i = 0; i < 4; ++i) {
+    model.dofs.push_back({i, 0});
+    model.nodes.push_back(Eigen::Vector3d(i, 0, 0));
+  }
+  hil::plant::GustOptions o;
+  o.nodes = {3, 4};
+  o.n_components = 400;
+  o.max_frequency_hz = 20.0;
+  o.seed = 5;
+  const hil::plant::GustLoad g1(model, o), g2(model, o);
+  o.seed = 6;
+  const hil::plant::GustLoad g3(model, o);
+  EXPECT_EQ(g1.velocity_fluctuation_mps(1.234), g2.velocity_fluctuation_mps(1.234));
+  EXPECT_NE(g1.velocity_fluctuation_mps(1.234), g3.velocity_fluctuation_mps(1.234));
+  // Sample variance over a long record against the integral of the spectrum up to f_max.
+  double var = 0.0, expected = 0.0;
+  constexpr int kSamples = 40000;
+  constexpr double kSampleStepS = 0.0173;  // a 692 s record, far longer than 1 / df = 20 s
+  for (int i = 0; i < kSamples; ++i) var += std::pow(g1.velocity_fluctuation_mps(i * kSampleStepS), 2);
+  var /= kSamples;
+  const double df = o.max_frequency_hz / o.n_components;
+  for (int k = 1; k <= o.n_components; ++k) expected += hil::plant::kaimal_spectrum(k * df, o) * df;
+  EXPECT_NEAR(var, expected, 0.05 * expected);
+  hil::plant::PlantIntegrator integrator(model, {}, {std::make_shared<hil::plant::GustLoad>(g1)});
+  integrator.advance_to(0.5);
+  EXPECT_NE(integrator.external_J(), 0.0);
+  EXPECT_LT(std::abs(integrator.energy_residual_J()), 1e-6 * integrator.initial_hamiltonian_J());
+}
+
+TEST(ModelIdentity, HashesAreStableAndSensitive) {
+  auto model = t::chain_model(3, 1);
+  const std::string h = hil::plant::matrix_hash(model);
+  EXPECT_EQ(h.size(), 16u);
+  EXPECT_EQ(h, hil::plant::matrix_hash(model));
+  model.Q(0, 0) *= 1.0 + 1e-15;
+  EXPECT_NE(h, hil::plant::matrix_hash(model));
+  EXPECT_EQ(hil::plant::hex64(hil::plant::fnv1a64("a", 1)), "af63dc4c8601ec8c");  // FNV-1a 64 test vector
+  const auto info = hil::plant::make_model_info(model, "", 0.01, 0.001);
+  EXPECT_EQ(info.n_state(), 6u);
+  EXPECT_EQ(info.building_hash(), "none");
+}
+
+}  // namespace
