@@ -33,3 +33,12 @@ endif()
 
 hil_add_test(cylinder_node_test SOURCES cylinder_node_test.cpp DEPS hil_cylinder)
 hil_add_test(gateway_test SOURCES gateway_test.cpp DEPS hil_gateway hil_cylinder)
+
+# vcan HIL tests: the real processes on a real vcan, through deploy/vcan-run (native vcan or user-mode-linux).
+hil_add_executable(vcan_hil_test SOURCES vcan_hil_test.cpp
+  DEPS hil_gateway hil_can_transport hil_dds GTest::gtest GTest::gtest_main)
+add_dependencies(vcan_hil_test actuator_gw cylinder_sim)
+add_test(NAME vcan_hil_test COMMAND ${CMAKE_SOURCE_DIR}/deploy/vcan-run $<TARGET_FILE:vcan_hil_test>
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil"
+  ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
