@@ -1,0 +1,486 @@
+#!/usr/bin/python3
+"""hil-launch SCENARIO.toml --out DIR: run one scenario of the testbench end to end.
+
+Starts the recorder (hil-recorder, also the launcher's bridge into DDS), then the scenario's processes in
+order (each on this host or in a network namespace), waits until the topics the scenario names have
+writers, runs until the process with role "clock" exits (or the wall-clock timeout), injects the faults on
+schedule, restarts processes by their policy, stops everything (SIGTERM, then SIGKILL), writes the record
+(DIR/record.mat, MAT v5: Matlab load() and scipy.io.loadmat read it), evaluates the scenario's
+assertions on the record and writes the report (DIR/report.md and DIR/report.html with plots).
+Exit status: 0 when every assertion passed, 1 when one failed, 2 for a bad scenario or command line.
+The last line printed is the report's path.
+
+The scenario format is documented in README ("Scenarios"); deploy/scenarios/ holds the shipped ones.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import report as report_mod  # noqa: E402
+
+
+class ScenarioError(Exception):
+    """A bad scenario file: says which file, which key and what is wrong."""
+
+
+PROCESS_FAULTS = {"kill", "sigstop", "restart"}
+ASSERT_KINDS = {
+    "final_energy_fraction_below", "withdrawn_at_least_J", "withdrawn_fraction_of_at_least", "forces_within_limits",
+    "energy_balance_closes", "record_complete", "health_event_after_fault", "no_health_event", "process_exit",
+    "energy_decreasing", "estimation_error_below_m",
+}
+
+
+@dataclass
+class ProcessSpec:
+    name: str
+    exe: str
+    args: list[str]
+    host: str = "local"
+    restart: str = "never"
+    max_restarts: int = 0
+    role: str = ""
+    start_delay_s: float = 0.0
+
+
+@dataclass
+class FaultSpec:
+    at_s: float
+    kind: str
+    target: str
+    duration_s: float = 0.0
+    parameters: list[float] = field(default_factory=list)
+    name: str = ""
+
+
+@dataclass
+class Scenario:
+    path: Path
+    name: str
+    description: str
+    variables: dict
+    processes: list[ProcessSpec]
+    faults: list[FaultSpec]
+    asserts: list[dict]
+    wait_for_topics: list[str]
+    timeout_s: float
+    domain_id: int | None
+    hosts: dict
+    references: dict
+
+
+def _get(table: dict, key: str, kind, where: str, default=None, required=False):
+    if key not in table:
+        if required:
+            raise ScenarioError(f"{where}: missing key '{key}'")
+        return default
+    value = table[key]
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, kind):
+        raise ScenarioError(f"{where}.{key}: expected {kind.__name__}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def load_scenario(path: Path) -> Scenario:
+    try:
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file")
+    except tomllib.TOMLDecodeError as e:
+        raise ScenarioError(f"{path}: TOML syntax error: {e}")
+    where = str(path)
+    known_top = {"scenario", "variables", "process", "fault", "assert", "host", "reference"}
+    for k in doc:
+        if k not in known_top:
+            raise ScenarioError(f"{where}: unknown table '{k}' (known: {', '.join(sorted(known_top))})")
+    sc = _get(doc, "scenario", dict, where, required=True)
+    w = f"{where}: [scenario]"
+    name = _get(sc, "name", str, w, required=True)
+    description = _get(sc, "description", str, w, "")
+    timeout_s = _get(sc, "timeout_s", float, w, 600.0)
+    if timeout_s <= 0:
+        raise ScenarioError(f"{w}.timeout_s: must be > 0, got {timeout_s}")
+    domain_id = _get(sc, "domain_id", int, w, None)
+    wait_for = _get(sc, "wait_for_topics", list, w, [])
+    variables = dict(_get(doc, "variables", dict, where, {}))
+    variables.setdefault("root", str(ROOT))
+    hosts = _get(doc, "host", dict, where, {})
+    for h, spec in hosts.items():
+        if not isinstance(spec, dict) or "address" not in spec:
+            raise ScenarioError(f"{where}: [host.{h}] needs 'address' (its veth address, e.g. 10.200.0.1/24)")
+    processes = []
+    for i, p in enumerate(_get(doc, "process", list, where, [], required=True)):
+        wp = f"{where}: process[{i}]"
+        spec = ProcessSpec(
+            name=_get(p, "name", str, wp, required=True),
+            exe=_get(p, "exe", str, wp, required=True),
+            args=[str(a) for a in _get(p, "args", list, wp, [])],
+            host=_get(p, "host", str, wp, "local"),
+            restart=_get(p, "restart", str, wp, "never"),
+            max_restarts=_get(p, "max_restarts", int, wp, 3),
+            role=_get(p, "role", str, wp, ""),
+            start_delay_s=_get(p, "start_delay_s", float, wp, 0.0),
+        )
+        if spec.restart not in ("never", "on-failure", "always"):
+            raise ScenarioError(f"{wp}.restart: '{spec.restart}' is not one of never, on-failure, always")
+        if spec.host != "local" and spec.host not in hosts:
+            raise ScenarioError(f"{wp}.host: '{spec.host}' is not 'local' nor a [host.*] of the scenario")
+        for k in p:
+            if k not in ("name", "exe", "args", "host", "restart", "max_restarts", "role", "start_delay_s"):
+                raise ScenarioError(f"{wp}: unknown key '{k}'")
+        processes.append(spec)
+    names = [p.name for p in processes]
+    if len(set(names)) != len(names):
+        raise ScenarioError(f"{where}: process names must be unique, got {names}")
+    if sum(1 for p in processes if p.role == "clock") != 1:
+        raise ScenarioError(f"{where}: exactly one process needs role = \"clock\" (the one whose exit ends the run)")
+    faults = []
+    for i, f in enumerate(_get(doc, "fault", list, where, [])):
+        wf = f"{where}: fault[{i}]"
+        spec = FaultSpec(
+            at_s=_get(f, "at_s", float, wf, required=True),
+            kind=_get(f, "kind", str, wf, required=True),
+            target=_get(f, "target", str, wf, required=True),
+            duration_s=_get(f, "duration_s", float, wf, 0.0),
+            parameters=[float(x) for x in _get(f, "parameters", list, wf, [])],
+            name=_get(f, "name", str, wf, f"fault{i}"),
+        )
+        if spec.kind in PROCESS_FAULTS and spec.target not in names:
+            raise ScenarioError(f"{wf}.target: '{spec.target}' is not a process of the scenario ({', '.join(names)})")
+        if spec.at_s < 0:
+            raise ScenarioError(f"{wf}.at_s: must be >= 0")
+        faults.append(spec)
+    asserts = []
+    for i, a in enumerate(_get(doc, "assert", list, where, [])):
+        wa = f"{where}: assert[{i}]"
+        kind = _get(a, "kind", str, wa, required=True)
+        if kind not in ASSERT_KINDS:
+            raise ScenarioError(f"{wa}.kind: unknown assertion '{kind}' (known: {', '.join(sorted(ASSERT_KINDS))})")
+        if kind == "health_event_after_fault" and a.get("fault") not in [f.name for f in faults]:
+            raise ScenarioError(f"{wa}.fault: '{a.get('fault')}' names no fault of the scenario")
+        asserts.append(dict(a))
+    references = _get(doc, "reference", dict, where, {})
+    return Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
+                    hosts, references)
+
+
+def resolve_variables(variables: dict) -> dict:
+    """Variables may refer to each other ({root}/deploy/...): expand until nothing changes."""
+    out = {k: str(v) for k, v in variables.items()}
+    for _ in range(8):
+        changed = False
+        for k, v in out.items():
+            new = expand(v, out)
+            changed |= new != v
+            out[k] = new
+        if not changed:
+            return out
+    raise ScenarioError("[variables]: references do not resolve (a cycle?)")
+
+
+def expand(text: str, variables: dict) -> str:
+    try:
+        return text.format(**variables)
+    except KeyError as e:
+        raise ScenarioError(f"argument '{text}': unknown variable {e} (define it in [variables])")
+
+
+class Supervised:
+    """One scenario process: started, logged to a file, restarted by its policy."""
+
+    def __init__(self, spec: ProcessSpec, argv: list[str], env: dict, log_dir: Path, netns: str | None):
+        self.spec, self.argv, self.env, self.netns = spec, argv, env, netns
+        self.log_path = log_dir / f"{spec.name}.log"
+        self.restarts = 0
+        self.exit_codes: list[int] = []
+        self.proc: subprocess.Popen | None = None
+        self.stopped_until: float | None = None
+        self.killed_by_fault = False
+
+    def start(self):
+        argv = self.argv if self.netns is None else ["ip", "netns", "exec", self.netns] + self.argv
+        log = open(self.log_path, "ab")
+        log.write(f"\n--- start: {shlex.join(argv)}\n".encode())
+        log.flush()
+        self.proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                     env=self.env, start_new_session=True)
+        log.close()
+
+    def poll(self) -> int | None:
+        return None if self.proc is None else self.proc.poll()
+
+    def signal(self, sig):
+        if self.proc and self.proc.poll() is None:
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self, grace_s=3.0):
+        if not self.proc or self.proc.poll() is not None:
+            return
+        self.signal(signal.SIGCONT)
+        self.signal(signal.SIGTERM)
+        try:
+            self.proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            self.signal(signal.SIGKILL)
+            self.proc.wait(5)
+
+
+class Recorder:
+    """hil-recorder as a child: JSON lines on its stdout answer the commands on its stdin."""
+
+    def __init__(self, bin_dir: Path, out: Path, env: dict, log_dir: Path):
+        self.log = open(log_dir / "recorder.log", "wb")
+        self.proc = subprocess.Popen([str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, env=env,
+                                     text=True, bufsize=1, start_new_session=True)
+
+    def ask(self, line: str) -> dict:
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+        answer = self.proc.stdout.readline()
+        if not answer:
+            raise RuntimeError("hil-recorder ended unexpectedly (see logs/recorder.log)")
+        return json.loads(answer)
+
+    def stop(self) -> bool:
+        try:
+            self.ask("stop")
+            self.proc.wait(30)
+            return self.proc.returncode == 0
+        except Exception:
+            self.proc.kill()
+            return False
+        finally:
+            self.log.close()
+
+
+def shm_segments() -> set[str]:
+    try:
+        return {p for p in os.listdir("/dev/shm") if "fastrtps" in p or "fastdds" in p}
+    except FileNotFoundError:
+        return set()
+
+
+def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
+    """Each [host.NAME] becomes a network namespace joined to a bridge-less veth pair with the host side."""
+    netns = {}
+    for i, (h, spec) in enumerate(sc.hosts.items()):
+        ns = f"{prefix}-{h}"
+        subprocess.run(["ip", "netns", "add", ns], check=True)
+        a, b = f"{prefix[:6]}{i}a", f"{prefix[:6]}{i}b"
+        subprocess.run(["ip", "link", "add", a, "type", "veth", "peer", "name", b], check=True)
+        subprocess.run(["ip", "link", "set", b, "netns", ns], check=True)
+        subprocess.run(["ip", "netns", "exec", ns, "ip", "addr", "add", spec["address"], "dev", b], check=True)
+        subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", b, "up", "multicast", "on"], check=True)
+        subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", "lo", "up"], check=True)
+        subprocess.run(["ip", "netns", "exec", ns, "ip", "route", "add", "224.0.0.0/4", "dev", b], check=False)
+        subprocess.run(["ip", "link", "set", a, "up"], check=True)
+        netns[h] = ns
+    return netns
+
+
+def teardown_hosts(netns: dict[str, str]):
+    for ns in netns.values():
+        subprocess.run(["ip", "netns", "delete", ns], check=False, stderr=subprocess.DEVNULL)
+
+
+_TTY = sys.stderr.isatty()
+_last_line = [0.0]
+
+
+def progress(text: str):
+    """On a terminal one line rewritten in place; in a log (CI) a new line every 5 s."""
+    if _TTY:
+        sys.stderr.write("\r" + text[:150].ljust(150))
+        sys.stderr.flush()
+    elif time.monotonic() - _last_line[0] >= 5.0:
+        _last_line[0] = time.monotonic()
+        sys.stderr.write(text + "\n")
+        sys.stderr.flush()
+
+
+def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
+    out.mkdir(parents=True, exist_ok=True)
+    log_dir = out / "logs"
+    log_dir.mkdir(exist_ok=True)
+    env = dict(os.environ)
+    domain = sc.domain_id if sc.domain_id is not None else (os.getpid() % 200) + 20
+    env["HIL_DOMAIN_ID"] = str(domain)
+    env["HIL_DDS_PROFILES"] = str(ROOT / "deploy/dds/profiles.xml")
+    # UDP only: no shared-memory segment can outlive a killed process, and namespaces need UDP anyway.
+    env["HIL_DDS_PARTICIPANT_PROFILE"] = "hil_participant_udp"
+    variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
+    shm_before = shm_segments()
+    netns = setup_hosts(sc, f"hil{os.getpid() % 10000}") if sc.hosts else {}
+    t_start = time.monotonic()
+    events: list[dict] = []  # launcher timeline: faults, restarts, exits (wall and sim time)
+
+    record = out / "record.mat"
+    recorder = Recorder(bin_dir, record, env, log_dir)
+    procs: dict[str, Supervised] = {}
+    sim_t = 0.0
+    energy = 0.0
+    interrupted = False
+    launch_error = ""
+    try:
+        for spec in sc.processes:
+            exe = spec.exe if "/" in spec.exe else str(bin_dir / spec.exe)
+            argv = [expand(exe, variables)] + [expand(a, variables) for a in spec.args]
+            procs[spec.name] = Supervised(spec, argv, env, log_dir, netns.get(spec.host))
+        for sp in procs.values():
+            if sp.spec.start_delay_s:
+                time.sleep(sp.spec.start_delay_s)
+            sp.start()
+            events.append({"wall_s": time.monotonic() - t_start, "sim_s": 0.0, "what": f"start {sp.spec.name}"})
+        # Discovery: every topic the scenario waits for has a writer the recorder sees.
+        deadline = time.monotonic() + 60
+        while sc.wait_for_topics:
+            st = recorder.ask("status")
+            missing = [t for t in sc.wait_for_topics if st["matched"].get(t, 0) < 1]
+            if not missing:
+                break
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"discovery: no writer of {', '.join(missing)} after 60 s (see {log_dir})")
+            for sp in procs.values():
+                if sp.poll() not in (None, 0) and sp.spec.restart == "never":
+                    raise RuntimeError(f"{sp.spec.name} exited with {sp.poll()} during start-up "
+                                       f"(see {sp.log_path})")
+            time.sleep(0.05)
+        events.append({"wall_s": time.monotonic() - t_start, "sim_s": 0.0, "what": "all discovered"})
+
+        pending = sorted(sc.faults, key=lambda f: f.at_s)
+        clock = next(p for p in procs.values() if p.spec.role == "clock")
+        last_progress = 0.0
+        while True:
+            st = recorder.ask("status")
+            sim_t, energy = st["sim_time_s"], st["energy_J"]
+            now = time.monotonic() - t_start
+            while pending and sim_t >= pending[0].at_s:
+                f = pending.pop(0)
+                inject(f, procs, recorder, events, now, sim_t)
+            for sp in procs.values():
+                if sp.stopped_until is not None and time.monotonic() >= sp.stopped_until:
+                    sp.signal(signal.SIGCONT)
+                    sp.stopped_until = None
+                    events.append({"wall_s": now, "sim_s": sim_t, "what": f"SIGCONT {sp.spec.name}"})
+                rc = sp.poll()
+                if rc is not None and sp is not clock and sp.proc is not None and sp.stopped_until is None:
+                    if not sp.exit_codes or sp.exit_codes[-1] is not rc or sp.killed_by_fault:
+                        pass
+                    restart = (sp.spec.restart == "always" or (sp.spec.restart == "on-failure" and rc != 0))
+                    if restart and sp.restarts < sp.spec.max_restarts and clock.poll() is None:
+                        sp.exit_codes.append(rc)
+                        sp.restarts += 1
+                        events.append({"wall_s": now, "sim_s": sim_t,
+                                       "what": f"restart {sp.spec.name} (exit {rc}, restart {sp.restarts})"})
+                        sp.killed_by_fault = False
+                        sp.start()
+            if clock.poll() is not None:
+                events.append({"wall_s": now, "sim_s": sim_t, "what": f"{clock.spec.name} exited {clock.poll()}"})
+                break
+            if now > sc.timeout_s:
+                events.append({"wall_s": now, "sim_s": sim_t, "what": f"timeout after {sc.timeout_s} s"})
+                break
+            if now - last_progress >= 0.5:
+                last_progress = now
+                rtf = sim_t / now if now > 0 else 0.0
+                progress(f"[hil-launch] {sc.name}: sim t = {sim_t:7.3f} s | real-time factor {rtf:5.2f} | "
+                         f"energy left {energy:10.1f} J | wall {now:6.1f} s")
+            time.sleep(0.02)
+    except KeyboardInterrupt:
+        interrupted = True
+        events.append({"wall_s": time.monotonic() - t_start, "sim_s": sim_t, "what": "interrupted (Ctrl-C)"})
+    except (RuntimeError, OSError, ValueError) as e:
+        launch_error = str(e)
+        print(f"hil-launch: {e}", file=sys.stderr)
+        events.append({"wall_s": time.monotonic() - t_start, "sim_s": sim_t, "what": f"launch error: {e}"})
+    finally:
+        if _TTY:
+            sys.stderr.write("\n")
+        time.sleep(0.3)  # let the last samples reach the recorder
+        for sp in reversed(list(procs.values())):
+            sp.stop()
+            rc = sp.poll()
+            sp.exit_codes.append(rc)
+        recorded = recorder.stop()
+        teardown_hosts(netns)
+    leftover = sorted(shm_segments() - shm_before)
+    wall = time.monotonic() - t_start
+    result = {
+        "scenario": sc.name, "wall_s": wall, "sim_s": sim_t, "events": events, "recorded": recorded,
+        "exit_codes": {n: sp.exit_codes for n, sp in procs.items()},
+        "restarts": {n: sp.restarts for n, sp in procs.items()},
+        "leftover_shm": leftover, "interrupted": interrupted, "domain_id": domain, "launch_error": launch_error,
+        "logs": {n: str(sp.log_path) for n, sp in procs.items()},
+    }
+    (out / "run.json").write_text(json.dumps(result, indent=2))
+    ok, report_path = report_mod.write_report(sc, out, record if recorded else None, result)
+    print(report_path)
+    return 0 if ok and not interrupted else 1
+
+
+def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: float, sim_t: float):
+    what = f"fault {f.name}: {f.kind} {f.target}"
+    if f.kind == "kill":
+        procs[f.target].killed_by_fault = True
+        procs[f.target].signal(signal.SIGKILL)
+    elif f.kind == "sigstop":
+        sp = procs[f.target]
+        sp.signal(signal.SIGSTOP)
+        sp.stopped_until = time.monotonic() + f.duration_s
+        what += f" for {f.duration_s} s"
+    elif f.kind == "restart":
+        procs[f.target].signal(signal.SIGTERM)
+    else:  # a FaultCommand on system/fault, for the process named target
+        params = " ".join(str(p) for p in f.parameters)
+        recorder.ask(f"fault {f.target} {f.kind} {f.duration_s} {params}".strip())
+    events.append({"wall_s": wall, "sim_s": sim_t, "what": what, "fault": f.name, "kind": f.kind,
+                   "target": f.target})
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="hil-launch", description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", type=Path, help="scenario file (TOML)")
+    ap.add_argument("--out", type=Path, required=True, help="output directory (record, logs, report)")
+    ap.add_argument("--bin", type=Path, default=Path(os.environ.get("HIL_BIN_DIR", ROOT / "build/bin")),
+                    help="directory of the executables (default build/bin)")
+    ap.add_argument("--set", action="append", default=[], metavar="VAR=VALUE",
+                    help="override a [variables] entry of the scenario")
+    args = ap.parse_args(argv)
+    try:
+        sc = load_scenario(args.scenario)
+        for s in args.set:
+            if "=" not in s:
+                raise ScenarioError(f"--set '{s}': expected VAR=VALUE")
+            k, v = s.split("=", 1)
+            sc.variables[k] = v
+        for p in sc.processes:
+            exe = p.exe if "/" in p.exe else str(args.bin / p.exe)
+            exe = expand(exe, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
+            if not os.access(exe, os.X_OK):
+                raise ScenarioError(f"{sc.path}: process '{p.name}': executable '{exe}' not found (built?)")
+    except ScenarioError as e:
+        print(f"hil-launch: {e}", file=sys.stderr)
+        return 2
+    return run(sc, args.out.resolve(), args.bin.resolve())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

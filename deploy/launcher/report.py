@@ -1,0 +1,336 @@
+"""The scenario report: energy table, plots, fault timeline, assertions (Markdown and HTML).
+
+Input: the record written by hil-recorder (MAT v5, one struct per topic: plant_truth, plant_sensors,
+estimator_state, mpc_command, actuators_state, mpc_diagnostics, system_health, system_fault, model_info)
+and the launcher's run summary. Output: DIR/report.md, DIR/report.html, DIR/plots/*.png|svg,
+DIR/assertions.json. write_report() returns (all assertions passed, path of report.md).
+"""
+from __future__ import annotations
+
+import html
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+
+def _load(record: Path | None) -> dict:
+    if record is None or not record.exists():
+        return {}
+    import scipy.io
+    raw = scipy.io.loadmat(str(record), squeeze_me=False, struct_as_record=False)
+    data = {}
+    for key, value in raw.items():
+        if key.startswith("__"):
+            continue
+        s = value[0, 0]
+        fields = {}
+        for name in s._fieldnames:
+            v = getattr(s, name)
+            if v.dtype == object:  # cell array of char
+                fields[name] = [str(c[0]) if c.size else "" for c in v.ravel()] if v.size else []
+            else:
+                fields[name] = np.asarray(v, dtype=float)
+        data[key] = fields
+    return data
+
+
+def _col(tab: dict, name: str) -> np.ndarray:
+    v = tab.get(name)
+    if v is None:
+        return np.zeros(0)
+    return np.asarray(v).reshape(-1) if v.ndim == 2 and min(v.shape) <= 1 else np.asarray(v)
+
+
+def energy_account(data: dict) -> dict:
+    tr = data.get("plant_truth")
+    if not tr or _col(tr, "t_s").size == 0:
+        return {}
+    H = _col(tr, "hamiltonian_J")
+    sup = _col(tr, "supplied_J")
+    dis = _col(tr, "dissipated_J")
+    ext = _col(tr, "external_J")
+    initial = float(H[0])
+    return {
+        "initial_J": initial, "remaining_J": float(H[-1]), "withdrawn_J": float(-sup[-1]),
+        "dissipated_J": float(dis[-1]), "external_J": float(ext[-1]) if ext.size else 0.0,
+        "balance_residual_J": float(initial + (ext[-1] if ext.size else 0.0) + sup[-1] - dis[-1] - H[-1]),
+        "t_end_s": float(_col(tr, "t_s")[-1]), "rows": int(H.size),
+    }
+
+
+def health_events(data: dict) -> list[dict]:
+    h = data.get("system_health")
+    if not h:
+        return []
+    t = _col(h, "t_s")
+    wall = _col(h, "wall_s")
+    sev = _col(h, "severity")
+    code = _col(h, "code")
+    out = []
+    for i in range(t.size):
+        out.append({"t_s": float(t[i]), "wall_s": float(wall[i]), "source": h["source"][i], "severity": int(sev[i]),
+                    "code": int(code[i]), "text": h["text"][i]})
+    return out
+
+
+def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
+    checks = []
+    events = health_events(data)
+    fault_events = {e["fault"]: e for e in result["events"] if "fault" in e}
+    for a in sc.asserts:
+        kind = a["kind"]
+        ok, detail = False, ""
+        try:
+            if kind == "final_energy_fraction_below":
+                frac = acct["remaining_J"] / acct["initial_J"]
+                ok = frac < a["value"]
+                detail = f"H(T)/H(0) = {frac:.3e} (bound {a['value']})"
+            elif kind == "withdrawn_at_least_J":
+                ok = acct["withdrawn_J"] >= a["value"]
+                detail = f"withdrawn {acct['withdrawn_J']:.1f} J (bound {a['value']} J)"
+            elif kind == "withdrawn_fraction_of_at_least":
+                ref = float(sc.references[a["reference"]])
+                frac = acct["withdrawn_J"] / ref
+                ok = frac >= a["value"]
+                detail = f"withdrawn {acct['withdrawn_J']:.1f} J = {100 * frac:.1f} % of {a['reference']} ({ref:.1f} J); bound {100 * a['value']:.0f} %"
+            elif kind == "energy_balance_closes":
+                rel = abs(acct["balance_residual_J"]) / acct["initial_J"]
+                ok = rel <= a.get("tolerance_rel", 1e-6)
+                detail = f"|residual| / H(0) = {rel:.2e} (bound {a.get('tolerance_rel', 1e-6)})"
+            elif kind == "energy_decreasing":
+                H = _col(data["plant_truth"], "hamiltonian_J")
+                ok = H.size > 1 and H[-1] < H[0]
+                detail = f"H from {H[0]:.1f} J to {H[-1]:.3g} J"
+            elif kind == "forces_within_limits":
+                topic = a.get("topic", "mpc_command")
+                tab = data.get(topic, {})
+                f = np.asarray(tab.get("force_N", np.zeros((0, 0))))
+                fmax = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
+                if f.size == 0:
+                    detail = f"no samples on {topic}"
+                else:
+                    lim = fmax if fmax is not None and fmax.size == f.shape[1] else np.full(f.shape[1], a.get("limit_N", 1e5))
+                    excess = np.nanmax(np.abs(f) - lim[None, :] * (1 + a.get("tolerance", 1e-9)))
+                    ok = bool(excess <= 0) and not np.isnan(f).any()
+                    detail = f"{f.shape[0]} samples, max |f| - limit = {excess:.3g} N, NaN: {bool(np.isnan(f).any())}"
+            elif kind == "record_complete":
+                key = a["topic"].replace("/", "_")
+                rows = int(_col(data.get(key, {}), "t_s").size) if key in data else 0
+                ok = rows >= a["rows"]
+                detail = f"{rows} rows on {a['topic']} (at least {a['rows']})"
+            elif kind == "health_event_after_fault":
+                fe = fault_events.get(a["fault"])
+                if fe is None:
+                    detail = f"fault {a['fault']} was never injected"
+                else:
+                    cand = [e for e in events if e["wall_s"] >= fe["wall_s"] - 0.05
+                            and (a.get("code") is None or e["code"] == a["code"])
+                            and (a.get("source") is None or e["source"] == a["source"])]
+                    if cand:
+                        first = min(cand, key=lambda e: e["wall_s"])
+                        delay_wall = first["wall_s"] - fe["wall_s"]
+                        delay_sim = first["t_s"] - fe["sim_s"]
+                        bound = a.get("within_s", math.inf)
+                        measure = delay_sim if a.get("clock", "sim") == "sim" else delay_wall
+                        ok = measure <= bound
+                        detail = (f"{first['source']} code {first['code']} after {measure * 1e3:.1f} ms "
+                                  f"({a.get('clock', 'sim')} time; bound {bound * 1e3:.0f} ms): {first['text'][:80]}")
+                    else:
+                        detail = f"no health event (code {a.get('code')}, source {a.get('source')}) after the fault"
+            elif kind == "no_health_event":
+                bad = [e for e in events if e["severity"] >= a.get("min_severity", 2)
+                       and (a.get("source") is None or e["source"] == a["source"])]
+                ok = not bad
+                detail = f"{len(bad)} events of severity >= {a.get('min_severity', 2)}" + (
+                    f"; first: {bad[0]['source']}: {bad[0]['text'][:80]}" if bad else "")
+            elif kind == "process_exit":
+                codes = result["exit_codes"].get(a["process"], [])
+                ok = bool(codes) and codes[-1] == a.get("code", 0)
+                detail = f"{a['process']} exit codes {codes}"
+            elif kind == "estimation_error_below_m":
+                err = estimation_error(data, a.get("dof_offset"))
+                ok = err is not None and err < a["value"]
+                detail = f"RMS position error {err:.3e} m (bound {a['value']} m)" if err is not None else "no estimate"
+        except (KeyError, IndexError, ZeroDivisionError) as e:
+            ok, detail = False, f"cannot evaluate: missing {e}"
+        checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail})
+    return checks
+
+
+def estimation_error(data: dict, dof_offset=None):
+    tr, es = data.get("plant_truth"), data.get("estimator_state")
+    if not tr or not es or _col(es, "t_s").size == 0:
+        return None
+    tt, te = _col(tr, "t_s"), _col(es, "t_s")
+    xt, xe = np.asarray(tr["x"]), np.asarray(es["x"])
+    idx = {round(t, 9): i for i, t in enumerate(tt)}
+    n = xt.shape[1] // 2
+    errs = []
+    for j, t in enumerate(te):
+        i = idx.get(round(t, 9))
+        if i is not None and xe.shape[1] == xt.shape[1]:
+            errs.append(xe[j, n:] - xt[i, n:])
+    if not errs:
+        return None
+    e = np.asarray(errs)
+    return float(np.sqrt(np.mean(e ** 2)))
+
+
+def plots(data: dict, out: Path) -> list[str]:
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return []
+    pdir = out / "plots"
+    pdir.mkdir(exist_ok=True)
+    made = []
+
+    def save(fig, name):
+        fig.tight_layout()
+        for ext in ("png", "svg"):
+            fig.savefig(pdir / f"{name}.{ext}", dpi=110)
+        plt.close(fig)
+        made.append(f"plots/{name}.png")
+
+    tr = data.get("plant_truth")
+    if tr and _col(tr, "t_s").size:
+        t = _col(tr, "t_s")
+        fig, ax = plt.subplots(1, 2, figsize=(11, 3.6))
+        ax[0].plot(t, -_col(tr, "supplied_J"), label="withdrawn")
+        ax[0].plot(t, _col(tr, "dissipated_J"), label="dissipated")
+        ax[0].set_xlabel("t [s]"); ax[0].set_ylabel("energy [J]"); ax[0].legend(); ax[0].grid(alpha=.3)
+        ax[1].semilogy(t, np.maximum(_col(tr, "hamiltonian_J"), 1e-12))
+        ax[1].set_xlabel("t [s]"); ax[1].set_ylabel("H(x(t)) [J]"); ax[1].grid(alpha=.3, which="both")
+        save(fig, "energy")
+        x = np.asarray(tr["x"])
+        n = x.shape[1] // 2
+        if n >= 6:
+            fig, ax = plt.subplots(figsize=(6, 3.4))
+            # The DOF with the largest excursion: for the shipped towers the top storey's sway.
+            q = x[:, n:]
+            j = int(np.nanargmax(np.nanmax(np.abs(q), axis=0)))
+            ax.plot(t, q[:, j] * 1e3, label=f"q[{j}] (largest excursion)")
+            es = data.get("estimator_state")
+            if es and _col(es, "t_s").size and np.asarray(es["x"]).shape[1] == x.shape[1]:
+                ax.plot(_col(es, "t_s"), np.asarray(es["x"])[:, n + j] * 1e3, "--", label="estimate")
+            ax.set_xlabel("t [s]"); ax.set_ylabel("displacement [mm]"); ax.legend(); ax.grid(alpha=.3)
+            save(fig, "displacement")
+    cmd = data.get("mpc_command")
+    if cmd and _col(cmd, "t_s").size:
+        f = np.asarray(cmd["force_N"])
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        ax.plot(_col(cmd, "t_s"), f / 1e3, lw=.7)
+        lim = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
+        if lim is not None and lim.size:
+            ax.axhline(lim.max() / 1e3, color="k", ls="--", lw=1); ax.axhline(-lim.max() / 1e3, color="k", ls="--", lw=1)
+        ax.set_xlabel("t [s]"); ax.set_ylabel("commanded force [kN]"); ax.grid(alpha=.3)
+        save(fig, "forces")
+    diag = data.get("mpc_diagnostics")
+    if diag and _col(diag, "t_s").size:
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        ax.plot(_col(diag, "t_s"), _col(diag, "solve_us") / 1e3, ".", ms=3)
+        ax.set_xlabel("t [s]"); ax.set_ylabel("MPC solve time [ms]"); ax.grid(alpha=.3)
+        save(fig, "solve_times")
+    es = data.get("estimator_state")
+    if tr and es and _col(es, "t_s").size:
+        xt, xe = np.asarray(tr["x"]), np.asarray(es["x"])
+        if xe.shape[1] == xt.shape[1]:
+            idx = {round(t, 9): i for i, t in enumerate(_col(tr, "t_s"))}
+            n = xt.shape[1] // 2
+            ts, err = [], []
+            for j, t in enumerate(_col(es, "t_s")):
+                i = idx.get(round(t, 9))
+                if i is not None:
+                    ts.append(t); err.append(np.sqrt(np.mean((xe[j, n:] - xt[i, n:]) ** 2)))
+            fig, ax = plt.subplots(figsize=(6, 3.4))
+            ax.semilogy(ts, np.maximum(err, 1e-12))
+            ax.set_xlabel("t [s]"); ax.set_ylabel("RMS displacement error [m]"); ax.grid(alpha=.3, which="both")
+            save(fig, "estimation_error")
+    return made
+
+
+def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool, str]:
+    data = _load(record)
+    acct = energy_account(data)
+    checks = evaluate(sc, data, result, acct)
+    if not result.get("recorded"):
+        checks.append({"kind": "record", "name": "record written", "passed": False, "detail": "hil-recorder failed"})
+    if result.get("launch_error"):
+        checks.append({"kind": "launch", "name": "scenario ran", "passed": False, "detail": result["launch_error"]})
+    if result.get("leftover_shm"):
+        checks.append({"kind": "cleanup", "name": "no shared memory left", "passed": False,
+                       "detail": ", ".join(result["leftover_shm"])})
+    images = plots(data, out)
+    (out / "assertions.json").write_text(json.dumps(checks, indent=2))
+    passed = all(c["passed"] for c in checks)
+    md = [f"# Scenario report: {sc.name}", "", sc.description, "",
+          f"Result: **{'PASS' if passed else 'FAIL'}** ({sum(c['passed'] for c in checks)}/{len(checks)} assertions); "
+          f"simulated {result['sim_s']:.3f} s in {result['wall_s']:.1f} s wall; DDS domain {result['domain_id']}.", ""]
+    md += ["## Energy", ""]
+    if acct:
+        md += ["| initial H(0) | withdrawn -int u^T y | dissipated | external work | remaining H(T) | balance residual |",
+               "|---|---|---|---|---|---|",
+               f"| {acct['initial_J']:.1f} J | {acct['withdrawn_J']:.1f} J | {acct['dissipated_J']:.1f} J | "
+               f"{acct['external_J']:.1f} J | {acct['remaining_J']:.3g} J | {acct['balance_residual_J']:.2e} J |", ""]
+        for name, ref in sc.references.items():
+            md.append(f"- reference {name}: {float(ref):.1f} J withdrawn; this run {acct['withdrawn_J']:.1f} J "
+                      f"({100 * acct['withdrawn_J'] / float(ref):.1f} %)")
+        md.append("")
+    else:
+        md += ["No plant/truth samples were recorded.", ""]
+    md += ["## Assertions", "", "| assertion | result | detail |", "|---|---|---|"]
+    for c in checks:
+        md.append(f"| {c['name']} | {'pass' if c['passed'] else '**FAIL**'} | {c['detail']} |")
+    md += ["", "## Timeline (launcher events and health events of severity warning or above)", "",
+           "| wall [s] | sim [s] | event |", "|---|---|---|"]
+    timeline = [(e["wall_s"], e["sim_s"], e["what"]) for e in result["events"]]
+    timeline += [(e["wall_s"], e["t_s"], f"health {e['source']} #{e['code']}: {e['text'][:100]}")
+                 for e in health_events(data) if e["severity"] >= 1]
+    for w, s, what in sorted(timeline)[:200]:
+        md.append(f"| {w:.3f} | {s:.3f} | {what.replace('|', '/')} |")
+    md += ["", "## Plots", ""] + [f"![{Path(i).stem}]({i})" for i in images]
+    md += ["", "## Processes", "", "| process | exit codes | restarts | log |", "|---|---|---|---|"]
+    for n, codes in result["exit_codes"].items():
+        md.append(f"| {n} | {codes} | {result['restarts'][n]} | {result['logs'][n]} |")
+    md += ["", f"Record: `{record}` (MAT v5; Matlab `load`, Python `scipy.io.loadmat`)."]
+    text = "\n".join(md) + "\n"
+    (out / "report.md").write_text(text)
+    (out / "report.html").write_text(_html(sc.name, text))
+    return passed, str(out / "report.md")
+
+
+def _html(title: str, md: str) -> str:
+    body = []
+    in_table = False
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if set("".join(cells)) <= set("-"):
+                continue
+            if not in_table:
+                body.append("<table>")
+                in_table = True
+                body.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells) + "</tr>")
+                continue
+            body.append("<tr>" + "".join(f"<td>{html.escape(c).replace('**', '')}</td>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            body.append("</table>")
+            in_table = False
+        if line.startswith("# "):
+            body.append(f"<h1>{html.escape(line[2:])}</h1>")
+        elif line.startswith("## "):
+            body.append(f"<h2>{html.escape(line[3:])}</h2>")
+        elif line.startswith("!["):
+            src = line[line.index("(") + 1:-1]
+            body.append(f'<img src="{html.escape(src)}" style="max-width:48%">')
+        elif line.strip():
+            body.append(f"<p>{html.escape(line).replace('**', '')}</p>")
+    if in_table:
+        body.append("</table>")
+    style = "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px}"
+    return f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
