@@ -327,6 +327,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     # UDP only: no shared-memory segment can outlive a killed process, and namespaces need UDP anyway.
     env["HIL_DDS_PARTICIPANT_PROFILE"] = "hil_participant_udp"
     variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
+    sc.resolved_variables = variables
     shm_before = shm_segments()
     netns = setup_hosts(sc, f"hil{os.getpid() % 10000}") if sc.hosts else {}
     t_start = time.monotonic()

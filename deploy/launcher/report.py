@@ -75,6 +75,13 @@ def health_events(data: dict) -> list[dict]:
     return out
 
 
+def _num(value, sc) -> float:
+    """An assertion value: a number, or a string with {variables} of the scenario."""
+    if isinstance(value, str):
+        return float(value.format(**sc.resolved_variables))
+    return float(value)
+
+
 def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
     checks = []
     events = health_events(data)
@@ -85,16 +92,16 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
         try:
             if kind == "final_energy_fraction_below":
                 frac = acct["remaining_J"] / acct["initial_J"]
-                ok = frac < a["value"]
-                detail = f"H(T)/H(0) = {frac:.3e} (bound {a['value']})"
+                ok = frac < _num(a["value"], sc)
+                detail = f"H(T)/H(0) = {frac:.3e} (bound {_num(a['value'], sc)})"
             elif kind == "withdrawn_at_least_J":
-                ok = acct["withdrawn_J"] >= a["value"]
-                detail = f"withdrawn {acct['withdrawn_J']:.1f} J (bound {a['value']} J)"
+                ok = acct["withdrawn_J"] >= _num(a["value"], sc)
+                detail = f"withdrawn {acct['withdrawn_J']:.1f} J (bound {_num(a['value'], sc)} J)"
             elif kind == "withdrawn_fraction_of_at_least":
                 ref = float(sc.references[a["reference"]])
                 frac = acct["withdrawn_J"] / ref
-                ok = frac >= a["value"]
-                detail = f"withdrawn {acct['withdrawn_J']:.1f} J = {100 * frac:.1f} % of {a['reference']} ({ref:.1f} J); bound {100 * a['value']:.0f} %"
+                ok = frac >= _num(a["value"], sc)
+                detail = f"withdrawn {acct['withdrawn_J']:.1f} J = {100 * frac:.1f} % of {a['reference']} ({ref:.1f} J); bound {100 * _num(a['value'], sc):.0f} %"
             elif kind == "energy_balance_closes":
                 rel = abs(acct["balance_residual_J"]) / acct["initial_J"]
                 ok = rel <= a.get("tolerance_rel", 1e-6)
@@ -116,10 +123,17 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                     ok = bool(excess <= 0) and not np.isnan(f).any()
                     detail = f"{f.shape[0]} samples, max |f| - limit = {excess:.3g} N, NaN: {bool(np.isnan(f).any())}"
             elif kind == "record_complete":
+                # Every sample from seq 0 to the end (no gap, no duplicate) and the record reaches until_s.
                 key = a["topic"].replace("/", "_")
-                rows = int(_col(data.get(key, {}), "t_s").size) if key in data else 0
-                ok = rows >= a["rows"]
-                detail = f"{rows} rows on {a['topic']} (at least {a['rows']})"
+                tab = data.get(key, {})
+                seq = _col(tab, "seq")
+                t = _col(tab, "t_s")
+                until = _num(a.get("until_s", 0.0), sc)
+                contiguous = seq.size > 0 and np.array_equal(np.sort(seq), np.arange(seq.size))
+                reaches = t.size > 0 and t.max() >= until - 1e-9
+                ok = bool(contiguous and reaches)
+                detail = (f"{seq.size} samples on {a['topic']}, seq contiguous: {bool(contiguous)}, "
+                          f"last t = {t.max() if t.size else float('nan'):.3f} s (until {until:.3f} s)")
             elif kind == "health_event_after_fault":
                 fe = fault_events.get(a["fault"])
                 if fe is None:
@@ -151,8 +165,8 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 detail = f"{a['process']} exit codes {codes}"
             elif kind == "estimation_error_below_m":
                 err = estimation_error(data, a.get("dof_offset"))
-                ok = err is not None and err < a["value"]
-                detail = f"RMS position error {err:.3e} m (bound {a['value']} m)" if err is not None else "no estimate"
+                ok = err is not None and err < _num(a["value"], sc)
+                detail = f"RMS position error {err:.3e} m (bound {_num(a['value'], sc)} m)" if err is not None else "no estimate"
         except (KeyError, IndexError, ZeroDivisionError) as e:
             ok, detail = False, f"cannot evaluate: missing {e}"
         checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail})

@@ -1,0 +1,60 @@
+// hil-launch end to end with real processes: the closed loop scenario passes its assertions and writes
+// its report; an impossible bound makes it fail; a bad scenario file is a clear error naming the key.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "tests/support/child_process.hpp"
+
+namespace {
+using namespace std::chrono_literals;
+namespace fs = std::filesystem;
+
+std::string launcher() { return hil::test::bin_dir() + "/hil-launch"; }
+std::string scenario(const std::string& name) { return hil::test::source_dir() + "/deploy/scenarios/" + name; }
+std::string read(const fs::path& p) { std::ifstream f(p); std::stringstream s; s << f.rdbuf(); return s.str(); }
+
+TEST(Launcher, ClosedLoopScenarioPassesAndReports) {
+  const fs::path out = fs::temp_directory_path() / ("hil_launch_ok_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  hil::test::ChildProcess run({launcher(), scenario("ideal-truth.toml"), "--out", out.string(), "--set", "duration_s=0.3"});
+  ASSERT_EQ(run.wait(300s), 0) << run.output();
+  const std::string output = run.output();
+  // The report's path is the last line.
+  std::string last = output.substr(output.find_last_of('\n', output.size() - 2) + 1);
+  EXPECT_EQ(last, (out / "report.md").string() + "\n");
+  const std::string report = read(out / "report.md");
+  EXPECT_NE(report.find("Result: **PASS**"), std::string::npos) << report;
+  EXPECT_TRUE(fs::exists(out / "record.mat"));
+  EXPECT_TRUE(fs::exists(out / "report.html"));
+  EXPECT_TRUE(fs::exists(out / "plots/energy.png"));
+  fs::remove_all(out);
+}
+
+TEST(Launcher, ImpossibleBoundFails) {
+  const fs::path dir = fs::temp_directory_path() / ("hil_launch_bad_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string text = read(scenario("ideal-truth.toml"));
+  text += "\n[[assert]]\nname = \"impossible\"\nkind = \"withdrawn_at_least_J\"\nvalue = 1e9\n";
+  std::ofstream(dir / "impossible.toml") << text;
+  hil::test::ChildProcess run({launcher(), (dir / "impossible.toml").string(), "--out", (dir / "out").string(),
+                               "--set", "duration_s=0.1"});
+  EXPECT_EQ(run.wait(300s), 1) << run.output();
+  const std::string report = read(dir / "out/report.md");
+  EXPECT_NE(report.find("| impossible | **FAIL** |"), std::string::npos) << report;
+  fs::remove_all(dir);
+}
+
+TEST(Launcher, BadScenarioNamesTheKey) {
+  const fs::path dir = fs::temp_directory_path() / ("hil_launch_key_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "bad.toml") << "[scenario]\nname = \"x\"\ntimeout_s = \"long\"\n[[process]]\nname=\"a\"\nexe=\"/bin/true\"\nrole=\"clock\"\n";
+  hil::test::ChildProcess run({launcher(), (dir / "bad.toml").string(), "--out", (dir / "out").string()});
+  EXPECT_EQ(run.wait(60s), 2);
+  EXPECT_NE(run.output().find("[scenario].timeout_s: expected float"), std::string::npos) << run.output();
+  fs::remove_all(dir);
+}
+
+}  // namespace
