@@ -62,9 +62,9 @@ struct ReductionOptions {
   // With both set, the tighter one wins. With neither set, nothing is truncated.
   double max_frequency_hz = 0.0;
   // Static correction: enrich the kept modes with the static responses K^-1 F_u to unit actuator forces
-  // (and K^-1 f_0 of the initial load), then re-diagonalise (Rayleigh-Ritz). Adds at most m (+1) states
-  // per DOF block, makes the reduced model exact at frequency 0 for the actuators and keeps the
-  // initial static deflection exactly.
+  // and the initial state's shapes q0 and M^-1 p0, then re-diagonalise (Rayleigh-Ritz). Adds at most
+  // m + 2 shapes (each 2 states; shapes already in the span are dropped), makes the reduced model exact
+  // at frequency 0 from every actuator to every sensor and represents x0 exactly.
   bool static_correction = false;
 };
 
