@@ -6,3 +6,6 @@ hil_add_library(hil_mpc_controller
 hil_add_executable(mpc
   SOURCES ${CMAKE_SOURCE_DIR}/mpc/mpc_main.cpp
   DEPS hil_mpc_controller hil_dds CLI11::CLI11 spdlog::spdlog)
+hil_add_bench(bench_mpc
+  SOURCES ${CMAKE_SOURCE_DIR}/mpc/bench_mpc.cpp
+  DEPS hil_mpc_controller CLI11::CLI11)
