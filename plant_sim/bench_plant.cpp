@@ -63,6 +63,7 @@ struct Case {
   double control_hz;
   double sensor_hz;
   double gain;
+  hil::plant::Method method;
 };
 
 }  // namespace
@@ -74,7 +75,12 @@ int main(int argc, char** argv) {
   constexpr double kDurationS = 1.0;      // the paper's horizon
   constexpr double kGainNPerM = 2e7;      // collocated stroke feedback: forces of some 10 kN, changing every tick
   const auto model = hil::model::load_model(building);
-  const std::vector<Case> cases = {{100.0, 1000.0, kGainNPerM}, {1000.0, 1000.0, kGainNPerM}, {100.0, 1000.0, 0.0}};
+  using hil::plant::Method;
+  const std::vector<Case> cases = {{100.0, 1000.0, kGainNPerM, Method::kCvodes},
+                                   {1000.0, 1000.0, kGainNPerM, Method::kCvodes},
+                                   {100.0, 1000.0, 0.0, Method::kCvodes},
+                                   {100.0, 1000.0, kGainNPerM, Method::kModalExact},
+                                   {1000.0, 1000.0, kGainNPerM, Method::kModalExact}};
   std::vector<double> rtf_median(cases.size()), steps(cases.size()), residual(cases.size());
   for (size_t c = 0; c < cases.size(); ++c) {
     std::vector<double> rtf;
@@ -82,6 +88,7 @@ int main(int argc, char** argv) {
       hil::plant::IntegratorOptions options;
       if (argc > 2) options.relative_tolerance = std::stod(argv[2]);
       if (argc > 3) options.absolute_tolerance_fraction = std::stod(argv[3]);
+      options.method = cases[c].method;
       hil::plant::PlantIntegrator integrator(model, options);
       hil::plant::SensorModel sensors = hil::plant::SensorModel::from_model(model, 1);
       hil::plant::PlantConfig config;
@@ -96,17 +103,19 @@ int main(int argc, char** argv) {
       residual[c] = summary.energy_residual_J / summary.initial_J;
     }
     rtf_median[c] = median(rtf);
-    std::printf("control %6.0f Hz, sensors %6.0f Hz, gain %.0e N/m: real-time factor median %.2f (min %.2f, max %.2f) "
-                "over %d runs of %.1f s; %g CVODES steps; energy residual %.2e of H0\n",
-                cases[c].control_hz, cases[c].sensor_hz, cases[c].gain, rtf_median[c],
+    std::printf("%-11s control %6.0f Hz, sensors %6.0f Hz, gain %.0e N/m: real-time factor median %.2f (min %.2f, max %.2f) "
+                "over %d runs of %.1f s; %g steps; energy residual %.2e of H0\n",
+                hil::plant::method_name(cases[c].method), cases[c].control_hz, cases[c].sensor_hz, cases[c].gain,
+                rtf_median[c],
                 *std::min_element(rtf.begin(), rtf.end()), *std::max_element(rtf.begin(), rtf.end()), kRepetitions,
                 kDurationS, steps[c], residual[c]);
   }
   std::printf("{\"bench\":\"plant\",\"model\":\"%s\",\"n_state\":%d,\"sensor_rate_hz\":1000,\"control_rate_hz\":100,"
               "\"in_process\":true,\"repetitions\":%d,\"real_time_factor\":%.3f,"
               "\"real_time_factor_control_1khz\":%.3f,\"real_time_factor_uncontrolled\":%.3f,"
-              "\"energy_residual_rel\":%.3e}\n",
+              "\"real_time_factor_exact\":%.3f,\"real_time_factor_exact_control_1khz\":%.3f,"
+              "\"energy_residual_rel\":%.3e,\"integrator\":\"cvodes\"}\n",
               model.name.c_str(), model.n_state(), kRepetitions, rtf_median[0], rtf_median[1], rtf_median[2],
-              residual[0]);
+              rtf_median[3], rtf_median[4], residual[0]);
   return 0;
 }

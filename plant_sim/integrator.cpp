@@ -12,6 +12,7 @@
 #include <sunlinsol/sunlinsol_dense.h>
 #include <sunmatrix/sunmatrix_band.h>
 #include <sunmatrix/sunmatrix_dense.h>
+#include <unsupported/Eigen/MatrixFunctions>
 
 namespace hil::plant {
 
@@ -23,6 +24,8 @@ const char* coordinates_name(Coordinates c) {
   }
   return "?";
 }
+
+const char* method_name(Method m) { return m == Method::kCvodes ? "cvodes" : "modal-exact"; }
 
 struct PlantIntegrator::Impl {
   SUNContext context = nullptr;
@@ -147,6 +150,9 @@ PlantIntegrator::PlantIntegrator(const model::PhModel& model, IntegratorOptions 
                                   "Coordinates::kPhysical or kAuto");
   }
   coordinates_ = modal ? Coordinates::kModal : Coordinates::kPhysical;
+  if (options_.method == Method::kModalExact && !modal)
+    throw std::invalid_argument("PlantIntegrator: the modal-exact method needs a classically damped model in modal "
+                                "coordinates ('" + model_.name + "' is not, or kPhysical was asked for); use kCvodes");
 
   if (modal) {
     T_ = Eigen::MatrixXd::Zero(n_, n_);
@@ -160,6 +166,8 @@ PlantIntegrator::PlantIntegrator(const model::PhModel& model, IntegratorOptions 
     }
     Gu_ = Phi.transpose() * model_.Fu;
     Ge_ = Phi.transpose() * P;
+    Phi_ = Phi;
+    MPhi_ = MPhi;
     omega_.resize(n_dof_);
     for (int i = 0; i < n_dof_; ++i) omega_[i] = std::sqrt(w2_[i]);
   } else {
@@ -212,6 +220,7 @@ void PlantIntegrator::reset(const Eigen::VectorXd& x0, double t0_s) {
   u_.setZero();
   h0_J_ = hamiltonian_J();
   restarts_ = 0;
+  exact_steps_ = 0;
   // The CVODES counters still hold the previous run until the next ReInit: start the totals below them.
   accumulated_ = IntegratorStats{};
   const IntegratorStats stale = stats();
@@ -284,6 +293,10 @@ void PlantIntegrator::advance_to(double t_s) {
     throw std::invalid_argument("PlantIntegrator::advance_to: time must not go backwards (at " +
                                 std::to_string(t_s_) + " s, asked for " + std::to_string(t_s) + " s)");
   if (t_s == t_s_) return;
+  if (options_.method == Method::kModalExact) {
+    advance_exact(t_s);
+    return;
+  }
   if (needs_restart_) restart();
   void* cv = impl_->cvode;
   check(CVodeSetStopTime(cv, t_s), "CVodeSetStopTime");
@@ -298,6 +311,60 @@ void PlantIntegrator::advance_to(double t_s) {
   check(CVodeGetQuad(cv, &t_reached, impl_->yq), "CVodeGetQuad");
   std::copy(NV_DATA_S(impl_->y), NV_DATA_S(impl_->y) + n_, z_.data());
   std::copy(NV_DATA_S(impl_->yq), NV_DATA_S(impl_->yq) + 3, quad_);
+  t_s_ = t_s;
+}
+
+void PlantIntegrator::advance_exact(double t_s) {
+  const double h = t_s - t_s_;
+  const int64_t key = static_cast<int64_t>(std::llround(h * 1e9));
+  const std::vector<Eigen::Matrix3d>* E = nullptr;
+  for (const auto& [k, mats] : exact_cache_)
+    if (k == key) E = &mats;
+  if (!E) {
+    constexpr size_t kCacheSize = 4;  // the loop uses one or two step lengths
+    if (exact_cache_.size() >= kCacheSize) exact_cache_.erase(exact_cache_.begin());
+    std::vector<Eigen::Matrix3d> mats(n_dof_);
+    for (int i = 0; i < n_dof_; ++i) {
+      Eigen::Matrix3d a;
+      a << -c_[i], -w2_[i], 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0;
+      mats[i] = (a * h).exp();
+    }
+    exact_cache_.emplace_back(key, std::move(mats));
+    E = &exact_cache_.back().second;
+  }
+  // Modal forces over the step: actuators (work2_) plus external loads at the middle of the interval.
+  if (needs_restart_) {
+    work2_ = Gu_ * u_;
+    needs_restart_ = false;
+  }
+  Eigen::VectorXd ge = Eigen::VectorXd::Zero(n_dof_);
+  if (n_signals_ > 0) {
+    int col = 0;
+    for (const auto& load : loads_) {
+      load->signals(t_s_ + 0.5 * h, s_.segment(col, load->n_signals()));
+      col += load->n_signals();
+    }
+    ge.noalias() = Ge_ * s_;
+  }
+  double supplied = 0.0, external = 0.0, dissipated = 0.0;
+  for (int i = 0; i < n_dof_; ++i) {
+    const double v = z_[2 * i], eta = z_[2 * i + 1];
+    const double g = work2_[i] + ge[i];
+    const Eigen::Matrix3d& e = (*E)[i];
+    const double v1 = e(0, 0) * v + e(0, 1) * eta + e(0, 2) * g;
+    const double eta1 = e(1, 0) * v + e(1, 1) * eta + e(1, 2) * g;
+    const double d_eta = eta1 - eta;
+    const double d_h = 0.5 * ((v1 * v1 - v * v) + w2_[i] * (eta1 * eta1 - eta * eta));
+    supplied += work2_[i] * d_eta;
+    external += ge[i] * d_eta;
+    dissipated += g * d_eta - d_h;
+    z_[2 * i] = v1;
+    z_[2 * i + 1] = eta1;
+  }
+  quad_[0] += supplied;
+  quad_[1] += dissipated;
+  quad_[2] += external;
+  ++exact_steps_;
   t_s_ = t_s;
 }
 
@@ -371,8 +438,15 @@ void PlantIntegrator::quadrature_rhs(double t, const double* z, double* qdot) co
 }
 
 Eigen::VectorXd PlantIntegrator::state() const {
-  if (coordinates_ == Coordinates::kModal) return T_ * z_;
-  return z_;
+  if (coordinates_ != Coordinates::kModal) return z_;
+  Eigen::VectorXd v(n_dof_), eta(n_dof_), x(n_);
+  for (int i = 0; i < n_dof_; ++i) {
+    v[i] = z_[2 * i];
+    eta[i] = z_[2 * i + 1];
+  }
+  x.head(n_dof_).noalias() = MPhi_ * v;
+  x.tail(n_dof_).noalias() = Phi_ * eta;
+  return x;
 }
 
 int PlantIntegrator::prepare_output(const Eigen::MatrixXd& C) {
@@ -401,6 +475,11 @@ double PlantIntegrator::energy_residual_J() const {
 IntegratorStats PlantIntegrator::stats() const {
   IntegratorStats s = accumulated_;
   s.restarts = restarts_;
+  if (options_.method == Method::kModalExact) {
+    IntegratorStats exact;
+    exact.steps = exact_steps_;
+    return exact;
+  }
   if (impl_->initialised) {
     long steps = 0, rhs = 0, setups = 0;
     CVodeGetNumSteps(impl_->cvode, &steps);

@@ -43,6 +43,17 @@ namespace hil::plant {
 enum class Coordinates { kAuto, kPhysical, kModal };
 const char* coordinates_name(Coordinates c);
 
+// kCvodes: the SUNDIALS integration described above (the default, and the reference).
+// kModalExact: a fast alternative for classically damped models without SUNDIALS: every mode is propagated by
+//   the exact exponential of its 3x3 augmented matrix [[-c, -w^2, g], [1, 0, 0], [0, 0, 0]] (g = the mode's
+//   force, held over the step); supplied and external work are exact (g_u,i * delta eta_i, since eta' = v), and
+//   the dissipated energy follows from each mode's exact balance (g_i delta eta_i - delta H_i), so the account
+//   closes to round-off BY CONSTRUCTION (no independent check: use kCvodes for that). External loads are held
+//   at their value at the middle of each advance_to() interval (second order in the sensor period). About
+//   100x cheaper than kCvodes under per-tick force changes; tests check it against kCvodes.
+enum class Method { kCvodes, kModalExact };
+const char* method_name(Method m);
+
 struct IntegratorOptions {
   // CVODES relative tolerance for the state and the quadratures.
   double relative_tolerance = 1e-9;
@@ -51,6 +62,7 @@ struct IntegratorOptions {
   double absolute_tolerance_fraction = 1e-10;
   double energy_floor_J = 1.0;
   Coordinates coordinates = Coordinates::kAuto;
+  Method method = Method::kCvodes;
   // Classical-damping test for kAuto/kModal: |(Phi^T D Phi)_ij| <= tol sqrt(c_ii c_jj) for i != j.
   double modal_damping_tolerance = 1e-8;
   long max_steps_per_call = 1000000;
@@ -81,6 +93,7 @@ class PlantIntegrator final {
 
   double time_s() const { return t_s_; }
   Coordinates coordinates() const { return coordinates_; }
+  Method method() const { return options_.method; }
   const Eigen::VectorXd& forces_N() const { return u_; }
   // The state x = (p, q) in the model's coordinates (O(n^2) in modal coordinates: call at the control rate).
   Eigen::VectorXd state() const;
@@ -104,6 +117,7 @@ class PlantIntegrator final {
   void rhs(double t, const double* z, double* zdot) const;
   void quadrature_rhs(double t, const double* z, double* qdot) const;
   void restart();
+  void advance_exact(double t_s);
 
   model::PhModel model_;
   IntegratorOptions options_;
@@ -113,6 +127,7 @@ class PlantIntegrator final {
 
   // x = T z, z = T_inv x.
   Eigen::MatrixXd T_, T_inv_;
+  Eigen::MatrixXd Phi_, MPhi_;  // modal: q = Phi eta, p = M Phi v (state() uses these two n_dof blocks of T)
   // Modal: per mode damping c_i and w_i^2; forcing maps onto the modal velocities.
   Eigen::VectorXd c_, w2_;
   std::vector<double> omega_;
@@ -120,6 +135,9 @@ class PlantIntegrator final {
   // Physical: M^-1, D M^-1, K, M^-1 D M^-1.
   Eigen::MatrixXd Minv_, DMinv_, K_, Sdiss_;
   std::vector<Eigen::MatrixXd> output_maps_;
+  // kModalExact: per-mode 3x3 propagators for the last step lengths used (key: step in ns).
+  std::vector<std::pair<int64_t, std::vector<Eigen::Matrix3d>>> exact_cache_;
+  long exact_steps_ = 0;
 
   Eigen::VectorXd u_, z_;
   mutable Eigen::VectorXd s_, work_, work2_;

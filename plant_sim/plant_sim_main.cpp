@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
   std::string building = default_building(argv[0]);
   uint64_t seed = 1;
   hil::plant::PlantConfig config;
-  std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", wind_csv, profiles;
+  std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv, profiles;
   double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 1e-9, atol_fraction = 1e-10;
   int truth_readers = 0;
   bool json = false, gust = false;
@@ -132,6 +132,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--coordinates", coordinates, "auto | modal | physical (integrator coordinates)")
       ->check(CLI::IsMember({"auto", "modal", "physical"}))->capture_default_str();
+  app.add_option("--integrator", method, "cvodes (SUNDIALS, the reference) | exact (modal exponentials, fast)")
+      ->check(CLI::IsMember({"cvodes", "exact"}))->capture_default_str();
   app.add_option("--wind-csv", wind_csv, "wind load time series (README: wind CSV format)");
   app.add_flag("--gust", gust, "add a Kaimal gust load (see --gust-*)");
   app.add_option("--gust-nodes", gust_options.nodes, "1-based nodes the gust acts on")->delimiter(',');
@@ -169,15 +171,18 @@ int main(int argc, char** argv) {
     hil::plant::IntegratorOptions options;
     options.relative_tolerance = rtol;
     options.absolute_tolerance_fraction = atol_fraction;
+    options.method = method == "exact" ? hil::plant::Method::kModalExact : hil::plant::Method::kCvodes;
     options.coordinates = coordinates == "modal"      ? hil::plant::Coordinates::kModal
                           : coordinates == "physical" ? hil::plant::Coordinates::kPhysical
                                                       : hil::plant::Coordinates::kAuto;
     hil::plant::PlantIntegrator integrator(model, options, loads);
     hil::plant::SensorModel sensors = hil::plant::SensorModel::from_model(model, seed);
     hil::plant::PlantLoop loop(model, integrator, sensors, config);
-    spdlog::info("model '{}': {} DOFs, {} states, {} actuators, {} sensors, H0 = {:.3f} J, {} coordinates",
+    spdlog::info("model '{}': {} DOFs, {} states, {} actuators, {} sensors, H0 = {:.3f} J, {} coordinates, {} "
+                 "integrator (rtol {:g}, atol fraction {:g})",
                  model.name, model.n_dof(), model.n_state(), model.n_inputs(), model.n_sensors(),
-                 integrator.hamiltonian_J(), hil::plant::coordinates_name(integrator.coordinates()));
+                 integrator.hamiltonian_J(), hil::plant::coordinates_name(integrator.coordinates()),
+                 hil::plant::method_name(integrator.method()), rtol, atol_fraction);
 
     hil::dds::ParticipantOptions popt;
     popt.profiles_file = profiles;

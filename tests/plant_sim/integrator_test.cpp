@@ -155,3 +155,52 @@ TEST(Integrator, PaperTowerDecayMatchesFineMidpoint) {
 }
 
 }  // namespace
+
+namespace {
+// The fast modal-exact method against CVODES on the paper tower, forces changing every 10 ms, plus a gust.
+TEST(Integrator, ModalExactMethodAgreesWithCvodes) {
+  const auto model = hil::model::load_model(t::paper_building_file());
+  hil::plant::GustOptions gust;
+  gust.nodes = {25, 28};
+  auto load = std::make_shared<hil::plant::GustLoad>(model, gust);
+  IntegratorOptions exact_options;
+  exact_options.method = hil::plant::Method::kModalExact;
+  for (bool with_gust : {false, true}) {
+    SCOPED_TRACE(with_gust ? "with gust" : "no external load");
+    std::vector<std::shared_ptr<const hil::plant::ExternalLoad>> loads;
+    if (with_gust) loads.push_back(load);
+    PlantIntegrator cvodes(model, {}, loads), exact(model, exact_options, loads);
+    const double h0 = cvodes.hamiltonian_J();
+    constexpr double kSensorStepS = 1e-3;
+    for (int k = 0; k < 300; ++k) {
+      if (k % 10 == 0) {
+        Eigen::VectorXd u(model.n_inputs());
+        for (int i = 0; i < u.size(); ++i) u[i] = 5e4 * std::sin(0.7 * i + 0.05 * k);
+        cvodes.set_forces(u);
+        exact.set_forces(u);
+      }
+      cvodes.advance_to((k + 1) * kSensorStepS);
+      exact.advance_to((k + 1) * kSensorStepS);
+    }
+    // The held gust is second-order accurate in the sensor step; without loads both are exact to tolerance.
+    const double tolerance = (with_gust ? 1e-5 : 1e-6) * h0;
+    EXPECT_NEAR(exact.hamiltonian_J(), cvodes.hamiltonian_J(), tolerance);
+    EXPECT_NEAR(exact.supplied_J(), cvodes.supplied_J(), tolerance);
+    EXPECT_NEAR(exact.dissipated_J(), cvodes.dissipated_J(), tolerance);
+    EXPECT_NEAR(exact.external_J(), cvodes.external_J(), tolerance);
+    EXPECT_LT(std::abs(exact.energy_residual_J()), 1e-9 * h0);
+    EXPECT_LT(std::abs(cvodes.energy_residual_J()), kEnergyTolerance * h0);
+    const Eigen::VectorXd xe = exact.state(), xc = cvodes.state();
+    EXPECT_LT((xe - xc).norm(), 1e-5 * xc.norm());
+  }
+  // And the uncontrolled decay against the exact modal reference.
+  const t::ModalReference reference(model);
+  PlantIntegrator exact(model, exact_options);
+  for (int k = 1; k < kPaperGridPoints; ++k) {
+    const double time = kPaperHorizonS * k / (kPaperGridPoints - 1);
+    exact.advance_to(time);
+    const double h_ref = reference.hamiltonian(time);
+    ASSERT_NEAR(exact.hamiltonian_J(), h_ref, kHRelTolerance * h_ref) << "t = " << time;
+  }
+}
+}  // namespace
