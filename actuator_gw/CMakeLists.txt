@@ -14,3 +14,7 @@ hil_add_executable(actuator_gw SOURCES actuator_gw_main.cpp
   DEPS hil_gateway hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
 hil_add_executable(cylinder_sim SOURCES cylinder_sim_main.cpp
   DEPS hil_cylinder hil_can_config hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
+
+hil_add_bench(bench_gateway SOURCES bench_gateway.cpp
+  DEPS hil_can_config hil_can_transport hil_dds CLI11::CLI11)
+add_dependencies(bench_gateway actuator_gw cylinder_sim)

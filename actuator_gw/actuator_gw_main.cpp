@@ -160,13 +160,18 @@ int main(int argc, char** argv) {
     } else {
       hil::can::Gateway gw(config, options);
       hil::can::SocketCanTransport bus(gw.interfaces());
+      // Frames go out per interface in their order, one sendmmsg per interface.
+      std::vector<std::vector<hil::can::CanFrame>> batch(bus.size());
       auto send = [&](const std::vector<hil::can::OutgoingFrame>& frames, int64_t now) {
-        for (const auto& o : frames) {
+        for (auto& b : batch) b.clear();
+        for (const auto& o : frames) batch[o.interface_index].push_back(o.frame);
+        for (std::size_t i = 0; i < batch.size(); ++i) {
+          if (batch[i].empty()) continue;
           hil::can::TransportError err;
-          if (bus.send(o.interface_index, o.frame, &err)) {
-            ++frames_sent;
-          } else {
-            ++frames_dropped;
+          const std::size_t sent = bus.send_batch(i, batch[i], &err);
+          frames_sent += sent;
+          if (sent < batch[i].size()) {
+            frames_dropped += batch[i].size() - sent;
             gw.on_transport_error(err, now);
           }
         }

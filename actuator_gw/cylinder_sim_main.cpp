@@ -123,10 +123,9 @@ int main(int argc, char** argv) {
       health->write(e);
     };
     auto send_all = [&](std::size_t iface, const std::vector<hil::can::CanFrame>& frames) {
-      for (const auto& f : frames) {
-        hil::can::TransportError err;
-        if (!bus.send(iface, f, &err)) spdlog::warn("{}", err.text);
-      }
+      if (frames.empty()) return;
+      hil::can::TransportError err;
+      if (bus.send_batch(iface, frames, &err) < frames.size()) spdlog::warn("{}", err.text);
     };
 
     for (auto& n : nodes) send_all(n.interface_index, n.node->power_on(now0));
@@ -180,10 +179,14 @@ int main(int argc, char** argv) {
       const double now = monotonic_s();
       if (t_end > 0.0 && now >= t_end) break;
       errors.clear();
+      std::vector<std::vector<hil::can::CanFrame>> answers(bus.size());
       for (const auto& rf : bus.receive(kPollNs, &errors)) {
-        for (auto& n : nodes)
-          if (n.interface_index == rf.interface_index) send_all(n.interface_index, n.node->receive(rf.frame));
+        for (auto& n : nodes) {
+          if (n.interface_index != rf.interface_index) continue;
+          for (const auto& f : n.node->receive(rf.frame)) answers[n.interface_index].push_back(f);
+        }
       }
+      for (std::size_t i = 0; i < answers.size(); ++i) send_all(i, answers[i]);
       for (const auto& e : errors) spdlog::warn("{}", e.text);
       if (!errors.empty()) bus.maintain();
       const double t = monotonic_s();

@@ -169,17 +169,22 @@ std::vector<ReceivedFrame> SocketCanTransport::receive(int64_t timeout_ns, std::
   for (std::size_t p = 0; p < fds.size(); ++p) {
     if (!(fds[p].revents & (POLLIN | POLLERR | POLLHUP))) continue;
     const std::size_t index = owners[p];
+    // recvmmsg: up to kBatch frames per system call (system calls are expensive in user-mode-linux).
+    constexpr unsigned kBatch = 64;
+    struct can_frame k[kBatch];
+    struct iovec iov[kBatch];
+    alignas(struct cmsghdr) char control[kBatch][CMSG_SPACE(sizeof(struct timespec))];
+    struct mmsghdr msgs[kBatch];
     for (;;) {
-      struct can_frame k;
-      struct iovec iov{&k, sizeof k};
-      alignas(struct cmsghdr) char control[CMSG_SPACE(sizeof(struct timespec))];
-      struct msghdr msg;
-      std::memset(&msg, 0, sizeof msg);
-      msg.msg_iov = &iov;
-      msg.msg_iovlen = 1;
-      msg.msg_control = control;
-      msg.msg_controllen = sizeof control;
-      const ssize_t n = ::recvmsg(fds[p].fd, &msg, MSG_DONTWAIT);
+      std::memset(msgs, 0, sizeof msgs);
+      for (unsigned i = 0; i < kBatch; ++i) {
+        iov[i] = {&k[i], sizeof k[i]};
+        msgs[i].msg_hdr.msg_iov = &iov[i];
+        msgs[i].msg_hdr.msg_iovlen = 1;
+        msgs[i].msg_hdr.msg_control = control[i];
+        msgs[i].msg_hdr.msg_controllen = sizeof control[i];
+      }
+      const int n = ::recvmmsg(fds[p].fd, msgs, kBatch, MSG_DONTWAIT, nullptr);
       if (n < 0) {
         const int e = errno;
         if (e == EAGAIN || e == EWOULDBLOCK || e == EINTR) break;
@@ -188,21 +193,51 @@ std::vector<ReceivedFrame> SocketCanTransport::receive(int64_t timeout_ns, std::
         if (e == ENODEV) close(interfaces_[index]);
         break;
       }
-      if (n < static_cast<ssize_t>(CAN_MTU)) continue;  // not a classic frame
-      ReceivedFrame r;
-      r.interface_index = index;
-      r.frame = from_kernel(k);
-      for (struct cmsghdr* c = CMSG_FIRSTHDR(&msg); c; c = CMSG_NXTHDR(&msg, c)) {
-        if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_TIMESTAMPNS) {
-          struct timespec t;
-          std::memcpy(&t, CMSG_DATA(c), sizeof t);
-          r.rx_stamp_ns = static_cast<int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
+      for (int m = 0; m < n; ++m) {
+        if (msgs[m].msg_len < CAN_MTU) continue;  // not a classic frame
+        ReceivedFrame r;
+        r.interface_index = index;
+        r.frame = from_kernel(k[m]);
+        for (struct cmsghdr* c = CMSG_FIRSTHDR(&msgs[m].msg_hdr); c; c = CMSG_NXTHDR(&msgs[m].msg_hdr, c)) {
+          if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_TIMESTAMPNS) {
+            struct timespec t;
+            std::memcpy(&t, CMSG_DATA(c), sizeof t);
+            r.rx_stamp_ns = static_cast<int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
+          }
         }
+        frames.push_back(r);
       }
-      frames.push_back(r);
+      if (static_cast<unsigned>(n) < kBatch) break;
     }
   }
   return frames;
+}
+
+std::size_t SocketCanTransport::send_batch(std::size_t index, const std::vector<CanFrame>& frames,
+                                           TransportError* error) {
+  Interface& iface = interfaces_.at(index);
+  if (frames.empty()) return 0;
+  if (iface.fd < 0) {
+    if (error) *error = {index, ENODEV, "CAN interface " + iface.name + " is not open (it vanished); frames dropped"};
+    return 0;
+  }
+  std::vector<struct can_frame> k(frames.size());
+  std::vector<struct iovec> iov(frames.size());
+  std::vector<struct mmsghdr> msgs(frames.size());
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    k[i] = to_kernel(frames[i]);
+    iov[i] = {&k[i], sizeof k[i]};
+    std::memset(&msgs[i], 0, sizeof msgs[i]);
+    msgs[i].msg_hdr.msg_iov = &iov[i];
+    msgs[i].msg_hdr.msg_iovlen = 1;
+  }
+  const int n = ::sendmmsg(iface.fd, msgs.data(), static_cast<unsigned>(msgs.size()), 0);
+  if (n == static_cast<int>(frames.size())) return frames.size();
+  const int e = n < 0 ? errno : ENOBUFS;
+  if (error)
+    *error = {index, e, "CAN interface " + iface.name + ": sent " + std::to_string(n < 0 ? 0 : n) + " of " +
+                            std::to_string(frames.size()) + " frames: " + errno_text(e) + "; the rest dropped"};
+  return n < 0 ? 0 : static_cast<std::size_t>(n);
 }
 
 bool SocketCanTransport::link_up(std::size_t index) const {

@@ -61,6 +61,11 @@ class SocketCanTransport final {
   // full). The frame is then dropped, never retried.
   bool send(std::size_t interface_index, const CanFrame& frame, TransportError* error = nullptr);
 
+  // Sends frames in order with one system call (sendmmsg); returns how many were sent. On a failure the
+  // rest is dropped (never retried) and `error` says why.
+  std::size_t send_batch(std::size_t interface_index, const std::vector<CanFrame>& frames,
+                         TransportError* error = nullptr);
+
   // Waits up to timeout_ns (0: do not wait) for frames on any interface and returns all that are ready.
   // Socket errors (for example ENETDOWN after the interface went down) go to *errors.
   std::vector<ReceivedFrame> receive(int64_t timeout_ns, std::vector<TransportError>* errors = nullptr);

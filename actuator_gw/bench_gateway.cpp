@@ -1,0 +1,237 @@
+// bench_gateway: latency from an ActuatorCommand sample to its frames on the CAN bus, and the bus load at
+// the default control rate, with the real actuator_gw and cylinder_sim processes on a real vcan.
+//
+//   deploy/vcan-run build/bin/bench_gateway [--config deploy/buildings/paper-6storey.toml] [--samples 300]
+//
+// The bench is the mpc stand-in: it publishes ActuatorCommand every control period and listens on the bus
+// with its own raw socket (kernel receive timestamps, SO_TIMESTAMPNS, CLOCK_REALTIME). Each sample carries
+// a distinct setpoint for the first cylinder, so its RPDO1 identifies the sample; the latency of a sample is
+// the kernel receive time of the SYNC that closes the sample's frames minus the time just before the DDS
+// write. Two phases, each with a fresh actuator_gw:
+//   lockstep (--lockstep: RPDOs + SYNC sent as soon as the sample arrives): latency_median_us, latency_p99_us
+//   periodic (SYNC every control period; includes waiting for the next tick, up to one period):
+//     periodic_latency_median_us, periodic_latency_p99_us, and bus_load_percent on the first interface:
+//     bits of every frame seen (nominal size with worst-case stuffing, can_frame.hpp) / (bit rate x time).
+// Prints one JSON object as its last line.
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <set>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "actuator_gw/can_codec.hpp"
+#include "actuator_gw/can_config.hpp"
+#include "actuator_gw/socketcan_transport.hpp"
+#include "idl/dds.hpp"
+#include "tests/support/child_process.hpp"
+
+namespace {
+
+using namespace std::chrono_literals;
+
+struct PhaseResult {
+  std::vector<double> latency_us;
+  double bus_load_percent = 0.0;
+  std::size_t frames = 0;
+  std::size_t syncs = 0;
+  double seconds = 0.0;
+};
+
+// The bus load the protocol needs on the first interface at the control rate: per period one RPDO1 per
+// cylinder, one SYNC and one TPDO1 per cylinder, plus the heartbeats.
+double nominal_bus_load_percent(const hil::can::CanConfig& config, double period_s) {
+  const std::string first = config.interfaces().at(0);
+  double n = 0;
+  for (const auto& c : config.cylinders) n += c.interface == first ? 1 : 0;
+  const double per_period = n * hil::can::frame_bits_on_wire(hil::can::encode(hil::can::Rpdo{})) +
+                            hil::can::frame_bits_on_wire(hil::can::encode(hil::can::Sync{1})) +
+                            n * hil::can::frame_bits_on_wire(hil::can::encode(hil::can::Tpdo{}));
+  const double heartbeat = n * hil::can::frame_bits_on_wire(hil::can::encode(hil::can::Heartbeat{})) /
+                           config.heartbeat_period_s;
+  return 100.0 * (per_period / period_s + heartbeat) / config.bitrate_bps;
+}
+
+// JSON number, or null when there is no value.
+std::string json_number(double v, int decimals = 1) {
+  if (!std::isfinite(v)) return "null";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
+double percentile(std::vector<double> v, double p) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const double pos = p * static_cast<double>(v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(pos);
+  const double frac = pos - static_cast<double>(i);
+  return i + 1 < v.size() ? v[i] * (1.0 - frac) + v[i + 1] * frac : v[i];
+}
+
+std::string self_dir() {
+  std::error_code ec;
+  const auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("build/bin") : p.parent_path().string();
+}
+
+PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& config_path, bool lockstep,
+                      int samples, int warmup, double period_s, int domain) {
+  PhaseResult result;
+  const std::string bin = self_dir();
+  const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
+  // Children before the DDS participant: fork() of a large process is slow in user-mode-linux.
+  hil::test::ChildProcess sim({bin + "/cylinder_sim", "--config", config_path, "--no-dds"}, env);
+  std::vector<std::string> gw_args = {bin + "/actuator_gw", "--config", config_path, "--period-s",
+                                      std::to_string(period_s), "--heartbeat-timeout-s", "5", "--json"};
+  if (lockstep) gw_args.push_back("--lockstep");
+  hil::test::ChildProcess gw(gw_args, env);
+
+  const std::vector<std::string> interfaces = config.interfaces();
+  hil::can::SocketCanTransport bus(interfaces);
+  ::setenv("HIL_DOMAIN_ID", std::to_string(domain).c_str(), 1);
+  hil::dds::Participant participant("bench_gateway");
+  hil::dds::Writer<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
+  if (!commands.wait_for_readers(1, 60s)) throw std::runtime_error("actuator_gw did not match mpc/command:\n" + gw.output());
+  // Wait until every node of the first interface reports NMT operational in its heartbeat (booted and
+  // started by the gateway), so that start-up does not count as latency.
+  {
+    std::set<int> operational;
+    std::size_t expected = 0;
+    for (const auto& c : config.cylinders) expected += c.interface == interfaces[0] ? 1 : 0;
+    const auto deadline = std::chrono::steady_clock::now() + 60s;
+    while (operational.size() < expected && std::chrono::steady_clock::now() < deadline) {
+      for (const auto& rf : bus.receive(10'000'000)) {
+        const auto d = hil::can::decode(rf.frame);
+        if (rf.interface_index != 0 || !d.ok()) continue;
+        if (const auto* h = std::get_if<hil::can::Heartbeat>(&*d.message); h && h->state == hil::can::NmtState::kOperational)
+          operational.insert(h->node_id);
+      }
+    }
+    if (operational.size() < expected)
+      throw std::runtime_error("only " + std::to_string(operational.size()) + " of " + std::to_string(expected) +
+                               " nodes became operational:\n" + gw.output());
+  }
+
+  const std::size_t n = config.cylinders.size();
+  const uint8_t first_node = static_cast<uint8_t>(config.cylinders[0].node_id);
+  const int64_t period_ns = static_cast<int64_t>(std::llround(period_s * 1e9));
+  constexpr int32_t kBaseForce_N = 1000;
+  std::map<int32_t, int64_t> sent_ns;    // setpoint of cylinder 0 -> realtime before write
+  std::map<int32_t, int64_t> closed_ns;  // setpoint -> rx time of the SYNC that followed its RPDO1
+  std::optional<int32_t> open_setpoint;
+  uint64_t bits = 0;
+  int64_t first_rx = 0, last_rx = 0;
+  uint64_t stamp = 0;
+
+  auto handle = [&](const hil::can::ReceivedFrame& rf) {
+    if (rf.interface_index != 0) return;
+    if (first_rx == 0) first_rx = rf.rx_stamp_ns;
+    last_rx = rf.rx_stamp_ns;
+    bits += hil::can::frame_bits_on_wire(rf.frame);
+    ++result.frames;
+    const auto d = hil::can::decode(rf.frame);
+    if (!d.ok()) return;
+    if (const auto* p = std::get_if<hil::can::Rpdo>(&*d.message); p && p->node_id == first_node && !p->control.hold) {
+      if (sent_ns.count(p->force_setpoint_N) && !closed_ns.count(p->force_setpoint_N)) open_setpoint = p->force_setpoint_N;
+    } else if (std::holds_alternative<hil::can::Sync>(*d.message)) {
+      ++result.syncs;
+      if (open_setpoint) closed_ns[*open_setpoint] = rf.rx_stamp_ns;
+      open_setpoint.reset();
+    }
+  };
+
+  auto next = std::chrono::steady_clock::now();
+  for (int k = 0; k < samples; ++k) {
+    const int32_t setpoint = kBaseForce_N + k;
+    hil::msg::ActuatorCommand c;
+    stamp += static_cast<uint64_t>(period_ns);
+    c.stamp_ns(stamp);
+    c.seq(static_cast<uint64_t>(k));
+    std::vector<double> f(n, 0.0);
+    f[0] = setpoint;
+    for (std::size_t i = 1; i < n; ++i) f[i] = 100.0 * static_cast<double>(i);
+    c.force_N(f);
+    c.valid_until_ns(stamp + 5 * static_cast<uint64_t>(period_ns));
+    sent_ns[setpoint] = hil::can::SocketCanTransport::realtime_now_ns();
+    commands.write(c);
+    next += std::chrono::nanoseconds(period_ns);
+    while (std::chrono::steady_clock::now() < next) {
+      const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now());
+      for (const auto& rf : bus.receive(std::max<int64_t>(0, left.count()))) handle(rf);
+    }
+  }
+  const auto drain_end = std::chrono::steady_clock::now() + 200ms;
+  while (std::chrono::steady_clock::now() < drain_end)
+    for (const auto& rf : bus.receive(10'000'000)) handle(rf);
+
+  for (const auto& [setpoint, t_bus] : closed_ns) {
+    const auto it = sent_ns.find(setpoint);
+    if (setpoint - kBaseForce_N < warmup) continue;
+    if (it != sent_ns.end() && t_bus >= it->second) result.latency_us.push_back(1e-3 * static_cast<double>(t_bus - it->second));
+  }
+  result.seconds = 1e-9 * static_cast<double>(last_rx - first_rx);
+  if (last_rx > first_rx)
+    result.bus_load_percent = 100.0 * static_cast<double>(bits) / (config.bitrate_bps * 1e-9 * static_cast<double>(last_rx - first_rx));
+  gw.signal(SIGTERM);
+  sim.signal(SIGTERM);
+  gw.wait(5s);
+  sim.wait(5s);
+  if (std::getenv("BENCH_GATEWAY_VERBOSE") || result.latency_us.empty()) {
+    const std::string log = gw.output();
+    std::fprintf(stderr, "no sample reached the bus; actuator_gw said:\n%s\n",
+                 log.substr(log.size() > 4000 ? log.size() - 4000 : 0).c_str());
+  }
+  return result;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench_gateway: command-to-bus latency and bus load of actuator_gw (run under deploy/vcan-run)"};
+  std::string config_path = "deploy/buildings/paper-6storey.toml";
+  int samples = 300;
+  int warmup = 20;
+  double period_s = hil::can::CanConfig::kDefaultControlPeriod_s;
+  app.add_option("--config", config_path, "building file or cylinder file");
+  app.add_option("--samples", samples, "command samples per phase");
+  app.add_option("--warmup", warmup, "first samples of each phase not counted");
+  app.add_option("--period-s", period_s, "control period");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const hil::can::CanConfig config = hil::can::load_can_config(config_path);
+    const int domain = 1 + static_cast<int>(::getpid() % 200);
+    const PhaseResult lock = run_phase(config, config_path, true, samples, warmup, period_s, domain);
+    const PhaseResult periodic = run_phase(config, config_path, false, samples, warmup, period_s, domain);
+    std::fprintf(stderr, "lockstep: %zu of %d samples on the bus, %zu frames; periodic: %zu samples, %zu frames\n",
+                 lock.latency_us.size(), samples, lock.frames, periodic.latency_us.size(), periodic.frames);
+    std::printf("{\"cylinders\": %zu, \"interfaces\": %zu, \"control_period_s\": %g, \"samples\": %d, "
+                "\"lockstep_samples_measured\": %zu, \"periodic_samples_measured\": %zu, "
+                "\"latency_median_us\": %s, \"latency_p99_us\": %s, \"periodic_latency_median_us\": %s, "
+                "\"periodic_latency_p99_us\": %s, \"bus_load_percent\": %s, \"bus_load_nominal_percent\": %s, "
+                "\"periodic_sync_rate_hz\": %s, \"bitrate_bps\": %.0f}\n",
+                config.cylinders.size(), config.interfaces().size(), period_s, samples, lock.latency_us.size(),
+                periodic.latency_us.size(), json_number(percentile(lock.latency_us, 0.5)).c_str(),
+                json_number(percentile(lock.latency_us, 0.99)).c_str(),
+                json_number(percentile(periodic.latency_us, 0.5)).c_str(),
+                json_number(percentile(periodic.latency_us, 0.99)).c_str(),
+                json_number(periodic.bus_load_percent, 2).c_str(),
+                json_number(nominal_bus_load_percent(config, period_s), 2).c_str(),
+                json_number(periodic.seconds > 0 ? static_cast<double>(periodic.syncs) / periodic.seconds : NAN).c_str(),
+                config.bitrate_bps);
+    return lock.latency_us.empty() ? 1 : 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_gateway: %s\n", e.what());
+    return 1;
+  }
+}
