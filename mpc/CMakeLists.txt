@@ -4,3 +4,4 @@ hil_add_library(hil_mpc_ocp
   SOURCES ocp.cpp ocp_solver.cpp ipopt_reference.cpp paper_study.cpp plots.cpp
   DEPS hil_model Eigen3::Eigen PkgConfig::IPOPT)
 hil_add_executable(hil-ocp SOURCES hil_ocp_main.cpp DEPS hil_mpc_ocp CLI11::CLI11)
+hil_add_bench(bench_ocp SOURCES bench_ocp.cpp DEPS hil_mpc_ocp CLI11::CLI11)

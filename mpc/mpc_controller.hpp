@@ -39,7 +39,9 @@ struct MpcConfig {
   double mu = 0.0;                 // for kQuadratic
   StateWeight weight = StateWeight::hamiltonian();
   double solve_budget_s = 0.005;   // wall time allowed per solve
-  OcpSolverOptions solver;         // tolerances; max_iterations is the hard cap
+  // Tolerances; max_iterations is the hard cap. In the loop 1e-6 of the energy scale is ample (the plant
+  // moves on after one period anyway); hil-ocp solves the paper study to 1e-9.
+  OcpSolverOptions solver = [] { OcpSolverOptions o; o.kkt_tol_rel = 1e-6; return o; }();
 };
 
 struct MpcStep {

@@ -167,53 +167,86 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
   const int N = n_steps();
   if (v.rows() != n_inputs() || v.cols() != N)
     throw std::invalid_argument("ModalOcp: inputs must be " + std::to_string(n_inputs()) + " x " + std::to_string(N));
-  const Eigen::MatrixXd w = phi_s_ * v;  // modal forces per step
-  Eigen::MatrixXd Am(n, N), Bm(n, N);
-  Eigen::ArrayXd a = a0.array(), b = b0.array();
+  // Workspace kept between calls (no allocation in the loop; large temporaries would be mmap'ed per call).
+  Workspace& ws = workspace_;
+  ws.w.resize(n, N);
+  ws.Am.resize(n, N);
+  ws.Bm.resize(n, N);
+  ws.w.noalias() = phi_s_ * v;  // modal forces per step
+  ws.a = a0;
+  ws.b = b0;
+  double* a = ws.a.data();
+  double* b = ws.b.data();
+  const double *c11 = c11_.data(), *c12 = c12_.data(), *c21 = c21_.data(), *c22 = c22_.data(), *cm1 = cm1_.data(),
+               *cm2 = cm2_.data(), *w2 = omega2_.data(), *sa = stage_a_.data(), *sb = stage_b_.data();
   double J = 0.0;
-  if (terminal_energy_ && constant_terms) J -= 0.5 * (a.square() + omega2_.array() * b.square()).sum();
+  if (terminal_energy_ && constant_terms)
+    for (int i = 0; i < n; ++i) J -= 0.5 * (a[i] * a[i] + w2[i] * b[i] * b[i]);
+  double stage = 0.0;
   for (int k = 0; k < N; ++k) {
-    const auto wk = w.col(k).array();
-    const Eigen::ArrayXd am = c11_ * a + c12_ * b + cm1_ * wk;
-    const Eigen::ArrayXd bm = c21_ * a + c22_ * b + cm2_ * wk;
-    Am.col(k) = am.matrix();
-    Bm.col(k) = bm.matrix();
-    a = 2.0 * am - a;
-    b = 2.0 * bm - b;
-  }
-  // Stage cost and its gradient with respect to z_mid: G = 2 S z_mid.
-  Eigen::MatrixXd Ga = 2.0 * (stage_a_.matrix().asDiagonal() * Am);
-  Eigen::MatrixXd Gb = 2.0 * (stage_b_.matrix().asDiagonal() * Bm);
-  if (Pa_.size() > 0) {
-    const Eigen::MatrixXd PaA = Pa_ * Am, PbB = Pb_ * Bm;
-    J += PaA.squaredNorm() + PbB.squaredNorm();
-    if (grad) {
-      Ga.noalias() += 2.0 * Pa_.transpose() * PaA;
-      Gb.noalias() += 2.0 * Pb_.transpose() * PbB;
+    const double* wk = ws.w.col(k).data();
+    double* am = ws.Am.col(k).data();
+    double* bm = ws.Bm.col(k).data();
+    for (int i = 0; i < n; ++i) {
+      const double x = c11[i] * a[i] + c12[i] * b[i] + cm1[i] * wk[i];
+      const double y = c21[i] * a[i] + c22[i] * b[i] + cm2[i] * wk[i];
+      am[i] = x;
+      bm[i] = y;
+      stage += sa[i] * x * x + sb[i] * y * y;
+      a[i] = 2.0 * x - a[i];
+      b[i] = 2.0 * y - b[i];
     }
   }
-  J += (Am.array().square().colwise() * stage_a_).sum() + (Bm.array().square().colwise() * stage_b_).sum();
-  if (terminal_energy_) J += 0.5 * (a.square() + omega2_.array() * b.square()).sum();
+  J += stage;
+  const bool lowrank = Pa_.size() > 0;
+  if (lowrank) {
+    ws.PaA.noalias() = Pa_ * ws.Am;
+    ws.PbB.noalias() = Pb_ * ws.Bm;
+    J += ws.PaA.squaredNorm() + ws.PbB.squaredNorm();
+  }
+  if (terminal_energy_)
+    for (int i = 0; i < n; ++i) J += 0.5 * (a[i] * a[i] + w2[i] * b[i] * b[i]);
   if (input_scale_.size() > 0) J += (v.array().square().colwise() * input_scale_).sum();
   if (!grad) return J;
 
+  // Stage gradient with respect to z_mid, G = 2 S z_mid; only the low-rank part needs a product.
+  if (lowrank) {
+    ws.Ga.noalias() = 2.0 * Pa_.transpose() * ws.PaA;
+    ws.Gb.noalias() = 2.0 * Pb_.transpose() * ws.PbB;
+  }
   // Adjoint: lambda_k = dJ/dz_k (cost to go). mu_k = G_k + 2 lambda_{k+1}, dJ/dw_k = c^T mu_k,
-  // lambda_k = C^T mu_k - lambda_{k+1}.
-  Eigen::ArrayXd la = Eigen::ArrayXd::Zero(n), lb = Eigen::ArrayXd::Zero(n);
-  if (terminal_energy_) {
-    la = a;
-    lb = omega2_.array() * b;
+  // lambda_k = C^T mu_k - lambda_{k+1}. The gradient dJ/dw overwrites w.
+  double* la = ws.a.data();  // z_N -> lambda_N in place
+  double* lb = ws.b.data();
+  for (int i = 0; i < n; ++i) {
+    if (terminal_energy_) {
+      lb[i] = w2[i] * lb[i];
+    } else {
+      la[i] = 0.0;
+      lb[i] = 0.0;
+    }
   }
-  Eigen::MatrixXd gw(n, N);
   for (int k = N - 1; k >= 0; --k) {
-    const Eigen::ArrayXd ma = Ga.col(k).array() + 2.0 * la;
-    const Eigen::ArrayXd mb = Gb.col(k).array() + 2.0 * lb;
-    gw.col(k) = (cm1_ * ma + cm2_ * mb).matrix();
-    const Eigen::ArrayXd la_new = c11_ * ma + c21_ * mb - la;
-    lb = c12_ * ma + c22_ * mb - lb;
-    la = la_new;
+    const double* am = ws.Am.col(k).data();
+    const double* bm = ws.Bm.col(k).data();
+    const double* ga = lowrank ? ws.Ga.col(k).data() : nullptr;
+    const double* gb = lowrank ? ws.Gb.col(k).data() : nullptr;
+    double* gw = ws.w.col(k).data();
+    for (int i = 0; i < n; ++i) {
+      double ma = 2.0 * sa[i] * am[i] + 2.0 * la[i];
+      double mb = 2.0 * sb[i] * bm[i] + 2.0 * lb[i];
+      if (lowrank) {
+        ma += ga[i];
+        mb += gb[i];
+      }
+      gw[i] = cm1[i] * ma + cm2[i] * mb;
+      const double la_new = c11[i] * ma + c21[i] * mb - la[i];
+      lb[i] = c12[i] * ma + c22[i] * mb - lb[i];
+      la[i] = la_new;
+    }
   }
-  grad->noalias() = phi_s_.transpose() * gw;
+  grad->resize(n_inputs(), N);
+  grad->noalias() = phi_s_.transpose() * ws.w;
   if (input_scale_.size() > 0) grad->array() += 2.0 * (v.array().colwise() * input_scale_);
   return J;
 }

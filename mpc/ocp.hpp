@@ -71,6 +71,7 @@ class ModalOcp final {
   // diagonal in the modal basis), when u_max is not positive and finite, when mu <= 0 for the quadratic
   // cost, or when a weighted DOF is out of range.
   ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec);
+  // Not thread-safe: objective() and hessian_times() share a workspace; use one ModalOcp per thread.
   ModalOcp(const ModalOcp&) = delete;
   ModalOcp& operator=(const ModalOcp&) = delete;
 
@@ -113,6 +114,12 @@ class ModalOcp final {
   // constant_terms: include the -H(x0) offset of the supplied-energy cost.
   double sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
                bool constant_terms, Eigen::MatrixXd* grad) const;
+
+  struct Workspace {
+    Eigen::MatrixXd w, Am, Bm, Ga, Gb, PaA, PbB;
+    Eigen::VectorXd a, b;
+  };
+  mutable Workspace workspace_;  // makes objective() and hessian_times() not thread-safe
 
   OcpSpec spec_;
   Eigen::VectorXd u_max_;

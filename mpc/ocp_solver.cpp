@@ -168,7 +168,9 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
     const double gF = r.norm();
     if (r_first < 0.0) r_first = gF;
     const double eta = std::min(options_.cg_forcing_max, gF / std::max(r_first, 1e-300));
-    const double cg_target = std::max(eta * gF, 0.1 * sol.kkt_tolerance);
+    const double cg_target = eta * gF;
+    // CG also stops once the free gradient meets the KKT test itself (infinity norm, with a margin).
+    const double cg_target_inf = options_.cg_kkt_margin * sol.kkt_tolerance;
     dx.setZero();
     Hdx.setZero();
     precondition(r, z);
@@ -185,7 +187,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
       dx += alpha * p;
       // Hdx must be the full product (also on fixed rows) for the gradient update: recompute below.
       r -= alpha * Hp;
-      if (r.norm() <= cg_target) break;
+      if (r.norm() <= cg_target || r.cwiseAbs().maxCoeff() <= cg_target_inf) break;
       precondition(r, z);
       const double rz_new = r.dot(z);
       p = z + (rz_new / rz) * p;

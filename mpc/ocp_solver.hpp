@@ -33,6 +33,7 @@ struct OcpSolverOptions {
   int max_gp_steps = 8;        // gradient-projection steps per outer iteration
   int max_cg_steps = 250;      // CG steps per outer iteration
   double cg_forcing_max = 0.1; // CG stops at |r| <= min(cg_forcing_max, |g_F| / |g_F,0|) |g_F|
+  double cg_kkt_margin = 0.5;  // ... or at |r|_inf <= cg_kkt_margin * KKT tolerance
 };
 
 struct OcpSolution {

@@ -1,0 +1,138 @@
+// bench_ocp: the paper's full OCP (N = 300, 28 inputs, 304 states, pH cost, W = Q) with the fast solver
+// and with Ipopt (median of each, ratio Ipopt / fast), and the warm-started receding-horizon step of the
+// MPC (horizon 0.5 s at 100 Hz: N = 50, h = 0.01 s; previous solution shifted by one step) on the full
+// model along a closed-loop run. The last line is one JSON object.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "model/building.hpp"
+#include "mpc/ipopt_reference.hpp"
+#include "mpc/ocp.hpp"
+#include "mpc/ocp_solver.hpp"
+
+namespace {
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n == 0 ? 0.0 : (n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]));
+}
+double quantile(std::vector<double> v, double q) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0.0 : v[std::min(v.size() - 1, static_cast<size_t>(q * static_cast<double>(v.size())))];
+}
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench_ocp: fast OCP solver vs Ipopt, and the warm-started MPC step"};
+  std::string building = "deploy/buildings/paper-6storey.toml";
+  int reps = 5, ipopt_reps = 1, mpc_steps = 100;
+  bool skip_ipopt = false;
+  std::string weight = "hamiltonian";
+  app.add_option("--building", building)->capture_default_str();
+  app.add_option("--reps", reps, "fast-solver repetitions")->capture_default_str();
+  app.add_option("--ipopt-reps", ipopt_reps, "Ipopt repetitions")->capture_default_str();
+  app.add_option("--mpc-steps", mpc_steps, "receding-horizon steps")->capture_default_str();
+  app.add_option("--weight", weight, "hamiltonian or top-storey")->check(CLI::IsMember({"hamiltonian", "top-storey"}));
+  app.add_flag("--skip-ipopt", skip_ipopt);
+  hil::mpc::OcpSolverOptions opts;
+  bool verbose = false;
+  app.add_option("--kkt-tol", opts.kkt_tol_rel)->capture_default_str();
+  app.add_option("--gp-steps", opts.max_gp_steps)->capture_default_str();
+  app.add_option("--cg-forcing", opts.cg_forcing_max)->capture_default_str();
+  app.add_option("--cg-steps", opts.max_cg_steps)->capture_default_str();
+  app.add_option("--cg-margin", opts.cg_kkt_margin)->capture_default_str();
+  app.add_flag("--verbose", verbose);
+  CLI11_PARSE(app, argc, argv);
+
+  const auto model = hil::model::load_model(building);
+  const hil::mpc::StateWeight W = weight == "hamiltonian" ? hil::mpc::StateWeight::hamiltonian()
+                                                          : hil::mpc::StateWeight::dof_subset(hil::model::dofs_at_top_level(model));
+  const hil::mpc::OcpSpec spec{1.0 / 300.0, 300, W, hil::mpc::ControlCost::kSuppliedEnergy, 0.0};
+
+  auto t0 = std::chrono::steady_clock::now();
+  hil::mpc::ModalOcp ocp(model, spec);
+  const double prepare_s = seconds_since(t0);
+  hil::mpc::OcpSolver solver(ocp, opts);
+
+  // Cost of one Hessian-vector product (forward + adjoint sweep).
+  Eigen::MatrixXd s = Eigen::MatrixXd::Random(ocp.n_inputs(), ocp.n_steps()), hs;
+  t0 = std::chrono::steady_clock::now();
+  const int n_hv = 50;
+  for (int i = 0; i < n_hv; ++i) ocp.hessian_times(s, &hs);
+  const double hv_ms = 1e3 * seconds_since(t0) / n_hv;
+
+  std::vector<double> fast;
+  hil::mpc::OcpSolution sol;
+  for (int r = 0; r < reps; ++r) {
+    sol = solver.solve(model.x0);
+    fast.push_back(sol.solve_s);
+  }
+  std::cerr << "fast: J = " << sol.objective << ", " << sol.iterations << " iterations, " << sol.cg_steps << " CG steps, "
+            << sol.hessian_products << " sweeps, " << sol.active_bounds << " active bounds, KKT " << sol.kkt_residual
+            << " <= " << sol.kkt_tolerance << ", median " << median(fast) << " s, sweep " << hv_ms << " ms\n";
+
+  std::vector<double> ipopt;
+  double obj_rel = -1.0, u_dev = -1.0;
+  int ipopt_iterations = 0;
+  if (!skip_ipopt) {
+    for (int r = 0; r < ipopt_reps; ++r) {
+      const auto ip = hil::mpc::solve_with_ipopt(model, spec, model.x0);
+      ipopt.push_back(ip.solve_s);
+      ipopt_iterations = ip.iterations;
+      obj_rel = std::abs(ip.objective - sol.objective) / std::max(std::abs(ip.objective), 1.0);
+      u_dev = (ip.v - sol.v).cwiseAbs().maxCoeff();
+      std::cerr << "ipopt: " << ip.status << ", J = " << ip.objective << ", " << ip.iterations << " iterations, "
+                << ip.solve_s << " s; |dJ|/|J| = " << obj_rel << ", max |du|/u_max = " << u_dev << "\n";
+    }
+  }
+
+  // Receding horizon on the full model: 0.5 s at 100 Hz.
+  const hil::mpc::OcpSpec mpc_spec{0.01, 50, W, hil::mpc::ControlCost::kSuppliedEnergy, 0.0};
+  hil::mpc::ModalOcp mpc_ocp(model, mpc_spec);
+  hil::mpc::OcpSolver mpc_solver(mpc_ocp, opts);
+  const auto plant = hil::model::discretise_midpoint(model, mpc_spec.h_s);
+  Eigen::VectorXd x = model.x0;
+  auto mpc_sol = mpc_solver.solve(x);
+  const double cold_ms = 1e3 * mpc_sol.solve_s;
+  std::vector<double> warm_ms;
+  std::vector<double> warm_iters;
+  int not_converged = 0;
+  const double H0 = hil::model::hamiltonian(model, x);
+  for (int k = 0; k < mpc_steps; ++k) {
+    x = plant.step(x, mpc_sol.u_N.col(0));
+    mpc_sol = mpc_solver.solve(x, hil::mpc::shift_inputs(mpc_sol.v));
+    warm_ms.push_back(1e3 * mpc_sol.solve_s);
+    warm_iters.push_back(mpc_sol.hessian_products);
+    not_converged += !mpc_sol.converged;
+    if (verbose)
+      std::cerr << "  step " << k << ": " << warm_ms.back() << " ms, it " << mpc_sol.iterations << ", cg " << mpc_sol.cg_steps
+                << ", sweeps " << mpc_sol.hessian_products << ", active " << mpc_sol.active_bounds << ", kkt "
+                << mpc_sol.kkt_residual << "/" << mpc_sol.kkt_tolerance << "\n";
+  }
+  const double H_end = hil::model::hamiltonian(model, x);
+  std::cerr << "mpc: cold " << cold_ms << " ms, warm median " << median(warm_ms) << " ms (p90 " << quantile(warm_ms, 0.9)
+            << ", max " << *std::max_element(warm_ms.begin(), warm_ms.end()) << "), median sweeps " << median(warm_iters)
+            << ", not converged " << not_converged << "; H " << H0 << " -> " << H_end << " J after " << mpc_steps * 0.01
+            << " s\n";
+
+  const double fast_s = median(fast), ipopt_s = median(ipopt);
+  std::printf(
+      "{\"fast_s\":%.6f,\"ipopt_s\":%.6f,\"ratio\":%.3f,\"warm_step_median_ms\":%.4f,\"warm_step_p90_ms\":%.4f,"
+      "\"warm_step_max_ms\":%.4f,\"cold_step_ms\":%.4f,\"prepare_s\":%.4f,\"sweep_ms\":%.4f,\"fast_iterations\":%d,"
+      "\"fast_sweeps\":%d,\"fast_active_bounds\":%d,\"ipopt_iterations\":%d,\"objective_rel_diff\":%.3e,"
+      "\"input_max_diff_rel_umax\":%.3e,\"mpc_not_converged\":%d,\"weight\":\"%s\"}\n",
+      fast_s, ipopt_s, ipopt.empty() ? 0.0 : ipopt_s / fast_s, median(warm_ms), quantile(warm_ms, 0.9),
+      *std::max_element(warm_ms.begin(), warm_ms.end()), cold_ms, prepare_s, hv_ms, sol.iterations,
+      sol.hessian_products, sol.active_bounds, ipopt_iterations, obj_rel, u_dev, not_converged, weight.c_str());
+  return 0;
+}
