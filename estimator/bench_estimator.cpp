@@ -1,0 +1,81 @@
+// bench_estimator: time per MHE step (one estimate() at the control rate: the window solve) and per Kalman
+// filter step (one add_frame) on the paper tower's reduced model, in the paper's scenario (wind deflection,
+// free decay, seeded sensor noise at 1 kHz, estimates at 100 Hz from the guess x = 0), for each of Ceres'
+// linear solvers the MHE can use. Last line: one JSON object with mhe_median_ms, mhe_p99_ms, kf_median_ms
+// (the default linear solver) and the figures per solver.
+#include <algorithm>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "estimator/kalman_filter.hpp"
+#include "estimator/mhe.hpp"
+#include "estimator/simulation.hpp"
+#include "model/building.hpp"
+
+namespace {
+double quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const auto i = static_cast<size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
+  return v[std::min(i, v.size() - 1)];
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench_estimator: MHE and Kalman filter step times on the paper tower"};
+  std::string building = "deploy/buildings/paper-6storey.toml";
+  int runs = 3;
+  double spike_fraction = 0.0;
+  hil::estimator::EstimationModelOptions eo;
+  hil::estimator::MheOptions mo;
+  int frames_per_estimate = 10;
+  app.add_option("--building", building, "building file");
+  app.add_option("--runs", runs, "seeded 1 s scenarios per solver");
+  app.add_option("--spikes", spike_fraction, "fraction of readings replaced by 50-sigma spikes");
+  app.add_option("--reduced-order", eo.reduced_modes, "kept modes");
+  app.add_option("--window", mo.window, "MHE window in frames");
+  app.add_option("--frames-per-estimate", frames_per_estimate, "sensor frames per control period");
+  CLI11_PARSE(app, argc, argv);
+
+  const auto model = hil::model::load_model(building);
+  const auto em = hil::estimator::make_estimation_model(model, eo);
+  struct Result { std::string solver; double median_ms, p99_ms; };
+  std::vector<Result> results;
+  std::vector<double> kf_ms;
+  for (auto solver : {hil::estimator::MheLinearSolver::kSparseNormalCholesky,
+                      hil::estimator::MheLinearSolver::kDenseNormalCholesky}) {
+    std::vector<double> mhe_ms;
+    for (int r = 0; r < runs; ++r) {
+      hil::estimator::SimulationOptions so;
+      so.seed = 100 + static_cast<uint64_t>(r);
+      so.spike_fraction = spike_fraction;
+      so.sample_period_s = eo.sample_period_s;
+      const auto run = hil::estimator::simulate_sensors(model, model.x0, so);
+      auto options = mo;
+      options.linear_solver = solver;
+      hil::estimator::MovingHorizonEstimator mhe(em, options);
+      hil::estimator::SteadyStateKalmanFilter kf(em);
+      for (size_t k = 0; k < run.frames.size(); ++k) {
+        mhe.add_frame(run.frames[k]);
+        kf.add_frame(run.frames[k]);
+        const auto e = kf.estimate();
+        if (solver == hil::estimator::MheLinearSolver::kSparseNormalCholesky) kf_ms.push_back(e.solve_us * 1e-3);
+        if (k % static_cast<size_t>(frames_per_estimate) == 0) mhe_ms.push_back(mhe.estimate().solve_us * 1e-3);
+      }
+    }
+    results.push_back({hil::estimator::linear_solver_name(solver), quantile(mhe_ms, 0.5), quantile(mhe_ms, 0.99)});
+    std::printf("mhe %-24s median %.3f ms  p99 %.3f ms  (%zu steps, window %d, reduced state %d, %d sensors)\n",
+                results.back().solver.c_str(), results.back().median_ms, results.back().p99_ms, mhe_ms.size(),
+                mo.window, em.n(), em.n_sensors());
+  }
+  std::printf("kf  median %.4f ms  p99 %.4f ms per frame\n", quantile(kf_ms, 0.5), quantile(kf_ms, 0.99));
+  std::printf("{\"mhe_median_ms\": %.4f, \"mhe_p99_ms\": %.4f, \"kf_median_ms\": %.5f, \"kf_p99_ms\": %.5f, "
+              "\"mhe_dense_normal_cholesky_median_ms\": %.4f, \"mhe_dense_normal_cholesky_p99_ms\": %.4f, "
+              "\"window\": %d, \"reduced_state\": %d, \"n_sensors\": %d, \"spike_fraction\": %.3f}\n",
+              results[0].median_ms, results[0].p99_ms, quantile(kf_ms, 0.5), quantile(kf_ms, 0.99), results[1].median_ms,
+              results[1].p99_ms, mo.window, em.n(), em.n_sensors(), spike_fraction);
+  return 0;
+}

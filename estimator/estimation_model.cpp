@@ -1,0 +1,153 @@
+#include "estimator/estimation_model.hpp"
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+#include <unsupported/Eigen/MatrixFunctions>
+
+#include "model/reduction.hpp"
+
+namespace hil::estimator {
+
+namespace {
+
+// Van Loan (1978): for x' = A x + w with E[w(t) w(s)^T] = Qc delta(t - s), the covariance of the noise
+// accumulated over one step h is int_0^h e^{A t} Qc e^{A^T t} dt = E22^T E12 with
+// E = exp([[-A, Qc], [0, A^T]] h).
+Eigen::MatrixXd discrete_process_noise(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Qc, double h) {
+  const Eigen::Index n = A.rows();
+  Eigen::MatrixXd F = Eigen::MatrixXd::Zero(2 * n, 2 * n);
+  F.topLeftCorner(n, n) = -A * h;
+  F.topRightCorner(n, n) = Qc * h;
+  F.bottomRightCorner(n, n) = A.transpose() * h;
+  const Eigen::MatrixXd E = F.exp();
+  Eigen::MatrixXd Qd = E.bottomRightCorner(n, n).transpose() * E.topRightCorner(n, n);
+  return 0.5 * (Qd + Qd.transpose());
+}
+
+}  // namespace
+
+Eigen::VectorXd EstimationModel::full_std_dev(const Eigen::MatrixXd& P_reduced) const {
+  const Eigen::MatrixXd VP = V * P_reduced;
+  return (VP.cwiseProduct(V)).rowwise().sum().cwiseMax(0.0).cwiseSqrt();
+}
+
+EstimationModel make_estimation_model(const model::PhModel& full, const EstimationModelOptions& options) {
+  const int n_dof = full.n_dof();
+  const int n_full = full.n_state();
+  if (full.n_sensors() == 0 || full.C.cols() != n_full)
+    throw std::invalid_argument("estimation model of '" + full.name + "': the model has no sensor output matrix C (" +
+                                std::to_string(full.C.rows()) + " x " + std::to_string(full.C.cols()) +
+                                ", need n_sensors x " + std::to_string(n_full) + "); add sensors to the building file");
+  if (static_cast<int>(full.sensors.size()) != full.n_sensors())
+    throw std::invalid_argument("estimation model of '" + full.name + "': " + std::to_string(full.sensors.size()) +
+                                " sensor descriptions for " + std::to_string(full.n_sensors()) + " rows of C");
+  for (const auto& s : full.sensors)
+    if (!(s.noise_std > 0.0) || !std::isfinite(s.noise_std))
+      throw std::invalid_argument("estimation model: sensor '" + s.name + "' has noise_std " +
+                                  std::to_string(s.noise_std) +
+                                  "; the estimator weights every sensor by 1/noise_std, give it a positive noise level");
+  if (!(options.sample_period_s > 0.0) || !std::isfinite(options.sample_period_s))
+    throw std::invalid_argument("estimation model: sample_period_s must be positive and finite (the sensor period)");
+  if (!(options.process_noise_N2s > 0.0) || !std::isfinite(options.process_noise_N2s))
+    throw std::invalid_argument("estimation model: process_noise_N2s must be positive and finite");
+
+  EstimationModel em;
+  em.name = full.name;
+  em.sample_period_s = options.sample_period_s;
+  em.process_noise_N2s = options.process_noise_N2s;
+  em.n_full = n_full;
+  em.n_dof = n_dof;
+  em.noise_std.resize(full.n_sensors());
+  for (int i = 0; i < full.n_sensors(); ++i) {
+    em.noise_std(i) = full.sensors[i].noise_std;
+    em.sensor_names.push_back(full.sensors[i].name);
+  }
+
+  const bool reduce = options.reduced_modes > 0 && options.reduced_modes < n_dof;
+  em.reduced = reduce;
+  model::PhModel work;
+  Eigen::MatrixXd Qc;  // continuous process-noise density on the estimator's state
+  if (reduce) {
+    model::ReductionOptions ro;
+    ro.n_modes = options.reduced_modes;
+    ro.static_correction = options.static_correction;
+    model::ReducedModel red;
+    try {
+      red = model::reduce_modal(full, ro);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("estimation model of '" + full.name + "': modal reduction failed: " + e.what());
+    }
+    const int r = static_cast<int>(red.Phi.cols());
+    em.n_modes = r;
+    em.mode_frequencies_hz = red.frequencies_hz;
+    work = red.model;
+    em.V = red.V;
+    em.Wt = red.W.transpose();
+    // The unknown nodal force f reaches the reduced momenta as Phi^T f.
+    Qc = Eigen::MatrixXd::Zero(2 * r, 2 * r);
+    Qc.topLeftCorner(r, r) = options.process_noise_N2s * red.Phi.transpose() * red.Phi;
+  } else {
+    em.n_modes = n_dof;
+    em.mode_frequencies_hz = model::natural_frequencies_hz(full);
+    work = full;
+    em.V = Eigen::MatrixXd::Identity(n_full, n_full);
+    em.Wt = Eigen::MatrixXd::Identity(n_full, n_full);
+    Qc = Eigen::MatrixXd::Zero(n_full, n_full);
+    Qc.topLeftCorner(n_dof, n_dof) = options.process_noise_N2s * Eigen::MatrixXd::Identity(n_dof, n_dof);
+  }
+  em.A = work.A();
+  const model::MidpointDiscretisation d = model::discretise_midpoint(work, options.sample_period_s);
+  em.Ad = d.Ad;
+  em.Bd = d.Bd;
+  em.C = full.C * em.V;
+  // What the reduced model cannot explain counts as sensor noise: each sensor's error on the building's
+  // initial state, |C_i (x0 - V W^T x0)|, is added in quadrature to its noise_std. Without it the most
+  // precise sensors (strokes, strains) see the truncated modes as many-sigma residuals, which a robust
+  // loss would take for outliers. Zero for the full model or a model at rest.
+  em.sensor_noise_std = em.noise_std;
+  if (reduce && full.x0.size() == n_full) {
+    const Eigen::VectorXd truncated = full.C * (full.x0 - em.V * (em.Wt * full.x0));
+    em.model_error_std = truncated.cwiseAbs();
+    em.noise_std = (em.noise_std.array().square() + em.model_error_std.array().square()).sqrt();
+  } else {
+    em.model_error_std = Eigen::VectorXd::Zero(full.n_sensors());
+  }
+  em.Qd = discrete_process_noise(em.A, Qc, options.sample_period_s);
+  // Balance the state: x_r = T x_s with T = diag(sqrt(diag(Qd))), so every entry of the estimator's state
+  // gets unit process noise per step. Without it, momenta and displacements differ by ~1e7 in variance
+  // (h^2 / 3 between the blocks) and the Riccati solution loses the displacement block to round-off.
+  const Eigen::VectorXd t = em.Qd.diagonal().cwiseSqrt();
+  if (!(t.minCoeff() > 0.0))
+    throw std::invalid_argument("estimation model: the process-noise covariance Qd has a zero diagonal entry "
+                                "(process_noise_N2s too small for the sample period?)");
+  const Eigen::VectorXd t_inv = t.cwiseInverse();
+  em.V = em.V * t.asDiagonal();
+  em.Wt = t_inv.asDiagonal() * em.Wt;
+  em.A = t_inv.asDiagonal() * em.A * t.asDiagonal();
+  em.Ad = t_inv.asDiagonal() * em.Ad * t.asDiagonal();
+  em.Bd = t_inv.asDiagonal() * em.Bd;
+  em.C = em.C * t.asDiagonal();
+  em.Qd = t_inv.asDiagonal() * em.Qd * t_inv.asDiagonal();
+  em.Qd = 0.5 * (em.Qd + em.Qd.transpose());
+  em.state_scale = t;
+  // Initial uncertainty of the guess: independent displacements and velocities of every full DOF,
+  // P0_full = blkdiag(sv^2 M M, sq^2 I) (p = M q'), projected on the estimator's state.
+  if (!(options.initial_displacement_std_m > 0.0) || !(options.initial_velocity_std_m_s > 0.0))
+    throw std::invalid_argument("estimation model: initial_displacement_std_m and initial_velocity_std_m_s must be positive");
+  Eigen::MatrixXd P0_full = Eigen::MatrixXd::Zero(n_full, n_full);
+  P0_full.topLeftCorner(n_dof, n_dof) =
+      std::pow(options.initial_velocity_std_m_s, 2) * full.M * full.M.transpose();
+  P0_full.bottomRightCorner(n_dof, n_dof) =
+      std::pow(options.initial_displacement_std_m, 2) * Eigen::MatrixXd::Identity(n_dof, n_dof);
+  em.P0 = em.Wt * P0_full * em.Wt.transpose();
+  em.P0 = 0.5 * (em.P0 + em.P0.transpose());
+  Eigen::LLT<Eigen::MatrixXd> check(em.Qd);
+  if (check.info() != Eigen::Success)
+    throw std::invalid_argument("estimation model: the process-noise covariance Qd is not positive definite "
+                                "(process_noise_N2s too small for the sample period?)");
+  return em;
+}
+
+}  // namespace hil::estimator

@@ -1,0 +1,100 @@
+#pragma once
+// The model the estimators work on: the building's port-Hamiltonian model, reduced by modal truncation,
+// discretised with the implicit midpoint rule at the sensor period, with its noise model.
+//
+//   hil::estimator::EstimationModelOptions options;           // reduced_modes, sample_period_s, process noise
+//   hil::estimator::EstimationModel em = hil::estimator::make_estimation_model(full_model, options);
+//   // x_r[k+1] = Ad x_r[k] + Bd u[k] + w[k],  w ~ N(0, Qd)      (u: measured cylinder forces, N)
+//   // y[k]     = C x_r[k] + v[k],             v ~ N(0, diag(noise_std^2))
+//   // x_full  ~= V x_r                                          (what the MPC receives)
+//
+// Reduction (structure preserving): the generalised eigenproblem K phi = w^2 M phi of the full model,
+// mass-normalised (Phi^T M Phi = I), keeping the `reduced_modes` lowest modes. With q = Phi eta and
+// p = M q' = M Phi eta', the reduced state is x_r = (eta', eta) and the reduced model is again in pH form
+// with M_r = I, K_r = diag(w^2), D_r = Phi^T D Phi, F_u,r = Phi^T F_u, so x_full = V x_r with
+// V = diag(M Phi, Phi) and a full state projects back with x_r = W^T x_full, W^T = diag(Phi^T, Phi^T M).
+// The reduction is the model library's reduce_modal (model/reduction.hpp).
+//
+// Balancing: the state the estimators see is x_r scaled entry by entry to unit process noise per step
+// (EstimationModel::state_scale); V and Wt include the scaling, so callers only use to_full / to_reduced.
+//
+// Process noise: an unknown white force on every DOF of the full model, of two-sided power spectral
+// density process_noise_N2s (N^2 s, i.e. (N/sqrt(Hz))^2) on each, independent. Projected on the kept modes it
+// is a modal force of density process_noise_N2s Phi^T Phi; its covariance over one sample period, Qd, is the
+// exact integral int_0^h e^{A_r t} G Qc G^T e^{A_r^T t} dt (Van Loan). Qd is positive definite because the
+// force reaches the displacements through the dynamics. It stands for what the model does not know: wind,
+// the truncated modes, modelling errors. Measurement noise: the building file's sensor noise_std, plus in
+// quadrature the reduced model's error on the building's initial state for each sensor, |C_i (x0 - V W^T x0)|
+// (the truncated modes' share of each reading in the design load case), so that the robust loss does not
+// take what the reduced model cannot explain for outliers.
+//
+// Cost: one dense eigen-decomposition of the full model (n_dof^3, about 10 ms for the paper's 152 DOFs) and
+// a matrix exponential of size 4 n_r.
+
+#include <string>
+#include <vector>
+
+#include <Eigen/Dense>
+
+#include "model/ph_model.hpp"
+
+namespace hil::estimator {
+
+struct EstimationModelOptions {
+  // Number of modes kept (the reduced state has 2 reduced_modes entries); 0 or >= n_dof keeps every DOF
+  // (no reduction: V = I, the estimator runs on the full model).
+  int reduced_modes = 12;
+  // Sample period of the discretisation = the sensor period, s.
+  double sample_period_s = 1e-3;
+  // Two-sided power spectral density of the unknown force on each DOF of the full model, N^2 s.
+  double process_noise_N2s = 100.0;
+  // Enrich the kept modes with the static shapes (model/reduction.hpp): exact static response, larger state.
+  bool static_correction = false;
+  // Uncertainty of the initial guess (reset()): every DOF's displacement (m or rad) and velocity, independent.
+  // Large = uninformative: the estimators start as time-varying Kalman filters from this covariance.
+  double initial_displacement_std_m = 0.1;
+  double initial_velocity_std_m_s = 0.1;
+};
+
+struct EstimationModel {
+  std::string name;
+  double sample_period_s = 0.0;
+  double process_noise_N2s = 0.0;
+  int n_full = 0;     // full state dimension 2 n_dof
+  int n_dof = 0;
+  int n_modes = 0;    // kept modes (n_dof when not reduced)
+  bool reduced = false;
+
+  // The estimator's state x_s is the reduced modal state x_r = (eta', eta) balanced, x_r = diag(state_scale) x_s,
+  // so that each entry has unit process noise per step; every matrix below acts on x_s.
+  Eigen::VectorXd state_scale;
+  Eigen::MatrixXd V;   // n_full x n: x_full = V x_s
+  Eigen::MatrixXd Wt;  // n x n_full: x_r = Wt x_full (Wt V = I)
+  Eigen::MatrixXd A;   // n x n continuous-time reduced dynamics (J_r - R_r) Q_r
+  Eigen::MatrixXd Ad;  // n x n midpoint discretisation at sample_period_s
+  Eigen::MatrixXd Bd;  // n x n_inputs
+  Eigen::MatrixXd C;   // n_sensors x n: sensors of the reduced state (C_full V)
+  Eigen::MatrixXd Qd;  // n x n process noise covariance over one sample period
+  Eigen::MatrixXd P0;  // n x n covariance of the initial guess
+  Eigen::VectorXd noise_std;            // n_sensors, the weights' standard deviations: sensor noise and model error
+  Eigen::VectorXd sensor_noise_std;     // n_sensors, the building file's noise_std
+  Eigen::VectorXd model_error_std;      // n_sensors, the reduced model's error on x0 (see make_estimation_model)
+  Eigen::VectorXd mode_frequencies_hz;  // n_modes natural frequencies of the kept modes (undamped)
+  std::vector<std::string> sensor_names;
+
+  int n() const { return static_cast<int>(Ad.rows()); }
+  int n_inputs() const { return static_cast<int>(Bd.cols()); }
+  int n_sensors() const { return static_cast<int>(C.rows()); }
+  Eigen::VectorXd to_full(const Eigen::VectorXd& x_reduced) const { return V * x_reduced; }
+  Eigen::VectorXd to_reduced(const Eigen::VectorXd& x_full) const { return Wt * x_full; }
+  // Standard deviations of the full state for a reduced covariance P: sqrt(diag(V P V^T)).
+  Eigen::VectorXd full_std_dev(const Eigen::MatrixXd& P_reduced) const;
+};
+
+// Builds the estimation model. Throws std::invalid_argument, naming what is wrong, when the model has no
+// sensors, a sensor has noise_std <= 0 (the estimator needs a finite weight for every sensor: give it a
+// noise level in the building file), the sample period or the process noise is not positive, or the
+// stiffness matrix is not positive definite (a mechanism: modal reduction needs supports).
+EstimationModel make_estimation_model(const model::PhModel& full, const EstimationModelOptions& options);
+
+}  // namespace hil::estimator

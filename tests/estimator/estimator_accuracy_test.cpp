@@ -1,0 +1,104 @@
+// The estimators on the paper's tower (deploy/buildings/paper-6storey.toml, 304 states, 72 sensors) in the
+// paper's scenario: the wind deflection x0, then free decay, sensors simulated at 1 kHz with seeded noise;
+// estimates at the 100 Hz control rate from the undeflected guess x = 0. Checks the figures:
+//  - Gaussian noise: the MHE's RMS error of the top-storey displacement is within 10 % of the KF's (or better);
+//  - 2 % of the readings replaced by 50-sigma spikes: the MHE's RMS error is at most half the KF's;
+//  - both converge from x = 0 within 0.1 s (error below 1 % of the initial top deflection from then on).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "estimator/kalman_filter.hpp"
+#include "estimator/mhe.hpp"
+#include "estimator/simulation.hpp"
+#include "model/building.hpp"
+#include "tests/support/child_process.hpp"
+
+namespace {
+using namespace hil::estimator;
+
+constexpr double kSensorPeriod_s = 1e-3;
+constexpr int kFramesPerControlPeriod = 10;  // 100 Hz control
+constexpr double kConvergenceTime_s = 0.1;
+constexpr double kConvergedFraction = 0.01;  // of the initial top deflection
+
+struct Tower {
+  hil::model::PhModel model;
+  Eigen::RowVectorXd top;  // mean ux of the roof nodes
+};
+
+const Tower& paper_tower() {
+  static const Tower tower = [] {
+    Tower t;
+    t.model = hil::model::load_model(hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml");
+    t.top = Eigen::RowVectorXd::Zero(t.model.n_state());
+    int count = 0;
+    for (int i : hil::model::dofs_at_top_level(t.model))
+      if (t.model.dofs[static_cast<size_t>(i)].component == 0) ++count;
+    for (int i : hil::model::dofs_at_top_level(t.model))
+      if (t.model.dofs[static_cast<size_t>(i)].component == 0) t.top(t.model.n_dof() + i) = 1.0 / count;
+    return t;
+  }();
+  return tower;
+}
+
+struct Errors {
+  double rms_kf = 0.0, rms_mhe = 0.0;     // over t >= kConvergenceTime_s
+  double max_kf = 0.0, max_mhe = 0.0;     // over t >= kConvergenceTime_s
+};
+
+Errors run_scenario(double spike_fraction, uint64_t seed) {
+  const Tower& tower = paper_tower();
+  EstimationModelOptions eo;  // defaults: 12 modes, process noise 100 N^2 s
+  eo.sample_period_s = kSensorPeriod_s;
+  const EstimationModel em = make_estimation_model(tower.model, eo);
+  SimulationOptions so;
+  so.duration_s = 1.0;
+  so.sample_period_s = kSensorPeriod_s;
+  so.seed = seed;
+  so.spike_fraction = spike_fraction;
+  const SimulatedRun run = simulate_sensors(tower.model, tower.model.x0, so);
+  SteadyStateKalmanFilter kf(em);
+  MovingHorizonEstimator mhe(em, MheOptions{});  // defaults: window 10, Huber at 3 sigma
+  Errors e;
+  int samples = 0;
+  for (size_t k = 0; k < run.frames.size(); ++k) {
+    kf.add_frame(run.frames[k]);
+    mhe.add_frame(run.frames[k]);
+    if (k % kFramesPerControlPeriod != 0) continue;
+    const double truth = tower.top.dot(run.x_true[k]);
+    const double e_kf = tower.top.dot(kf.estimate().x_full) - truth;
+    const double e_mhe = tower.top.dot(mhe.estimate().x_full) - truth;
+    if (run.t_s[k] < kConvergenceTime_s - 1e-9) continue;
+    e.rms_kf += e_kf * e_kf;
+    e.rms_mhe += e_mhe * e_mhe;
+    e.max_kf = std::max(e.max_kf, std::abs(e_kf));
+    e.max_mhe = std::max(e.max_mhe, std::abs(e_mhe));
+    ++samples;
+  }
+  e.rms_kf = std::sqrt(e.rms_kf / samples);
+  e.rms_mhe = std::sqrt(e.rms_mhe / samples);
+  return e;
+}
+
+TEST(EstimatorAccuracy, GaussianNoiseMheWithinTenPercentOfKalman) {
+  const Errors e = run_scenario(0.0, 21);
+  RecordProperty("rms_kf_m", std::to_string(e.rms_kf));
+  RecordProperty("rms_mhe_m", std::to_string(e.rms_mhe));
+  EXPECT_LE(e.rms_mhe, 1.10 * e.rms_kf) << "MHE " << e.rms_mhe << " m, KF " << e.rms_kf << " m";
+}
+
+TEST(EstimatorAccuracy, SpikesMheAtMostHalfTheKalmanError) {
+  const Errors e = run_scenario(0.02, 22);
+  EXPECT_LE(e.rms_mhe, 0.5 * e.rms_kf) << "MHE " << e.rms_mhe << " m, KF " << e.rms_kf << " m";
+}
+
+TEST(EstimatorAccuracy, BothConvergeFromTheUndeflectedStateWithinATenthOfASecond) {
+  const Errors e = run_scenario(0.0, 23);
+  const double top0 = std::abs(paper_tower().top.dot(paper_tower().model.x0));
+  ASSERT_GT(top0, 1e-3);  // the wind deflection is there to converge to
+  EXPECT_LT(e.max_kf, kConvergedFraction * top0) << "KF error after 0.1 s " << e.max_kf << " m of " << top0;
+  EXPECT_LT(e.max_mhe, kConvergedFraction * top0) << "MHE error after 0.1 s " << e.max_mhe << " m of " << top0;
+}
+
+}  // namespace
