@@ -3,10 +3,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdlib>
 #include <filesystem>
 #include <map>
 #include <mutex>
+#include <sstream>
 #include <stdexcept>
 #include <thread>
 
@@ -44,7 +46,72 @@ std::string profile_for(const std::string& topic_name) {
   return topic_name.rfind("test/", 0) == 0 ? std::string("test/echo") : topic_name;
 }
 
+// DDS Security (OMG DDS Security 1.1 builtin plugins of Fast DDS): counts and logs remote participants that
+// fail authentication against this one.
+class SecurityListener final : public fdds::DomainParticipantListener {
+ public:
+  explicit SecurityListener(std::string name) : name_(std::move(name)) {}
+  void onParticipantAuthentication(fdds::DomainParticipant*,
+                                   eprosima::fastrtps::rtps::ParticipantAuthenticationInfo&& info) override {
+    if (info.status == eprosima::fastrtps::rtps::ParticipantAuthenticationInfo::UNAUTHORIZED_PARTICIPANT) {
+      ++rejected_;
+      spdlog::warn("dds security: '{}' rejected remote participant {} (authentication failed)", name_,
+                   guid_text(info.guid));
+    } else {
+      spdlog::debug("dds security: '{}' authenticated remote participant {}", name_, guid_text(info.guid));
+    }
+  }
+  int rejected() const { return rejected_.load(); }
+
+ private:
+  static std::string guid_text(const eprosima::fastrtps::rtps::GUID_t& guid) {
+    std::ostringstream out;
+    out << guid;
+    return out.str();
+  }
+  std::string name_;
+  std::atomic<int> rejected_{0};
+};
+
+// Adds the builtin authentication, access control and crypto plugins with the material of participant
+// `name` in `dir` (deploy/security/make-pki) to the participant's properties.
+void add_security_properties(const std::string& dir, const std::string& name, fdds::DomainParticipantQos& qos) {
+  namespace fs = std::filesystem;
+  auto file = [&](const std::string& leaf) {
+    const fs::path path = fs::path(dir) / leaf;
+    if (!fs::is_regular_file(path))
+      throw std::runtime_error("DDS Security: participant '" + name + "' has no '" + path.string() +
+                               "' (HIL_DDS_SECURITY_DIR=" + dir + "); make it with deploy/security/make-pki " +
+                               dir + " " + name + ", or unset HIL_DDS_SECURITY_DIR to run without security");
+    return "file://" + fs::absolute(path).string();  // Fast DDS: file://<path>
+  };
+  auto& props = qos.properties().properties();
+  auto set = [&](const std::string& key, const std::string& value) { props.emplace_back(key, value); };
+  set("dds.sec.auth.plugin", "builtin.PKI-DH");
+  set("dds.sec.auth.builtin.PKI-DH.identity_ca", file("ca.cert.pem"));
+  set("dds.sec.auth.builtin.PKI-DH.identity_certificate", file(name + ".cert.pem"));
+  set("dds.sec.auth.builtin.PKI-DH.private_key", file(name + ".key.pem"));
+  set("dds.sec.access.plugin", "builtin.Access-Permissions");
+  set("dds.sec.access.builtin.Access-Permissions.permissions_ca", file("ca.cert.pem"));
+  set("dds.sec.access.builtin.Access-Permissions.governance", file("governance.p7s"));
+  set("dds.sec.access.builtin.Access-Permissions.permissions", file(name + ".permissions.p7s"));
+  set("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+}
+
 }  // namespace
+
+std::string resolve_security_dir(const std::string& requested) {
+  namespace fs = std::filesystem;
+  std::string dir = requested;
+  if (dir.empty()) {
+    if (const char* env = std::getenv("HIL_DDS_SECURITY_DIR"); env && *env) dir = env;
+  }
+  if (dir.empty()) return dir;
+  if (!fs::is_directory(dir))
+    throw std::runtime_error("DDS Security: HIL_DDS_SECURITY_DIR='" + dir +
+                             "' is not a directory; make it with deploy/security/make-pki " + dir);
+  return fs::absolute(dir).string();
+}
 
 std::string resolve_profiles_file(const std::string& requested) {
   namespace fs = std::filesystem;
@@ -90,12 +157,30 @@ Participant::Participant(const std::string& name, ParticipantOptions options) : 
                              profiles_file_);
   }
   qos.name(name);
-  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(domain_id_), qos);
-  if (!participant_) throw std::runtime_error("DDS: cannot create participant '" + name + "'");
+  security_dir_ = resolve_security_dir(options.security_dir);
+  if (!security_dir_.empty()) {
+    add_security_properties(security_dir_, name, qos);
+    security_listener_ = std::make_unique<SecurityListener>(name);
+  }
+  participant_ = factory->create_participant(static_cast<fdds::DomainId_t>(domain_id_), qos,
+                                             security_listener_.get(), fdds::StatusMask::none());
+  if (!participant_) {
+    if (!security_dir_.empty())
+      throw std::runtime_error("DDS Security: cannot create participant '" + name + "' with the material in " +
+                               security_dir_ + " (certificate not signed by ca.cert.pem, subject not in " + name +
+                               ".permissions.p7s, a bad signature or no permission for domain " +
+                               std::to_string(domain_id_) + "; the Fast DDS log above says which)");
+    throw std::runtime_error("DDS: cannot create participant '" + name + "'");
+  }
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
   if (!publisher_ || !subscriber_) throw std::runtime_error("DDS: cannot create publisher/subscriber for " + name);
-  spdlog::debug("dds: participant '{}' on domain {} (profiles {})", name, domain_id_, profiles_file_);
+  spdlog::debug("dds: participant '{}' on domain {} (profiles {}, security {})", name, domain_id_, profiles_file_,
+                security_dir_.empty() ? std::string("off") : security_dir_);
+}
+
+int Participant::rejected_participants() const {
+  return security_listener_ ? static_cast<const SecurityListener*>(security_listener_.get())->rejected() : 0;
 }
 
 Participant::~Participant() {
@@ -128,7 +213,12 @@ fdds::DataWriter* Participant::create_writer(fdds::Topic* topic) {
   if (publisher_->get_datawriter_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
     throw std::runtime_error("DDS QoS profiles: no data_writer profile '" + profile + "' in " + profiles_file_);
   auto* writer = publisher_->create_datawriter(topic, qos);
-  if (!writer) throw std::runtime_error("DDS: cannot create writer for '" + topic->get_name() + "'");
+  if (!writer) {
+    if (secure())
+      throw std::runtime_error("DDS Security: participant '" + name_ + "' may not publish '" + topic->get_name() +
+                               "' (" + security_dir_ + "/" + name_ + ".permissions.p7s does not allow it)");
+    throw std::runtime_error("DDS: cannot create writer for '" + topic->get_name() + "'");
+  }
   return writer;
 }
 
@@ -138,7 +228,12 @@ fdds::DataReader* Participant::create_reader(fdds::Topic* topic) {
   if (subscriber_->get_datareader_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
     throw std::runtime_error("DDS QoS profiles: no data_reader profile '" + profile + "' in " + profiles_file_);
   auto* reader = subscriber_->create_datareader(topic, qos);
-  if (!reader) throw std::runtime_error("DDS: cannot create reader for '" + topic->get_name() + "'");
+  if (!reader) {
+    if (secure())
+      throw std::runtime_error("DDS Security: participant '" + name_ + "' may not subscribe '" + topic->get_name() +
+                               "' (" + security_dir_ + "/" + name_ + ".permissions.p7s does not allow it)");
+    throw std::runtime_error("DDS: cannot create reader for '" + topic->get_name() + "'");
+  }
   return reader;
 }
 

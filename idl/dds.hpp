@@ -25,6 +25,7 @@
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
@@ -79,7 +80,16 @@ struct ParticipantOptions {
   // Participant profile in the profiles file; the default one may be replaced through the environment
   // variable HIL_DDS_PARTICIPANT_PROFILE (hil-launch sets hil_participant_udp: UDP only, no shared memory).
   std::string participant_profile = "hil_participant";
+  // DDS Security material (a directory made by deploy/security/make-pki); empty means: the environment
+  // variable HIL_DDS_SECURITY_DIR, and when that is unset or empty security is off. With security on the
+  // participant authenticates as <dir>/<name>.cert.pem (+ .key.pem, CA ca.cert.pem) and is governed by
+  // <dir>/governance.p7s and <dir>/<name>.permissions.p7s; a missing file is a std::runtime_error naming it.
+  // A writer or reader the permissions do not allow cannot be created (std::runtime_error at construction).
+  std::string security_dir;
 };
+
+// The security directory the options select ("" when security is off); see ParticipantOptions.
+std::string resolve_security_dir(const std::string& requested);
 
 // Resolves the profiles file as ParticipantOptions documents; throws if none is found.
 std::string resolve_profiles_file(const std::string& requested);
@@ -95,6 +105,12 @@ class Participant final {
   const std::string& name() const { return name_; }
   int domain_id() const { return domain_id_; }
   const std::string& profiles_file() const { return profiles_file_; }
+  // DDS Security: the material directory, empty when security is off.
+  const std::string& security_dir() const { return security_dir_; }
+  bool secure() const { return !security_dir_.empty(); }
+  // Remote participants that failed authentication against this one (security on only; each failure is also
+  // logged as a warning): a participant without security, or one whose certificate is not from our CA.
+  int rejected_participants() const;
 
   // Registers T (once) and returns the topic, creating it on first use.
   template <class T>
@@ -115,6 +131,8 @@ class Participant final {
   std::string name_;
   int domain_id_ = 0;
   std::string profiles_file_;
+  std::string security_dir_;
+  std::unique_ptr<eprosima::fastdds::dds::DomainParticipantListener> security_listener_;
   eprosima::fastdds::dds::DomainParticipant* participant_ = nullptr;
   eprosima::fastdds::dds::Publisher* publisher_ = nullptr;
   eprosima::fastdds::dds::Subscriber* subscriber_ = nullptr;
