@@ -38,3 +38,35 @@ function(hil_add_bench name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS})
 endfunction()
+
+# hil_add_fuzz(NAME ENTRY file.cpp LIBS ... CLANG_SOURCES ... CORPUS dir [SECONDS s])
+#   NAME_replay_test: the corpus replayed through the entry point with the normal compiler (always, in ctest);
+#   NAME_fuzzer + ctest NAME_fuzz_test (label fuzz): libFuzzer with ASan+UBSan for SECONDS, when clang++ is
+#   installed (Debian clang + libclang-rt-14-dev). CLANG_SOURCES are the library sources the clang build
+#   compiles itself (the project's libraries are built by g++). New inputs go to build/fuzz/NAME; the
+#   committed corpus is only read.
+set(HIL_FUZZ_SECONDS 20 CACHE STRING "Seconds each libFuzzer ctest runs")
+find_program(HIL_CLANGXX NAMES clang++ clang++-14)
+function(hil_add_fuzz name)
+  cmake_parse_arguments(ARG "" "ENTRY;CORPUS;SECONDS" "LIBS;CLANG_SOURCES;CLANG_FLAGS" ${ARGN})
+  if(NOT ARG_SECONDS)
+    set(ARG_SECONDS ${HIL_FUZZ_SECONDS})
+  endif()
+  hil_add_executable(${name}_replay_test SOURCES ${ARG_ENTRY} ${CMAKE_SOURCE_DIR}/tests/support/fuzz_replay_main.cpp
+    DEPS ${ARG_LIBS})
+  add_test(NAME ${name}_replay_test COMMAND ${name}_replay_test ${ARG_CORPUS})
+  set_tests_properties(${name}_replay_test PROPERTIES TIMEOUT 120 LABELS fuzz-replay)
+  if(HIL_CLANGXX)
+    set(_fuzzer ${CMAKE_BINARY_DIR}/bin/${name}_fuzzer)
+    add_custom_command(OUTPUT ${_fuzzer}
+      COMMAND ${HIL_CLANGXX} -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+              -I${CMAKE_SOURCE_DIR} ${ARG_CLANG_FLAGS} ${ARG_ENTRY} ${ARG_CLANG_SOURCES} -o ${_fuzzer}
+      DEPENDS ${ARG_ENTRY} ${ARG_CLANG_SOURCES}
+      COMMENT "libFuzzer target ${name}_fuzzer (clang++)")
+    add_custom_target(${name}_fuzzer ALL DEPENDS ${_fuzzer})
+    add_test(NAME ${name}_fuzz_test
+      COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
+              sh ${CMAKE_BINARY_DIR}/fuzz/${name} ${_fuzzer} ${ARG_SECONDS} ${ARG_CORPUS})
+    set_tests_properties(${name}_fuzz_test PROPERTIES TIMEOUT 300 LABELS fuzz)
+  endif()
+endfunction()

@@ -82,6 +82,8 @@ class Scenario:
 
 
 def _get(table: dict, key: str, kind, where: str, default=None, required=False):
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{where}: expected a table, got {type(table).__name__} {table!r}")
     if key not in table:
         if required:
             raise ScenarioError(f"{where}: missing key '{key}'")
@@ -102,6 +104,8 @@ def load_scenario(path: Path) -> Scenario:
         raise ScenarioError(f"{path}: no such scenario file")
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{path}: TOML syntax error: {e}")
+    except UnicodeDecodeError as e:
+        raise ScenarioError(f"{path}: not UTF-8 text: {e}")
     where = str(path)
     known_top = {"scenario", "variables", "process", "fault", "assert", "host", "reference"}
     for k in doc:
@@ -118,6 +122,10 @@ def load_scenario(path: Path) -> Scenario:
     wait_for = _get(sc, "wait_for_topics", list, w, [])
     variables = dict(_get(doc, "variables", dict, where, {}))
     variables.setdefault("root", str(ROOT))
+    if not all(isinstance(t, str) for t in wait_for):
+        raise ScenarioError(f"{w}.wait_for_topics: expected a list of topic names")
+    if not all(isinstance(v, (str, int, float)) for v in variables.values()):
+        raise ScenarioError(f"{where}: [variables]: values must be strings or numbers")
     hosts = _get(doc, "host", dict, where, {})
     for h, spec in hosts.items():
         if not isinstance(spec, dict) or "address" not in spec:

@@ -1,0 +1,77 @@
+#!/usr/bin/python3
+"""Fuzz the scenario parser of hil-launch (deploy/launcher/hil_launch.py: load_scenario).
+
+Property: any input either loads or is rejected with a ScenarioError whose message names the file; never
+another exception. Inputs: the shipped scenarios and seeded mutations of them (byte flips, deletions,
+duplicated lines, swapped values, type changes), a bounded number of iterations (argument 1, default 3000).
+"""
+import random
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "deploy/launcher"))
+import hil_launch  # noqa: E402
+
+
+def mutate(text: str, rng: random.Random) -> str:
+    lines = text.splitlines()
+    op = rng.randrange(7)
+    if op == 0 and text:
+        i = rng.randrange(len(text))
+        return text[:i] + chr(rng.randrange(1, 256)) + text[i + 1:]
+    if op == 1 and lines:
+        del lines[rng.randrange(len(lines))]
+    elif op == 2 and lines:
+        i = rng.randrange(len(lines))
+        lines.insert(i, lines[i])
+    elif op == 3 and lines:
+        i = rng.randrange(len(lines))
+        if "=" in lines[i]:
+            k = lines[i].split("=", 1)[0]
+            lines[i] = k + "= " + rng.choice(['"x"', "-1", "1e400", "[]", "{}", "true", '["a", 1]', "0", "nan"])
+    elif op == 4 and lines:
+        i, j = rng.randrange(len(lines)), rng.randrange(len(lines))
+        lines[i], lines[j] = lines[j], lines[i]
+    elif op == 5:
+        lines.append(rng.choice(["[[fault]]", "[[assert]]", "kind = \"nope\"", "[unknown]", "[[process]]",
+                                 "role = \"clock\"", "target = \"ghost\"", "at_s = -1", "host = \"mars\""]))
+    elif op == 6 and text:
+        i = rng.randrange(len(text))
+        return text[:i]
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    iterations = int(sys.argv[1]) if len(sys.argv) > 1 else 3000
+    rng = random.Random(20261213)
+    seeds = [p.read_text() for p in sorted((ROOT / "deploy/scenarios").glob("*.toml"))]
+    if not seeds:
+        print("no scenarios to fuzz", file=sys.stderr)
+        return 2
+    loaded = rejected = 0
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "fuzz.toml"
+        for it in range(iterations):
+            text = rng.choice(seeds)
+            for _ in range(rng.randrange(1, 4)):
+                text = mutate(text, rng)
+            path.write_text(text, errors="surrogateescape")
+            try:
+                hil_launch.load_scenario(path)
+                loaded += 1
+            except hil_launch.ScenarioError as e:
+                if str(path) not in str(e):
+                    print(f"iteration {it}: error does not name the file: {e}", file=sys.stderr)
+                    return 1
+                rejected += 1
+            except Exception as e:  # the property: nothing else escapes
+                print(f"iteration {it}: {type(e).__name__}: {e}\n--- input ---\n{text}", file=sys.stderr)
+                return 1
+    print(f"{iterations} scenario inputs: {loaded} loaded, {rejected} rejected with a ScenarioError; 0 other errors")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
