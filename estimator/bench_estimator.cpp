@@ -38,6 +38,9 @@ int main(int argc, char** argv) {
   app.add_option("--reduced-order", eo.reduced_modes, "kept modes");
   app.add_option("--window", mo.window, "MHE window in frames");
   app.add_option("--frames-per-estimate", frames_per_estimate, "sensor frames per control period");
+  app.add_option("--max-passes", mo.max_iterations, "MHE reweighting passes per solve");
+  bool skip_dense = false;
+  app.add_flag("--skip-dense", skip_dense, "measure only the default (sparse) linear solver");
   CLI11_PARSE(app, argc, argv);
 
   const auto model = hil::model::load_model(building);
@@ -45,8 +48,10 @@ int main(int argc, char** argv) {
   struct Result { std::string solver; double median_ms, p99_ms; };
   std::vector<Result> results;
   std::vector<double> kf_ms;
-  for (auto solver : {hil::estimator::MheLinearSolver::kSparseNormalCholesky,
-                      hil::estimator::MheLinearSolver::kDenseNormalCholesky}) {
+  std::vector<hil::estimator::MheLinearSolver> solvers{hil::estimator::MheLinearSolver::kSparseNormalCholesky};
+  if (!skip_dense) solvers.push_back(hil::estimator::MheLinearSolver::kDenseNormalCholesky);
+  std::vector<double> passes;
+  for (auto solver : solvers) {
     std::vector<double> mhe_ms;
     for (int r = 0; r < runs; ++r) {
       hil::estimator::SimulationOptions so;
@@ -63,7 +68,11 @@ int main(int argc, char** argv) {
         kf.add_frame(run.frames[k]);
         const auto e = kf.estimate();
         if (solver == hil::estimator::MheLinearSolver::kSparseNormalCholesky) kf_ms.push_back(e.solve_us * 1e-3);
-        if (k % static_cast<size_t>(frames_per_estimate) == 0) mhe_ms.push_back(mhe.estimate().solve_us * 1e-3);
+        if (k % static_cast<size_t>(frames_per_estimate) == 0) {
+          const auto e = mhe.estimate();
+          mhe_ms.push_back(e.solve_us * 1e-3);
+          passes.push_back(e.iterations);
+        }
       }
     }
     results.push_back({hil::estimator::linear_solver_name(solver), quantile(mhe_ms, 0.5), quantile(mhe_ms, 0.99)});
@@ -71,6 +80,9 @@ int main(int argc, char** argv) {
                 results.back().solver.c_str(), results.back().median_ms, results.back().p99_ms, mhe_ms.size(),
                 mo.window, em.n(), em.n_sensors());
   }
+  if (results.size() < 2) results.push_back({"dense_normal_cholesky", -1.0, -1.0});  // not measured
+  std::printf("mhe reweighting passes: median %.0f, p99 %.0f, max %.0f\n", quantile(passes, 0.5), quantile(passes, 0.99),
+              quantile(passes, 1.0));
   std::printf("kf  median %.4f ms  p99 %.4f ms per frame\n", quantile(kf_ms, 0.5), quantile(kf_ms, 0.99));
   std::printf("{\"mhe_median_ms\": %.4f, \"mhe_p99_ms\": %.4f, \"kf_median_ms\": %.5f, \"kf_p99_ms\": %.5f, "
               "\"mhe_dense_normal_cholesky_median_ms\": %.4f, \"mhe_dense_normal_cholesky_p99_ms\": %.4f, "

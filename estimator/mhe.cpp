@@ -16,6 +16,7 @@ using RowMajorMap = Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dyna
 constexpr double kGaussNewtonTrustRadius = 1e16;  // = Ceres' largest radius: LM is Gauss-Newton (the model is linear)
 constexpr double kGradientTolerance = 1e-12;
 constexpr double kFunctionTolerance = 1e-12;
+constexpr double kOutlierGate = 10.0;  // in loss scales: a new reading this far off the prediction is a spike
 constexpr double kParameterTolerance = 1e-10;
 }  // namespace
 
@@ -203,6 +204,7 @@ void MovingHorizonEstimator::reset(const Eigen::VectorXd& guess) {
   set_arrival_weight();
   count_ = 0;
   frames_ = 0;
+  solved_once_ = false;
   solver_->problem.reset();
   built_for_count_ = -1;
 }
@@ -260,6 +262,21 @@ void MovingHorizonEstimator::add_frame(const Frame& frame) {
   // Warm start of the new state: the model's prediction from the previous one.
   if (count_ == 0) x_[k] = prior_mean_;
   else x_[k] = model_.Ad * x_[k - 1] + model_.Bd * frame.u_N;
+  // Warm start of its weights: a reading far beyond what the prediction error explains (kOutlierGate loss
+  // scales) gets its robust weight at the predicted state at once, so a spike in the newest frame is
+  // down-weighted from the first pass on; the others start at 1 (the prediction over several frames is less
+  // accurate than the solve, and weighting it would cost a pass on every solve). Only once a solve has
+  // given the prediction a good start.
+  if (solved_once_ && solver_->loss) {
+    for (int i = 0; i < ns; ++i) {
+      if (!valid_[k][static_cast<size_t>(i)]) continue;
+      const double r = y_white_[k](i) - c_white_.row(i).dot(x_[k]);
+      if (std::abs(r) < kOutlierGate * options_.loss_scale) continue;
+      double rho[3];
+      solver_->loss->Evaluate(r * r, rho);
+      weight_[k](i) = std::sqrt(std::max(rho[1], 0.0));
+    }
+  }
   ++count_;
   ++frames_;
 }
@@ -310,6 +327,7 @@ Estimate MovingHorizonEstimator::estimate() {
   // whitened residual r. The fixed point is a stationary point of the robust cost (the minimiser for the
   // convex Huber loss); warm-started weights and states make two or three passes the rule.
   last_solve_ = MheSolveInfo{};
+  solved_once_ = true;
   const int ns = model_.n_sensors();
   for (int pass = 0; pass < options_.max_iterations; ++pass) {
     ceres::Solve(solver_->options, solver_->problem.get(), &solver_->summary);

@@ -41,9 +41,11 @@
 // A frame must be in the window at one solve at least (window >= frames between estimate() calls) for its
 // weights to be known; otherwise it enters the prior with weight 1.
 
-// Warm start: the window slides; the solved states shift with it and new frames are initialised by the
-// model prediction, so the solver starts at the previous solution. The problem (its parameter and
-// residual blocks) is built once the window is full and reused; only the data change.
+// Warm start: the window slides; the solved states and robust weights shift with it, new frames are
+// initialised by the model prediction and (after the first solve) get the weights of their residuals at
+// that prediction, so the solver starts at the previous solution and a fresh spike is down-weighted at once.
+// The problem (its parameter and residual blocks) is built once the window is full and reused; only the
+// data change.
 //
 // Estimate::std_dev reports the Kalman filter's steady-state filtered covariance (the MHE's covariance at
 // the optimum under Gaussian noise; during the start-up the arrival filter's filtered covariance), not a
@@ -81,7 +83,7 @@ struct MheOptions {
   RobustLoss loss = RobustLoss::kHuber;
   double loss_scale = 3.0;                 // in noise standard deviations (Huber's a, Cauchy's b)
   MheLinearSolver linear_solver = MheLinearSolver::kSparseNormalCholesky;
-  int max_iterations = 8;                  // reweighting passes (one Gauss-Newton step each) per solve
+  int max_iterations = 4;                  // reweighting passes (one Gauss-Newton step each) per solve
   double weight_tolerance = 1e-2;          // stop when no robust weight changes by more than this
 };
 
@@ -139,6 +141,7 @@ class MovingHorizonEstimator final : public StateEstimator {
   Eigen::MatrixXd prior_cov_;             // its covariance (start-up: time-varying; then the steady state)
   Eigen::MatrixXd prior_filtered_cov_;    // start-up: the arrival filter's last filtered covariance
   bool steady_ = false;
+  bool solved_once_ = false;              // a solve since reset(): predictions start from a solved state
   int frames_ = 0;
 
   std::unique_ptr<Solver> solver_;

@@ -90,12 +90,17 @@ TEST(EstimatorAccuracy, GaussianNoiseMheWithinTenPercentOfKalman) {
 
 TEST(EstimatorAccuracy, SpikesMheAtMostHalfTheKalmanError) {
   const Errors e = run_scenario(0.02, 22);
+  RecordProperty("rms_kf_m", std::to_string(e.rms_kf));
+  RecordProperty("rms_mhe_m", std::to_string(e.rms_mhe));
   EXPECT_LE(e.rms_mhe, 0.5 * e.rms_kf) << "MHE " << e.rms_mhe << " m, KF " << e.rms_kf << " m";
 }
 
 TEST(EstimatorAccuracy, BothConvergeFromTheUndeflectedStateWithinATenthOfASecond) {
   const Errors e = run_scenario(0.0, 23);
   const double top0 = std::abs(paper_tower().top.dot(paper_tower().model.x0));
+  RecordProperty("max_kf_m", std::to_string(e.max_kf));
+  RecordProperty("max_mhe_m", std::to_string(e.max_mhe));
+  RecordProperty("top0_m", std::to_string(top0));
   ASSERT_GT(top0, 1e-3);  // the wind deflection is there to converge to
   EXPECT_LT(e.max_kf, kConvergedFraction * top0) << "KF error after 0.1 s " << e.max_kf << " m of " << top0;
   EXPECT_LT(e.max_mhe, kConvergedFraction * top0) << "MHE error after 0.1 s " << e.max_mhe << " m of " << top0;
