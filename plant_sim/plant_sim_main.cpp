@@ -63,9 +63,10 @@ class DdsIo final : public hil::plant::PlantIo {
   bool next_fault(hil::msg::FaultCommand& c) override { return faults_.take(c); }
 
   // Lockstep start-up: the frames must have a reader and the forces a writer before tick 0.
-  bool wait_ready(int truth_readers, std::chrono::milliseconds timeout) {
+  bool wait_ready(int truth_readers, int fault_writers, std::chrono::milliseconds timeout) {
     const bool forces = commands_ ? commands_->wait_for_writers(1, timeout) : states_->wait_for_writers(1, timeout);
-    return forces && sensors_.wait_for_readers(1, timeout) && truth_.wait_for_readers(truth_readers, timeout);
+    return forces && sensors_.wait_for_readers(1, timeout) && truth_.wait_for_readers(truth_readers, timeout) &&
+           faults_.wait_for_writers(fault_writers, timeout);
   }
   void flush(std::chrono::milliseconds timeout) {
     sensors_.wait_for_acknowledgments(timeout);
@@ -105,7 +106,7 @@ int main(int argc, char** argv) {
   hil::plant::PlantConfig config;
   std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv, profiles;
   double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 1e-9, atol_fraction = 1e-10;
-  int truth_readers = 0;
+  int truth_readers = 0, fault_writers = 0;
   bool json = false, gust = false;
   hil::plant::GustOptions gust_options;
   std::string gust_direction = "x";
@@ -125,6 +126,8 @@ int main(int argc, char** argv) {
   app.add_option("--startup-timeout-s", startup_timeout_s, "lockstep: wait at most this for the peers to match")
       ->capture_default_str();
   app.add_option("--wait-truth-readers", truth_readers, "lockstep: also wait for this many plant/truth readers")
+      ->capture_default_str();
+  app.add_option("--wait-fault-writers", fault_writers, "lockstep: also wait for this many system/fault writers")
       ->capture_default_str();
   app.add_option("--limit-tolerance", config.limit_tolerance, "accept |f| <= u_max (1 + this)")->capture_default_str();
   app.add_option("--rtol", rtol, "CVODES relative tolerance")->capture_default_str();
@@ -198,7 +201,7 @@ int main(int argc, char** argv) {
       spdlog::info("lockstep: waiting up to {} s for the peers (plant/sensors reader, {} writer{})", startup_timeout_s,
                    actuators == "ideal" ? "mpc/command" : "actuators/state",
                    truth_readers > 0 ? ", plant/truth readers" : "");
-      if (!io.wait_ready(truth_readers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
+      if (!io.wait_ready(truth_readers, fault_writers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
         hil::msg::HealthEvent e;
         e.source("plant_sim");
         e.severity(hil::msg::SEVERITY_FATAL);

@@ -27,7 +27,8 @@ struct PairRun {
   int plant_exit = -1, responder_exit = -1;
 };
 
-PairRun run_pair(const std::string& seed, std::vector<std::string> responder_args = {}, bool can = false) {
+PairRun run_pair(const std::string& seed, std::vector<std::string> responder_args = {}, bool can = false,
+                 const hil::msg::FaultCommand* fault = nullptr) {
   const int domain = hil::test::unique_domain_id();
   ::setenv("HIL_DOMAIN_ID", std::to_string(domain).c_str(), 1);
   const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
@@ -35,6 +36,7 @@ PairRun run_pair(const std::string& seed, std::vector<std::string> responder_arg
   hil::dds::Participant participant("plant_lockstep_dds_test");
   hil::dds::Reader<hil::msg::PlantTruth> truth(participant, hil::dds::topics::kTruth);
   hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
+  hil::dds::Writer<hil::msg::FaultCommand> faults(participant, hil::dds::topics::kFault);
   std::vector<std::string> resp = {hil::test::bin_dir() + "/plant_instant_responder", "--gain", "2e7", "--ticks",
                                    std::to_string(kTicks), "--timeout-s", "60", "--answer", can ? "state" : "command"};
   resp.insert(resp.end(), responder_args.begin(), responder_args.end());
@@ -42,8 +44,11 @@ PairRun run_pair(const std::string& seed, std::vector<std::string> responder_arg
   ChildProcess plant({hil::test::bin_dir() + "/plant_sim", "--building",
                       hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml", "--seed", seed,
                       "--duration-s", std::to_string(kDurationS), "--wait-truth-readers", "1", "--actuators",
-                      can ? "can" : "ideal", "--lockstep-timeout-ms", "5000", "--json"},
+                      can ? "can" : "ideal", "--lockstep-timeout-ms", "5000", "--wait-fault-writers",
+                      fault ? "1" : "0", "--json"},
                      env);
+  // A fault stamped in the simulated future: it takes effect at that sim time whenever it arrives before.
+  if (fault && faults.wait_for_readers(1, 60s)) faults.write(*fault);
   const auto deadline = std::chrono::steady_clock::now() + 90s;
   hil::msg::PlantTruth t;
   while (run.truths.size() < kTicks + 1 && std::chrono::steady_clock::now() < deadline) {
@@ -98,6 +103,18 @@ TEST(PlantLockstepDds, TwoProcessesInLockstepWithABadCommandRejected) {
   const std::string json = json_line(r.plant_output);
   EXPECT_NE(json.find("\"forces_rejected\":1,"), std::string::npos) << json;
   EXPECT_NE(json.find("\"lockstep_timeouts\":0,"), std::string::npos) << json;
+}
+
+TEST(PlantLockstepDds, FaultCommandOverDdsIsApplied) {
+  hil::msg::FaultCommand fault;
+  fault.stamp_ns(100000000);  // 0.1 s
+  fault.target("plant_sim:*");
+  fault.kind("sensor_dropout");
+  fault.duration_s(0.05);
+  const PairRun r = run_pair("3", {}, false, &fault);
+  expect_complete(r);
+  EXPECT_TRUE(has_code(r, 5004)) << r.plant_output;
+  EXPECT_NE(json_line(r.plant_output).find("\"faults_applied\":1,"), std::string::npos) << r.plant_output;
 }
 
 TEST(PlantLockstepDds, CanModeTakesForcesFromActuatorState) {
