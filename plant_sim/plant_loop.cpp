@@ -242,8 +242,13 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         bool have = false;
         ForceInput newest;
         while (io.next_force_input(input, std::chrono::nanoseconds(0))) {
-          if (!have || input.stamp_ns >= newest.stamp_ns) { newest = input; have = true; }
-          else ++s.inputs_ignored;
+          if (!have || input.stamp_ns >= newest.stamp_ns) {
+            if (have) ++s.inputs_ignored;  // superseded by a newer one before it could be applied
+            newest = input;
+            have = true;
+          } else {
+            ++s.inputs_ignored;
+          }
         }
         if (have) accept(io, newest, tick_ns, forces, s);
       }
