@@ -19,6 +19,10 @@
 
 #include <algorithm>
 #include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -41,11 +45,80 @@ int64_t monotonic_ns() {
   return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
 
-constexpr int64_t kMaxWaitNs = 1'000'000;  // wake at least every 1 ms to take commands
+constexpr int64_t kMaxWaitNs = 1'000'000;     // wake at least every 1 ms to take commands
+constexpr int64_t kLinkCheckNs = 50'000'000;  // poll IFF_UP every 50 ms
+
+// Publishes health events from its own thread: a reliable KEEP_ALL writer may block in write(), and the
+// CAN loop must never wait for DDS. At most kMaxQueued events wait; beyond that they are counted and dropped.
+class HealthPublisher final {
+ public:
+  explicit HealthPublisher(hil::dds::Writer<hil::msg::HealthEvent>& writer)
+      : writer_(writer), thread_([this] { run(); }) {}
+  ~HealthPublisher() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stop_ = true;
+    }
+    cv_.notify_one();
+    thread_.join();
+  }
+  HealthPublisher(const HealthPublisher&) = delete;
+  HealthPublisher& operator=(const HealthPublisher&) = delete;
+  void post(hil::msg::HealthEvent e) {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (queue_.size() >= kMaxQueued) {
+        ++dropped_;
+        return;
+      }
+      queue_.push_back(std::move(e));
+    }
+    cv_.notify_one();
+  }
+  uint64_t dropped() const { return dropped_; }
+  // Waits (bounded) until every posted event has been handed to DDS.
+  void flush(std::chrono::milliseconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (queue_.empty() && !writing_) return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  }
+
+ private:
+  static constexpr std::size_t kMaxQueued = 1000;
+  void run() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    for (;;) {
+      cv_.wait(lock, [this] { return stop_ || !queue_.empty(); });
+      while (!queue_.empty()) {
+        hil::msg::HealthEvent e = std::move(queue_.front());
+        queue_.pop_front();
+        writing_ = true;
+        lock.unlock();
+        writer_.write(e);
+        lock.lock();
+        writing_ = false;
+      }
+      if (stop_) return;
+    }
+  }
+  hil::dds::Writer<hil::msg::HealthEvent>& writer_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<hil::msg::HealthEvent> queue_;
+  bool stop_ = false;
+  bool writing_ = false;
+  std::atomic<uint64_t> dropped_{0};
+  std::thread thread_;
+};
 
 struct Publisher {
   hil::dds::Writer<hil::msg::ActuatorState>& state;
-  hil::dds::Writer<hil::msg::HealthEvent>& health;
+  HealthPublisher& health;
   uint64_t health_count = 0;
   uint64_t state_count = 0;
 
@@ -61,7 +134,7 @@ struct Publisher {
     e.severity(static_cast<hil::msg::Severity>(r.severity));
     e.code(r.code);
     e.text(r.text);
-    health.write(e);
+    health.post(std::move(e));
     ++health_count;
   }
   void publish(const hil::can::StateSample& s) {
@@ -106,6 +179,7 @@ int main(int argc, char** argv) {
   app.add_option("--heartbeat-timeout-s", heartbeat_timeout_s, "heartbeat consumer timeout (default 3.5 periods)");
   app.add_option("--tpdo-missing-periods", options.tpdo_missing_periods, "periods without TPDO before an event");
   app.add_option("--bus-load-window-s", options.bus_load_window_s, "bus load averaging window");
+  app.add_option("--bus-load-report-s", options.bus_load_report_s, "bus load health event period");
   app.add_option("--duration-s", duration_s, "exit after this many seconds (0: run until a signal)");
   app.add_flag("--json", json, "print counters as one JSON line at exit");
   CLI11_PARSE(app, argc, argv);
@@ -126,7 +200,8 @@ int main(int argc, char** argv) {
     hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
     hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
     hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
-    Publisher out{state_writer, health_writer};
+    HealthPublisher health_publisher(health_writer);
+    Publisher out{state_writer, health_publisher};
 
     const int64_t t0 = monotonic_ns();
     const int64_t t_end = duration_s > 0.0 ? t0 + static_cast<int64_t>(duration_s * 1e9) : 0;
@@ -183,6 +258,7 @@ int main(int argc, char** argv) {
       send(gw.start(monotonic_ns()), monotonic_ns());
       flush();
       int64_t next_tick = monotonic_ns() + period_ns;
+      int64_t last_link_check = 0;
       std::vector<hil::can::TransportError> errors;
       while (!g_stop) {
         int64_t now = monotonic_ns();
@@ -201,8 +277,13 @@ int main(int argc, char** argv) {
         }
         now = monotonic_ns();
         if (now >= next_tick) {
-          bus.maintain();
-          for (std::size_t i = 0; i < bus.size(); ++i) send(gw.on_link(i, bus.link_up(i), now), now);
+          // Link state is polled every kLinkCheckNs (system calls are expensive in user-mode-linux); a send to a
+          // downed interface fails at once anyway and is reported.
+          if (now - last_link_check >= kLinkCheckNs) {
+            last_link_check = now;
+            bus.maintain();
+            for (std::size_t i = 0; i < bus.size(); ++i) send(gw.on_link(i, bus.link_up(i), now), now);
+          }
           send(gw.tick(now), now);
           next_tick += period_ns;
           if (next_tick < now) next_tick = now + period_ns;  // overrun: skip, do not burst
@@ -223,6 +304,9 @@ int main(int argc, char** argv) {
         std::fflush(stdout);
       }
     }
+    health_publisher.flush(std::chrono::milliseconds(2000));
+    if (health_publisher.dropped() > 0)
+      spdlog::warn("{} health events dropped (queue full: system/health writer blocked)", health_publisher.dropped());
     health_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
     state_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
     return 0;

@@ -8,7 +8,8 @@
 // a distinct setpoint for the first cylinder, so its RPDO1 identifies the sample; the latency of a sample is
 // the kernel receive time of the SYNC that closes the sample's frames minus the time just before the DDS
 // write. Two phases, each with a fresh actuator_gw:
-//   lockstep (--lockstep: RPDOs + SYNC sent as soon as the sample arrives): latency_median_us, latency_p99_us
+//   lockstep (--lockstep: RPDOs + SYNC sent as soon as the sample arrives; the bench sends the next sample
+//     when this one is on the bus, at most at the control rate): latency_median_us, latency_p99_us
 //   periodic (SYNC every control period; includes waiting for the next tick, up to one period):
 //     periodic_latency_median_us, periodic_latency_p99_us, and bus_load_percent on the first interface:
 //     bits of every frame seen (nominal size with worst-case stuffing, can_frame.hpp) / (bit rate x time).
@@ -166,6 +167,17 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
     sent_ns[setpoint] = hil::can::SocketCanTransport::realtime_now_ns();
     commands.write(c);
     next += std::chrono::nanoseconds(period_ns);
+    if (lockstep) {
+      // Like plant_sim in lockstep: the next sample only after this one is on the bus (or a timeout), so
+      // that a slow guest measures latency, not a growing queue.
+      const auto give_up = std::chrono::steady_clock::now() + 1s;
+      while (!closed_ns.count(setpoint) && std::chrono::steady_clock::now() < give_up)
+        for (const auto& rf : bus.receive(1'000'000)) handle(rf);
+      while (std::chrono::steady_clock::now() < next)
+        for (const auto& rf : bus.receive(1'000'000)) handle(rf);
+      if (std::chrono::steady_clock::now() > next) next = std::chrono::steady_clock::now();
+      continue;
+    }
     while (std::chrono::steady_clock::now() < next) {
       const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now());
       for (const auto& rf : bus.receive(std::max<int64_t>(0, left.count()))) handle(rf);

@@ -165,12 +165,12 @@ bool Gateway::evaluate_command(int64_t now_ns) {
                                                 std::to_string(command_.valid_until_ns) + ")"
                                           : "no mpc/command received yet";
     if (started_ && (have_command_ || now_ns - start_ns_ > to_ns(options_.control_period_s)))
-      health_.push_back({HealthSeverity::kError, health::kCommandStale, why + "; every cylinder to HOLD"});
+      report(HealthSeverity::kError, health::kCommandStale, "stale", why + "; every cylinder to HOLD", now_ns);
     stale_reported_ = true;
   }
   if (valid && !command_valid_) {
-    health_.push_back({HealthSeverity::kInfo, health::kCommandResumed,
-                       "mpc/command seq " + std::to_string(command_.seq) + " valid; cylinders enabled"});
+    report(HealthSeverity::kInfo, health::kCommandResumed, "resumed",
+           "mpc/command seq " + std::to_string(command_.seq) + " valid; cylinders enabled", now_ns);
     stale_reported_ = false;
   }
   command_valid_ = valid;
@@ -197,18 +197,16 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
   publish_pending_state();
   std::vector<OutgoingFrame> out;
   const bool valid = command_valid_;
+  std::string missing;
   for (auto& c : cylinders_) {
     Iface& iface = ifaces_[c.interface_index];
     // TPDO supervision of the previous SYNC.
-    if (sync_index_ > 0 && iface.up) {
-      if (!c.answered) {
-        ++c.periods_without_tpdo;
-        if (c.periods_without_tpdo >= options_.tpdo_missing_periods && !c.tpdo_missing_reported) {
-          c.tpdo_missing_reported = true;
-          health_.push_back({HealthSeverity::kError, health::kTpdoMissing,
-                             c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + iface.name +
-                                 "): no TPDO1 for " + std::to_string(c.periods_without_tpdo) + " SYNC periods"});
-        }
+    if (sync_index_ > 0 && iface.up && !c.answered) {
+      ++c.periods_without_tpdo;
+      if (c.periods_without_tpdo >= options_.tpdo_missing_periods && !c.tpdo_missing_reported) {
+        c.tpdo_missing_reported = true;
+        missing += (missing.empty() ? "" : ", ") + c.spec.name + " (node " + std::to_string(c.spec.node_id) +
+                   " on " + iface.name + ")";
       }
     }
     c.answered = false;
@@ -229,6 +227,9 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
     count_bits(c.interface_index, f);
     out.push_back({c.interface_index, f});
   }
+  if (!missing.empty())
+    report(HealthSeverity::kError, health::kTpdoMissing, "tpdo-missing",
+           "no TPDO1 for " + std::to_string(options_.tpdo_missing_periods) + " SYNC periods from " + missing, now_ns);
   for (std::size_t i = 0; i < ifaces_.size(); ++i) {
     Iface& iface = ifaces_[i];
     if (!iface.up) continue;
@@ -254,26 +255,44 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
 }
 
 std::vector<OutgoingFrame> Gateway::tick(int64_t now_ns) {
-  // Heartbeat consumer.
+  // Heartbeat consumer; events of one tick are aggregated (one event, not one per cylinder).
+  std::string lost;
   for (auto& c : cylinders_) {
     const int64_t ref = std::max(c.last_heartbeat_ns, start_ns_);
     if (started_ && !c.heartbeat_lost && now_ns - ref > to_ns(options_.heartbeat_timeout_s)) {
       c.heartbeat_lost = true;
-      health_.push_back({HealthSeverity::kError, health::kHeartbeatLost,
-                         c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + c.spec.interface +
-                             "): no heartbeat for " + std::to_string(options_.heartbeat_timeout_s) + " s"});
+      lost += (lost.empty() ? "" : ", ") + c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " +
+              c.spec.interface + ")";
     }
   }
+  if (!lost.empty())
+    report(HealthSeverity::kError, health::kHeartbeatLost, "heartbeat-lost",
+           "no heartbeat for " + std::to_string(options_.heartbeat_timeout_s) + " s from " + lost, now_ns);
+  if (!restored_heartbeat_.empty())
+    report(HealthSeverity::kInfo, health::kHeartbeatRestored, "heartbeat-restored",
+           "heartbeat restored: " + restored_heartbeat_, now_ns);
+  if (!restored_tpdo_.empty())
+    report(HealthSeverity::kInfo, health::kTpdoMissing, "tpdo-restored", "TPDO1 received again from " + restored_tpdo_,
+           now_ns);
+  if (!booted_.empty())
+    report(HealthSeverity::kWarning, health::kNodeBoot, "boot",
+           "booted (NMT start sent; HOLD until a valid command): " + booted_, now_ns);
+  restored_heartbeat_.clear();
+  restored_tpdo_.clear();
+  booted_.clear();
   // Bus load per interface over the window.
   for (auto& i : ifaces_) {
     const int64_t span = now_ns - i.window_start_ns;
     if (span >= to_ns(options_.bus_load_window_s)) {
       const double seconds = static_cast<double>(span) / kNsPerS;
       i.load_percent = 100.0 * static_cast<double>(i.window_bits) / (config_.bitrate_bps * seconds);
-      health_.push_back({HealthSeverity::kInfo, health::kBusLoad,
+      if (i.last_report_ns == 0 || now_ns - i.last_report_ns >= to_ns(options_.bus_load_report_s) - span / 2) {
+        i.last_report_ns = now_ns;
+        health_.push_back({HealthSeverity::kInfo, health::kBusLoad,
                          "bus_load " + i.name + " " + fmt_percent(i.load_percent) + " % (" +
                              std::to_string(i.window_bits) + " bits in " + fmt_percent(seconds) + " s at " +
                              std::to_string(static_cast<long long>(config_.bitrate_bps)) + " bit/s)"});
+      }
       i.window_bits = 0;
       i.window_start_ns = now_ns;
     }
@@ -359,7 +378,7 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
     c.periods_without_tpdo = 0;
     if (c.tpdo_missing_reported) {
       c.tpdo_missing_reported = false;
-      health_.push_back({HealthSeverity::kInfo, health::kTpdoMissing, c.spec.name + ": TPDO1 received again"});
+      restored_tpdo_ += (restored_tpdo_.empty() ? "" : ", ") + c.spec.name;
     }
     if (state_pending_ &&
         std::all_of(cylinders_.begin(), cylinders_.end(), [](const Cylinder& x) { return x.answered; }))
@@ -373,14 +392,10 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
     c.last_heartbeat_ns = now_ns;
     if (c.heartbeat_lost) {
       c.heartbeat_lost = false;
-      health_.push_back({HealthSeverity::kInfo, health::kHeartbeatRestored,
-                         c.spec.name + " (node " + std::to_string(c.spec.node_id) + "): heartbeat restored"});
+      restored_heartbeat_ += (restored_heartbeat_.empty() ? "" : ", ") + c.spec.name;
     }
     if (h->state == NmtState::kBootUp)
-      report(HealthSeverity::kWarning, health::kNodeBoot, c.spec.name + "/boot",
-             c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + name +
-                 ") booted; NMT start sent, it stays in HOLD until a valid command",
-             now_ns);
+      booted_ += (booted_.empty() ? "" : ", ") + c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + name + ")";
     if (started_ && h->state != NmtState::kOperational) {
       const CanFrame f = encode(NmtCommand{NmtCommandSpecifier::kStart, h->node_id});
       count_bits(iface, f);

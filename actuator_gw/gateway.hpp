@@ -25,6 +25,9 @@
 //   - when an interface goes down, its cylinders get nothing; when it comes back, they stay in HOLD until a
 //     command arrives that was received after the recovery (no stale command is ever sent), and the nodes
 //     of that interface get NMT start again;
+//   - health events are few: per-cylinder losses and recoveries of one tick are aggregated into one event,
+//     repeated kinds are rate-limited (health_repeat_s), bus load goes out every bus_load_report_s
+//     (system/health keeps all samples, so a flood would fill every recorder and block writers);
 //   - frames that do not decode, or decode but are not expected (a node that is not configured, a second
 //     master sending RPDO/SYNC/NMT), only produce a health event; nothing else changes.
 //
@@ -50,13 +53,15 @@ struct GatewayOptions {
   static constexpr double kDefaultHeartbeatTimeoutFactor = 3.5;  // x heartbeat period
   static constexpr uint32_t kDefaultTpdoMissingPeriods = 3;
   static constexpr double kDefaultBusLoadWindow_s = 1.0;
+  static constexpr double kDefaultBusLoadReport_s = 10.0;
   static constexpr double kDefaultLockstepTimeout_s = 1.0;
   static constexpr double kDefaultHealthRepeat_s = 1.0;
 
   double control_period_s = CanConfig::kDefaultControlPeriod_s;
   double heartbeat_timeout_s = kDefaultHeartbeatTimeoutFactor * CanConfig::kDefaultHeartbeatPeriod_s;
   uint32_t tpdo_missing_periods = kDefaultTpdoMissingPeriods;
-  double bus_load_window_s = kDefaultBusLoadWindow_s;
+  double bus_load_window_s = kDefaultBusLoadWindow_s;   // bus load averaged over this window
+  double bus_load_report_s = kDefaultBusLoadReport_s;   // ... and published as a health event this often
   bool sync_on_command = false;                          // lockstep: one SYNC per command sample
   double lockstep_timeout_s = kDefaultLockstepTimeout_s; // lockstep: HOLD when no command for this long
   double health_repeat_s = kDefaultHealthRepeat_s;       // the same event (code, subject) at most once per this
@@ -134,6 +139,7 @@ class Gateway final {
     uint64_t window_bits = 0;
     int64_t window_start_ns = 0;
     double load_percent = 0.0;
+    int64_t last_report_ns = 0;
   };
 
   std::vector<OutgoingFrame> period_frames(int64_t now_ns);
@@ -173,6 +179,7 @@ class Gateway final {
   };
   std::vector<Repeat> repeats_;
   uint64_t rejected_frames_ = 0;
+  std::string restored_heartbeat_, restored_tpdo_, booted_;  // aggregated into one event per tick
 };
 
 }  // namespace hil::can

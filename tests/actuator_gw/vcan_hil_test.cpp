@@ -188,7 +188,7 @@ class VcanHil : public ::testing::Test {
   static void stop(std::unique_ptr<ChildProcess>& p) {
     if (!p->running()) return;
     p->signal(SIGINT);  // candump flushes and exits on SIGINT
-    p->wait(5s);
+    if (p->wait(30s) < 0) ADD_FAILURE() << "candump did not exit on SIGINT";
   }
 
   int domain_ = 0;
@@ -285,7 +285,8 @@ TEST_F(VcanHil, HoldsTheCylindersWhenCommandsStopAndClampsOutOfLimitForces) {
     EXPECT_EQ(last_state_.status()[i] & 0x07, static_cast<uint8_t>(hil::can::DeviceState::kHold)) << i;
   EXPECT_NEAR(last_state_.force_N()[0], 500.0, 1.0);  // HOLD keeps the force it had
   const auto frames = frames_since(t0);
-  ASSERT_FALSE(frames.empty());
+  ASSERT_FALSE(frames.empty()) << "candump log " << log_ << ": " << parse_candump_log(log_).size() << " frames in all, t0 "
+                               << t0 << "\n" << dump_->output().substr(0, 2000);
   bool hold_seen = false;
   for (const auto& f : frames) {
     const hil::can::DecodeResult r = hil::can::decode(f.frame);
