@@ -84,7 +84,7 @@ struct MheOptions {
   double loss_scale = 3.0;                 // in noise standard deviations (Huber's a, Cauchy's b)
   MheLinearSolver linear_solver = MheLinearSolver::kSparseNormalCholesky;
   int max_iterations = 4;                  // reweighting passes (one Gauss-Newton step each) per solve
-  double weight_tolerance = 1e-2;          // stop when no robust weight changes by more than this
+  double weight_tolerance = 0.05;          // stop when no robust weight changes by more than this
 };
 
 class MovingHorizonEstimator final : public StateEstimator {
