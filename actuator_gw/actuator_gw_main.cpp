@@ -259,6 +259,8 @@ int main(int argc, char** argv) {
       flush();
       int64_t next_tick = monotonic_ns() + period_ns;
       int64_t last_link_check = 0;
+      std::vector<bool> link_was_up(bus.size(), true);
+      uint64_t commands_dropped = 0;
       std::vector<hil::can::TransportError> errors;
       while (!g_stop) {
         int64_t now = monotonic_ns();
@@ -282,7 +284,18 @@ int main(int argc, char** argv) {
           if (now - last_link_check >= kLinkCheckNs) {
             last_link_check = now;
             bus.maintain();
-            for (std::size_t i = 0; i < bus.size(); ++i) send(gw.on_link(i, bus.link_up(i), now), now);
+            bool recovered = false;
+            for (std::size_t i = 0; i < bus.size(); ++i) {
+              const bool up = bus.link_up(i);
+              recovered = recovered || (up && !link_was_up[i]);
+              link_was_up[i] = up;
+              send(gw.on_link(i, up, now), now);
+            }
+            // Samples already queued when a bus comes back were made before the recovery: drop them.
+            if (recovered) {
+              hil::msg::ActuatorCommand stale;
+              while (commands.take(stale)) ++commands_dropped;
+            }
           }
           send(gw.tick(now), now);
           next_tick += period_ns;
@@ -294,11 +307,12 @@ int main(int argc, char** argv) {
         spdlog::info("bus_load {} {:.2f} %", bus.interface_name(i), gw.bus_load_percent(i));
       if (json) {
         std::printf("{\"commands\": %llu, \"frames_sent\": %llu, \"frames_dropped\": %llu, \"frames_received\": %llu, "
-                    "\"frames_rejected\": %llu, \"syncs\": %llu, \"states\": %llu, \"health_events\": %llu, "
+                    "\"frames_rejected\": %llu, \"commands_dropped_at_recovery\": %llu, \"syncs\": %llu, \"states\": %llu, \"health_events\": %llu, "
                     "\"bus_load_percent\": %.3f}\n",
                     static_cast<unsigned long long>(commands_taken), static_cast<unsigned long long>(frames_sent),
                     static_cast<unsigned long long>(frames_dropped), static_cast<unsigned long long>(frames_received),
                     static_cast<unsigned long long>(gw.rejected_frames()),
+                    static_cast<unsigned long long>(commands_dropped),
                     static_cast<unsigned long long>(gw.sync_count()), static_cast<unsigned long long>(out.state_count),
                     static_cast<unsigned long long>(out.health_count), gw.bus_load_percent(0));
         std::fflush(stdout);

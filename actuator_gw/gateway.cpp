@@ -139,8 +139,11 @@ std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int6
   have_command_ = true;
   command_received_ns_ = now_ns;
   ++command_counter_;
-  for (auto& i : ifaces_)
-    if (i.up && i.fresh_command_required && now_ns >= i.recovered_ns) i.fresh_command_required = false;
+  for (auto& i : ifaces_) {
+    const bool made_after_recovery = sample.stamp_ns > i.recovered_stamp_ns && sample.stamp_ns >= i.recovered_sim_ns;
+    if (i.up && i.fresh_command_required && now_ns >= i.recovered_ns && made_after_recovery)
+      i.fresh_command_required = false;
+  }
   if (options_.sync_on_command) {
     evaluate_command(now_ns);
     return period_frames(now_ns);
@@ -429,6 +432,15 @@ std::vector<OutgoingFrame> Gateway::on_link(std::size_t index, bool up, int64_t 
   }
   iface.fresh_command_required = true;
   iface.recovered_ns = now_ns;
+  // A command is fresh only if it was made after the recovery: its stamp must be newer than the newest
+  // command known now and not older than the simulation time now (so samples that were still queued in DDS
+  // when the bus came back cannot re-enable the cylinders).
+  iface.recovered_sim_ns = 0;
+  iface.recovered_stamp_ns = 0;
+  if (have_command_) {
+    iface.recovered_stamp_ns = command_.stamp_ns;
+    iface.recovered_sim_ns = command_.stamp_ns + static_cast<uint64_t>(std::max<int64_t>(0, now_ns - command_received_ns_));
+  }
   health_.push_back({HealthSeverity::kWarning, health::kLinkUp,
                      iface.name + " is up again: NMT start sent; HOLD until a command received after recovery"});
   return nmt_start(index);

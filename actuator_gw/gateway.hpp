@@ -24,7 +24,9 @@
 //     sample (kCommandRejected) leaves the previous one in force until it too goes stale;
 //   - when an interface goes down, its cylinders get nothing; when it comes back, they stay in HOLD until a
 //     command arrives that was received after the recovery (no stale command is ever sent), and the nodes
-//     of that interface get NMT start again;
+//     of that interface get NMT start again. "After the recovery" means received after it AND stamped later
+//     than both the newest command known at recovery and the simulation time then (a sample that was still
+//     queued in DDS is not fresh);
 //   - health events are few: per-cylinder losses and recoveries of one tick are aggregated into one event,
 //     repeated kinds are rate-limited (health_repeat_s), bus load goes out every bus_load_report_s
 //     (system/health keeps all samples, so a flood would fill every recorder and block writers);
@@ -135,6 +137,8 @@ class Gateway final {
     bool up = true;
     bool fresh_command_required = false;
     int64_t recovered_ns = 0;
+    uint64_t recovered_stamp_ns = 0;  // newest command stamp known at recovery
+    uint64_t recovered_sim_ns = 0;    // estimated simulation time at recovery
     uint8_t sync_counter = 0;
     uint64_t window_bits = 0;
     int64_t window_start_ns = 0;

@@ -160,7 +160,18 @@ TEST(Gateway, NeverSendsAStaleCommandAfterTheInterfaceComesBack) {
   EXPECT_TRUE(b.gw.holding(0));
   EXPECT_TRUE(b.gw.holding(1));
   EXPECT_FALSE(b.gw.holding(2));
-  b.command({-400.0, -400.0, -400.0}, 1000 * kPeriodNs, 2);
+  // A sample made before the recovery but delivered after it (stamped in the past) is not fresh.
+  {
+    CommandSample late;
+    late.stamp_ns = 1;
+    late.seq = 2;
+    late.force_N = {300.0, 300.0, 300.0};
+    late.valid_until_ns = 1000 * kPeriodNs;
+    b.deliver(b.gw.on_command(late, b.now));
+    b.step();
+    EXPECT_TRUE(b.gw.holding(0));
+  }
+  b.command({-400.0, -400.0, -400.0}, 1000 * kPeriodNs, 3);
   b.step();
   EXPECT_FALSE(b.gw.holding(0));
 }

@@ -134,7 +134,9 @@ class VcanHil : public ::testing::Test {
     while (std::chrono::steady_clock::now() < end) {
       if (publish && std::chrono::steady_clock::now() >= next) {
         hil::msg::ActuatorCommand c;
-        stamp_ns_ += kPeriodNs;
+        // Simulation time follows the wall clock, as a real-time mpc's does.
+        stamp_ns_ = static_cast<uint64_t>(
+            std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - start_).count());
         c.stamp_ns(stamp_ns_);
         c.seq(++seq_);
         c.force_N(forces_);
@@ -203,6 +205,7 @@ class VcanHil : public ::testing::Test {
   std::vector<double> forces_{1000.0, -2000.0, 3000.0};
   uint64_t valid_for_ns_ = 50 * kPeriodNs;  // generous: user-mode-linux stalls under load
   uint64_t stamp_ns_ = 0;
+  const std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
   uint64_t seq_ = 0;
   std::vector<hil::msg::HealthEvent> events_;
   hil::msg::ActuatorState last_state_;
