@@ -30,15 +30,22 @@ CanConfig two_buses() {
 }
 
 // Gateway + nodes; frames from one side reach the other (and all nodes of the same interface).
+GatewayOptions lockstep_options() {
+  GatewayOptions o;
+  o.sync_on_command = true;
+  return o;
+}
+
 struct Bench {
+  explicit Bench(GatewayOptions options = {}) : gw(config, options) { init(); }
   CanConfig config = two_buses();
-  Gateway gw{config, GatewayOptions{}};
+  Gateway gw;
   std::vector<std::unique_ptr<CylinderNode>> nodes;
   int64_t now = 0;
   std::vector<OutgoingFrame> sent;
   std::vector<HealthReport> health;
 
-  Bench() {
+  void init() {
     for (const auto& s : config.cylinders) {
       CylinderNodeConfig nc;
       nc.name = s.name;
@@ -229,6 +236,31 @@ TEST(Gateway, ComputesBusLoadPerInterface) {
   EXPECT_GT(b.gw.bus_load_percent(0), 0.9 * expected);
   EXPECT_LT(b.gw.bus_load_percent(0), 1.2 * expected);  // plus heartbeats
   EXPECT_LT(b.gw.bus_load_percent(1), b.gw.bus_load_percent(0));
+}
+
+TEST(Gateway, LockstepSendsOneSyncPerCommandAndStampsTheStateWithIt) {
+  Bench b(lockstep_options());
+  const std::size_t before = b.sent.size();
+  b.now += kPeriodNs;
+  b.command({10.0, 20.0, 30.0}, 2 * kPeriodNs, 7);
+  std::size_t syncs = 0;
+  for (std::size_t i = before; i < b.sent.size(); ++i) syncs += b.sent[i].frame.id == kCobSync ? 1 : 0;
+  EXPECT_EQ(syncs, 2u);  // one per interface, right away
+  const auto s = b.gw.take_state();
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->complete);
+  EXPECT_EQ(s->stamp_ns, static_cast<uint64_t>(b.now));
+  EXPECT_EQ(s->seq, 7u);
+  EXPECT_NEAR(s->force_N[1], 20.0, 1e-9);
+  // tick() alone sends no SYNC in lockstep; after the lockstep timeout it sends HOLD once.
+  const std::size_t mid = b.sent.size();
+  b.step();
+  for (std::size_t i = mid; i < b.sent.size(); ++i) EXPECT_NE(b.sent[i].frame.id, kCobSync);
+  b.now += 2'000'000'000;
+  b.step();
+  EXPECT_TRUE(b.has(health::kCommandStale));
+  EXPECT_TRUE(b.gw.holding(0));
+  EXPECT_EQ(b.nodes[0]->device_state(), DeviceState::kHold);
 }
 
 }  // namespace
