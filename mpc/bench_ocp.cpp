@@ -52,6 +52,10 @@ int main(int argc, char** argv) {
   app.add_option("--cg-steps", opts.max_cg_steps)->capture_default_str();
   app.add_option("--cg-margin", opts.cg_kkt_margin)->capture_default_str();
   app.add_flag("--verbose", verbose);
+  double ipopt_max_cpu_s = 3600.0;
+  int ipopt_print = 0;
+  app.add_option("--ipopt-max-cpu-s", ipopt_max_cpu_s, "Ipopt's CPU-time limit")->capture_default_str();
+  app.add_option("--ipopt-print-level", ipopt_print)->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   const auto model = hil::model::load_model(building);
@@ -71,11 +75,12 @@ int main(int argc, char** argv) {
   for (int i = 0; i < n_hv; ++i) ocp.hessian_times(s, &hs);
   const double hv_ms = 1e3 * seconds_since(t0) / n_hv;
 
-  std::vector<double> fast;
+  std::vector<double> fast, fast_cpu;
   hil::mpc::OcpSolution sol;
   for (int r = 0; r < reps; ++r) {
     sol = solver.solve(model.x0);
     fast.push_back(sol.solve_s);
+    fast_cpu.push_back(sol.solve_cpu_s);
   }
   std::cerr << "fast: J = " << sol.objective << ", " << sol.iterations << " iterations, " << sol.cg_steps << " CG steps, "
             << sol.hessian_products << " sweeps, " << sol.active_bounds << " active bounds, KKT " << sol.kkt_residual
@@ -86,7 +91,10 @@ int main(int argc, char** argv) {
   int ipopt_iterations = 0;
   if (!skip_ipopt) {
     for (int r = 0; r < ipopt_reps; ++r) {
-      const auto ip = hil::mpc::solve_with_ipopt(model, spec, model.x0);
+      hil::mpc::IpoptOptions io;
+      io.max_cpu_s = ipopt_max_cpu_s;
+      io.print_level = ipopt_print;
+      const auto ip = hil::mpc::solve_with_ipopt(model, spec, model.x0, io);
       ipopt.push_back(ip.solve_s);
       ipopt_iterations = ip.iterations;
       obj_rel = std::abs(ip.objective - sol.objective) / std::max(std::abs(ip.objective), 1.0);
@@ -104,7 +112,7 @@ int main(int argc, char** argv) {
   Eigen::VectorXd x = model.x0;
   auto mpc_sol = mpc_solver.solve(x);
   const double cold_ms = 1e3 * mpc_sol.solve_s;
-  std::vector<double> warm_ms;
+  std::vector<double> warm_ms, warm_cpu_ms;
   std::vector<double> warm_iters;
   int not_converged = 0;
   const double H0 = hil::model::hamiltonian(model, x);
@@ -112,6 +120,7 @@ int main(int argc, char** argv) {
     x = plant.step(x, mpc_sol.u_N.col(0));
     mpc_sol = mpc_solver.solve(x, hil::mpc::shift_inputs(mpc_sol.v));
     warm_ms.push_back(1e3 * mpc_sol.solve_s);
+    warm_cpu_ms.push_back(1e3 * mpc_sol.solve_cpu_s);
     warm_iters.push_back(mpc_sol.hessian_products);
     not_converged += !mpc_sol.converged;
     if (verbose)
@@ -130,9 +139,11 @@ int main(int argc, char** argv) {
       "{\"fast_s\":%.6f,\"ipopt_s\":%.6f,\"ratio\":%.3f,\"warm_step_median_ms\":%.4f,\"warm_step_p90_ms\":%.4f,"
       "\"warm_step_max_ms\":%.4f,\"cold_step_ms\":%.4f,\"prepare_s\":%.4f,\"sweep_ms\":%.4f,\"fast_iterations\":%d,"
       "\"fast_sweeps\":%d,\"fast_active_bounds\":%d,\"ipopt_iterations\":%d,\"objective_rel_diff\":%.3e,"
-      "\"input_max_diff_rel_umax\":%.3e,\"mpc_not_converged\":%d,\"weight\":\"%s\"}\n",
+      "\"input_max_diff_rel_umax\":%.3e,\"mpc_not_converged\":%d,\"weight\":\"%s\",\"fast_cpu_s\":%.6f,"
+      "\"warm_step_cpu_median_ms\":%.4f,\"ipopt_skipped\":%s}\n",
       fast_s, ipopt_s, ipopt.empty() ? 0.0 : ipopt_s / fast_s, median(warm_ms), quantile(warm_ms, 0.9),
       *std::max_element(warm_ms.begin(), warm_ms.end()), cold_ms, prepare_s, hv_ms, sol.iterations,
-      sol.hessian_products, sol.active_bounds, ipopt_iterations, obj_rel, u_dev, not_converged, weight.c_str());
+      sol.hessian_products, sol.active_bounds, ipopt_iterations, obj_rel, u_dev, not_converged, weight.c_str(),
+      median(fast_cpu), median(warm_cpu_ms), ipopt.empty() ? "true" : "false");
   return 0;
 }

@@ -295,6 +295,7 @@ IpoptSolution solve_with_ipopt(const hil::model::PhModel& model, const OcpSpec& 
   app->Options()->SetNumericValue("tol", options.tol);
   app->Options()->SetIntegerValue("max_iter", options.max_iterations);
   app->Options()->SetIntegerValue("print_level", options.print_level);
+  app->Options()->SetNumericValue("max_cpu_time", options.max_cpu_s);
   app->Options()->SetStringValue("linear_solver", options.linear_solver);
   app->Options()->SetStringValue("hessian_constant", "yes");
   app->Options()->SetStringValue("jac_c_constant", "yes");

@@ -26,6 +26,7 @@ namespace hil::mpc {
 struct IpoptOptions {
   double tol = 1e-10;            // Ipopt's "tol" (scaled NLP error)
   int max_iterations = 500;
+  double max_cpu_s = 1e6;        // Ipopt's max_cpu_time
   int print_level = 0;           // Ipopt's print_level (0 = silent, 5 = its default)
   std::string linear_solver = "mumps";
 };

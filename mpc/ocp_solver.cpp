@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <ctime>
 #include <vector>
 
 namespace hil::mpc {
@@ -10,6 +11,12 @@ namespace hil::mpc {
 namespace {
 
 constexpr double kLower = -1.0, kUpper = 1.0;
+
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 // Sufficient-decrease constant of the projected searches and the backtracking factor.
 constexpr double kArmijo = 1e-4;
 constexpr double kBacktrack = 0.5;
@@ -46,6 +53,7 @@ OcpSolver::OcpSolver(const ModalOcp& ocp, OcpSolverOptions options) : ocp_(ocp),
 
 OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start) const {
   const auto t_start = std::chrono::steady_clock::now();
+  const double cpu_start = thread_cpu_s();
   const int m = ocp_.n_inputs(), N = ocp_.n_steps();
   const Eigen::Index nv = static_cast<Eigen::Index>(m) * N;
   OcpSolution sol;
@@ -239,6 +247,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   sol.u_N = ocp_.u_max().asDiagonal() * Vm;
   sol.active_bounds = static_cast<int>((v.array().abs() >= kUpper).count());
   sol.solve_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  sol.solve_cpu_s = thread_cpu_s() - cpu_start;
   return sol;
 }
 

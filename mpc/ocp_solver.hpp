@@ -47,6 +47,7 @@ struct OcpSolution {
   int hessian_products = 0;    // forward+adjoint sweeps, including the gradient evaluations
   int active_bounds = 0;       // inputs at |u| = u_max at the solution
   double solve_s = 0.0;        // wall time of solve()
+  double solve_cpu_s = 0.0;    // CPU time of the calling thread in solve() (robust on a loaded machine)
   bool converged = false;
   std::string status;          // "converged" or why not
 };

@@ -92,6 +92,7 @@ PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight,
     c.u_N = sol.u_N;
     c.objective = sol.objective;
     c.solve_s = sol.solve_s;
+    c.solve_cpu_s = sol.solve_cpu_s;
     c.iterations = sol.iterations;
     c.hessian_products = sol.hessian_products;
     c.active_bounds = sol.active_bounds;
@@ -155,7 +156,7 @@ std::string study_markdown(const PaperStudy& study, PaperWeight weight) {
      << "T = " << fmt("%g", study.h_s * study.n_steps) << " s, N = " << study.n_steps
      << " midpoint steps (" << study.n_steps + 1 << " grid points). Ours | paper | relative deviation.\n\n"
      << "| case | withdrawn J | paper | dev | dissipated J | paper | dev | remaining H(T) J | paper | initial J | paper "
-        "| balance residual J | solve s | iterations |\n"
+        "| balance residual J | solve s (wall / CPU) | iterations (sweeps) |\n"
      << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& c : study.cases) {
     const PaperRow* r = find_row(rows, c.key);
@@ -165,7 +166,8 @@ std::string study_markdown(const PaperStudy& study, PaperWeight weight) {
        << (r ? fmt("%.0f", r->dissipated_J) : "") << " | " << (r ? deviation(e.dissipated_J, r->dissipated_J) : "")
        << " | " << fmt("%.1e", e.remaining_J) << " | " << (r ? fmt("%.0e", r->remaining_J) : "") << " | "
        << fmt("%.0f", e.initial_J) << " | " << (r ? fmt("%.0f", r->initial_J) : "") << " | "
-       << fmt("%.1e", e.balance_residual_J) << " | " << fmt("%.3f", c.solve_s) << " | " << c.iterations << " |\n";
+       << fmt("%.1e", e.balance_residual_J) << " | " << fmt("%.2f", c.solve_s) << " / " << fmt("%.2f", c.solve_cpu_s)
+       << " | " << c.iterations << " (" << c.hessian_products << ") |\n";
   }
   return os.str();
 }

@@ -43,7 +43,8 @@ struct StudyCase {
   EnergyAccount energy;
   Eigen::MatrixXd u_N;       // m x N
   double objective = 0.0;    // J of the case's OCP (0 for uncontrolled)
-  double solve_s = 0.0;
+  double solve_s = 0.0;      // wall
+  double solve_cpu_s = 0.0;  // CPU of the solving thread
   int iterations = 0;
   int hessian_products = 0;
   int active_bounds = 0;
