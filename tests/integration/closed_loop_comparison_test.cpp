@@ -1,5 +1,6 @@
 // The paper's comparison in closed loop (issue: mpc in closed loop over DDS): the paper's tower from its
-// wind deflection over 1 s, ideal actuators, lockstep, the MPC (horizon 0.5 s at 100 Hz) with the pH cost
+// wind deflection over 1 s, ideal actuators, lockstep, three processes (plant_sim, the MHE estimator, mpc on
+// the estimate), the MPC (horizon 0.5 s at 100 Hz) with the pH cost
 // and with the quadratic cost (mu = 1e-6, 1e-8), each run through hil-launch with real processes. The
 // energy withdrawn in closed loop is compared with the open-loop optimum of the same problem (T = 1 s,
 // 300 midpoint steps, the OCP library) and with the uncontrolled case (nothing withdrawn).
@@ -28,7 +29,7 @@ ClosedLoop run_closed_loop(const std::string& tag, const std::vector<std::string
   const fs::path out = fs::temp_directory_path() / ("hil_cl_" + tag + "_" + std::to_string(::getpid()));
   fs::remove_all(out);
   std::vector<std::string> argv = {hil::test::bin_dir() + "/hil-launch",
-                                   hil::test::source_dir() + "/deploy/scenarios/ideal-truth.toml", "--out", out.string()};
+                                   hil::test::source_dir() + "/deploy/scenarios/ideal-estimator.toml", "--out", out.string()};
   for (const auto& s : sets) { argv.push_back("--set"); argv.push_back(s); }
   hil::test::ChildProcess run(argv);
   EXPECT_EQ(run.wait(600s), 0) << run.output();
