@@ -8,7 +8,7 @@
 //     decodes back to itself;
 //   - a control word from a decoded RPDO keeps the device state machine in a valid state.
 // Built with clang -fsanitize=fuzzer when clang++ is installed (target can_codec_fuzzer), and replayed over
-// the corpus under tests/actuator_gw/fuzz/corpus by can_codec_fuzz_replay_test in every ctest run.
+// the corpus under tests/actuator_gw/fuzz/corpus by can_codec_replay_test in every ctest run.
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
