@@ -79,6 +79,7 @@ class Scenario:
     domain_id: int | None
     hosts: dict
     references: dict
+    security: bool = False
 
 
 def _get(table: dict, key: str, kind, where: str, default=None, required=False):
@@ -182,8 +183,9 @@ def load_scenario(path: Path) -> Scenario:
             raise ScenarioError(f"{wa}.fault: '{a.get('fault')}' names no fault of the scenario")
         asserts.append(dict(a))
     references = _get(doc, "reference", dict, where, {})
+    security = _get(sc, "security", bool, w, False)
     return Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
-                    hosts, references)
+                    hosts, references, security)
 
 
 def resolve_variables(variables: dict) -> dict:
@@ -334,6 +336,14 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     env["HIL_DDS_PROFILES"] = str(ROOT / "deploy/dds/profiles.xml")
     # UDP only: no shared-memory segment can outlive a killed process, and namespaces need UDP anyway.
     env["HIL_DDS_PARTICIPANT_PROFILE"] = "hil_participant_udp"
+    if sc.security:
+        # DDS Security: a fresh PKI per run (deploy/security/make-pki), every participant authenticated,
+        # each process allowed to publish only its own topics (README, "DDS Security").
+        pki = out / "pki"
+        subprocess.run([str(ROOT / "deploy/security/make-pki"), str(pki)], check=True, stdout=subprocess.DEVNULL)
+        env["HIL_DDS_SECURITY_DIR"] = str(pki)
+    else:
+        env.pop("HIL_DDS_SECURITY_DIR", None)
     variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
     sc.resolved_variables = variables
     shm_before = shm_segments()

@@ -164,16 +164,17 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 ok = bool(codes) and codes[-1] == a.get("code", 0)
                 detail = f"{a['process']} exit codes {codes}"
             elif kind == "estimation_error_below_m":
-                err = estimation_error(data, a.get("dof_offset"))
+                err = estimation_error(data, float(a.get("after_s", 0.0)))
                 ok = err is not None and err < _num(a["value"], sc)
-                detail = f"RMS position error {err:.3e} m (bound {_num(a['value'], sc)} m)" if err is not None else "no estimate"
+                detail = (f"RMS displacement error after {float(a.get('after_s', 0.0)):.2f} s: {err:.3e} m "
+                          f"(bound {_num(a['value'], sc)} m)") if err is not None else "no estimate"
         except (KeyError, IndexError, ZeroDivisionError) as e:
             ok, detail = False, f"cannot evaluate: missing {e}"
         checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail})
     return checks
 
 
-def estimation_error(data: dict, dof_offset=None):
+def estimation_error(data: dict, after_s: float = 0.0):
     tr, es = data.get("plant_truth"), data.get("estimator_state")
     if not tr or not es or _col(es, "t_s").size == 0:
         return None
@@ -184,7 +185,7 @@ def estimation_error(data: dict, dof_offset=None):
     errs = []
     for j, t in enumerate(te):
         i = idx.get(round(t, 9))
-        if i is not None and xe.shape[1] == xt.shape[1]:
+        if i is not None and t >= after_s - 1e-9 and xe.shape[1] == xt.shape[1]:
             errs.append(xe[j, n:] - xt[i, n:])
     if not errs:
         return None

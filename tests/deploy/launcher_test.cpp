@@ -32,6 +32,17 @@ TEST(Launcher, ClosedLoopScenarioPassesAndReports) {
   fs::remove_all(out);
 }
 
+TEST(Launcher, SecureScenarioRunsWithEveryParticipantAuthenticated) {
+  const fs::path out = fs::temp_directory_path() / ("hil_launch_sec_" + std::to_string(::getpid()));
+  fs::remove_all(out);
+  hil::test::ChildProcess run({launcher(), scenario("ideal-estimator-secure.toml"), "--out", out.string(), "--set",
+                               "duration_s=0.2"});
+  ASSERT_EQ(run.wait(300s), 0) << run.output();
+  EXPECT_TRUE(fs::exists(out / "pki/mpc.permissions.p7s"));
+  EXPECT_NE(read(out / "report.md").find("Result: **PASS**"), std::string::npos);
+  fs::remove_all(out);
+}
+
 TEST(Launcher, ImpossibleBoundFails) {
   const fs::path dir = fs::temp_directory_path() / ("hil_launch_bad_" + std::to_string(::getpid()));
   fs::remove_all(dir);
