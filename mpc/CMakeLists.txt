@@ -5,3 +5,8 @@ hil_add_library(hil_mpc_ocp
   DEPS hil_model Eigen3::Eigen PkgConfig::IPOPT)
 hil_add_executable(hil-ocp SOURCES hil_ocp_main.cpp DEPS hil_mpc_ocp CLI11::CLI11)
 hil_add_bench(bench_ocp SOURCES bench_ocp.cpp DEPS hil_mpc_ocp CLI11::CLI11)
+
+# The receding-horizon controller (library, no DDS), the mpc process and its benchmark.
+hil_add_library(hil_mpc_controller SOURCES mpc_controller.cpp DEPS hil_mpc_ocp hil_model)
+hil_add_executable(mpc SOURCES mpc_main.cpp DEPS hil_mpc_controller hil_dds CLI11::CLI11 spdlog::spdlog)
+hil_add_bench(bench_mpc SOURCES bench_mpc.cpp DEPS hil_mpc_controller CLI11::CLI11)

@@ -2,3 +2,4 @@
 hil_add_test(ocp_test SOURCES ocp_test.cpp DEPS hil_mpc_ocp LABELS mpc)
 hil_add_test(ipopt_reference_test SOURCES ipopt_reference_test.cpp DEPS hil_mpc_ocp LABELS mpc)
 hil_add_test(paper_study_test SOURCES paper_study_test.cpp DEPS hil_mpc_ocp LABELS mpc)
+hil_add_test(mpc_controller_test SOURCES mpc_controller_test.cpp DEPS hil_mpc_controller LABELS mpc)
