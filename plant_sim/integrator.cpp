@@ -339,12 +339,8 @@ void PlantIntegrator::advance_exact(double t_s) {
   }
   Eigen::VectorXd ge = Eigen::VectorXd::Zero(n_dof_);
   if (n_signals_ > 0) {
-    int col = 0;
-    for (const auto& load : loads_) {
-      load->signals(t_s_ + 0.5 * h, s_.segment(col, load->n_signals()));
-      col += load->n_signals();
-    }
-    ge.noalias() = Ge_ * s_;
+    load_forcing(t_s_ + 0.5 * h);
+    ge = work_;
   }
   double supplied = 0.0, external = 0.0, dissipated = 0.0;
   for (int i = 0; i < n_dof_; ++i) {
@@ -368,16 +364,20 @@ void PlantIntegrator::advance_exact(double t_s) {
   t_s_ = t_s;
 }
 
+void PlantIntegrator::load_forcing(double t) const {
+  int col = 0;
+  for (const auto& load : loads_) {
+    load->signals(t, s_.segment(col, load->n_signals()));
+    col += load->n_signals();
+  }
+  work_.noalias() = Ge_ * s_;
+}
+
 void PlantIntegrator::rhs(double t, const double* z, double* zdot) const {
   // External load signals at t, projected (work_ = forcing on the modal velocities or on p).
   Eigen::Map<Eigen::VectorXd> zd(zdot, n_);
   if (n_signals_ > 0) {
-    int col = 0;
-    for (const auto& load : loads_) {
-      load->signals(t, s_.segment(col, load->n_signals()));
-      col += load->n_signals();
-    }
-    work_.noalias() = Ge_ * s_;
+    load_forcing(t);
     work_ += work2_;
   } else {
     work_ = work2_;
@@ -408,12 +408,7 @@ void PlantIntegrator::quadrature_rhs(double t, const double* z, double* qdot) co
     }
     double external = 0.0;
     if (n_signals_ > 0) {
-      int col = 0;
-      for (const auto& load : loads_) {
-        load->signals(t, s_.segment(col, load->n_signals()));
-        col += load->n_signals();
-      }
-      work_.noalias() = Ge_ * s_;
+      load_forcing(t);
       for (int i = 0; i < n_dof_; ++i) external += work_[i] * z[2 * i];
     }
     qdot[0] = supplied;
@@ -426,12 +421,8 @@ void PlantIntegrator::quadrature_rhs(double t, const double* z, double* qdot) co
     qdot[1] = p.dot(Sdiss_ * p);
     double external = 0.0;
     if (n_signals_ > 0) {
-      int col = 0;
-      for (const auto& load : loads_) {
-        load->signals(t, s_.segment(col, load->n_signals()));
-        col += load->n_signals();
-      }
-      external = (Ge_ * s_).dot(qdot_m_s);
+      load_forcing(t);
+      external = work_.dot(qdot_m_s);
     }
     qdot[2] = external;
   }

@@ -114,6 +114,8 @@ class PlantIntegrator final {
   struct Impl;
 
  private:
+  // work_ = the external loads' forcing at t (Ge_ times the load signals).
+  void load_forcing(double t) const;
   void rhs(double t, const double* z, double* zdot) const;
   void quadrature_rhs(double t, const double* z, double* qdot) const;
   void restart();

@@ -219,7 +219,6 @@ class Supervised:
         self.exit_codes: list[int] = []
         self.proc: subprocess.Popen | None = None
         self.stopped_until: float | None = None
-        self.killed_by_fault = False
 
     def start(self):
         argv = self.argv if self.netns is None else ["ip", "netns", "exec", self.netns] + self.argv
@@ -401,15 +400,12 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                     events.append({"wall_s": now, "sim_s": sim_t, "what": f"SIGCONT {sp.spec.name}"})
                 rc = sp.poll()
                 if rc is not None and sp is not clock and sp.proc is not None and sp.stopped_until is None:
-                    if not sp.exit_codes or sp.exit_codes[-1] is not rc or sp.killed_by_fault:
-                        pass
                     restart = (sp.spec.restart == "always" or (sp.spec.restart == "on-failure" and rc != 0))
                     if restart and sp.restarts < sp.spec.max_restarts and clock.poll() is None:
                         sp.exit_codes.append(rc)
                         sp.restarts += 1
                         events.append({"wall_s": now, "sim_s": sim_t,
                                        "what": f"restart {sp.spec.name} (exit {rc}, restart {sp.restarts})"})
-                        sp.killed_by_fault = False
                         sp.start()
             if clock.poll() is not None:
                 events.append({"wall_s": now, "sim_s": sim_t, "what": f"{clock.spec.name} exited {clock.poll()}"})
@@ -458,7 +454,6 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
 def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: float, sim_t: float):
     what = f"fault {f.name}: {f.kind} {f.target}"
     if f.kind == "kill":
-        procs[f.target].killed_by_fault = True
         procs[f.target].signal(signal.SIGKILL)
     elif f.kind == "sigstop":
         sp = procs[f.target]

@@ -117,8 +117,10 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 fmax = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
                 if f.size == 0:
                     detail = f"no samples on {topic}"
+                elif fmax is None or fmax.size != f.shape[1]:
+                    detail = "no model/info with one force limit per actuator was recorded"
                 else:
-                    lim = fmax if fmax is not None and fmax.size == f.shape[1] else np.full(f.shape[1], a.get("limit_N", 1e5))
+                    lim = fmax
                     excess = np.nanmax(np.abs(f) - lim[None, :] * (1 + a.get("tolerance", 1e-9)))
                     ok = bool(excess <= 0) and not np.isnan(f).any()
                     detail = f"{f.shape[0]} samples, max |f| - limit = {excess:.3g} N, NaN: {bool(np.isnan(f).any())}"
@@ -174,23 +176,31 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
     return checks
 
 
-def estimation_error(data: dict, after_s: float = 0.0):
+def estimation_error_series(data: dict) -> tuple[np.ndarray, np.ndarray]:
+    """RMS displacement error of each estimator/state sample against plant/truth at the same stamp."""
     tr, es = data.get("plant_truth"), data.get("estimator_state")
     if not tr or not es or _col(es, "t_s").size == 0:
-        return None
-    tt, te = _col(tr, "t_s"), _col(es, "t_s")
+        return np.zeros(0), np.zeros(0)
     xt, xe = np.asarray(tr["x"]), np.asarray(es["x"])
-    idx = {round(t, 9): i for i, t in enumerate(tt)}
+    if xe.shape[1] != xt.shape[1]:
+        return np.zeros(0), np.zeros(0)
+    idx = {round(t, 9): i for i, t in enumerate(_col(tr, "t_s"))}
     n = xt.shape[1] // 2
-    errs = []
-    for j, t in enumerate(te):
+    ts, err = [], []
+    for j, t in enumerate(_col(es, "t_s")):
         i = idx.get(round(t, 9))
-        if i is not None and t >= after_s - 1e-9 and xe.shape[1] == xt.shape[1]:
-            errs.append(xe[j, n:] - xt[i, n:])
-    if not errs:
+        if i is not None:
+            ts.append(t)
+            err.append(np.sqrt(np.mean((xe[j, n:] - xt[i, n:]) ** 2)))
+    return np.asarray(ts), np.asarray(err)
+
+
+def estimation_error(data: dict, after_s: float = 0.0):
+    ts, err = estimation_error_series(data)
+    keep = ts >= after_s - 1e-9
+    if not keep.any():
         return None
-    e = np.asarray(errs)
-    return float(np.sqrt(np.mean(e ** 2)))
+    return float(np.sqrt(np.mean(err[keep] ** 2)))
 
 
 def plots(data: dict, out: Path) -> list[str]:
@@ -250,21 +260,12 @@ def plots(data: dict, out: Path) -> list[str]:
         ax.plot(_col(diag, "t_s"), _col(diag, "solve_us") / 1e3, ".", ms=3)
         ax.set_xlabel("t [s]"); ax.set_ylabel("MPC solve time [ms]"); ax.grid(alpha=.3)
         save(fig, "solve_times")
-    es = data.get("estimator_state")
-    if tr and es and _col(es, "t_s").size:
-        xt, xe = np.asarray(tr["x"]), np.asarray(es["x"])
-        if xe.shape[1] == xt.shape[1]:
-            idx = {round(t, 9): i for i, t in enumerate(_col(tr, "t_s"))}
-            n = xt.shape[1] // 2
-            ts, err = [], []
-            for j, t in enumerate(_col(es, "t_s")):
-                i = idx.get(round(t, 9))
-                if i is not None:
-                    ts.append(t); err.append(np.sqrt(np.mean((xe[j, n:] - xt[i, n:]) ** 2)))
-            fig, ax = plt.subplots(figsize=(6, 3.4))
-            ax.semilogy(ts, np.maximum(err, 1e-12))
-            ax.set_xlabel("t [s]"); ax.set_ylabel("RMS displacement error [m]"); ax.grid(alpha=.3, which="both")
-            save(fig, "estimation_error")
+    ts, err = estimation_error_series(data)
+    if ts.size:
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        ax.semilogy(ts, np.maximum(err, 1e-12))
+        ax.set_xlabel("t [s]"); ax.set_ylabel("RMS displacement error [m]"); ax.grid(alpha=.3, which="both")
+        save(fig, "estimation_error")
     return made
 
 

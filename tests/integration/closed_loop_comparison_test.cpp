@@ -7,7 +7,6 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
-#include <fstream>
 #include <map>
 
 #include "deploy/recorder/record_table.hpp"
@@ -39,9 +38,6 @@ ClosedLoop run_closed_loop(const std::string& tag, const std::vector<std::string
   auto sup = hil::record::read_mat_field(mat, "plant_truth", "supplied_J", &rows, &cols);
   auto dis = hil::record::read_mat_field(mat, "plant_truth", "dissipated_J", &rows, &cols);
   ClosedLoop r{-sup.back(), dis.back(), H.back(), H.front()};
-  std::ofstream(fs::temp_directory_path() / ("hil_cl_table_" + tag + ".txt"))
-      << tag << ": withdrawn " << r.withdrawn_J << " J, dissipated " << r.dissipated_J << " J, remaining "
-      << r.remaining_J << " J of " << r.initial_J << " J\n";
   fs::remove_all(out);
   return r;
 }
