@@ -9,6 +9,7 @@
 
 #include "actuator_gw/can_codec.hpp"
 #include "model/building.hpp"
+#include "model/toml_text.hpp"
 
 namespace hil::can {
 namespace {
@@ -129,10 +130,10 @@ std::string CanConfig::validate() const {
 CanConfig parse_can_config_string(const std::string& toml_text, const std::string& origin) {
   toml::table root;
   try {
-    root = toml::parse(toml_text, origin);
-  } catch (const toml::parse_error& err) {
+    root = hil::model::parse_toml(toml_text, origin);
+  } catch (const hil::model::TomlSyntaxError& err) {
     std::ostringstream s;
-    s << origin << ": TOML syntax error at line " << err.source().begin.line << ": " << err.description();
+    s << origin << ": TOML syntax error at line " << err.line() << ": " << err.what();
     throw std::runtime_error(s.str());
   }
   CanConfig c;

@@ -65,7 +65,7 @@ function(hil_add_fuzz name)
       COMMENT "libFuzzer target ${name}_fuzzer (clang++)")
     add_custom_target(${name}_fuzzer ALL DEPENDS ${_fuzzer})
     add_test(NAME ${name}_fuzz_test
-      COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
+      COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -seed=${HIL_FUZZ_SEED:-1} -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
               sh ${CMAKE_BINARY_DIR}/fuzz/${name} ${_fuzzer} ${ARG_SECONDS} ${ARG_CORPUS})
     set_tests_properties(${name}_fuzz_test PROPERTIES TIMEOUT 300 LABELS fuzz)
   endif()

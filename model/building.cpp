@@ -4,11 +4,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <map>
 #include <set>
 #include <sstream>
 
 #include <toml++/toml.h>
+
+#include "model/toml_text.hpp"
 
 #include "model/fem_elements.hpp"
 
@@ -472,25 +475,20 @@ BuildingError::BuildingError(std::string file, std::string key, int line, const 
 Building parse_building_string(const std::string& toml_text, const std::string& origin) {
   toml::table root;
   try {
-    root = toml::parse(toml_text, origin);
-  } catch (const toml::parse_error& e) {
-    throw BuildingError(origin, "", static_cast<int>(e.source().begin.line),
-                        "TOML syntax error: " + std::string(e.description()));
+    root = parse_toml(toml_text, origin);
+  } catch (const TomlSyntaxError& e) {
+    throw BuildingError(origin, "", e.line(), std::string("TOML syntax error: ") + e.what());
   }
   return parse_table(root, origin);
 }
 
 Building parse_building_file(const std::string& path) {
-  toml::table root;
-  try {
-    root = toml::parse_file(path);
-  } catch (const toml::parse_error& e) {
-    const std::string what(e.description());
-    if (e.source().begin.line == 0 || what.find("File could not be opened") != std::string::npos)
-      throw BuildingError(path, "", 0, "cannot read the building file (" + what + "); check the path");
-    throw BuildingError(path, "", static_cast<int>(e.source().begin.line), "TOML syntax error: " + what);
-  }
-  return parse_table(root, path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw BuildingError(path, "", 0, "cannot read the building file; check the path");
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw BuildingError(path, "", 0, "cannot read the building file (I/O error)");
+  return parse_building_string(text.str(), path);
 }
 
 double total_mass_kg(const Building& b) {

@@ -287,6 +287,28 @@ def shm_segments() -> set[str]:
         return set()
 
 
+def shm_held_by_living_processes() -> set[str]:
+    """Fast DDS segments that some running process has mapped or open: those belong to somebody else (a
+    concurrent test, another run), not leftovers of this run's processes, which have all exited."""
+    held: set[str] = set()
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open(f"/proc/{pid}/maps") as m:
+                for line in m:
+                    i = line.find("/dev/shm/")
+                    if i >= 0:
+                        held.add(line[i + 9:].strip().removesuffix(" (deleted)"))
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                target = os.readlink(f"/proc/{pid}/fd/{fd}")
+                if target.startswith("/dev/shm/"):
+                    held.add(target[9:])
+        except OSError:
+            continue  # the process ended meanwhile, or is not ours to inspect
+    return held
+
+
 def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
     """Each [host.NAME] becomes a network namespace joined to a bridge-less veth pair with the host side."""
     netns = {}
@@ -436,7 +458,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             sp.exit_codes.append(rc)
         recorded = recorder.stop()
         teardown_hosts(netns)
-    leftover = sorted(shm_segments() - shm_before)
+    leftover = sorted(shm_segments() - shm_before - shm_held_by_living_processes())
     wall = time.monotonic() - t_start
     result = {
         "scenario": sc.name, "wall_s": wall, "sim_s": sim_t, "events": events, "recorded": recorded,
@@ -447,6 +469,12 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     }
     (out / "run.json").write_text(json.dumps(result, indent=2))
     ok, report_path = report_mod.write_report(sc, out, record if recorded else None, result)
+    checks = json.loads((out / "assertions.json").read_text())
+    for c in checks:
+        if not c["passed"]:
+            print(f"hil-launch: FAIL {c['name']}: {c['detail']}", file=sys.stderr)
+    print(f"hil-launch: {sc.name}: {'PASS' if ok else 'FAIL'} "
+          f"({sum(c['passed'] for c in checks)}/{len(checks)} assertions)", file=sys.stderr)
     print(report_path)
     return 0 if ok and not interrupted else 1
 

@@ -4,6 +4,7 @@ hil_add_fuzz(building
   LIBS hil_model
   CLANG_SOURCES ${CMAKE_SOURCE_DIR}/model/ph_model.cpp ${CMAKE_SOURCE_DIR}/model/fem_elements.cpp
                 ${CMAKE_SOURCE_DIR}/model/building.cpp ${CMAKE_SOURCE_DIR}/model/reduction.cpp
+                ${CMAKE_SOURCE_DIR}/model/toml_text.cpp
   CLANG_FLAGS -I/usr/include/eigen3 -DNDEBUG
   CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/corpus/building)
 

@@ -4,3 +4,4 @@ hil_add_test(reduction_test SOURCES reduction_test.cpp DEPS hil_model LABELS mod
 hil_add_test(mat_io_test SOURCES mat_io_test.cpp DEPS hil_model LABELS model)
 hil_add_test(hil_model_cli_test SOURCES hil_model_cli_test.cpp DEPS hil_model LABELS model TIMEOUT 120)
 add_dependencies(hil_model_cli_test hil-model)
+hil_add_test(toml_text_test SOURCES toml_text_test.cpp DEPS hil_model LABELS model)
