@@ -287,26 +287,46 @@ def shm_segments() -> set[str]:
         return set()
 
 
-def shm_held_by_living_processes() -> set[str]:
-    """Fast DDS segments that some running process has mapped or open: those belong to somebody else (a
-    concurrent test, another run), not leftovers of this run's processes, which have all exited."""
-    held: set[str] = set()
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit():
+def shm_mapped_by(pids) -> set[str]:
+    """Names of the /dev/shm files that the given processes have mapped or open (None pids are skipped)."""
+    names: set[str] = set()
+    for pid in pids:
+        if pid is None:
             continue
         try:
             with open(f"/proc/{pid}/maps") as m:
                 for line in m:
                     i = line.find("/dev/shm/")
                     if i >= 0:
-                        held.add(line[i + 9:].strip().removesuffix(" (deleted)"))
+                        names.add(line[i + 9:].strip().removesuffix(" (deleted)"))
             for fd in os.listdir(f"/proc/{pid}/fd"):
                 target = os.readlink(f"/proc/{pid}/fd/{fd}")
                 if target.startswith("/dev/shm/"):
-                    held.add(target[9:])
+                    names.add(target[9:])
         except OSError:
             continue  # the process ended meanwhile, or is not ours to inspect
-    return held
+    return names
+
+
+class ShmTracker:
+    """The Fast DDS shared-memory files this run's processes used, sampled while they run. At the end, the
+    ones still in /dev/shm that no living process holds are this run's leftovers (a crashed participant's).
+    Files of other participants on the machine (a concurrent test, another run) are never blamed."""
+
+    def __init__(self):
+        self.before = shm_segments()
+        self.used: set[str] = set()
+        self.next_sample = 0.0
+
+    def sample(self, pids, force: bool = False):
+        now = time.monotonic()
+        if force or now >= self.next_sample:
+            self.next_sample = now + 0.25
+            self.used |= {n for n in shm_mapped_by(pids) if "fastrtps" in n or "fastdds" in n}
+
+    def leftovers(self) -> list[str]:
+        living = shm_mapped_by(int(p) for p in os.listdir("/proc") if p.isdigit())
+        return sorted((self.used & shm_segments()) - self.before - living)
 
 
 def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
@@ -367,7 +387,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         env.pop("HIL_DDS_SECURITY_DIR", None)
     variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
     sc.resolved_variables = variables
-    shm_before = shm_segments()
+    shm = ShmTracker()
     netns = setup_hosts(sc, f"hil{os.getpid() % 10000}") if sc.hosts else {}
     t_start = time.monotonic()
     events: list[dict] = []  # launcher timeline: faults, restarts, exits (wall and sim time)
@@ -429,6 +449,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                         events.append({"wall_s": now, "sim_s": sim_t,
                                        "what": f"restart {sp.spec.name} (exit {rc}, restart {sp.restarts})"})
                         sp.start()
+            shm.sample([sp.proc.pid for sp in procs.values() if sp.proc is not None])
             if clock.poll() is not None:
                 events.append({"wall_s": now, "sim_s": sim_t, "what": f"{clock.spec.name} exited {clock.poll()}"})
                 break
@@ -452,13 +473,14 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         if _TTY:
             sys.stderr.write("\n")
         time.sleep(0.3)  # let the last samples reach the recorder
+        shm.sample([sp.proc.pid for sp in procs.values() if sp.proc is not None], force=True)
         for sp in reversed(list(procs.values())):
             sp.stop()
             rc = sp.poll()
             sp.exit_codes.append(rc)
         recorded = recorder.stop()
         teardown_hosts(netns)
-    leftover = sorted(shm_segments() - shm_before - shm_held_by_living_processes())
+    leftover = shm.leftovers()
     wall = time.monotonic() - t_start
     result = {
         "scenario": sc.name, "wall_s": wall, "sim_s": sim_t, "events": events, "recorded": recorded,
