@@ -46,6 +46,7 @@ endfunction()
 #   compiles itself (the project's libraries are built by g++). New inputs go to build/fuzz/NAME; the
 #   committed corpus is only read.
 set(HIL_FUZZ_SECONDS 20 CACHE STRING "Seconds each libFuzzer ctest runs")
+set(HIL_FUZZ_SEED 1 CACHE STRING "libFuzzer seed of the ctest fuzz runs (fixed, so that a CI run is repeatable)")
 find_program(HIL_CLANGXX NAMES clang++ clang++-14)
 function(hil_add_fuzz name)
   cmake_parse_arguments(ARG "" "ENTRY;CORPUS;SECONDS" "LIBS;CLANG_SOURCES;CLANG_FLAGS" ${ARGN})
@@ -65,8 +66,8 @@ function(hil_add_fuzz name)
       COMMENT "libFuzzer target ${name}_fuzzer (clang++)")
     add_custom_target(${name}_fuzzer ALL DEPENDS ${_fuzzer})
     add_test(NAME ${name}_fuzz_test
-      COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -seed=${HIL_FUZZ_SEED:-1} -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
-              sh ${CMAKE_BINARY_DIR}/fuzz/${name} ${_fuzzer} ${ARG_SECONDS} ${ARG_CORPUS})
+      COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -seed=$5 -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
+              sh ${CMAKE_BINARY_DIR}/fuzz/${name} ${_fuzzer} ${ARG_SECONDS} ${ARG_CORPUS} ${HIL_FUZZ_SEED})
     set_tests_properties(${name}_fuzz_test PROPERTIES TIMEOUT 300 LABELS fuzz)
   endif()
 endfunction()

@@ -49,8 +49,27 @@ std::optional<TomlTextProblem> find_non_ascii_outside_strings(std::string_view s
       case State::kMultiLiteral: {
         const char q = st == State::kMultiBasic ? '"' : '\'';
         if (q == '"' && c == '\\' && i + 1 < s.size()) {
-          if (s[i + 1] == '\n') continue;  // line-ending backslash: the newline is counted next round
-          ++i;
+          // toml++ asks is_whitespace() of the character after the backslash and, after a line-ending
+          // backslash, of the first character after the skipped whitespace: both must be ASCII.
+          if (static_cast<unsigned char>(s[i + 1]) >= 0x80)
+            return TomlTextProblem{line, static_cast<int>(i + 1 - line_start) + 1,
+                                   "non-ASCII character right after a backslash in a multi-line string"};
+          if (s[i + 1] == ' ' || s[i + 1] == '\t' || s[i + 1] == '\r' || s[i + 1] == '\n') {
+            size_t j = i + 1;
+            for (; j < s.size() && (s[j] == ' ' || s[j] == '\t' || s[j] == '\r' || s[j] == '\n'); ++j) {
+              if (s[j] == '\n') {
+                ++line;
+                line_start = j + 1;
+              }
+            }
+            if (j < s.size() && static_cast<unsigned char>(s[j]) >= 0x80)
+              return TomlTextProblem{line, static_cast<int>(j - line_start) + 1,
+                                     "non-ASCII character first after a line-ending backslash (toml++ 3.3.0 "
+                                     "cannot parse it there; start the line with an ASCII character)"};
+            i = j - 1;
+          } else {
+            ++i;  // the escaped character
+          }
         } else if (c == q && i + 2 < s.size() && s[i + 1] == q && s[i + 2] == q) {
           // The closing delimiter, with up to two more quotes that belong to the content.
           size_t j = i;

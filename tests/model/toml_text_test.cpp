@@ -17,7 +17,7 @@ TEST(TomlText, NonAsciiInStringsAndCommentsIsAccepted) {
       "text = '''\n\xc6\xa1 ''' # after \xc6\xa1\n",
       "text = \"\"\"ends with quotes\"\"\"\"\"\nb = 2\n",
       "\"quoted \xc6\xa1 key\" = 3\n",
-      "text = \"\"\"line-ending backslash \\\n  \xc6\xa1\"\"\"\n",
+      "text = \"\"\"line-ending backslash \\\n  x \xc6\xa1\"\"\"\n",
   };
   for (const char* t : valid) {
     EXPECT_FALSE(find_non_ascii_outside_strings(t).has_value()) << t;
@@ -35,6 +35,15 @@ TEST(TomlText, NonAsciiOutsideStringsIsRejectedWithLineAndColumn) {
   ASSERT_TRUE(p.has_value());
   EXPECT_EQ(p->line, 2);
   EXPECT_EQ(p->column, 9);
+  // Inside a multi-line basic string: right after a backslash, and first after a line-ending backslash
+  // (both valid TOML in the second case, but toml++ 3.3.0 reaches __builtin_unreachable there).
+  p = find_non_ascii_outside_strings("t = \"\"\"\\\xc6\xa1\"\"\"\n");
+  ASSERT_TRUE(p.has_value());
+  EXPECT_EQ(p->column, 9);
+  p = find_non_ascii_outside_strings("t = \"\"\"x \\\n\n   \xc6\xa1\"\"\"\n");
+  ASSERT_TRUE(p.has_value());
+  EXPECT_EQ(p->line, 3);
+  EXPECT_EQ(p->column, 4);
   // After a multi-line string closes, the scan is back outside strings.
   p = find_non_ascii_outside_strings("t = '''a\nb'''\n\xe3\x80\x81 = 1\n");
   ASSERT_TRUE(p.has_value());
