@@ -8,6 +8,10 @@ std::optional<TomlTextProblem> find_non_ascii_outside_strings(std::string_view s
   int line = 1;
   size_t line_start = 0;
   const auto starts = [&](size_t i, std::string_view what) { return s.substr(i, what.size()) == what; };
+  // A quote opens a string only where TOML allows one: at the start of a line (a key) or after = [ { , .
+  // A quote glued to another token (1.5e"...) is not a string to toml++, which reads on through the bytes
+  // after it looking for the end of the value: those must be checked as outside a string.
+  char prev = '\n';  // the last character outside strings that is not a space or a tab
   for (size_t i = 0; i < s.size(); ++i) {
     const char c = s[i];
     if (c == '\n') {
@@ -15,6 +19,7 @@ std::optional<TomlTextProblem> find_non_ascii_outside_strings(std::string_view s
       line_start = i + 1;
       // A newline ends a comment, and a single-line string (toml++ reports the unterminated string).
       if (st == State::kComment || st == State::kBasic || st == State::kLiteral) st = State::kNormal;
+      if (st == State::kNormal) prev = '\n';
       continue;
     }
     switch (st) {
@@ -22,6 +27,12 @@ std::optional<TomlTextProblem> find_non_ascii_outside_strings(std::string_view s
         if (static_cast<unsigned char>(c) >= 0x80)
           return TomlTextProblem{line, static_cast<int>(i - line_start) + 1,
                                  "non-ASCII character outside a string or a comment (TOML allows it only there)"};
+        if (c == ' ' || c == '\t') break;
+        if ((c == '"' || c == '\'') && std::string_view("\n=[{,.").find(prev) == std::string_view::npos) {
+          prev = c;  // not a string: keep scanning as outside one
+          break;
+        }
+        prev = c;
         if (c == '#') {
           st = State::kComment;
         } else if (starts(i, "\"\"\"")) {

@@ -17,6 +17,7 @@ TEST(TomlText, NonAsciiInStringsAndCommentsIsAccepted) {
       "text = '''\n\xc6\xa1 ''' # after \xc6\xa1\n",
       "text = \"\"\"ends with quotes\"\"\"\"\"\nb = 2\n",
       "\"quoted \xc6\xa1 key\" = 3\n",
+      "a.\"\xc6\xa1\".b = 1\n[t.\"\xc6\xa1\"]\nx = [\"\xc6\xa1\",\n  '\xc6\xa1', # \xc6\xa1\n]\ny = {k = \"\xc6\xa1\"}\n",
       "text = \"\"\"line-ending backslash \\\n  x \xc6\xa1\"\"\"\n",
   };
   for (const char* t : valid) {
@@ -35,6 +36,10 @@ TEST(TomlText, NonAsciiOutsideStringsIsRejectedWithLineAndColumn) {
   ASSERT_TRUE(p.has_value());
   EXPECT_EQ(p->line, 2);
   EXPECT_EQ(p->column, 9);
+  // A quote glued to a value is not a string: toml++ reads through it to find the value's end.
+  p = find_non_ascii_outside_strings("x = 2.1e--\"\xce\xa3\"\n");
+  ASSERT_TRUE(p.has_value());
+  EXPECT_EQ(p->column, 12);
   // Inside a multi-line basic string: right after a backslash, and first after a line-ending backslash
   // (both valid TOML in the second case, but toml++ 3.3.0 reaches __builtin_unreachable there).
   p = find_non_ascii_outside_strings("t = \"\"\"\\\xc6\xa1\"\"\"\n");
