@@ -1,7 +1,12 @@
 // bench_mpc: the MPC step (warm-started receding-horizon solve) on the full paper model, in closed loop
 // with the midpoint-discretised plant in the same process (no DDS: the solver's time only).
-// Prints a table, then one JSON line: median_ms, p99_ms, horizon_steps, n_inputs, n_state, and the same
-// median iterations and the energy left at the end.
+//
+// Runs the closed loop twice in the same process, interleaved per repetition so that both see the same
+// machine load: the solver as configured (explicit form + active-set method when the problem is small
+// enough, see mpc/ocp_solver.hpp) and the GPCG-only baseline (use_explicit_form = false, the solver before
+// the explicit form). Prints a table, then one JSON line: median_ms, p99_ms, horizon_steps, n_inputs,
+// n_state of the configured solver, and baseline_median_ms, baseline_p99_ms, speedup_median, the energy
+// withdrawn and left at the end by each (the closed loop must not get worse), and the preparation time.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -19,19 +24,29 @@ double quantile(std::vector<double> v, double q) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0.0 : v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
 }
+
+struct Run {
+  std::vector<double> ms, iterations, sweeps;
+  double withdrawn_J = 0.0, final_energy_J = 0.0, construct_s = 0.0;
+  int not_converged = 0;
+};
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"bench_mpc: MPC step time on the full paper model"};
   std::string building = "deploy/buildings/paper-6storey.toml";
   double rate_hz = 100, horizon_s = 0.5, duration_s = 1.0, budget_ms = 1000;
+  int reps = 3;
+  bool skip_baseline = false;
   std::string cost = "ph";
   app.add_option("--building", building)->check(CLI::ExistingFile);
   app.add_option("--control-rate-hz", rate_hz);
   app.add_option("--horizon-s", horizon_s);
   app.add_option("--duration-s", duration_s, "simulated closed loop per repetition");
+  app.add_option("--reps", reps, "closed-loop repetitions of each solver (step times pooled)")->capture_default_str();
   app.add_option("--cost", cost)->check(CLI::IsMember({"ph", "lq"}));
   app.add_option("--solve-budget-ms", budget_ms);
+  app.add_flag("--skip-baseline", skip_baseline, "do not run the GPCG-only baseline");
   double kkt_tol = hil::mpc::MpcConfig{}.solver.kkt_tol_rel;
   app.add_option("--kkt-tol", kkt_tol, "relative KKT tolerance of the solver");
   CLI11_PARSE(app, argc, argv);
@@ -44,30 +59,59 @@ int main(int argc, char** argv) {
   cfg.mu = 1e-6;
   cfg.solve_budget_s = budget_ms * 1e-3;
   cfg.solver.kkt_tol_rel = kkt_tol;
-  const auto plant = hil::model::discretise_midpoint(model, cfg.control_period_s);
+  const double h = cfg.control_period_s;
+  const auto plant = hil::model::discretise_midpoint(model, h);
   const int steps = static_cast<int>(std::lround(duration_s * rate_hz));
 
-  auto run = [&](bool /*warm*/, std::vector<double>& ms, std::vector<double>& iters) {
-    hil::mpc::MpcController mpc(model, cfg);
+  auto run = [&](bool explicit_form, Run& r) {
+    hil::mpc::MpcConfig c = cfg;
+    c.solver.use_explicit_form = explicit_form;
+    const auto tc = std::chrono::steady_clock::now();
+    hil::mpc::MpcController mpc(model, c);
+    r.construct_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
     Eigen::VectorXd x = model.x0;
+    r.withdrawn_J = 0.0;
     for (int k = 0; k < steps; ++k) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto step = mpc.step(x);
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      iters.push_back(step.solution.iterations);
-      x = plant.step(x, step.force_N);
+      r.ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      r.iterations.push_back(step.solution.iterations);
+      r.sweeps.push_back(step.solution.hessian_products);
+      r.not_converged += !step.solution.converged;
+      const Eigen::VectorXd x1 = plant.step(x, step.force_N);
+      r.withdrawn_J -= hil::model::midpoint_step_energy(model, h, x, x1, step.force_N).supplied_J;
+      x = x1;
     }
-    return hil::model::hamiltonian(model, x);
+    r.final_energy_J = hil::model::hamiltonian(model, x);
   };
-  std::vector<double> warm_ms, warm_it;
-  const double h_end = run(true, warm_ms, warm_it);
-  std::printf("MPC step, full model: n_state %d, %d inputs, horizon %d steps of %.1f ms, %d periods\n",
-              model.n_state(), model.n_inputs(), cfg.horizon_steps, cfg.control_period_s * 1e3, steps);
-  std::printf("  warm-started: median %.3f ms, p99 %.3f ms, median iterations %.0f; H(end) = %.3g J\n",
-              quantile(warm_ms, 0.5), quantile(warm_ms, 0.99), quantile(warm_it, 0.5), h_end);
+  Run fast, base;
+  for (int rep = 0; rep < reps; ++rep) {
+    run(true, fast);
+    if (!skip_baseline) run(false, base);
+  }
+  auto report = [&](const char* name, const Run& r) {
+    std::printf("  %-34s median %7.3f ms, p99 %7.3f ms, max %7.3f ms; median iterations %.0f, sweeps %.0f; "
+                "withdrawn %.4f J, H(end) %.4g J; not converged %d; controller set-up %.3f s\n",
+                name, quantile(r.ms, 0.5), quantile(r.ms, 0.99), quantile(r.ms, 1.0), quantile(r.iterations, 0.5),
+                quantile(r.sweeps, 0.5), r.withdrawn_J, r.final_energy_J, r.not_converged, r.construct_s);
+  };
+  std::printf("MPC step, full model: n_state %d, %d inputs, horizon %d steps of %.1f ms, %d periods x %d reps, "
+              "KKT tolerance %.0e\n",
+              model.n_state(), model.n_inputs(), cfg.horizon_steps, h * 1e3, steps, reps, kkt_tol);
+  report("explicit form + active set:", fast);
+  if (!skip_baseline) {
+    report("baseline (GPCG only):", base);
+    std::printf("  speed-up of the median: %.1fx, of the p99: %.1fx\n", quantile(base.ms, 0.5) / quantile(fast.ms, 0.5),
+                quantile(base.ms, 0.99) / quantile(fast.ms, 0.99));
+  }
   std::printf("{\"median_ms\":%.6g,\"p99_ms\":%.6g,\"horizon_steps\":%d,\"n_inputs\":%d,\"n_state\":%d,"
-              "\"median_iterations\":%.6g,\"final_energy_J\":%.6g}\n",
-              quantile(warm_ms, 0.5), quantile(warm_ms, 0.99), cfg.horizon_steps, model.n_inputs(), model.n_state(),
-              quantile(warm_it, 0.5), h_end);
+              "\"median_iterations\":%.6g,\"final_energy_J\":%.6g,\"withdrawn_J\":%.8g,\"not_converged\":%d,"
+              "\"setup_s\":%.4f,\"baseline_median_ms\":%.6g,\"baseline_p99_ms\":%.6g,\"speedup_median\":%.4g,"
+              "\"baseline_withdrawn_J\":%.8g,\"baseline_final_energy_J\":%.6g,\"reps\":%d}\n",
+              quantile(fast.ms, 0.5), quantile(fast.ms, 0.99), cfg.horizon_steps, model.n_inputs(), model.n_state(),
+              quantile(fast.iterations, 0.5), fast.final_energy_J, fast.withdrawn_J, fast.not_converged,
+              fast.construct_s, skip_baseline ? 0.0 : quantile(base.ms, 0.5), skip_baseline ? 0.0 : quantile(base.ms, 0.99),
+              skip_baseline ? 0.0 : quantile(base.ms, 0.5) / quantile(fast.ms, 0.5),
+              skip_baseline ? 0.0 : base.withdrawn_J, skip_baseline ? 0.0 : base.final_energy_J, reps);
   return 0;
 }

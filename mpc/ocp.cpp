@@ -1,5 +1,6 @@
 #include "mpc/ocp.hpp"
 
+#include <chrono>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -15,6 +16,9 @@ Eigen::MatrixXd psd_factor(const Eigen::MatrixXd& S) {
   const Eigen::VectorXd lambda = es.eigenvalues().cwiseMax(0.0);
   return lambda.cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
 }
+
+// Below this reciprocal condition number of H the explicit inverse is not trusted (and not prepared).
+constexpr double kExplicitMinRcond = 1e-13;
 
 }  // namespace
 
@@ -136,6 +140,66 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
     if (input_scale_.size() > 0) blk.diagonal().array() += 2.0 * input_scale_;
     diag_blocks_[static_cast<size_t>(j)] = 0.5 * (blk + blk.transpose());
   }
+  if (n_variables() <= spec.explicit_max_variables) prepare_explicit_form();
+}
+
+void ModalOcp::prepare_explicit_form() {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int n = n_modes(), m = n_inputs(), N = n_steps();
+  const Eigen::Index nv = n_variables();
+  // H column by column: one Hessian product per variable (exact, and the same function as hessian_times).
+  Eigen::MatrixXd H(nv, nv);
+  Eigen::MatrixXd e = Eigen::MatrixXd::Zero(m, N), He;
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(n);
+  for (Eigen::Index j = 0; j < nv; ++j) {
+    e.data()[j] = 1.0;
+    sweep(zero, zero, e, false, &He);
+    H.col(j) = Eigen::Map<const Eigen::VectorXd>(He.data(), nv);
+    e.data()[j] = 0.0;
+  }
+  H = 0.5 * (H + H.transpose()).eval();
+  // Inputs with no effect (a removed actuator's zero column of F_u): a unit diagonal keeps H invertible;
+  // their true gradient is zero, so any value is optimal for them.
+  for (Eigen::Index j = 0; j < nv; ++j)
+    if (H.col(j).cwiseAbs().maxCoeff() == 0.0) H(j, j) = 1.0;
+  Eigen::LLT<Eigen::MatrixXd> llt(H);
+  if (llt.info() != Eigen::Success || !(llt.rcond() > kExplicitMinRcond)) return;  // GPCG only
+  // G: the gradient at v = 0 from each modal unit initial state.
+  Eigen::MatrixXd G(nv, 2 * n), grad;
+  const Eigen::MatrixXd v0 = Eigen::MatrixXd::Zero(m, N);
+  Eigen::VectorXd a0 = zero, b0 = zero;
+  for (int j = 0; j < 2 * n; ++j) {
+    (j < n ? a0[j] : b0[j - n]) = 1.0;
+    sweep(a0, b0, v0, false, &grad);
+    G.col(j) = Eigen::Map<const Eigen::VectorXd>(grad.data(), nv);
+    (j < n ? a0[j] : b0[j - n]) = 0.0;
+  }
+  explicit_hessian_inverse_ = llt.solve(Eigen::MatrixXd::Identity(nv, nv));
+  explicit_hessian_inverse_ = 0.5 * (explicit_hessian_inverse_ + explicit_hessian_inverse_.transpose()).eval();
+  unconstrained_gain_.noalias() = -explicit_hessian_inverse_ * G;
+  gradient_gain_ = std::move(G);
+  explicit_hessian_ = std::move(H);
+  explicit_prepare_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+const Eigen::MatrixXd& ModalOcp::explicit_hessian() const {
+  if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
+  return explicit_hessian_;
+}
+
+const Eigen::MatrixXd& ModalOcp::explicit_hessian_inverse() const {
+  if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
+  return explicit_hessian_inverse_;
+}
+
+void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc) const {
+  if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
+  v_unc->noalias() = unconstrained_gain_ * to_modal(x0);
+}
+
+void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0) const {
+  if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
+  g0->noalias() = gradient_gain_ * to_modal(x0);
 }
 
 Eigen::VectorXd ModalOcp::to_modal(const Eigen::VectorXd& x) const {

@@ -23,6 +23,12 @@
 // not depend on the initial state (modal basis, 2x2 step matrices, the diagonal blocks of the Hessian used
 // as preconditioner) is computed in the constructor. The decision variables are the scaled inputs
 // v = u / u_max in [-1, 1], stored as an m x N matrix (column k = step k), column-major flattened.
+//
+// Explicit form (small problems, e.g. the MPC's N = 50 x 28 inputs): the Hessian H of J in v does not depend
+// on x0 and the gradient at v = 0 is linear in the modal x0, g0 = G z0. When m N <= spec.explicit_max_variables
+// the constructor also forms H (one Hessian product per variable), its inverse, and the unconstrained
+// minimiser's gain K = -H^-1 G, so that v_unc = K z0 costs one (m N) x (2 n_dof) product. OcpSolver then
+// solves the box problem by a primal-dual active-set method on these matrices (see ocp_solver.hpp).
 
 #include <string>
 #include <vector>
@@ -59,6 +65,8 @@ struct OcpSpec {
   StateWeight weight = StateWeight::hamiltonian();
   ControlCost cost = ControlCost::kSuppliedEnergy;
   double mu = 0.0;           // quadratic cost weight, J / (N^2 s); only for kQuadratic, must be > 0 there
+  // Prepare the explicit H, H^-1 and K when m N is at most this (0: never). 2400 variables take 3 x 46 MB.
+  int explicit_max_variables = 2400;
 };
 
 // Relative size of the off-diagonal part of V^T D V above which the model is rejected as not classically
@@ -100,6 +108,17 @@ class ModalOcp final {
   // The m x m diagonal block of the Hessian belonging to step k (it depends only on N - k).
   const Eigen::MatrixXd& hessian_block(int k) const { return diag_blocks_[static_cast<size_t>(n_steps() - k - 1)]; }
 
+  // Explicit form (see the header's prose); has_explicit_form() false: the accessors throw std::logic_error.
+  bool has_explicit_form() const { return explicit_hessian_.size() > 0; }
+  const Eigen::MatrixXd& explicit_hessian() const;          // H, (m N) x (m N), in v
+  const Eigen::MatrixXd& explicit_hessian_inverse() const;  // H^-1 (inputs with no effect get a unit diagonal)
+  // The unconstrained minimiser of J over v (no box) from physical x0, into v_unc (m N, column-major).
+  void unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc) const;
+  // The gradient of J at v = 0 from physical x0 (m N): H v + g0 is the gradient at any v.
+  void gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0) const;
+  // Wall time the explicit form took to prepare (0 if not prepared), s.
+  double explicit_prepare_s() const { return explicit_prepare_s_; }
+
   // The continuous adjoint of the paper's optimality system (eq. (OC_2)) recovered from the discrete one
   // at the grid points, in physical coordinates: lambda_k (n_state x (N+1)) for inputs v from x0.
   // Convention as in the paper: lambda' = -QBu - 2Wx + Q(J+R) lambda, lambda(T) = 0 for the pH cost in
@@ -137,6 +156,11 @@ class ModalOcp final {
   Eigen::ArrayXd input_scale_;    // mu h u_max_i^2
   std::vector<Eigen::MatrixXd> diag_blocks_;  // index L-1 for L = N - k remaining steps
   Eigen::MatrixXd W_physical_;
+  void prepare_explicit_form();
+  Eigen::MatrixXd explicit_hessian_, explicit_hessian_inverse_;
+  Eigen::MatrixXd unconstrained_gain_;  // K: (m N) x (2 n_modes), on modal z0
+  Eigen::MatrixXd gradient_gain_;       // G: (m N) x (2 n_modes), g0 = G z0
+  double explicit_prepare_s_ = 0.0;
 };
 
 }  // namespace hil::mpc

@@ -39,6 +39,93 @@ double projected_gradient_norm(const Vec& v, const Vec& g) {
 
 Vec project(const Vec& v) { return v.cwiseMax(kLower).cwiseMin(kUpper); }
 
+// Primal-dual active-set iterations on the explicit form (see ocp_solver.hpp). bound[i] in {-1, 0, +1}:
+// the bound variable i is fixed at, 0 = free. On return v is the last iterate (not projected) and the
+// return value the number of iterations.
+int active_set_iterations(const ModalOcp& ocp, const Eigen::VectorXd& x0, const Vec& v_unc, std::vector<signed char>& bound,
+                          int max_iterations, Vec& v) {
+  const Eigen::Index nv = v_unc.size();
+  const Eigen::MatrixXd& Hinv = ocp.explicit_hessian_inverse();
+  Vec g(nv), g0;
+  std::vector<Eigen::Index> A, F;
+  A.reserve(static_cast<size_t>(nv));
+  F.reserve(static_cast<size_t>(nv));
+  Eigen::MatrixXd S, HinvA;
+  Eigen::VectorXd rhs, lambda;
+  int it = 0;
+  while (it < max_iterations) {
+    ++it;
+    A.clear();
+    F.clear();
+    for (Eigen::Index i = 0; i < nv; ++i) (bound[static_cast<size_t>(i)] != 0 ? A : F).push_back(i);
+    const Eigen::Index na = static_cast<Eigen::Index>(A.size()), nf = static_cast<Eigen::Index>(F.size());
+    g.setZero();
+    if (na == 0) {
+      v = v_unc;
+    } else if (na <= nf) {
+      // Schur complement on H^-1: v = v_unc + H^-1_{:,A} lambda, v_A = bounds; the gradient on A is lambda.
+      S.resize(na, na);
+      HinvA.resize(nv, na);
+      rhs.resize(na);
+      for (Eigen::Index b = 0; b < na; ++b) {
+        HinvA.col(b) = Hinv.col(A[static_cast<size_t>(b)]);
+        rhs[b] = bound[static_cast<size_t>(A[static_cast<size_t>(b)])] - v_unc[A[static_cast<size_t>(b)]];
+      }
+      for (Eigen::Index b = 0; b < na; ++b)
+        for (Eigen::Index a = 0; a < na; ++a) S(a, b) = HinvA(A[static_cast<size_t>(a)], b);
+      Eigen::LLT<Eigen::MatrixXd> llt(S);
+      if (llt.info() != Eigen::Success) break;
+      lambda = llt.solve(rhs);
+      v = v_unc;
+      v.noalias() += HinvA * lambda;
+      for (Eigen::Index a = 0; a < na; ++a) {
+        v[A[static_cast<size_t>(a)]] = bound[static_cast<size_t>(A[static_cast<size_t>(a)])];
+        g[A[static_cast<size_t>(a)]] = lambda[a];
+      }
+    } else {
+      // Mostly active: minimise over the free variables with a Cholesky of H_FF.
+      const Eigen::MatrixXd& H = ocp.explicit_hessian();
+      if (g0.size() == 0) ocp.gradient_at_zero(x0, &g0);
+      Vec vb = Vec::Zero(nv);
+      for (Eigen::Index a : A) vb[a] = bound[static_cast<size_t>(a)];
+      const Vec gb = H * vb + g0;  // gradient at the bound values with the free variables at 0
+      S.resize(nf, nf);
+      rhs.resize(nf);
+      for (Eigen::Index b = 0; b < nf; ++b) {
+        for (Eigen::Index a = 0; a < nf; ++a) S(a, b) = H(F[static_cast<size_t>(a)], F[static_cast<size_t>(b)]);
+        rhs[b] = -gb[F[static_cast<size_t>(b)]];
+      }
+      Eigen::LLT<Eigen::MatrixXd> llt(S);
+      if (llt.info() != Eigen::Success) break;
+      lambda = llt.solve(rhs);  // the free values
+      v = vb;
+      for (Eigen::Index b = 0; b < nf; ++b) v[F[static_cast<size_t>(b)]] = lambda[b];
+      for (Eigen::Index a : A) {
+        double ga = gb[a];
+        for (Eigen::Index b = 0; b < nf; ++b) ga += H(a, F[static_cast<size_t>(b)]) * lambda[b];
+        g[a] = ga;
+      }
+    }
+    // Release bounds with a multiplier of the wrong sign, fix free variables outside the box.
+    bool changed = false;
+    for (Eigen::Index i = 0; i < nv; ++i) {
+      signed char& bi = bound[static_cast<size_t>(i)];
+      signed char nb = bi;
+      if (bi != 0) {
+        if (!(bi * g[i] < 0.0)) nb = 0;
+      } else if (v[i] > kUpper) {
+        nb = 1;
+      } else if (v[i] < kLower) {
+        nb = -1;
+      }
+      changed |= (nb != bi);
+      bi = nb;
+    }
+    if (!changed) break;
+  }
+  return it;
+}
+
 }  // namespace
 
 Eigen::MatrixXd shift_inputs(const Eigen::MatrixXd& v) {
@@ -62,6 +149,23 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   if (Vm.rows() != m || Vm.cols() != N)
     throw std::invalid_argument("OcpSolver: warm start must be " + std::to_string(m) + " x " + std::to_string(N));
   Vec v = project(CMap(Vm.data(), nv));
+  if (options_.use_explicit_form && ocp_.has_explicit_form() && options_.max_iterations > 0) {
+    if (x0.size() != 2 * ocp_.n_modes())
+      throw std::invalid_argument("OcpSolver: x0 has " + std::to_string(x0.size()) + " entries, expected " +
+                                  std::to_string(2 * ocp_.n_modes()));
+    Vec v_unc;
+    ocp_.unconstrained_minimiser(x0, &v_unc);
+    std::vector<signed char> bound(static_cast<size_t>(nv), 0);
+    const bool cold = v_start.size() == 0;
+    for (Eigen::Index i = 0; i < nv; ++i) {
+      const double vi = cold ? v_unc[i] : v[i];
+      bound[static_cast<size_t>(i)] = vi >= kUpper ? 1 : (vi <= kLower ? -1 : 0);
+    }
+    Vec v_as = v;
+    sol.active_set_iterations = active_set_iterations(
+        ocp_, x0, v_unc, bound, std::min(options_.max_active_set_iterations, options_.max_iterations), v_as);
+    if (v_as.allFinite()) v = project(v_as);
+  }
   Eigen::MatrixXd Gm(m, N), Sm(m, N), HSm(m, N);
   auto hess = [&](const Vec& s, Vec& hs) {
     Sm = Eigen::Map<const Eigen::MatrixXd>(s.data(), m, N);
@@ -84,7 +188,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   std::vector<std::vector<int>> block_index(static_cast<size_t>(N));
   double r_first = -1.0;
 
-  for (sol.iterations = 0; sol.iterations < options_.max_iterations; ++sol.iterations) {
+  for (sol.iterations = sol.active_set_iterations; sol.iterations < options_.max_iterations; ++sol.iterations) {
     const double kkt = projected_gradient_norm(v, g);
     sol.kkt_residual = kkt;
     if (kkt <= sol.kkt_tolerance) {

@@ -16,8 +16,21 @@
 //   * it is warm-startable: any v (clipped to the box) is a valid start; for receding horizon use
 //     shift_inputs() on the previous solution.
 //
+// Explicit form first (ModalOcp::has_explicit_form(), small problems such as the MPC's): before GPCG, a
+// primal-dual active-set method (Hintermueller, Ito and Kunisch, SIAM J. Optim. 13 (2002) 865-888) on the
+// prepared H^-1 and unconstrained gain K: from the active set of the start (the bounds v_start sits on; from
+// a cold start the bounds the unconstrained minimiser violates), fix the active variables at their bounds and
+// minimise exactly over the rest, v = v_unc + H^-1_{:,A} lambda with (H^-1)_AA lambda = v_A - v_unc,A
+// (or, when more than half are active, a Cholesky of H_FF), then release the active variables whose
+// multiplier has the wrong sign and add the free ones outside the box; stop when the set repeats. Each
+// iteration is exact, so a settled set is the solution up to rounding. Either way the result is checked by an
+// exact sweep against the same KKT test, and GPCG continues from it if the test fails (an active-set cycle,
+// or the iteration limit); active-set iterations count towards max_iterations.
+//
 // Cost of a call: a few hundred Hessian products on the paper's problem from a cold start, tens from a
-// warm start. OcpSolver holds no state between calls except its workspace; it is not thread-safe.
+// warm start (GPCG). With the explicit form: one (m N) x (2 n) product, one sweep, and per active-set
+// iteration one Cholesky of the smaller of (H^-1)_AA and H_FF. OcpSolver holds no state between calls; it
+// is not thread-safe.
 
 #include <string>
 
@@ -34,6 +47,8 @@ struct OcpSolverOptions {
   int max_cg_steps = 250;      // CG steps per outer iteration
   double cg_forcing_max = 0.1; // CG stops at |r| <= min(cg_forcing_max, |g_F| / |g_F,0|) |g_F|
   double cg_kkt_margin = 0.5;  // ... or at |r|_inf <= cg_kkt_margin * KKT tolerance
+  bool use_explicit_form = true;      // the active-set method first when the ModalOcp has the explicit form
+  int max_active_set_iterations = 25; // then GPCG from its (projected) result
 };
 
 struct OcpSolution {
@@ -42,7 +57,8 @@ struct OcpSolution {
   double objective = 0.0;      // J (see ocp.hpp), J
   double kkt_residual = 0.0;   // |projected gradient|_inf, J per unit scaled input
   double kkt_tolerance = 0.0;  // the threshold it was compared with
-  int iterations = 0;          // outer iterations
+  int iterations = 0;          // active-set iterations + GPCG outer iterations
+  int active_set_iterations = 0;
   int cg_steps = 0;
   int hessian_products = 0;    // forward+adjoint sweeps, including the gradient evaluations
   int active_bounds = 0;       // inputs at |u| = u_max at the solution
