@@ -112,6 +112,10 @@ int main(int argc, char** argv) {
   Eigen::VectorXd x = model.x0;
   auto mpc_sol = mpc_solver.solve(x);
   const double cold_ms = 1e3 * mpc_sol.solve_s;
+  std::cerr << "mpc cold step: " << cold_ms << " ms, active-set iterations " << mpc_sol.active_set_iterations
+            << ", GPCG iterations " << mpc_sol.iterations - mpc_sol.active_set_iterations << ", sweeps "
+            << mpc_sol.hessian_products << ", active bounds " << mpc_sol.active_bounds << ", explicit form prepared in "
+            << mpc_ocp.explicit_prepare_s() << " s\n";
   std::vector<double> warm_ms, warm_cpu_ms;
   std::vector<double> warm_iters;
   int not_converged = 0;
@@ -124,7 +128,8 @@ int main(int argc, char** argv) {
     warm_iters.push_back(mpc_sol.hessian_products);
     not_converged += !mpc_sol.converged;
     if (verbose)
-      std::cerr << "  step " << k << ": " << warm_ms.back() << " ms, it " << mpc_sol.iterations << ", cg " << mpc_sol.cg_steps
+      std::cerr << "  step " << k << ": " << warm_ms.back() << " ms, it " << mpc_sol.iterations << " (active set "
+                << mpc_sol.active_set_iterations << "), cg " << mpc_sol.cg_steps
                 << ", sweeps " << mpc_sol.hessian_products << ", active " << mpc_sol.active_bounds << ", kkt "
                 << mpc_sol.kkt_residual << "/" << mpc_sol.kkt_tolerance << "\n";
   }

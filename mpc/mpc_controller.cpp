@@ -13,30 +13,14 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   if (config.horizon_steps < 1) throw std::invalid_argument("mpc: horizon must be at least one step");
   healthy_.assign(static_cast<size_t>(n_inputs()), true);
   measured_force_N_ = Eigen::VectorXd::Zero(n_inputs());
-  ocp_for_mask();  // prepare the all-healthy problem now, not in the first period
-  plan_v_ = Eigen::MatrixXd::Zero(n_inputs(), config.horizon_steps);
-}
-
-const ModalOcp& MpcController::ocp_for_mask() {
-  auto it = ocps_.find(healthy_);
-  if (it != ocps_.end()) return *it->second;
-  hil::model::PhModel m = model_;
-  for (int i = 0; i < n_inputs(); ++i) {
-    if (!healthy_[static_cast<size_t>(i)]) {
-      m.Fu.col(i).setZero();
-      m.B.col(i).setZero();
-    }
-  }
   OcpSpec spec;
   spec.h_s = config_.control_period_s;
   spec.n_steps = config_.horizon_steps;
   spec.weight = config_.weight;
   spec.cost = config_.cost;
   spec.mu = config_.mu;
-  auto ocp = std::make_unique<ModalOcp>(m, spec);
-  const ModalOcp& ref = *ocp;
-  ocps_.emplace(healthy_, std::move(ocp));
-  return ref;
+  ocp_ = std::make_unique<ModalOcp>(model_, spec);  // prepared now, not in the first period
+  plan_v_ = Eigen::MatrixXd::Zero(n_inputs(), config.horizon_steps);
 }
 
 void MpcController::set_actuator_health(const std::vector<bool>& healthy, const Eigen::VectorXd& measured_force_N) {
@@ -50,7 +34,7 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
   if (x.size() != n_state())
     throw std::invalid_argument("mpc: state of length " + std::to_string(x.size()) + ", expected " +
                                 std::to_string(n_state()));
-  const ModalOcp& ocp = ocp_for_mask();
+  const ModalOcp& ocp = *ocp_;
   MpcStep out;
 
   // Iteration budget from the median measured cost of one outer iteration.
@@ -66,7 +50,9 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
     if (!healthy_[static_cast<size_t>(i)]) start.row(i).setZero();
   OcpSolver solver(ocp, opt);
   const auto t0 = std::chrono::steady_clock::now();
-  out.solution = solver.solve(x, start);
+  std::vector<bool> fixed(healthy_.size());
+  for (size_t i = 0; i < healthy_.size(); ++i) fixed[i] = !healthy_[i];
+  out.solution = solver.solve(x, start, fixed);
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (out.solution.iterations > 0) {
     iteration_s_.push_back(elapsed / out.solution.iterations);

@@ -12,14 +12,14 @@
 // is used and the step reports budget_exhausted; when the result is not finite, the shifted previous plan
 // is used (used_shifted_plan). Either way a command within the limits is produced: never nothing.
 //
-// Actuator health: set_actuator_health() takes the actuators out of the problem whose cylinder is faulty;
-// their column of F_u is removed from the prediction model (a second prepared OCP, cached per health mask)
-// and their command is the measured force, clamped to the limits. They come back when healthy again.
+// Actuator health: set_actuator_health() takes the actuators out of the problem whose cylinder is faulty:
+// their inputs are held at zero over the horizon (OcpSolver's fixed_inputs; the same problem as removing
+// their column of F_u, and it keeps the one prepared OCP, so a fault costs no preparation in the loop) and
+// their command is the measured force, clamped to the limits. They come back when healthy again.
 // Approximation, stated: the prediction treats a removed actuator's force as zero, not as the measured
 // constant; feedback corrects the difference every period.
 
 #include <deque>
-#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -71,14 +71,12 @@ class MpcController final {
   int n_state() const { return model_.n_state(); }
 
  private:
-  const ModalOcp& ocp_for_mask();
-
   hil::model::PhModel model_;
   MpcConfig config_;
   Eigen::VectorXd u_max_;
   std::vector<bool> healthy_;
   Eigen::VectorXd measured_force_N_;
-  std::map<std::vector<bool>, std::unique_ptr<ModalOcp>> ocps_;  // prepared per health mask
+  std::unique_ptr<ModalOcp> ocp_;    // prepared once (all actuators; faulty ones are fixed inputs)
   Eigen::MatrixXd plan_v_;           // previous plan (scaled), m x N
   std::deque<double> iteration_s_;   // recent wall time per outer iteration
 };

@@ -30,20 +30,14 @@ using CMap = Eigen::Map<const Vec>;
 
 bool binding(double v, double g) { return (v <= kLower && g > 0.0) || (v >= kUpper && g < 0.0); }
 
-double projected_gradient_norm(const Vec& v, const Vec& g) {
-  double r = 0.0;
-  for (Eigen::Index i = 0; i < v.size(); ++i)
-    if (!binding(v[i], g[i])) r = std::max(r, std::abs(g[i]));
-  return r;
-}
-
 Vec project(const Vec& v) { return v.cwiseMax(kLower).cwiseMin(kUpper); }
 
 // Primal-dual active-set iterations on the explicit form (see ocp_solver.hpp). bound[i] in {-1, 0, +1}:
 // the bound variable i is fixed at, 0 = free. On return v is the last iterate (not projected) and the
 // return value the number of iterations.
+// pinned[i]: variable i is held at 0 (a fixed input) and never released.
 int active_set_iterations(const ModalOcp& ocp, const Eigen::VectorXd& x0, const Vec& v_unc, std::vector<signed char>& bound,
-                          int max_iterations, Vec& v) {
+                          const std::vector<char>& pinned, int max_iterations, Vec& v) {
   const Eigen::Index nv = v_unc.size();
   const Eigen::MatrixXd& Hinv = ocp.explicit_hessian_inverse();
   Vec g(nv), g0;
@@ -57,7 +51,8 @@ int active_set_iterations(const ModalOcp& ocp, const Eigen::VectorXd& x0, const 
     ++it;
     A.clear();
     F.clear();
-    for (Eigen::Index i = 0; i < nv; ++i) (bound[static_cast<size_t>(i)] != 0 ? A : F).push_back(i);
+    for (Eigen::Index i = 0; i < nv; ++i)
+      (bound[static_cast<size_t>(i)] != 0 || pinned[static_cast<size_t>(i)] ? A : F).push_back(i);
     const Eigen::Index na = static_cast<Eigen::Index>(A.size()), nf = static_cast<Eigen::Index>(F.size());
     g.setZero();
     if (na == 0) {
@@ -109,6 +104,7 @@ int active_set_iterations(const ModalOcp& ocp, const Eigen::VectorXd& x0, const 
     // Release bounds with a multiplier of the wrong sign, fix free variables outside the box.
     bool changed = false;
     for (Eigen::Index i = 0; i < nv; ++i) {
+      if (pinned[static_cast<size_t>(i)]) continue;
       signed char& bi = bound[static_cast<size_t>(i)];
       signed char nb = bi;
       if (bi != 0) {
@@ -138,7 +134,8 @@ Eigen::MatrixXd shift_inputs(const Eigen::MatrixXd& v) {
 
 OcpSolver::OcpSolver(const ModalOcp& ocp, OcpSolverOptions options) : ocp_(ocp), options_(options) {}
 
-OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start) const {
+OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start,
+                             const std::vector<bool>& fixed_inputs) const {
   const auto t_start = std::chrono::steady_clock::now();
   const double cpu_start = thread_cpu_s();
   const int m = ocp_.n_inputs(), N = ocp_.n_steps();
@@ -148,7 +145,24 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   Eigen::MatrixXd Vm = (v_start.size() == 0) ? Eigen::MatrixXd::Zero(m, N) : v_start;
   if (Vm.rows() != m || Vm.cols() != N)
     throw std::invalid_argument("OcpSolver: warm start must be " + std::to_string(m) + " x " + std::to_string(N));
+  if (!fixed_inputs.empty() && fixed_inputs.size() != static_cast<size_t>(m))
+    throw std::invalid_argument("OcpSolver: fixed_inputs has " + std::to_string(fixed_inputs.size()) +
+                                " flags, expected none or " + std::to_string(m));
+  std::vector<char> pinned(static_cast<size_t>(nv), 0);
+  for (size_t i = 0; i < fixed_inputs.size(); ++i)
+    if (fixed_inputs[i])
+      for (int k = 0; k < N; ++k) pinned[static_cast<size_t>(k) * static_cast<size_t>(m) + i] = 1;
+  // A variable that may not move: a fixed input, or at a bound with the gradient pointing out of the box.
+  auto held = [&](Eigen::Index i, double vi, double gi) { return pinned[static_cast<size_t>(i)] || binding(vi, gi); };
+  auto kkt_norm = [&](const Vec& vv, const Vec& gg) {
+    double r = 0.0;
+    for (Eigen::Index i = 0; i < nv; ++i)
+      if (!held(i, vv[i], gg[i])) r = std::max(r, std::abs(gg[i]));
+    return r;
+  };
   Vec v = project(CMap(Vm.data(), nv));
+  for (Eigen::Index i = 0; i < nv; ++i)
+    if (pinned[static_cast<size_t>(i)]) v[i] = 0.0;
   if (options_.use_explicit_form && ocp_.has_explicit_form() && options_.max_iterations > 0) {
     if (x0.size() != 2 * ocp_.n_modes())
       throw std::invalid_argument("OcpSolver: x0 has " + std::to_string(x0.size()) + " entries, expected " +
@@ -159,11 +173,12 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
     const bool cold = v_start.size() == 0;
     for (Eigen::Index i = 0; i < nv; ++i) {
       const double vi = cold ? v_unc[i] : v[i];
-      bound[static_cast<size_t>(i)] = vi >= kUpper ? 1 : (vi <= kLower ? -1 : 0);
+      bound[static_cast<size_t>(i)] =
+          pinned[static_cast<size_t>(i)] ? 0 : (vi >= kUpper ? 1 : (vi <= kLower ? -1 : 0));
     }
     Vec v_as = v;
     sol.active_set_iterations = active_set_iterations(
-        ocp_, x0, v_unc, bound, std::min(options_.max_active_set_iterations, options_.max_iterations), v_as);
+        ocp_, x0, v_unc, bound, pinned, std::min(options_.max_active_set_iterations, options_.max_iterations), v_as);
     if (v_as.allFinite()) v = project(v_as);
   }
   Eigen::MatrixXd Gm(m, N), Sm(m, N), HSm(m, N);
@@ -187,9 +202,10 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   std::vector<Eigen::LLT<Eigen::MatrixXd>> blocks(static_cast<size_t>(N));
   std::vector<std::vector<int>> block_index(static_cast<size_t>(N));
   double r_first = -1.0;
+  bool moved = false;  // v changed after the first sweep
 
   for (sol.iterations = sol.active_set_iterations; sol.iterations < options_.max_iterations; ++sol.iterations) {
-    const double kkt = projected_gradient_norm(v, g);
+    const double kkt = kkt_norm(v, g);
     sol.kkt_residual = kkt;
     if (kkt <= sol.kkt_tolerance) {
       sol.converged = true;
@@ -199,7 +215,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
     // Gradient projection phase.
     double best_decrease = 0.0;
     for (int gp = 0; gp < options_.max_gp_steps; ++gp) {
-      for (Eigen::Index i = 0; i < nv; ++i) d[i] = binding(v[i], g[i]) ? 0.0 : -g[i];
+      for (Eigen::Index i = 0; i < nv; ++i) d[i] = held(i, v[i], g[i]) ? 0.0 : -g[i];
       const double dd = d.squaredNorm();
       if (dd == 0.0) break;
       hess(d, Hd);
@@ -234,6 +250,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
       v += s;
       v = project(v);
       g += Hs;
+      moved = true;
       const double decrease = q - q_new;
       q = q_new;
       best_decrease = std::max(best_decrease, decrease);
@@ -243,7 +260,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
     // CG phase on the non-binding variables.
     int n_free = 0;
     for (Eigen::Index i = 0; i < nv; ++i) {
-      free_mask[static_cast<size_t>(i)] = !binding(v[i], g[i]);
+      free_mask[static_cast<size_t>(i)] = !held(i, v[i], g[i]);
       n_free += free_mask[static_cast<size_t>(i)];
     }
     if (n_free == 0) continue;
@@ -330,18 +347,24 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
         v = project(v + s);
         g += Hs;
         q = q_new;
+        moved = true;
         break;
       }
       alpha *= kBacktrack;
     }
   }
 
-  // Final objective and gradient from a fresh sweep (removes the drift of the incremental updates).
+  // Final objective and gradient from a fresh sweep (removes the drift of the incremental updates); not
+  // needed when GPCG did not move (the first sweep was at this v).
   Vm = Eigen::Map<const Eigen::MatrixXd>(v.data(), m, N);
-  sol.objective = ocp_.objective(x0, Vm, &Gm);
-  ++sol.hessian_products;
-  g = Map(Gm.data(), nv);
-  sol.kkt_residual = projected_gradient_norm(v, g);
+  if (moved) {
+    sol.objective = ocp_.objective(x0, Vm, &Gm);
+    ++sol.hessian_products;
+    g = Map(Gm.data(), nv);
+  } else {
+    sol.objective = q;
+  }
+  sol.kkt_residual = kkt_norm(v, g);
   sol.converged = sol.kkt_residual <= sol.kkt_tolerance;
   sol.status = sol.converged ? "converged"
                              : "not converged: KKT residual " + std::to_string(sol.kkt_residual) + " J > " +

@@ -33,6 +33,7 @@
 // is not thread-safe.
 
 #include <string>
+#include <vector>
 
 #include <Eigen/Dense>
 
@@ -75,7 +76,11 @@ class OcpSolver final {
   OcpSolver& operator=(const OcpSolver&) = delete;
 
   // Solves from physical initial state x0, starting at v_start (m x N, clipped to the box; empty = zeros).
-  OcpSolution solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start = Eigen::MatrixXd()) const;
+  // fixed_inputs (empty, or one flag per input): inputs held at zero over the whole horizon, e.g. an actuator
+  // out of the problem. This is the same problem as the model without that column of F_u (the cost depends on
+  // the inputs only through the states, plus mu |u|^2), and it keeps the prepared explicit form usable.
+  OcpSolution solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start = Eigen::MatrixXd(),
+                    const std::vector<bool>& fixed_inputs = {}) const;
 
   const ModalOcp& ocp() const { return ocp_; }
   const OcpSolverOptions& options() const { return options_; }

@@ -126,5 +126,99 @@ TEST(OcpSolver, ReachesAKktPointAndBeatsFeasiblePerturbations) {
   }
 }
 
+TEST(ModalOcp, ExplicitFormIsTheHessianAndTheUnconstrainedMinimiser) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const auto& spec : specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    ASSERT_TRUE(ocp.has_explicit_form());
+    const int m = ocp.n_inputs(), N = spec.n_steps;
+    const Eigen::Index nv = ocp.n_variables();
+    Eigen::MatrixXd s = Eigen::MatrixXd::NullaryExpr(m, N, [&] { return U(rng); }), Hs;
+    ocp.hessian_times(s, &Hs);
+    const Eigen::VectorXd Hs_explicit = ocp.explicit_hessian() * Eigen::Map<const Eigen::VectorXd>(s.data(), nv);
+    EXPECT_LE((Hs_explicit - Eigen::Map<const Eigen::VectorXd>(Hs.data(), nv)).cwiseAbs().maxCoeff(),
+              1e-10 * Hs.cwiseAbs().maxCoeff());
+    const Eigen::MatrixXd I = ocp.explicit_hessian() * ocp.explicit_hessian_inverse();
+    EXPECT_LE((I - Eigen::MatrixXd::Identity(nv, nv)).cwiseAbs().maxCoeff(), 1e-6);
+    // The gradient vanishes at the unconstrained minimiser, and g0 is the gradient at zero.
+    Eigen::VectorXd v_unc, g0;
+    ocp.unconstrained_minimiser(f.model.x0, &v_unc);
+    ocp.gradient_at_zero(f.model.x0, &g0);
+    Eigen::MatrixXd g, gz;
+    ocp.objective(f.model.x0, Eigen::Map<const Eigen::MatrixXd>(v_unc.data(), m, N), &g);
+    ocp.objective(f.model.x0, Eigen::MatrixXd::Zero(m, N), &gz);
+    EXPECT_LE((Eigen::Map<const Eigen::VectorXd>(gz.data(), nv) - g0).cwiseAbs().maxCoeff(), 1e-10 * g0.cwiseAbs().maxCoeff());
+    EXPECT_LE(g.cwiseAbs().maxCoeff(), 1e-8 * g0.cwiseAbs().maxCoeff());
+  }
+  // Too many variables: no explicit form, and the accessors say so.
+  OcpSpec big = specs(f).front();
+  big.explicit_max_variables = 10;
+  ModalOcp ocp(f.model, big);
+  EXPECT_FALSE(ocp.has_explicit_form());
+  EXPECT_THROW(ocp.explicit_hessian(), std::logic_error);
+}
+
+// The active-set method on the explicit form and GPCG alone reach the same solution, cold and warm.
+TEST(OcpSolver, ActiveSetMethodAgreesWithGpcg) {
+  const auto f = test::make_shear_frame();
+  for (const auto& spec : specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    OcpSolverOptions gpcg_only;
+    gpcg_only.use_explicit_form = false;
+    OcpSolver as_solver(ocp), gpcg_solver(ocp, gpcg_only);
+    const auto a = as_solver.solve(f.model.x0);
+    const auto b = gpcg_solver.solve(f.model.x0);
+    ASSERT_TRUE(a.converged) << a.status;
+    ASSERT_TRUE(b.converged) << b.status;
+    EXPECT_GT(a.active_set_iterations, 0);
+    EXPECT_EQ(b.active_set_iterations, 0);
+    const double scale = std::max(std::abs(b.objective), hil::model::hamiltonian(f.model, f.model.x0));
+    EXPECT_LE(std::abs(a.objective - b.objective), 1e-8 * scale);
+    EXPECT_LE((a.v - b.v).cwiseAbs().maxCoeff(), 1e-3);
+    EXPECT_LE(a.hessian_products, b.hessian_products);
+    // Receding horizon: one step of the plant, then warm starts from the shifted plans.
+    const auto plant = hil::model::discretise_midpoint(f.model, spec.h_s);
+    const Eigen::VectorXd x1 = plant.step(f.model.x0, a.u_N.col(0));
+    const auto a1 = as_solver.solve(x1, shift_inputs(a.v));
+    const auto b1 = gpcg_solver.solve(x1, shift_inputs(b.v));
+    ASSERT_TRUE(a1.converged && b1.converged);
+    EXPECT_LE(std::abs(a1.objective - b1.objective), 1e-8 * scale);
+    EXPECT_LE((a1.v - b1.v).cwiseAbs().maxCoeff(), 1e-3);
+  }
+}
+
+// An input held at zero (fixed_inputs) is the same problem as the model without that column of F_u, on
+// both paths.
+TEST(OcpSolver, FixedInputIsTheModelWithoutThatActuator) {
+  const auto f = test::make_shear_frame();
+  const int fixed = 3;
+  auto reduced = f.model;
+  reduced.Fu.col(fixed).setZero();
+  reduced.B.col(fixed).setZero();
+  for (const auto& spec : specs(f)) {
+    ModalOcp full(f.model, spec), without(reduced, spec);
+    std::vector<bool> mask(static_cast<size_t>(full.n_inputs()), false);
+    mask[fixed] = true;
+    for (bool use_explicit : {true, false}) {
+      OcpSolverOptions o;
+      o.use_explicit_form = use_explicit;
+      OcpSolver s_full(full, o), s_without(without, o);
+      const auto a = s_full.solve(f.model.x0, Eigen::MatrixXd::Ones(full.n_inputs(), spec.n_steps), mask);
+      const auto b = s_without.solve(f.model.x0);
+      ASSERT_TRUE(a.converged) << a.status;
+      ASSERT_TRUE(b.converged) << b.status;
+      EXPECT_EQ(a.v.row(fixed).cwiseAbs().maxCoeff(), 0.0);
+      const double scale = std::max(std::abs(b.objective), hil::model::hamiltonian(f.model, f.model.x0));
+      EXPECT_LE(std::abs(a.objective - b.objective), 1e-8 * scale) << (use_explicit ? "explicit" : "GPCG");
+      Eigen::MatrixXd va = a.v, vb = b.v;
+      va.row(fixed).setZero();
+      vb.row(fixed).setZero();
+      EXPECT_LE((va - vb).cwiseAbs().maxCoeff(), 1e-3) << (use_explicit ? "explicit" : "GPCG");
+    }
+  }
+}
+
 }  // namespace
 }  // namespace hil::mpc
