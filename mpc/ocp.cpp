@@ -1,5 +1,6 @@
 #include "mpc/ocp.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -19,6 +20,8 @@ Eigen::MatrixXd psd_factor(const Eigen::MatrixXd& S) {
 
 // Below this reciprocal condition number of H the explicit inverse is not trusted (and not prepared).
 constexpr double kExplicitMinRcond = 1e-13;
+// Block size of the triangular inverse in the explicit form.
+constexpr Eigen::Index kInverseBlock = 128;
 
 }  // namespace
 
@@ -174,8 +177,24 @@ void ModalOcp::prepare_explicit_form() {
     G.col(j) = Eigen::Map<const Eigen::VectorXd>(grad.data(), nv);
     (j < n ? a0[j] : b0[j - n]) = 0.0;
   }
-  explicit_hessian_inverse_ = llt.solve(Eigen::MatrixXd::Identity(nv, nv));
-  explicit_hessian_inverse_ = 0.5 * (explicit_hessian_inverse_ + explicit_hessian_inverse_.transpose()).eval();
+  // H^-1 = L^-T L^-1, both factors formed blockwise so that the triangular zeros cost nothing (about a
+  // third of llt.solve(I)'s work).
+  const Eigen::MatrixXd L = llt.matrixL();
+  Eigen::MatrixXd Linv = Eigen::MatrixXd::Zero(nv, nv);
+  for (Eigen::Index j0 = 0; j0 < nv; j0 += kInverseBlock) {
+    const Eigen::Index jb = std::min<Eigen::Index>(kInverseBlock, nv - j0), rows = nv - j0;
+    Eigen::MatrixXd X = Eigen::MatrixXd::Zero(rows, jb);
+    X.topRows(jb).setIdentity();
+    L.bottomRightCorner(rows, rows).triangularView<Eigen::Lower>().solveInPlace(X);
+    Linv.block(j0, j0, rows, jb) = X;
+  }
+  Eigen::MatrixXd& Hinv = explicit_hessian_inverse_;
+  Hinv = Eigen::MatrixXd::Zero(nv, nv);
+  for (Eigen::Index k0 = 0; k0 < nv; k0 += kInverseBlock) {
+    const Eigen::Index kb = std::min<Eigen::Index>(kInverseBlock, nv - k0), ke = k0 + kb;
+    Hinv.topLeftCorner(ke, ke).selfadjointView<Eigen::Lower>().rankUpdate(Linv.block(k0, 0, kb, ke).transpose());
+  }
+  Hinv.triangularView<Eigen::StrictlyUpper>() = Hinv.transpose();
   unconstrained_gain_.noalias() = -explicit_hessian_inverse_ * G;
   gradient_gain_ = std::move(G);
   explicit_hessian_ = std::move(H);
