@@ -134,6 +134,22 @@ int main(int argc, char** argv) {
                 << mpc_sol.kkt_residual << "/" << mpc_sol.kkt_tolerance << "\n";
   }
   const double H_end = hil::model::hamiltonian(model, x);
+  // The same closed loop with GPCG only (no explicit form: the solver before it), for the ratio.
+  std::vector<double> gpcg_ms;
+  {
+    hil::mpc::OcpSolverOptions o = opts;
+    o.use_explicit_form = false;
+    hil::mpc::OcpSolver gpcg(mpc_ocp, o);
+    Eigen::VectorXd xg = model.x0;
+    auto sg = gpcg.solve(xg);
+    for (int k = 0; k < mpc_steps; ++k) {
+      xg = plant.step(xg, sg.u_N.col(0));
+      sg = gpcg.solve(xg, hil::mpc::shift_inputs(sg.v));
+      gpcg_ms.push_back(1e3 * sg.solve_s);
+    }
+    std::cerr << "mpc, GPCG only: warm median " << median(gpcg_ms) << " ms (p90 " << quantile(gpcg_ms, 0.9) << "); H -> "
+              << hil::model::hamiltonian(model, xg) << " J\n";
+  }
   std::cerr << "mpc: cold " << cold_ms << " ms, warm median " << median(warm_ms) << " ms (p90 " << quantile(warm_ms, 0.9)
             << ", max " << *std::max_element(warm_ms.begin(), warm_ms.end()) << "), median sweeps " << median(warm_iters)
             << ", not converged " << not_converged << "; H " << H0 << " -> " << H_end << " J after " << mpc_steps * 0.01
@@ -145,10 +161,12 @@ int main(int argc, char** argv) {
       "\"warm_step_max_ms\":%.4f,\"cold_step_ms\":%.4f,\"prepare_s\":%.4f,\"sweep_ms\":%.4f,\"fast_iterations\":%d,"
       "\"fast_sweeps\":%d,\"fast_active_bounds\":%d,\"ipopt_iterations\":%d,\"objective_rel_diff\":%.3e,"
       "\"input_max_diff_rel_umax\":%.3e,\"mpc_not_converged\":%d,\"weight\":\"%s\",\"fast_cpu_s\":%.6f,"
-      "\"warm_step_cpu_median_ms\":%.4f,\"ipopt_skipped\":%s}\n",
+      "\"warm_step_cpu_median_ms\":%.4f,\"ipopt_skipped\":%s,\"warm_step_gpcg_median_ms\":%.4f,"
+      "\"mpc_explicit_prepare_s\":%.4f}\n",
       fast_s, ipopt_s, ipopt.empty() ? 0.0 : ipopt_s / fast_s, median(warm_ms), quantile(warm_ms, 0.9),
       *std::max_element(warm_ms.begin(), warm_ms.end()), cold_ms, prepare_s, hv_ms, sol.iterations,
       sol.hessian_products, sol.active_bounds, ipopt_iterations, obj_rel, u_dev, not_converged, weight.c_str(),
-      median(fast_cpu), median(warm_cpu_ms), ipopt.empty() ? "true" : "false");
+      median(fast_cpu), median(warm_cpu_ms), ipopt.empty() ? "true" : "false", median(gpcg_ms),
+      mpc_ocp.explicit_prepare_s());
   return 0;
 }
