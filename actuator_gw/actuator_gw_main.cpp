@@ -6,6 +6,8 @@
 //   gateway logic of actuator_gw/gateway.hpp (NMT start-up, RPDO1 + SYNC every control period or, with
 //   --lockstep, one SYNC per command sample; TPDO1 -> ActuatorState; heartbeat consumer; command
 //   watchdog; link supervision; bus load per interface as HealthEvent code 800 once per second).
+//   With --lockstep the actuators/state writer is created only once mpc/command has a writer (plant_sim's
+//   lockstep start-up waits for that writer, so the plant's clock starts when a controller is there).
 // --cylinders ideal: no CAN at all; every valid command is echoed as the state the cylinders reach
 //   (clamped to force_max_N), stale commands hold the last force. The same topics, so swapping simulated,
 //   ideal and real cylinders is configuration only.
@@ -47,6 +49,7 @@ int64_t monotonic_ns() {
 
 constexpr int64_t kMaxWaitNs = 1'000'000;     // wake at least every 1 ms to take commands
 constexpr int64_t kLinkCheckNs = 50'000'000;  // poll IFF_UP every 50 ms
+constexpr std::chrono::milliseconds kWriterPoll{100};  // lockstep start-up: re-check for a command writer
 
 // Publishes health events from its own thread: a reliable KEEP_ALL writer may block in write(), and the
 // CAN loop must never wait for DDS. At most kMaxQueued events wait; beyond that they are counted and dropped.
@@ -198,8 +201,17 @@ int main(int argc, char** argv) {
 
     hil::dds::Participant participant("actuator_gw");
     hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
-    hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
     hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
+    // Lockstep: plant_sim (--actuators can) starts its clock as soon as actuators/state has a writer, so the
+    // gateway offers that topic only once a controller publishes mpc/command; otherwise tick 0 would wait
+    // for a controller that is still preparing its problem (the mpc creates its writer when ready).
+    if (lockstep) {
+      spdlog::info("lockstep: waiting for an mpc/command writer before offering actuators/state");
+      while (!g_stop && !commands.wait_for_writers(1, kWriterPoll)) {
+      }
+      if (g_stop) return 0;
+    }
+    hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
     HealthPublisher health_publisher(health_writer);
     Publisher out{state_writer, health_publisher};
 
