@@ -2,3 +2,9 @@
 hil_add_test(closed_loop_comparison_test SOURCES closed_loop_comparison_test.cpp
   DEPS hil_mpc_ocp hil_model hil_record LABELS integration TIMEOUT 900)
 add_dependencies(closed_loop_comparison_test hil-recorder mpc plant_sim estimator)
+
+# The closed loop over CAN (labels vcan, hil): ideal-truth natively, can-truth through deploy/vcan-run
+# (actuator_gw + cylinder_sim on vcan0); the CAN run withdraws within 10 % of the ideal one.
+hil_add_test(can_closed_loop_test SOURCES can_closed_loop_test.cpp
+  DEPS hil_record LABELS vcan hil integration TIMEOUT 1200)
+add_dependencies(can_closed_loop_test hil-recorder mpc plant_sim estimator actuator_gw cylinder_sim)
