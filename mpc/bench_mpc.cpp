@@ -7,10 +7,13 @@
 // the explicit form). Prints a table, then one JSON line: median_ms, p99_ms, horizon_steps, n_inputs,
 // n_state of the configured solver, and baseline_median_ms, baseline_p99_ms, speedup_median, the energy
 // withdrawn and left at the end by each (the closed loop must not get worse), and the preparation time.
+// --observed-modes / --state-noise-rel feed the controller a degraded state (projected on the lowest modes,
+// plus seeded Gaussian errors, the same for both solvers) to compare them away from the exact state.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -47,6 +50,14 @@ int main(int argc, char** argv) {
   app.add_option("--cost", cost)->check(CLI::IsMember({"ph", "lq"}));
   app.add_option("--solve-budget-ms", budget_ms);
   app.add_flag("--skip-baseline", skip_baseline, "do not run the GPCG-only baseline");
+  int observed_modes = 0;
+  app.add_option("--observed-modes", observed_modes,
+                 "feed the controller the state projected on this many lowest modes (0: the full state), like "
+                 "an estimator on a reduced model");
+  double noise_rel = 0.0;
+  app.add_option("--state-noise-rel", noise_rel,
+                 "Gaussian estimation error on the observed modes: displacement coordinate sigma = this x the largest "
+                 "initial modal displacement, velocity coordinate sigma = omega_i x that (seeded)");
   double kkt_tol = hil::mpc::MpcConfig{}.solver.kkt_tol_rel;
   app.add_option("--kkt-tol", kkt_tol, "relative KKT tolerance of the solver");
   CLI11_PARSE(app, argc, argv);
@@ -62,8 +73,31 @@ int main(int argc, char** argv) {
   const double h = cfg.control_period_s;
   const auto plant = hil::model::discretise_midpoint(model, h);
   const int steps = static_cast<int>(std::lround(duration_s * rate_hz));
+  hil::mpc::OcpSpec modal_spec;
+  modal_spec.n_steps = 1;
+  modal_spec.explicit_max_variables = 0;
+  const hil::mpc::ModalOcp modal(model, modal_spec);  // for the modal projection only
+  const Eigen::VectorXd z0 = modal.to_modal(model.x0);
+  const double z0_scale = z0.tail(modal.n_modes()).cwiseAbs().maxCoeff();
+  Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> ges(model.K, model.M, Eigen::EigenvaluesOnly);
+  const Eigen::VectorXd omega2 = ges.eigenvalues().cwiseMax(0.0);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  auto observe = [&](const Eigen::VectorXd& x) -> Eigen::VectorXd {
+    if (observed_modes <= 0 && noise_rel <= 0.0) return x;
+    Eigen::VectorXd z = modal.to_modal(x);
+    const int n = modal.n_modes();
+    const int observed = observed_modes > 0 ? std::min(observed_modes, n) : n;
+    for (int i = observed; i < n; ++i) z[i] = z[n + i] = 0.0;
+    for (int i = 0; i < observed && noise_rel > 0.0; ++i) {
+      z[n + i] += noise_rel * z0_scale * gauss(rng);
+      z[i] += noise_rel * z0_scale * std::sqrt(omega2[i]) * gauss(rng);
+    }
+    return modal.from_modal(z);
+  };
 
   auto run = [&](bool explicit_form, Run& r) {
+    rng.seed(7);  // the same estimation errors for both solvers
     hil::mpc::MpcConfig c = cfg;
     c.solver.use_explicit_form = explicit_form;
     const auto tc = std::chrono::steady_clock::now();
@@ -73,7 +107,7 @@ int main(int argc, char** argv) {
     r.withdrawn_J = 0.0;
     for (int k = 0; k < steps; ++k) {
       const auto t0 = std::chrono::steady_clock::now();
-      const auto step = mpc.step(x);
+      const auto step = mpc.step(observe(x));
       r.ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       r.iterations.push_back(step.solution.iterations);
       r.sweeps.push_back(step.solution.hessian_products);
