@@ -167,9 +167,14 @@ bool Gateway::evaluate_command(int64_t now_ns) {
                                                 " went stale (past valid_until_ns " +
                                                 std::to_string(command_.valid_until_ns) + ")"
                                           : "no mpc/command received yet";
-    if (started_ && (have_command_ || now_ns - start_ns_ > to_ns(options_.control_period_s)))
+    // Before the first command: one control period of grace, in lockstep the lockstep timeout (the plant's
+    // clock has not started before the first command, so nothing is late yet).
+    const int64_t grace_ns =
+        to_ns(options_.sync_on_command ? options_.lockstep_timeout_s : options_.control_period_s);
+    if (started_ && (have_command_ || now_ns - start_ns_ > grace_ns)) {
       report(HealthSeverity::kError, health::kCommandStale, "stale", why + "; every cylinder to HOLD", now_ns);
-    stale_reported_ = true;
+      stale_reported_ = true;
+    }
   }
   if (valid && !command_valid_) {
     report(HealthSeverity::kInfo, health::kCommandResumed, "resumed",
