@@ -201,7 +201,6 @@ int main(int argc, char** argv) {
 
     hil::dds::Participant participant("actuator_gw");
     hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
-    hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
     // Lockstep: plant_sim (--actuators can) starts its clock as soon as actuators/state has a writer, so the
     // gateway offers that topic only once a controller publishes mpc/command; otherwise tick 0 would wait
     // for a controller that is still preparing its problem (the mpc creates its writer when ready).
@@ -212,6 +211,7 @@ int main(int argc, char** argv) {
       if (g_stop) return 0;
     }
     hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
+    hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
     HealthPublisher health_publisher(health_writer);
     Publisher out{state_writer, health_publisher};
 
