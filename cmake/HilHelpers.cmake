@@ -20,8 +20,11 @@ function(hil_add_executable name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS})
 endfunction()
 
+# hil_add_test(NAME SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [UNIT])
+#   UNIT marks a test of pure logic (no processes, no DDS, no CAN): it gets the label `unit` and joins the
+#   target hil_unit_tests, which the sanitizer stage of `deploy/hil test` builds and runs under ASan+UBSan.
 function(hil_add_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "UNIT" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
@@ -29,6 +32,10 @@ function(hil_add_test name)
   add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(${name} PROPERTIES TIMEOUT ${ARG_TIMEOUT}
     ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+  if(ARG_UNIT)
+    list(APPEND ARG_LABELS unit)
+    set_property(GLOBAL APPEND PROPERTY HIL_UNIT_TESTS ${name})
+  endif()
   if(ARG_LABELS)
     set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}")
   endif()
@@ -39,7 +46,7 @@ function(hil_add_bench name)
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS})
 endfunction()
 
-# hil_add_fuzz(NAME ENTRY file.cpp LIBS ... CLANG_SOURCES ... CORPUS dir [SECONDS s])
+# hil_add_fuzz(NAME ENTRY file.cpp LIBS ... CLANG_SOURCES ... [CLANG_FLAGS ...] [CLANG_LIBS -l...] CORPUS dir [SECONDS s])
 #   NAME_replay_test: the corpus replayed through the entry point with the normal compiler (always, in ctest);
 #   NAME_fuzzer + ctest NAME_fuzz_test (label fuzz): libFuzzer with ASan+UBSan for SECONDS, when clang++ is
 #   installed (Debian clang + libclang-rt-14-dev). CLANG_SOURCES are the library sources the clang build
@@ -49,22 +56,24 @@ set(HIL_FUZZ_SECONDS 20 CACHE STRING "Seconds each libFuzzer ctest runs")
 set(HIL_FUZZ_SEED 1 CACHE STRING "libFuzzer seed of the ctest fuzz runs (fixed, so that a CI run is repeatable)")
 find_program(HIL_CLANGXX NAMES clang++ clang++-14)
 function(hil_add_fuzz name)
-  cmake_parse_arguments(ARG "" "ENTRY;CORPUS;SECONDS" "LIBS;CLANG_SOURCES;CLANG_FLAGS" ${ARGN})
+  cmake_parse_arguments(ARG "" "ENTRY;CORPUS;SECONDS" "LIBS;CLANG_SOURCES;CLANG_FLAGS;CLANG_LIBS" ${ARGN})
   if(NOT ARG_SECONDS)
     set(ARG_SECONDS ${HIL_FUZZ_SECONDS})
   endif()
   hil_add_executable(${name}_replay_test SOURCES ${ARG_ENTRY} ${CMAKE_SOURCE_DIR}/tests/support/fuzz_replay_main.cpp
     DEPS ${ARG_LIBS})
   add_test(NAME ${name}_replay_test COMMAND ${name}_replay_test ${ARG_CORPUS})
-  set_tests_properties(${name}_replay_test PROPERTIES TIMEOUT 120 LABELS fuzz-replay)
+  set_tests_properties(${name}_replay_test PROPERTIES TIMEOUT 120 LABELS "fuzz-replay;unit")
+  set_property(GLOBAL APPEND PROPERTY HIL_UNIT_TESTS ${name}_replay_test)
   if(HIL_CLANGXX)
     set(_fuzzer ${CMAKE_BINARY_DIR}/bin/${name}_fuzzer)
     add_custom_command(OUTPUT ${_fuzzer}
       COMMAND ${HIL_CLANGXX} -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
-              -I${CMAKE_SOURCE_DIR} ${ARG_CLANG_FLAGS} ${ARG_ENTRY} ${ARG_CLANG_SOURCES} -o ${_fuzzer}
+              -I${CMAKE_SOURCE_DIR} ${ARG_CLANG_FLAGS} ${ARG_ENTRY} ${ARG_CLANG_SOURCES} ${ARG_CLANG_LIBS} -o ${_fuzzer}
       DEPENDS ${ARG_ENTRY} ${ARG_CLANG_SOURCES}
       COMMENT "libFuzzer target ${name}_fuzzer (clang++)")
     add_custom_target(${name}_fuzzer ALL DEPENDS ${_fuzzer})
+    add_dependencies(${name}_fuzzer ${ARG_LIBS})  # generated sources (fastddsgen) exist before clang reads them
     add_test(NAME ${name}_fuzz_test
       COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -seed=$5 -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
               sh ${CMAKE_BINARY_DIR}/fuzz/${name} ${_fuzzer} ${ARG_SECONDS} ${ARG_CORPUS} ${HIL_FUZZ_SEED})

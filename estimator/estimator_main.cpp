@@ -15,7 +15,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <deque>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -25,6 +27,8 @@
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "idl/dds.hpp"
+#include "idl/sample_checks.hpp"
+#include "model/model_identity.hpp"
 #include "model/building.hpp"
 
 namespace {
@@ -32,6 +36,18 @@ volatile std::sig_atomic_t g_stop = 0;
 void on_signal(int) { g_stop = 1; }
 
 constexpr auto kPollTimeout = std::chrono::milliseconds(100);
+constexpr uint64_t kReportEvery = 100;        // rejected samples: one health event per this many
+constexpr double kForceLimitTolerance = 0.0;  // relative; plant_sim's default --limit-tolerance
+constexpr int kExitModelMismatch = 3;
+
+// HealthEvent codes published by the estimator on system/health (source "estimator").
+enum HealthCode : uint32_t {
+  kHealthStarted = 6000,        // info: method, model, window, input source
+  kHealthFrameRejected = 6001,  // error: a plant/sensors frame failed its check (idl/sample_checks.hpp)
+  kHealthInputRejected = 6002,  // error: an actuators/state or mpc/command sample failed its check
+  kHealthModelMismatch = 6003,  // fatal: model/info differs from the estimator's model; it exits with 3
+  kHealthFinished = 6004,       // info: summary JSON (estimates, rejected frames and inputs)
+};
 constexpr size_t kForceHistory = 64;
 
 struct ForceSample {
@@ -47,6 +63,8 @@ class ForceHistory {
     while (samples_.size() > kForceHistory) samples_.pop_front();
   }
   bool empty() const { return samples_.empty(); }
+  // Stamp of the newest sample (0 when there is none).
+  uint64_t latest_stamp_ns() const { return samples_.empty() ? 0 : samples_.back().stamp_ns; }
   Eigen::VectorXd input_before(uint64_t stamp_ns, int n_inputs) const {
     for (auto it = samples_.rbegin(); it != samples_.rend(); ++it)
       if (it->stamp_ns < stamp_ns) return it->force_N;
@@ -68,6 +86,7 @@ int main(int argc, char** argv) {
   double control_rate_hz = 100.0;
   double sensor_rate_hz = 1000.0;
   double max_duration_s = 0.0;
+  double input_wait_ms = 0.0;
   bool list_topics = false;
   hil::estimator::EstimationModelOptions eo;
   hil::estimator::MheOptions mo;
@@ -83,6 +102,9 @@ int main(int argc, char** argv) {
   app.add_option("--linear-solver", linear_solver, "sparse_normal_cholesky | dense_normal_cholesky | dense_qr");
   app.add_option("--input-source", input_source, "auto | actuators | command")
       ->check(CLI::IsMember({"auto", "actuators", "command"}));
+  app.add_option("--input-wait-ms", input_wait_ms,
+                 "lockstep: wait up to this long for the force input of a frame's control period before using the "
+                 "latest one (0: never wait; real time)");
   app.add_option("--max-duration-s", max_duration_s, "stop after this much simulation time (0: run until signalled)");
   app.add_flag("--list-topics", list_topics, "print the topics read and written, then exit");
   CLI11_PARSE(app, argc, argv);
@@ -91,7 +113,9 @@ int main(int argc, char** argv) {
     std::printf("subscribes %s\n", std::string(hil::dds::topics::kSensors).c_str());
     std::printf("subscribes %s\n", std::string(hil::dds::topics::kActuatorState).c_str());
     std::printf("subscribes %s\n", std::string(hil::dds::topics::kCommand).c_str());
+    std::printf("subscribes %s\n", std::string(hil::dds::topics::kModelInfo).c_str());
     std::printf("publishes %s\n", std::string(hil::dds::topics::kEstimate).c_str());
+    std::printf("publishes %s\n", std::string(hil::dds::topics::kHealth).c_str());
     return 0;
   }
   try {
@@ -117,32 +141,88 @@ int main(int argc, char** argv) {
     hil::dds::Reader<hil::msg::ActuatorState> actuators(participant, hil::dds::topics::kActuatorState);
     hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
     hil::dds::Writer<hil::msg::StateEstimate> out(participant, hil::dds::topics::kEstimate);
+    hil::dds::Reader<hil::msg::ModelInfo> model_info(participant, hil::dds::topics::kModelInfo);
+    hil::dds::HealthReporter health(participant, "estimator");
+    const std::string own_matrix_hash = hil::model::matrix_hash(model);
+    bool info_checked = false;
+    {
+      std::ostringstream s;
+      s << method << " on '" << model.name << "': reduced state " << em.n() << " of " << em.n_full << ", "
+        << em.n_sensors() << " sensors, " << em.n_inputs() << " actuators, window " << mo.window << ", inputs from "
+        << input_source;
+      health.report(0, hil::msg::SEVERITY_INFO, kHealthStarted, s.str());
+    }
 
     ForceHistory measured, commanded;
     hil::msg::SensorFrame frame;
     hil::msg::ActuatorState state;
     hil::msg::ActuatorCommand command;
     bool have_seq = false;
-    uint64_t next_seq = 0, published = 0, rejected = 0;
-    const auto drain_inputs = [&] {
-      while (actuators.take(state))
-        if (static_cast<int>(state.force_N().size()) == em.n_inputs()) measured.add(state.stamp_ns(), state.force_N());
-      while (commands.take(command))
-        if (static_cast<int>(command.force_N().size()) == em.n_inputs())
-          commanded.add(command.stamp_ns(), command.force_N());
+    uint64_t next_seq = 0, published = 0, rejected = 0, rejected_inputs = 0;
+    const std::vector<double> force_max(model.u_max.data(), model.u_max.data() + model.u_max.size());
+    // A rejected sample is reported the first time and then every kReportEvery-th time (counts in the summary).
+    const auto reject = [&](uint64_t& count, uint64_t stamp_ns, uint32_t code, const std::string& what) {
+      if (count++ % kReportEvery == 0)
+        health.report(stamp_ns, hil::msg::SEVERITY_ERROR, code, what + " (" + std::to_string(count) + " so far)");
     };
+    const auto accept_state = [&] {
+      if (auto why = hil::dds::check_actuator_state(state, static_cast<size_t>(em.n_inputs())))
+        reject(rejected_inputs, state.stamp_ns(), kHealthInputRejected, "actuators/state rejected: " + *why);
+      else
+        measured.add(state.stamp_ns(), state.force_N());
+    };
+    const auto accept_command = [&] {
+      // The limit is checked with the plant's tolerance: a command the plant would refuse is not an input.
+      if (auto why = hil::dds::check_actuator_command(command, force_max, kForceLimitTolerance))
+        reject(rejected_inputs, command.stamp_ns(), kHealthInputRejected, "mpc/command rejected: " + *why);
+      else
+        commanded.add(command.stamp_ns(), command.force_N());
+    };
+    const auto drain_inputs = [&] {
+      while (actuators.take(state)) accept_state();
+      while (commands.take(command)) accept_command();
+    };
+    const auto control_period_ns = static_cast<uint64_t>(std::llround(1e9 / control_rate_hz));
+    const auto input_wait = std::chrono::microseconds(static_cast<int64_t>(input_wait_ms * 1e3));
+    uint64_t input_waits_timed_out = 0;
     while (!g_stop) {
+      if (hil::msg::ModelInfo info; !info_checked && model_info.take(info)) {
+        info_checked = true;
+        if (auto why = hil::dds::check_model_info_matches(info, own_matrix_hash, static_cast<size_t>(model.n_state()),
+                                                          static_cast<size_t>(em.n_inputs()), em.n_sensors())) {
+          health.report(0, hil::msg::SEVERITY_FATAL, kHealthModelMismatch, *why + "; estimator stops");
+          health.flush(std::chrono::seconds(2));
+          return kExitModelMismatch;
+        }
+        spdlog::info("estimator: model/info matches this model (matrix hash {})", own_matrix_hash);
+      }
       drain_inputs();
       if (!sensors.take(frame, kPollTimeout)) continue;
       drain_inputs();
-      if (static_cast<int>(frame.values().size()) != em.n_sensors()) {
-        if (rejected++ == 0)
-          spdlog::error("estimator: frame {} has {} values, the model {} sensors; frames rejected", frame.seq(),
-                        frame.values().size(), em.n_sensors());
+      if (auto why = hil::dds::check_sensor_frame(frame, static_cast<size_t>(em.n_sensors()))) {
+        reject(rejected, frame.stamp_ns(), kHealthFrameRejected, "plant/sensors frame " + std::to_string(frame.seq()) +
+                                                                  " rejected: " + *why);
         continue;
       }
       const bool use_measured = input_source == "actuators" || (input_source == "auto" && !measured.empty());
       const ForceHistory& forces = use_measured ? measured : commanded;
+      // Lockstep: the input of the frame's period is the sample stamped at the last control tick before the
+      // frame. plant_sim publishes the frame only after that sample reached it, so it is on its way here too;
+      // waiting for it makes the estimate independent of the arrival order of the two topics.
+      if (input_wait.count() > 0 && frame.stamp_ns() > 0) {
+        const uint64_t tick_ns = (frame.stamp_ns() - 1) / control_period_ns * control_period_ns;
+        const auto deadline = std::chrono::steady_clock::now() + input_wait;
+        while ((forces.empty() || forces.latest_stamp_ns() < tick_ns) && !g_stop) {
+          const auto left = deadline - std::chrono::steady_clock::now();
+          if (left <= decltype(left)::zero()) {
+            ++input_waits_timed_out;
+            break;
+          }
+          const auto slice = std::min<std::chrono::nanoseconds>(left, std::chrono::milliseconds(5));
+          if (use_measured ? actuators.take(state, slice) : commands.take(command, slice))
+            use_measured ? accept_state() : accept_command();
+        }
+      }
       hil::estimator::Frame f;
       f.u_N = forces.input_before(frame.stamp_ns(), em.n_inputs());
       // Lost frames: all-invalid frames keep the time grid.
@@ -179,7 +259,11 @@ int main(int argc, char** argv) {
       }
       if (max_duration_s > 0.0 && hil::dds::stamp_to_s(frame.stamp_ns()) >= max_duration_s) break;
     }
-    spdlog::info("estimator: stopped after {} estimates ({} frames rejected)", published, rejected);
+    health.report(0, hil::msg::SEVERITY_INFO, kHealthFinished,
+                  "{\"estimates\":" + std::to_string(published) + ",\"frames_rejected\":" + std::to_string(rejected) +
+                      ",\"inputs_rejected\":" + std::to_string(rejected_inputs) +
+                      ",\"input_waits_timed_out\":" + std::to_string(input_waits_timed_out) + "}");
+    health.flush(std::chrono::seconds(2));
   } catch (const std::exception& e) {
     spdlog::error("estimator: {}", e.what());
     return 1;

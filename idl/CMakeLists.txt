@@ -20,3 +20,6 @@ target_link_libraries(hil_idl_types PUBLIC fastcdr fastrtps)
 hil_add_library(hil_dds
   SOURCES dds.cpp
   DEPS hil_idl_types fastrtps fastcdr spdlog::spdlog Threads::Threads)
+
+# Validation of received samples (pure functions on the generated types; fuzzed in tests/fuzz).
+hil_add_library(hil_sample_checks SOURCES sample_checks.cpp DEPS hil_idl_types)

@@ -255,4 +255,22 @@ bool wait_until(const std::function<bool()>& predicate, std::chrono::millisecond
 }
 }  // namespace detail
 
+HealthReporter::HealthReporter(Participant& participant, std::string source)
+    : source_(std::move(source)), writer_(participant, topics::kHealth) {}
+
+void HealthReporter::report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text) {
+  hil::msg::HealthEvent e;
+  e.stamp_ns(stamp_ns);
+  e.source(source_);
+  e.severity(severity);
+  e.code(code);
+  e.text(text);
+  writer_.write(e);
+  switch (severity) {
+    case hil::msg::SEVERITY_INFO: spdlog::info("{}: [{}] {}", source_, code, text); break;
+    case hil::msg::SEVERITY_WARNING: spdlog::warn("{}: [{}] {}", source_, code, text); break;
+    default: spdlog::error("{}: [{}] {}", source_, code, text); break;
+  }
+}
+
 }  // namespace hil::dds

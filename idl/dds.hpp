@@ -35,6 +35,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include "idl/hil_typesPubSubTypes.h"
+#include "idl/safe_type.hpp"
 
 namespace hil::dds {
 
@@ -51,13 +52,13 @@ inline constexpr std::string_view kHealth = "system/health";
 inline constexpr std::string_view kFault = "system/fault";
 }  // namespace topics
 
-// Maps a generated type to its generated TypeSupport.
+// Maps a generated type to its TypeSupport: the generated one behind SafePubSubType (idl/safe_type.hpp).
 template <class T>
 struct TypeTraits;
 #define HIL_DDS_TYPE(T)                                  \
   template <>                                            \
   struct TypeTraits<hil::msg::T> {                       \
-    using PubSubType = hil::msg::T##PubSubType;          \
+    using PubSubType = SafePubSubType<hil::msg::T##PubSubType>; \
     static constexpr std::string_view kName = "hil::msg::" #T; \
   }
 HIL_DDS_TYPE(ModelInfo);
@@ -231,6 +232,23 @@ template <class T>
 bool Reader<T>::wait_for_writers(int count, std::chrono::milliseconds timeout) const {
   return detail::wait_until([&] { return matched() >= count; }, timeout);
 }
+
+// A process's voice on system/health: publishes a HealthEvent with the process's name as source and logs
+// the text (warning and above as warnings/errors, info as info), so the two never disagree.
+//   hil::dds::HealthReporter health(participant, "estimator");
+//   health.report(stamp_ns, hil::msg::SEVERITY_ERROR, 6001, "frame 12 rejected: values: length 3, expected 72");
+class HealthReporter final {
+ public:
+  HealthReporter(Participant& participant, std::string source);
+  void report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text);
+  // Waits until the matched readers have every event (call before exiting); false on timeout.
+  bool flush(std::chrono::milliseconds timeout) const { return writer_.wait_for_acknowledgments(timeout); }
+  const std::string& source() const { return source_; }
+
+ private:
+  std::string source_;
+  Writer<hil::msg::HealthEvent> writer_;
+};
 
 // Simulation time in nanoseconds <-> seconds.
 inline double stamp_to_s(uint64_t stamp_ns) { return static_cast<double>(stamp_ns) * 1e-9; }

@@ -23,6 +23,8 @@
 #include <spdlog/spdlog.h>
 
 #include "idl/dds.hpp"
+#include "idl/sample_checks.hpp"
+#include "model/model_identity.hpp"
 #include "model/building.hpp"
 #include "mpc/mpc_controller.hpp"
 
@@ -37,6 +39,9 @@ constexpr uint32_t kHealthMpcActuatorExcluded = 7003;
 constexpr uint32_t kHealthMpcActuatorRestored = 7004;
 constexpr uint32_t kHealthMpcShiftedPlan = 7005;
 constexpr uint32_t kHealthMpcFinished = 7006;
+constexpr uint32_t kHealthMpcBadActuatorState = 7007;
+constexpr uint32_t kHealthMpcModelMismatch = 7008;
+constexpr int kExitModelMismatch = 3;
 
 constexpr uint8_t kDeviceStateMask = 0x07;
 constexpr uint8_t kDeviceFaultHold = 3, kDeviceFaultDisabled = 4;
@@ -106,18 +111,13 @@ int main(int argc, char** argv) {
     hil::dds::Reader<hil::msg::ActuatorState> r_act(participant, hil::dds::topics::kActuatorState);
     hil::dds::Writer<hil::msg::ActuatorCommand> w_cmd(participant, hil::dds::topics::kCommand);
     hil::dds::Writer<hil::msg::MpcDiagnostics> w_diag(participant, hil::dds::topics::kMpcDiagnostics);
-    hil::dds::Writer<hil::msg::HealthEvent> w_health(participant, hil::dds::topics::kHealth);
-
+    hil::dds::Reader<hil::msg::ModelInfo> r_info(participant, hil::dds::topics::kModelInfo);
+    hil::dds::HealthReporter reporter(participant, "mpc");
     auto health = [&](uint64_t stamp, hil::msg::Severity sev, uint32_t code, const std::string& text) {
-      hil::msg::HealthEvent e;
-      e.stamp_ns(stamp);
-      e.source("mpc");
-      e.severity(sev);
-      e.code(code);
-      e.text(text);
-      w_health.write(e);
-      if (sev >= hil::msg::SEVERITY_WARNING) spdlog::warn("mpc: {}", text);
+      reporter.report(stamp, sev, code, text);
     };
+    const std::string own_matrix_hash = hil::model::matrix_hash(model);
+    bool info_checked = false;
     const std::string mode_tag = state_source == "truth" ? " [state from plant/truth: test mode]" : "";
     {
       std::ostringstream s;
@@ -131,22 +131,38 @@ int main(int argc, char** argv) {
     std::vector<bool> healthy(static_cast<size_t>(m), true);
     Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
     std::optional<uint64_t> last_answered;
-    uint64_t seq = 0, overruns = 0, bad_states = 0;
+    uint64_t seq = 0, overruns = 0, bad_states = 0, bad_actuator_states = 0;
     std::vector<double> solve_ms;
     auto last_state_wall = std::chrono::steady_clock::now();
     Eigen::VectorXd last_force = Eigen::VectorXd::Zero(m);
 
     while (!g_stop) {
+      // The plant's model/info (transient local: it arrives whenever plant_sim runs), once.
+      if (hil::msg::ModelInfo info; !info_checked && r_info.take(info)) {
+        info_checked = true;
+        if (auto why = hil::dds::check_model_info_matches(info, own_matrix_hash, static_cast<size_t>(controller.n_state()),
+                                                          static_cast<size_t>(m))) {
+          health(0, hil::msg::SEVERITY_FATAL, kHealthMpcModelMismatch, *why + "; mpc stops");
+          reporter.flush(std::chrono::seconds(2));
+          return kExitModelMismatch;
+        }
+        spdlog::info("mpc: model/info matches this model (matrix hash {})", own_matrix_hash);
+      }
       // Actuator health from the cylinders' status.
       hil::msg::ActuatorState as;
       while (r_act.take(as)) {
-        if (as.status().size() != static_cast<size_t>(m) || as.force_N().size() != static_cast<size_t>(m)) continue;
+        if (auto why = hil::dds::check_actuator_state(as, static_cast<size_t>(m))) {
+          if (bad_actuator_states++ == 0)  // reported once; the count is in the summary
+            health(as.stamp_ns(), hil::msg::SEVERITY_ERROR, kHealthMpcBadActuatorState,
+                   "actuators/state sample rejected: " + *why + "; actuator health unchanged");
+          continue;
+        }
         std::vector<bool> now(static_cast<size_t>(m));
         for (int i = 0; i < m; ++i) {
           const uint8_t st = as.status()[static_cast<size_t>(i)];
           const uint8_t dev = st & kDeviceStateMask;
           now[static_cast<size_t>(i)] = !(dev == kDeviceFaultHold || dev == kDeviceFaultDisabled || (st & kStatusNodeLost));
-          measured(i) = std::isfinite(as.force_N()[static_cast<size_t>(i)]) ? as.force_N()[static_cast<size_t>(i)] : 0.0;
+          measured(i) = as.force_N()[static_cast<size_t>(i)];
         }
         for (int i = 0; i < m; ++i) {
           if (now[static_cast<size_t>(i)] != healthy[static_cast<size_t>(i)]) {
@@ -163,13 +179,24 @@ int main(int argc, char** argv) {
       // The next state sample.
       uint64_t stamp = 0;
       std::vector<double> xs;
+      std::optional<std::string> bad;  // why the sample is rejected (idl/sample_checks.hpp)
       bool got = false;
       if (r_truth) {
         hil::msg::PlantTruth t;
-        if (r_truth->take(t, std::chrono::milliseconds(20))) { got = true; stamp = t.stamp_ns(); xs = t.x(); }
+        if (r_truth->take(t, std::chrono::milliseconds(20))) {
+          got = true;
+          stamp = t.stamp_ns();
+          xs = t.x();
+          bad = hil::dds::check_state_vector(xs, static_cast<size_t>(controller.n_state()));
+        }
       } else {
         hil::msg::StateEstimate e;
-        if (r_est->take(e, std::chrono::milliseconds(20))) { got = true; stamp = e.stamp_ns(); xs = e.x(); }
+        if (r_est->take(e, std::chrono::milliseconds(20))) {
+          got = true;
+          stamp = e.stamp_ns();
+          xs = e.x();
+          bad = hil::dds::check_state_estimate(e, static_cast<size_t>(controller.n_state()));
+        }
       }
       if (!got) {
         if (idle_exit_s > 0 && last_answered &&
@@ -183,13 +210,10 @@ int main(int argc, char** argv) {
       Eigen::VectorXd x = Eigen::Map<const Eigen::VectorXd>(xs.data(), static_cast<Eigen::Index>(xs.size()));
       Eigen::VectorXd force;
       hil::msg::MpcDiagnostics diag;
-      if (x.size() != controller.n_state() || !x.allFinite()) {
+      if (bad) {
         ++bad_states;
         health(stamp, hil::msg::SEVERITY_ERROR, kHealthMpcBadState,
-               "state sample at t=" + std::to_string(hil::dds::stamp_to_s(stamp)) + " s rejected: " +
-                   (x.size() != controller.n_state() ? "length " + std::to_string(x.size()) + " != " +
-                                                           std::to_string(controller.n_state())
-                                                     : std::string("not finite")) +
+               "state sample at t=" + std::to_string(hil::dds::stamp_to_s(stamp)) + " s rejected: " + *bad +
                    "; previous command repeated");
         force = last_force;
         diag.status(2);
@@ -233,10 +257,10 @@ int main(int argc, char** argv) {
     w_cmd.wait_for_acknowledgments(std::chrono::seconds(2));
     std::ostringstream js;
     js << "{\"commands\":" << seq << ",\"solve_median_ms\":" << median(solve_ms) << ",\"solve_p99_ms\":" << p99(solve_ms)
-       << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states << "}";
+       << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states
+       << ",\"bad_actuator_states\":" << bad_actuator_states << "}";
     health(last_answered.value_or(0), hil::msg::SEVERITY_INFO, kHealthMpcFinished, js.str());
-    w_health.wait_for_acknowledgments(std::chrono::seconds(2));
-    spdlog::info("mpc: finished: {}", js.str());
+    reporter.flush(std::chrono::seconds(2));
     if (json) std::cout << js.str() << std::endl;
     return 0;
   } catch (const std::exception& e) {

@@ -1,6 +1,6 @@
 # tests of actuator_gw (see tests/CMakeLists.txt for the convention)
-hil_add_test(can_codec_test SOURCES can_codec_test.cpp DEPS hil_can_codec)
-hil_add_test(device_state_machine_test SOURCES device_state_machine_test.cpp DEPS hil_can_codec)
+hil_add_test(can_codec_test SOURCES can_codec_test.cpp DEPS hil_can_codec UNIT)
+hil_add_test(device_state_machine_test SOURCES device_state_machine_test.cpp DEPS hil_can_codec UNIT)
 
 # Fuzzing (cmake/HilHelpers.cmake, hil_add_fuzz): can_codec_replay_test replays the corpus with g++ in every
 # ctest run; with clang++ installed, can_codec_fuzz_test runs libFuzzer (ASan + UBSan) for HIL_FUZZ_SECONDS.
@@ -10,8 +10,8 @@ hil_add_fuzz(can_codec
   CLANG_SOURCES ${CMAKE_SOURCE_DIR}/actuator_gw/can_codec.cpp ${CMAKE_SOURCE_DIR}/actuator_gw/device_state_machine.cpp
   CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
 
-hil_add_test(cylinder_node_test SOURCES cylinder_node_test.cpp DEPS hil_cylinder)
-hil_add_test(gateway_test SOURCES gateway_test.cpp DEPS hil_gateway hil_cylinder)
+hil_add_test(cylinder_node_test SOURCES cylinder_node_test.cpp DEPS hil_cylinder UNIT)
+hil_add_test(gateway_test SOURCES gateway_test.cpp DEPS hil_gateway hil_cylinder UNIT)
 
 # vcan HIL tests: the real processes on a real vcan, through deploy/vcan-run (native vcan or user-mode-linux).
 hil_add_executable(vcan_hil_test SOURCES vcan_hil_test.cpp

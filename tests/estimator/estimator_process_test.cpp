@@ -4,11 +4,13 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 #include <thread>
 
 #include "estimator/simulation.hpp"
 #include "idl/dds.hpp"
 #include "model/building.hpp"
+#include "model/model_identity.hpp"
 #include "tests/support/child_process.hpp"
 
 namespace {
@@ -25,6 +27,7 @@ TEST(EstimatorProcess, ListsItsTopicsAndNeverPlantTruth) {
   EXPECT_NE(out.find("subscribes plant/sensors"), std::string::npos) << out;
   EXPECT_NE(out.find("subscribes actuators/state"), std::string::npos) << out;
   EXPECT_NE(out.find("publishes estimator/state"), std::string::npos) << out;
+  EXPECT_NE(out.find("publishes system/health"), std::string::npos) << out;
   EXPECT_EQ(out.find("plant/truth"), std::string::npos) << out;
 }
 
@@ -79,6 +82,63 @@ TEST(EstimatorProcess, EstimatesFromSensorFramesWithoutPlantTruth) {
   }
   const double top0 = std::abs(model.x0.segment(model.n_dof(), model.n_dof()).maxCoeff());
   EXPECT_LT(std::abs(est - truth) / count, 0.01 * top0) << "estimate " << est / count << " truth " << truth / count;
+}
+
+// Bad input over DDS: a malformed sensor frame is rejected with a health event naming the field (and the
+// estimator keeps running); a model/info of a different model makes it stop with exit code 3 and a fatal
+// health event that says what differs.
+TEST(EstimatorProcess, RejectsBadFramesAndStopsOnAModelMismatch) {
+  const int domain = hil::test::unique_domain_id();
+  const auto model = hil::model::load_model(paper_building());
+  ChildProcess p({estimator_bin(), "--building", paper_building(), "--method", "kf"},
+                 {{"HIL_DOMAIN_ID", std::to_string(domain)}});
+  hil::dds::ParticipantOptions po;
+  po.domain_id = domain;
+  hil::dds::Participant participant("estimator_process_test", po);
+  hil::dds::Writer<hil::msg::SensorFrame> sensors(participant, hil::dds::topics::kSensors);
+  hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
+  ASSERT_TRUE(sensors.wait_for_readers(1, 60000ms)) << p.output();
+  ASSERT_TRUE(health.wait_for_writers(1, 60000ms)) << p.output();
+
+  const auto wait_event = [&](uint32_t code) -> std::optional<hil::msg::HealthEvent> {
+    hil::msg::HealthEvent e;
+    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    while (std::chrono::steady_clock::now() < deadline)
+      if (health.take(e, 200ms) && e.source() == "estimator" && e.code() == code) return e;
+    return std::nullopt;
+  };
+  hil::msg::SensorFrame bad;
+  bad.seq(0);
+  bad.values({1.0, 2.0, 3.0});  // 3 values, the model has 72 sensors
+  ASSERT_TRUE(sensors.write(bad));
+  const auto rejected = wait_event(6001);
+  ASSERT_TRUE(rejected) << p.output();
+  EXPECT_EQ(rejected->severity(), hil::msg::SEVERITY_ERROR);
+  EXPECT_NE(rejected->text().find("values: length 3, expected " + std::to_string(model.n_sensors())), std::string::npos)
+      << rejected->text();
+  EXPECT_TRUE(p.running()) << "a bad frame must not stop the estimator\n" << p.output();
+
+  hil::msg::ModelInfo info;
+  info.building_name("another tower");
+  info.matrix_hash("0123456789abcdef");
+  info.n_dof(static_cast<uint32_t>(model.n_dof()));
+  info.n_state(static_cast<uint32_t>(model.n_state()));
+  info.n_actuators(static_cast<uint32_t>(model.n_inputs()));
+  info.n_sensors(static_cast<uint32_t>(model.n_sensors()));
+  info.actuator_names(std::vector<std::string>(static_cast<size_t>(model.n_inputs()), "a"));
+  info.force_max_N(std::vector<double>(static_cast<size_t>(model.n_inputs()), 1e5));
+  info.sensor_names(std::vector<std::string>(static_cast<size_t>(model.n_sensors()), "s"));
+  info.control_period_s(0.01);
+  info.sensor_period_s(0.001);
+  hil::dds::Writer<hil::msg::ModelInfo> w_info(participant, hil::dds::topics::kModelInfo);
+  ASSERT_TRUE(w_info.wait_for_readers(1, 60000ms)) << p.output();
+  ASSERT_TRUE(w_info.write(info));
+  const auto fatal = wait_event(6003);
+  ASSERT_TRUE(fatal) << p.output();
+  EXPECT_EQ(fatal->severity(), hil::msg::SEVERITY_FATAL);
+  EXPECT_NE(fatal->text().find("matrix hash 0123456789abcdef vs " + hil::model::matrix_hash(model)), std::string::npos)
+      << fatal->text();
+  EXPECT_EQ(p.wait(30s), 3) << p.output();
 }
 
 }  // namespace

@@ -30,7 +30,7 @@ TEST(ForceCheck, RejectsWrongLengthNaNInfinityAndOutOfLimit) {
   EXPECT_TRUE(hil::plant::check_forces({1.0, std::numeric_limits<double>::infinity(), 3.0}, limits));
   const auto e = hil::plant::check_forces({1.0, 2.0, -100.5}, limits);
   ASSERT_TRUE(e);
-  EXPECT_NE(e->find("force[2]"), std::string::npos) << *e;
+  EXPECT_NE(e->find("force_N[2]"), std::string::npos) << *e;
   EXPECT_FALSE(hil::plant::check_forces({1.0, 2.0, -100.5}, limits, 0.01));
 }
 
@@ -328,12 +328,12 @@ TEST(Loads, GustFollowsTheKaimalVarianceAndIsSeeded) {
 
 TEST(ModelIdentity, HashesAreStableAndSensitive) {
   auto model = t::chain_model(3, 1);
-  const std::string h = hil::plant::matrix_hash(model);
+  const std::string h = hil::model::matrix_hash(model);
   EXPECT_EQ(h.size(), 16u);
-  EXPECT_EQ(h, hil::plant::matrix_hash(model));
+  EXPECT_EQ(h, hil::model::matrix_hash(model));
   model.Q(0, 0) *= 1.0 + 1e-15;
-  EXPECT_NE(h, hil::plant::matrix_hash(model));
-  EXPECT_EQ(hil::plant::hex64(hil::plant::fnv1a64("a", 1)), "af63dc4c8601ec8c");  // FNV-1a 64 test vector
+  EXPECT_NE(h, hil::model::matrix_hash(model));
+  EXPECT_EQ(hil::model::hex64(hil::model::fnv1a64("a", 1)), "af63dc4c8601ec8c");  // FNV-1a 64 test vector
   const auto info = hil::plant::make_model_info(model, "", 0.01, 0.001);
   EXPECT_EQ(info.n_state(), 6u);
   EXPECT_EQ(info.building_hash(), "none");
