@@ -80,6 +80,7 @@ class Scenario:
     hosts: dict
     references: dict
     security: bool = False
+    can_interfaces: list[str] = field(default_factory=list)
 
 
 def _get(table: dict, key: str, kind, where: str, default=None, required=False):
@@ -184,8 +185,11 @@ def load_scenario(path: Path) -> Scenario:
         asserts.append(dict(a))
     references = _get(doc, "reference", dict, where, {})
     security = _get(sc, "security", bool, w, False)
+    can_interfaces = _get(sc, "can_interfaces", list, w, [])
+    if not all(isinstance(i, str) and i and "/" not in i for i in can_interfaces):
+        raise ScenarioError(f"{w}.can_interfaces: expected a list of interface names, e.g. [\"vcan0\"]")
     return Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
-                    hosts, references, security)
+                    hosts, references, security, can_interfaces)
 
 
 def resolve_variables(variables: dict) -> dict:
@@ -540,9 +544,28 @@ def main(argv=None) -> int:
             exe = expand(exe, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
             if not os.access(exe, os.X_OK):
                 raise ScenarioError(f"{sc.path}: process '{p.name}': executable '{exe}' not found (built?)")
+        missing = [i for i in sc.can_interfaces if not Path(f"/sys/class/net/{i}").exists()]
+        if missing:
+            if os.environ.get("HIL_LAUNCH_IN_VCAN_RUN") == "1":
+                raise ScenarioError(f"{sc.path}: CAN interface(s) {', '.join(missing)} missing inside deploy/vcan-run")
+            if str(args.out.resolve()).startswith("/tmp/"):
+                raise ScenarioError(f"--out {args.out}: this scenario runs inside deploy/vcan-run (no "
+                                    f"{', '.join(missing)} here), whose /tmp is the guest's own: choose an "
+                                    f"output directory outside /tmp")
     except ScenarioError as e:
         print(f"hil-launch: {e}", file=sys.stderr)
         return 2
+    if missing:
+        # No vcan here: run this very launcher inside deploy/vcan-run (native vcan or a user-mode-linux guest
+        # that sees this filesystem), with absolute paths, and pass its exit status on.
+        print(f"hil-launch: {', '.join(missing)} not on this host: running {sc.name} inside deploy/vcan-run",
+              file=sys.stderr)
+        inner = [sys.executable, str(Path(__file__).resolve()), str(args.scenario.resolve()),
+                 "--out", str(args.out.resolve()), "--bin", str(args.bin.resolve())]
+        for s in args.set:
+            inner += ["--set", s]
+        env = dict(os.environ, HIL_LAUNCH_IN_VCAN_RUN="1", VCAN_RUN_INTERFACES=" ".join(sc.can_interfaces))
+        return subprocess.call([str(ROOT / "deploy" / "vcan-run")] + inner, env=env)
     return run(sc, args.out.resolve(), args.bin.resolve())
 
 

@@ -111,7 +111,7 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 ok = H.size > 1 and H[-1] < H[0]
                 detail = f"H from {H[0]:.1f} J to {H[-1]:.3g} J"
             elif kind == "forces_within_limits":
-                topic = a.get("topic", "mpc_command")
+                topic = a.get("topic", "mpc/command").replace("/", "_")  # topic name or record struct
                 tab = data.get(topic, {})
                 f = np.asarray(tab.get("force_N", np.zeros((0, 0))))
                 fmax = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
@@ -307,7 +307,10 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     timeline += [(e["wall_s"], e["t_s"], f"health {e['source']} #{e['code']}: {e['text'][:100]}")
                  for e in health_events(data) if e["severity"] >= 1]
     for w, s, what in sorted(timeline)[:200]:
-        md.append(f"| {w:.3f} | {s:.3f} | {what.replace('|', '/')} |")
+        # actuator_gw and cylinder_sim stamp their events with the host's monotonic clock, not simulation
+        # time: a stamp beyond the run's simulated span is shown as "-" rather than as 1e9 s.
+        sim = f"{s:.3f}" if 0.0 <= s <= result["sim_s"] + 1.0 else "-"
+        md.append(f"| {w:.3f} | {sim} | {what.replace('|', '/')} |")
     md += ["", "## Plots", ""] + [f"![{Path(i).stem}]({i})" for i in images]
     md += ["", "## Processes", "", "| process | exit codes | restarts | log |", "|---|---|---|---|"]
     for n, codes in result["exit_codes"].items():

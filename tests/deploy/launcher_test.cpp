@@ -68,4 +68,23 @@ TEST(Launcher, BadScenarioNamesTheKey) {
   fs::remove_all(dir);
 }
 
+// A scenario that needs a CAN interface this host does not have runs inside deploy/vcan-run, whose /tmp is
+// the guest's own: an output directory there is refused before anything starts, naming the reason; and
+// an interface that is missing even inside vcan-run is an error, not a loop.
+TEST(Launcher, CanScenarioWithoutVcanRefusesAnOutputUnderTmp) {
+  const fs::path dir = fs::temp_directory_path() / ("hil_launch_can_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "can.toml") << "[scenario]\nname = \"x\"\ncan_interfaces = [\"hilnocan7\"]\n"
+                                     "[[process]]\nname=\"a\"\nexe=\"/bin/true\"\nrole=\"clock\"\n";
+  hil::test::ChildProcess run({launcher(), (dir / "can.toml").string(), "--out", (dir / "out").string()});
+  EXPECT_EQ(run.wait(60s), 2) << run.output();
+  EXPECT_NE(run.output().find("runs inside deploy/vcan-run (no hilnocan7 here)"), std::string::npos) << run.output();
+  EXPECT_FALSE(fs::exists(dir / "out"));
+  hil::test::ChildProcess inner({launcher(), (dir / "can.toml").string(), "--out", (dir / "out").string()},
+                                {{"HIL_LAUNCH_IN_VCAN_RUN", "1"}});
+  EXPECT_EQ(inner.wait(60s), 2) << inner.output();
+  EXPECT_NE(inner.output().find("hilnocan7 missing inside deploy/vcan-run"), std::string::npos) << inner.output();
+  fs::remove_all(dir);
+}
+
 }  // namespace
