@@ -1,0 +1,111 @@
+// The mpc process over real DDS (its own domain; the test plays plant_sim and actuator_gw): it answers every
+// state with a command within the limits; a cylinder reported faulty on actuators/state leaves the problem
+// at the next period (commanded its measured force, HealthEvent 7003) and comes back when healthy (7004); a
+// malformed actuators/state is rejected (7007) and changes nothing.
+#include <gtest/gtest.h>
+
+#include <optional>
+#include <thread>
+
+#include "idl/dds.hpp"
+#include "model/building.hpp"
+#include "tests/support/child_process.hpp"
+
+namespace {
+using namespace std::chrono_literals;
+
+class MpcProcess : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    model_ = hil::model::load_model(hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml");
+    domain_ = hil::test::unique_domain_id();
+    mpc_.emplace(std::vector<std::string>{hil::test::bin_dir() + "/mpc", "--building",
+                                          hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml",
+                                          "--state-source", "truth", "--control-rate-hz", "100", "--horizon-s",
+                                          "0.5", "--solve-budget-ms", "1000", "--idle-exit-s", "20"},
+                 std::map<std::string, std::string>{{"HIL_DOMAIN_ID", std::to_string(domain_)}});
+    hil::dds::ParticipantOptions po;
+    po.domain_id = domain_;
+    participant_.emplace("mpc_process_test", po);
+    truth_.emplace(*participant_, hil::dds::topics::kTruth);
+    actuators_.emplace(*participant_, hil::dds::topics::kActuatorState);
+    commands_.emplace(*participant_, hil::dds::topics::kCommand);
+    health_.emplace(*participant_, hil::dds::topics::kHealth);
+    ASSERT_TRUE(commands_->wait_for_writers(1, 120000ms)) << mpc_->output();
+    ASSERT_TRUE(truth_->wait_for_readers(1, 60000ms)) << mpc_->output();
+    ASSERT_TRUE(actuators_->wait_for_readers(1, 60000ms)) << mpc_->output();
+  }
+
+  // Publishes the state at tick k (the paper tower's initial deflection) and returns the command for it.
+  std::optional<hil::msg::ActuatorCommand> command_for_tick(uint64_t k) {
+    hil::msg::PlantTruth t;
+    t.stamp_ns(k * 10'000'000ull);
+    t.seq(k);
+    t.x(std::vector<double>(model_.x0.data(), model_.x0.data() + model_.x0.size()));
+    if (!truth_->write(t)) return std::nullopt;
+    hil::msg::ActuatorCommand c;
+    const auto deadline = std::chrono::steady_clock::now() + 30s;
+    while (std::chrono::steady_clock::now() < deadline)
+      if (commands_->take(c, 200ms) && c.stamp_ns() == t.stamp_ns()) return c;
+    return std::nullopt;
+  }
+  void publish_actuators(std::vector<uint8_t> status, std::vector<double> force_N) {
+    hil::msg::ActuatorState s;
+    s.stamp_ns(0);
+    s.force_N(std::move(force_N));
+    s.stroke_m(std::vector<double>(static_cast<size_t>(model_.n_inputs()), 0.0));
+    s.status(std::move(status));
+    ASSERT_TRUE(actuators_->write(s));
+    std::this_thread::sleep_for(300ms);  // the mpc reads actuators/state before the next state sample
+  }
+  bool saw_health(uint32_t code) {
+    hil::msg::HealthEvent e;
+    const auto deadline = std::chrono::steady_clock::now() + 10s;
+    while (std::chrono::steady_clock::now() < deadline)
+      if (health_->take(e, 100ms) && e.source() == "mpc" && e.code() == code) return true;
+    return false;
+  }
+
+  hil::model::PhModel model_;
+  int domain_ = 0;
+  std::optional<hil::test::ChildProcess> mpc_;
+  std::optional<hil::dds::Participant> participant_;
+  std::optional<hil::dds::Writer<hil::msg::PlantTruth>> truth_;
+  std::optional<hil::dds::Writer<hil::msg::ActuatorState>> actuators_;
+  std::optional<hil::dds::Reader<hil::msg::ActuatorCommand>> commands_;
+  std::optional<hil::dds::Reader<hil::msg::HealthEvent>> health_;
+};
+
+TEST_F(MpcProcess, FaultyCylinderLeavesTheProblemAndComesBack) {
+  const size_t m = static_cast<size_t>(model_.n_inputs());
+  const auto c0 = command_for_tick(1);
+  ASSERT_TRUE(c0) << mpc_->output();
+  ASSERT_EQ(c0->force_N().size(), m);
+  for (size_t i = 0; i < m; ++i) EXPECT_LE(std::abs(c0->force_N()[i]), model_.u_max(static_cast<int>(i)));
+  constexpr size_t kFaulty = 3;
+  constexpr double kMeasured = 1234.0;
+  ASSERT_GT(std::abs(c0->force_N()[kFaulty] - kMeasured), 1.0);  // the healthy plan differs from it
+
+  // A malformed actuators/state (status byte with reserved bits) is rejected and changes nothing.
+  publish_actuators(std::vector<uint8_t>(m, 0x38), std::vector<double>(m, 0.0));
+  EXPECT_TRUE(saw_health(7007)) << mpc_->output();
+
+  std::vector<uint8_t> status(m, 1);  // ACTIVE
+  std::vector<double> force(m, 0.0);
+  status[kFaulty] = 3;  // FAULT_HOLD
+  force[kFaulty] = kMeasured;
+  publish_actuators(status, force);
+  const auto c1 = command_for_tick(2);
+  ASSERT_TRUE(c1) << mpc_->output();
+  EXPECT_DOUBLE_EQ(c1->force_N()[kFaulty], kMeasured);  // out of the problem: its measured force
+  EXPECT_TRUE(saw_health(7003)) << mpc_->output();
+
+  status[kFaulty] = 1;
+  publish_actuators(status, std::vector<double>(m, 0.0));
+  const auto c2 = command_for_tick(3);
+  ASSERT_TRUE(c2) << mpc_->output();
+  EXPECT_GT(std::abs(c2->force_N()[kFaulty] - kMeasured), 1.0);  // planned again
+  EXPECT_TRUE(saw_health(7004)) << mpc_->output();
+}
+
+}  // namespace
