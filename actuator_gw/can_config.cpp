@@ -81,6 +81,8 @@ CanConfig from_building(const hil::model::Building& b, const std::string& origin
     s.interface = a.can_interface;
     s.node_id = a.can_node_id;
     s.dynamics.force_max_N = a.force_max_N;
+    if (a.time_constant_s) s.dynamics.time_constant_s = *a.time_constant_s;
+    if (a.rate_limit_N_per_s) s.dynamics.rate_limit_N_per_s = *a.rate_limit_N_per_s;
     c.cylinders.push_back(s);
   }
   return c;

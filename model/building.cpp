@@ -358,14 +358,16 @@ Building parse_table(const toml::table& root, const std::string& origin) {
       rd.fail("damping", d, "Rayleigh coefficients must not be negative (D must be positive semidefinite)");
   }
 
-  // actuator = [ { name, element, force_max_N, can_interface, can_node_id }, ... ]
+  // actuator = [ { name, element, force_max_N, can_interface, can_node_id [, time_constant_s,
+  //                rate_limit_N_per_s] }, ... ]
   std::map<std::string, int> actuator_index;
   if (const toml::array* acts = rd.array(root, "", "actuator", false)) {
     std::set<std::pair<std::string, std::int64_t>> can_ids;
     for (std::size_t i = 0; i < acts->size(); ++i) {
       const std::string key = "actuator[" + std::to_string(i) + "]";
       const toml::table& t = rd.element_table(*acts, i, "actuator");
-      rd.only_keys(t, key, {"name", "element", "force_max_N", "can_interface", "can_node_id"});
+      rd.only_keys(t, key, {"name", "element", "force_max_N", "can_interface", "can_node_id", "time_constant_s",
+                            "rate_limit_N_per_s"});
       ActuatorSpec a;
       a.name = rd.string(t, key, "name", true);
       if (actuator_index.count(a.name)) rd.fail(key + ".name", t.get("name"), "duplicate actuator name '" + a.name + "'");
@@ -379,6 +381,16 @@ Building parse_table(const toml::table& root, const std::string& origin) {
         rd.fail(key + ".can_node_id", t.get("can_node_id"),
                 "node id " + std::to_string(cid) + " is already used on " + a.can_interface);
       a.can_node_id = static_cast<int>(cid);
+      if (t.get("time_constant_s")) {
+        a.time_constant_s = rd.number(t, key, "time_constant_s", true);
+        if (!(*a.time_constant_s >= 0.0) || !std::isfinite(*a.time_constant_s))
+          rd.fail(key + ".time_constant_s", t.get("time_constant_s"), "must be a finite value >= 0 (seconds)");
+      }
+      if (t.get("rate_limit_N_per_s")) {
+        a.rate_limit_N_per_s = rd.number(t, key, "rate_limit_N_per_s", true);
+        if (!(*a.rate_limit_N_per_s > 0.0))
+          rd.fail(key + ".rate_limit_N_per_s", t.get("rate_limit_N_per_s"), "must be positive (N/s)");
+      }
       actuator_index[a.name] = static_cast<int>(b.actuators.size());
       b.actuators.push_back(a);
     }

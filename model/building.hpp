@@ -28,6 +28,7 @@
 // `element[12].nodes`), the line where the file gives one, what is wrong and what to do.
 
 #include <array>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -109,6 +110,9 @@ struct ActuatorSpec {
   double force_max_N = 0.0;
   std::string can_interface;
   int can_node_id = 0;          // CANopen node id 1..127, unique per interface
+  // Simulated cylinder dynamics (cylinder_sim; actuator_gw/cylinder_dynamics.hpp); unset = its defaults.
+  std::optional<double> time_constant_s;     // first-order force lag, >= 0
+  std::optional<double> rate_limit_N_per_s;  // force rate limit, > 0
 };
 
 struct SensorSpec {

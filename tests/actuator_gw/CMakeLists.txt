@@ -21,3 +21,4 @@ add_test(NAME vcan_hil_test COMMAND ${CMAKE_SOURCE_DIR}/deploy/vcan-run $<TARGET
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
 set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil"
   ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+hil_add_test(can_config_test SOURCES can_config_test.cpp DEPS hil_can_config UNIT)

@@ -335,6 +335,26 @@ TEST(BuildingParser, ErrorsNameKeyAndLine) {
   expect_error("building = { name = \"x\" }\n", "material", 1, "missing array");
 }
 
+// Optional cylinder dynamics per actuator (for cylinder_sim): parsed when given, unset otherwise, checked.
+TEST(BuildingParser, ActuatorCylinderDynamicsKeys) {
+  const std::string plain = "can_interface = \"vcan0\", can_node_id = 1 }";
+  std::string text = small_building();
+  ASSERT_NE(text.find(plain), std::string::npos);
+  const Building b0 = parse_building_string(text);
+  EXPECT_FALSE(b0.actuators[0].time_constant_s.has_value());
+  EXPECT_FALSE(b0.actuators[0].rate_limit_N_per_s.has_value());
+  const auto with = [&](const std::string& extra) {
+    std::string t = text;
+    t.replace(t.find(plain), plain.size(), "can_interface = \"vcan0\", can_node_id = 1, " + extra + " }");
+    return t;
+  };
+  const Building b = parse_building_string(with("time_constant_s = 0.02, rate_limit_N_per_s = 5e6"));
+  EXPECT_DOUBLE_EQ(b.actuators[0].time_constant_s.value(), 0.02);
+  EXPECT_DOUBLE_EQ(b.actuators[0].rate_limit_N_per_s.value(), 5e6);
+  expect_error(with("time_constant_s = -0.01"), "actuator[0].time_constant_s", 12, "finite value >= 0");
+  expect_error(with("rate_limit_N_per_s = 0"), "actuator[0].rate_limit_N_per_s", 12, "must be positive");
+}
+
 TEST(BuildingParser, SensorOnAFixedDofIsRejected) {
   const Building b = parse_building_string(
       small_building("sensor = [ { name = \"x\", kind = \"displacement\", node = 1, component = \"ux\", noise_std = 1e-4 } ]\n"),
