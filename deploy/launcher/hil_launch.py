@@ -312,6 +312,38 @@ def shm_mapped_by(pids) -> set[str]:
     return names
 
 
+def rss_kB(pid) -> int | None:
+    """Resident set size of a process in kB (VmRSS), None when it is gone."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return None
+
+
+class MemorySampler:
+    """VmRSS of every process of the run, once per second: the report's memory table (growth over a run)."""
+
+    def __init__(self, period_s: float = 1.0):
+        self.period_s = period_s
+        self.next_sample = 0.0
+        self.series: dict[str, list[list[float]]] = {}
+
+    def sample(self, procs: dict, wall_s: float):
+        now = time.monotonic()
+        if now < self.next_sample:
+            return
+        self.next_sample = now + self.period_s
+        for name, sp in procs.items():
+            if sp.proc is not None and sp.proc.poll() is None:
+                kb = rss_kB(sp.proc.pid)
+                if kb is not None:
+                    self.series.setdefault(name, []).append([round(wall_s, 3), kb])
+
+
 class ShmTracker:
     """The Fast DDS shared-memory files this run's processes used, sampled while they run. At the end, the
     ones still in /dev/shm that no living process holds are this run's leftovers (a crashed participant's).
@@ -392,6 +424,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
     sc.resolved_variables = variables
     shm = ShmTracker()
+    memory = MemorySampler()
     netns = setup_hosts(sc, f"hil{os.getpid() % 10000}") if sc.hosts else {}
     t_start = time.monotonic()
     events: list[dict] = []  # launcher timeline: faults, restarts, exits (wall and sim time)
@@ -454,6 +487,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                                        "what": f"restart {sp.spec.name} (exit {rc}, restart {sp.restarts})"})
                         sp.start()
             shm.sample([sp.proc.pid for sp in procs.values() if sp.proc is not None])
+            memory.sample(procs, now)
             if clock.poll() is not None:
                 events.append({"wall_s": now, "sim_s": sim_t, "what": f"{clock.spec.name} exited {clock.poll()}"})
                 break
@@ -492,6 +526,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         "restarts": {n: sp.restarts for n, sp in procs.items()},
         "leftover_shm": leftover, "interrupted": interrupted, "domain_id": domain, "launch_error": launch_error,
         "logs": {n: str(sp.log_path) for n, sp in procs.items()},
+        "memory_kB": memory.series,
     }
     (out / "run.json").write_text(json.dumps(result, indent=2))
     ok, report_path = report_mod.write_report(sc, out, record if recorded else None, result)

@@ -269,6 +269,48 @@ def plots(data: dict, out: Path) -> list[str]:
     return made
 
 
+def timing_and_memory(data: dict, result: dict) -> list[str]:
+    """Markdown: deadline misses and latencies (plant lateness, MPC and estimator solve times; medians and
+    p99) and each process's memory over the run (VmRSS at start and end, growth per minute over the second
+    half, where a leak shows). The soak benchmark (deploy/scenarios/soak-realtime.toml) reads these."""
+    md = []
+    period = None
+    if "model_info" in data:
+        cp = np.asarray(data["model_info"].get("control_period_s", np.zeros(0))).reshape(-1)
+        period = float(cp[0]) if cp.size else None
+    rows = []
+    tr = data.get("plant_truth")
+    late = _col(tr, "lateness_s") if tr else np.zeros(0)
+    if late.size:
+        misses = int(np.sum(late > period)) if period else 0
+        rows.append(f"| plant tick lateness | {1e3 * np.median(late):.3f} ms | {1e3 * np.percentile(late, 99):.3f} ms | "
+                    f"{1e3 * late.max():.3f} ms | {misses} of {late.size} ticks later than one control period"
+                    f"{f' ({1e3 * period:g} ms)' if period else ''} |")
+    for key, label in (("mpc_diagnostics", "MPC solve"), ("estimator_state", "estimator solve")):
+        tab = data.get(key)
+        us = _col(tab, "solve_us") if tab else np.zeros(0)
+        if us.size:
+            over = int(np.sum(us > 1e6 * period)) if period else 0
+            rows.append(f"| {label} | {np.median(us) / 1e3:.3f} ms | {np.percentile(us, 99) / 1e3:.3f} ms | "
+                        f"{us.max() / 1e3:.3f} ms | {over} of {us.size} above one control period |")
+    if rows:
+        md += ["## Timing", "", "| quantity | median | p99 | max | deadline misses |", "|---|---|---|---|---|"]
+        md += rows + [""]
+    mem = result.get("memory_kB", {})
+    if mem:
+        md += ["## Memory (VmRSS, sampled once per second)", "",
+               "| process | start | end | max | growth over the second half |", "|---|---|---|---|---|"]
+        for name, series in mem.items():
+            a = np.asarray(series, dtype=float)
+            half = a[a[:, 0] >= a[0, 0] + 0.5 * (a[-1, 0] - a[0, 0])]
+            slope = (np.polyfit(half[:, 0] / 60.0, half[:, 1] / 1024.0, 1)[0]
+                     if half.shape[0] >= 3 and np.ptp(half[:, 0]) > 0 else float("nan"))
+            md.append(f"| {name} | {a[0, 1] / 1024:.1f} MiB | {a[-1, 1] / 1024:.1f} MiB | {a[:, 1].max() / 1024:.1f} MiB | "
+                      f"{'-' if np.isnan(slope) else f'{slope:+.3f} MiB/min'} ({a.shape[0]} samples) |")
+        md.append("")
+    return md
+
+
 def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool, str]:
     data = _load(record)
     acct = energy_account(data)
@@ -301,7 +343,8 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     md += ["## Assertions", "", "| assertion | result | detail |", "|---|---|---|"]
     for c in checks:
         md.append(f"| {c['name']} | {'pass' if c['passed'] else '**FAIL**'} | {c['detail']} |")
-    md += ["", "## Timeline (launcher events and health events of severity warning or above)", "",
+    md += [""] + timing_and_memory(data, result)
+    md += ["## Timeline (launcher events and health events of severity warning or above)", "",
            "| wall [s] | sim [s] | event |", "|---|---|---|"]
     timeline = [(e["wall_s"], e["sim_s"], e["what"]) for e in result["events"]]
     timeline += [(e["wall_s"], e["t_s"], f"health {e['source']} #{e['code']}: {e['text'][:100]}")
