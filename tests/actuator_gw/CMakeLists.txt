@@ -19,6 +19,6 @@ hil_add_executable(vcan_hil_test SOURCES vcan_hil_test.cpp
 add_dependencies(vcan_hil_test actuator_gw cylinder_sim)
 add_test(NAME vcan_hil_test COMMAND ${CMAKE_SOURCE_DIR}/deploy/vcan-run $<TARGET_FILE:vcan_hil_test>
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil"
+set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil" RESOURCE_LOCK uml_vcan
   ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 hil_add_test(can_config_test SOURCES can_config_test.cpp DEPS hil_can_config UNIT)
