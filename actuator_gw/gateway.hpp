@@ -33,9 +33,9 @@
 //   - frames that do not decode, or decode but are not expected (a node that is not configured, a second
 //     master sending RPDO/SYNC/NMT), only produce a health event; nothing else changes.
 //
-// ActuatorState status octet per cylinder: bits 0..2 the node's device state (DeviceState code), bit 6
-// kStatusNodeLost (heartbeat lost), bit 7 kStatusNoFeedback (no TPDO answered the last SYNC; force and stroke
-// are the last known values).
+// ActuatorState status octet per cylinder (idl/actuator_status.hpp): bits 0..2 the node's device state
+// (DeviceState code), bit 6 kStatusNodeLost (heartbeat lost), bit 7 kStatusNoFeedback (no TPDO answered the
+// last SYNC; force and stroke are the last known values).
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -45,11 +45,17 @@
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/health_codes.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
+#include "idl/actuator_status.hpp"
 
 namespace hil::can {
 
-inline constexpr uint8_t kStatusNodeLost = 0x40;
-inline constexpr uint8_t kStatusNoFeedback = 0x80;
+// The ActuatorState status octet is defined with the topic (idl/actuator_status.hpp).
+using hil::dds::kStatusNodeLost;
+using hil::dds::kStatusNoFeedback;
+static_assert(static_cast<uint8_t>(DeviceState::kFaultHold) == hil::dds::kDeviceFaultHold &&
+                  static_cast<uint8_t>(DeviceState::kFaultDisabled) == hil::dds::kDeviceFaultDisabled &&
+                  kMaxDeviceStateCode == hil::dds::kMaxDeviceState,
+              "device state codes of the CAN protocol and of ActuatorState.status must agree");
 
 struct GatewayOptions {
   static constexpr double kDefaultHeartbeatTimeoutFactor = 3.5;  // x heartbeat period

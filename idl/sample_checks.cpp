@@ -64,7 +64,7 @@ std::optional<std::string> check_actuator_state(const msg::ActuatorState& s, std
   if (auto e = check_finite("stroke_m", s.stroke_m())) return e;
   for (std::size_t i = 0; i < n_actuators; ++i) {
     const unsigned st = s.status()[i];
-    if ((st & 0x07u) > kMaxDeviceState || (st & kStatusReservedBits) != 0)
+    if ((st & kStatusDeviceStateMask) > kMaxDeviceState || (st & kStatusReservedBits) != 0)
       return cat("status[", i, "] = 0x", std::hex, st, " is not a valid status byte");
   }
   return std::nullopt;

@@ -15,6 +15,7 @@
 #include <span>
 #include <string>
 
+#include "idl/actuator_status.hpp"
 #include "idl/hil_types.h"
 
 namespace hil::dds {
@@ -29,9 +30,7 @@ std::optional<std::string> check_actuator_command(const msg::ActuatorCommand& c,
 
 // actuators/state: force_N, stroke_m and status all of length n_actuators, forces and strokes finite, every
 // status byte well formed: bits 0..2 a device state 0..kMaxDeviceState (NOT_READY .. FAULT_DISABLED), bits
-// 3..5 zero, bit 6 node lost, bit 7 no TPDO (README, "CAN protocol": ActuatorState.status).
-inline constexpr unsigned kMaxDeviceState = 4;
-inline constexpr unsigned kStatusReservedBits = 0x38;
+// 3..5 zero, bit 6 node lost, bit 7 no TPDO (idl/actuator_status.hpp).
 std::optional<std::string> check_actuator_state(const msg::ActuatorState& s, std::size_t n_actuators);
 
 // A state vector (plant/truth's x, estimator/state's x): length n_state, all finite.

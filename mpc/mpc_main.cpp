@@ -43,9 +43,6 @@ constexpr uint32_t kHealthMpcBadActuatorState = 7007;
 constexpr uint32_t kHealthMpcModelMismatch = 7008;
 constexpr int kExitModelMismatch = 3;
 
-constexpr uint8_t kDeviceStateMask = 0x07;
-constexpr uint8_t kDeviceFaultHold = 3, kDeviceFaultDisabled = 4;
-constexpr uint8_t kStatusNodeLost = 0x40;
 
 double median(std::vector<double> v) {
   if (v.empty()) return 0.0;
@@ -159,9 +156,7 @@ int main(int argc, char** argv) {
         }
         std::vector<bool> now(static_cast<size_t>(m));
         for (int i = 0; i < m; ++i) {
-          const uint8_t st = as.status()[static_cast<size_t>(i)];
-          const uint8_t dev = st & kDeviceStateMask;
-          now[static_cast<size_t>(i)] = !(dev == kDeviceFaultHold || dev == kDeviceFaultDisabled || (st & kStatusNodeLost));
+          now[static_cast<size_t>(i)] = !hil::dds::actuator_status_faulty(as.status()[static_cast<size_t>(i)]);
           measured(i) = as.force_N()[static_cast<size_t>(i)];
         }
         for (int i = 0; i < m; ++i) {
