@@ -109,10 +109,7 @@ int main(int argc, char** argv) {
     hil::dds::Writer<hil::msg::ActuatorCommand> w_cmd(participant, hil::dds::topics::kCommand);
     hil::dds::Writer<hil::msg::MpcDiagnostics> w_diag(participant, hil::dds::topics::kMpcDiagnostics);
     hil::dds::Reader<hil::msg::ModelInfo> r_info(participant, hil::dds::topics::kModelInfo);
-    hil::dds::HealthReporter reporter(participant, "mpc");
-    auto health = [&](uint64_t stamp, hil::msg::Severity sev, uint32_t code, const std::string& text) {
-      reporter.report(stamp, sev, code, text);
-    };
+    hil::dds::HealthReporter health(participant, "mpc");
     const std::string own_matrix_hash = hil::model::matrix_hash(model);
     bool info_checked = false;
     const std::string mode_tag = state_source == "truth" ? " [state from plant/truth: test mode]" : "";
@@ -122,7 +119,7 @@ int main(int argc, char** argv) {
         << cfg.horizon_steps << " steps of " << cfg.control_period_s * 1e3 << " ms, " << m << " inputs, n_state "
         << controller.n_state() << ", budget " << budget_ms << " ms" << mode_tag;
       spdlog::info("mpc: {}", s.str());
-      health(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
+      health.report(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
     }
 
     std::vector<bool> healthy(static_cast<size_t>(m), true);
@@ -139,8 +136,8 @@ int main(int argc, char** argv) {
         info_checked = true;
         if (auto why = hil::dds::check_model_info_matches(info, own_matrix_hash, static_cast<size_t>(controller.n_state()),
                                                           static_cast<size_t>(m))) {
-          health(0, hil::msg::SEVERITY_FATAL, kHealthMpcModelMismatch, *why + "; mpc stops");
-          reporter.flush(std::chrono::seconds(2));
+          health.report(0, hil::msg::SEVERITY_FATAL, kHealthMpcModelMismatch, *why + "; mpc stops");
+          health.flush(std::chrono::seconds(2));
           return kExitModelMismatch;
         }
         spdlog::info("mpc: model/info matches this model (matrix hash {})", own_matrix_hash);
@@ -150,7 +147,7 @@ int main(int argc, char** argv) {
       while (r_act.take(as)) {
         if (auto why = hil::dds::check_actuator_state(as, static_cast<size_t>(m))) {
           if (bad_actuator_states++ == 0)  // reported once; the count is in the summary
-            health(as.stamp_ns(), hil::msg::SEVERITY_ERROR, kHealthMpcBadActuatorState,
+            health.report(as.stamp_ns(), hil::msg::SEVERITY_ERROR, kHealthMpcBadActuatorState,
                    "actuators/state sample rejected: " + *why + "; actuator health unchanged");
           continue;
         }
@@ -161,7 +158,7 @@ int main(int argc, char** argv) {
         }
         for (int i = 0; i < m; ++i) {
           if (now[static_cast<size_t>(i)] != healthy[static_cast<size_t>(i)]) {
-            health(as.stamp_ns(), now[static_cast<size_t>(i)] ? hil::msg::SEVERITY_INFO : hil::msg::SEVERITY_WARNING,
+            health.report(as.stamp_ns(), now[static_cast<size_t>(i)] ? hil::msg::SEVERITY_INFO : hil::msg::SEVERITY_WARNING,
                    now[static_cast<size_t>(i)] ? kHealthMpcActuatorRestored : kHealthMpcActuatorExcluded,
                    "actuator " + model.actuators[static_cast<size_t>(i)].name +
                        (now[static_cast<size_t>(i)] ? " back in the problem" : " faulty: out of the problem"));
@@ -207,7 +204,7 @@ int main(int argc, char** argv) {
       hil::msg::MpcDiagnostics diag;
       if (bad) {
         ++bad_states;
-        health(stamp, hil::msg::SEVERITY_ERROR, kHealthMpcBadState,
+        health.report(stamp, hil::msg::SEVERITY_ERROR, kHealthMpcBadState,
                "state sample at t=" + std::to_string(hil::dds::stamp_to_s(stamp)) + " s rejected: " + *bad +
                    "; previous command repeated");
         force = last_force;
@@ -225,12 +222,12 @@ int main(int argc, char** argv) {
         if (step.overrun) {
           ++overruns;
           if (overruns <= 5 || overruns % 100 == 0)
-            health(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcOverrun,
+            health.report(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcOverrun,
                    "solve took " + std::to_string(step.solution.solve_s * 1e3) + " ms > budget " +
                        std::to_string(budget_ms) + " ms (" + std::to_string(overruns) + " overruns)");
         }
         if (step.used_shifted_plan)
-          health(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcShiftedPlan, "solver result not finite: shifted plan sent");
+          health.report(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcShiftedPlan, "solver result not finite: shifted plan sent");
       }
       last_force = force;
       hil::msg::ActuatorCommand cmd;
@@ -254,8 +251,8 @@ int main(int argc, char** argv) {
     js << "{\"commands\":" << seq << ",\"solve_median_ms\":" << median(solve_ms) << ",\"solve_p99_ms\":" << p99(solve_ms)
        << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states
        << ",\"bad_actuator_states\":" << bad_actuator_states << "}";
-    health(last_answered.value_or(0), hil::msg::SEVERITY_INFO, kHealthMpcFinished, js.str());
-    reporter.flush(std::chrono::seconds(2));
+    health.report(last_answered.value_or(0), hil::msg::SEVERITY_INFO, kHealthMpcFinished, js.str());
+    health.flush(std::chrono::seconds(2));
     if (json) std::cout << js.str() << std::endl;
     return 0;
   } catch (const std::exception& e) {
