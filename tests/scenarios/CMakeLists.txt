@@ -1,0 +1,26 @@
+# Scenario tests: each scenario of deploy/scenarios/faults runs through hil-launch (real processes, real DDS,
+# lockstep and seeded) and passes when every [[assert]] of the scenario holds (hil-launch exits 0).
+# hil_add_scenario_test(NAME SCENARIO [VCAN] [TIMEOUT s]): VCAN scenarios run inside deploy/vcan-run and hold the
+# ctest resource lock uml_vcan (one user-mode guest at a time). The record, logs and report stay in
+# build/scenario-out/NAME (outside /tmp: the guest's /tmp is its own).
+function(hil_add_scenario_test name scenario)
+  cmake_parse_arguments(S "VCAN" "TIMEOUT" "" ${ARGN})
+  if(NOT S_TIMEOUT)
+    set(S_TIMEOUT 600)
+  endif()
+  set(out "${CMAKE_BINARY_DIR}/scenario-out/${name}")
+  add_test(NAME scenario_${name}
+    COMMAND ${CMAKE_COMMAND} -E env HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin
+            ${PROJECT_SOURCE_DIR}/deploy/hil-launch ${PROJECT_SOURCE_DIR}/${scenario} --out ${out})
+  set(labels scenario)
+  if(S_VCAN)
+    list(APPEND labels vcan hil)
+    set_tests_properties(scenario_${name} PROPERTIES RESOURCE_LOCK uml_vcan)
+  endif()
+  set_tests_properties(scenario_${name} PROPERTIES LABELS "${labels}" TIMEOUT ${S_TIMEOUT})
+endfunction()
+
+# Faults on the bus and the cylinders (CAN scenarios; deploy/scenarios/faults/can-*, cylinder-*, command-loss).
+include(${CMAKE_CURRENT_SOURCE_DIR}/can_faults.cmake)
+# Faults of sensors, processes and topics (deploy/scenarios/faults/sensor-*, estimator-*, mpc-*, rogue-*).
+include(${CMAKE_CURRENT_SOURCE_DIR}/dds_faults.cmake)

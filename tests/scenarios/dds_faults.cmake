@@ -1,0 +1,1 @@
+# DDS-side fault scenarios: hil_add_scenario_test(...) lines (see CMakeLists.txt).
