@@ -179,6 +179,10 @@ int main(int argc, char** argv) {
   app.add_option("--period-s", period_s, "control period (default: the file's, else 0.01 s)");
   app.add_flag("--lockstep", lockstep, "one SYNC per command sample instead of a periodic SYNC");
   app.add_option("--lockstep-timeout-s", options.lockstep_timeout_s, "lockstep: HOLD when no command for this long");
+  app.add_option("--feedback-timeout-s", options.feedback_timeout_s,
+                 "lockstep: publish actuators/state this long after the SYNC even if cylinders did not answer "
+                 "(flagged no feedback; 0 = wait)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--heartbeat-timeout-s", heartbeat_timeout_s, "heartbeat consumer timeout (default 3.5 periods)");
   app.add_option("--tpdo-missing-periods", options.tpdo_missing_periods, "periods without TPDO before an event");
   app.add_option("--bus-load-window-s", options.bus_load_window_s, "bus load averaging window");
@@ -214,6 +218,12 @@ int main(int argc, char** argv) {
     hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
     HealthPublisher health_publisher(health_writer);
     Publisher out{state_writer, health_publisher};
+    // DDS Security: a participant that fails authentication never reaches the bus; say so on system/health.
+    hil::dds::RejectionWatch rejections;
+    auto report_rejections = [&] {
+      if (auto text = rejections.poll(participant))
+        out.event({hil::can::HealthSeverity::kError, hil::dds::kHealthParticipantRejected, *text});
+    };
 
     const int64_t t0 = monotonic_ns();
     const int64_t t_end = duration_s > 0.0 ? t0 + static_cast<int64_t>(duration_s * 1e9) : 0;
@@ -226,6 +236,7 @@ int main(int argc, char** argv) {
       out.event({hil::can::HealthSeverity::kInfo, hil::can::health::kStarted,
                  "actuator_gw started with ideal cylinders (" + std::to_string(limit.size()) + ")"});
       while (!g_stop && (t_end == 0 || monotonic_ns() < t_end)) {
+        report_rejections();
         hil::msg::ActuatorCommand cmd;
         if (!commands.take(cmd, std::chrono::milliseconds(10))) continue;
         ++commands_taken;
@@ -264,6 +275,7 @@ int main(int argc, char** argv) {
         }
       };
       auto flush = [&]() {
+        report_rejections();
         for (const auto& h : gw.take_health()) out.event(h);
         if (auto s = gw.take_state()) out.publish(*s);
       };

@@ -255,6 +255,15 @@ bool wait_until(const std::function<bool()>& predicate, std::chrono::millisecond
 }
 }  // namespace detail
 
+std::optional<std::string> RejectionWatch::poll(const Participant& participant) {
+  const int now = participant.rejected_participants();
+  if (now <= seen_) return std::nullopt;
+  const int fresh = now - seen_;
+  seen_ = now;
+  return "DDS Security: " + std::to_string(fresh) + " remote participant(s) rejected (authentication failed; " +
+         std::to_string(now) + " in all): nothing they publish reaches '" + participant.name() + "'";
+}
+
 HealthReporter::HealthReporter(Participant& participant, std::string source)
     : source_(std::move(source)), writer_(participant, topics::kHealth) {}
 

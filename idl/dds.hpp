@@ -19,6 +19,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -248,6 +249,22 @@ class HealthReporter final {
  private:
   std::string source_;
   Writer<hil::msg::HealthEvent> writer_;
+};
+
+// Health codes of the DDS layer itself (README "DDS Security"), reported by any process.
+inline constexpr uint32_t kHealthWriterDenied = 9001;          // ERROR: the permissions refuse this writer
+inline constexpr uint32_t kHealthParticipantRejected = 9002;  // ERROR: a remote participant failed authentication
+
+// Turns Participant::rejected_participants() into health events: poll() returns the text of one event when
+// remote participants were rejected since the last call (security on only), else nothing. Call it from the
+// loop that publishes the process's health:
+//   if (auto text = rejections.poll(participant)) health.report(stamp_ns, SEVERITY_ERROR, kHealthParticipantRejected, *text);
+class RejectionWatch final {
+ public:
+  std::optional<std::string> poll(const Participant& participant);
+
+ private:
+  int seen_ = 0;
 };
 
 // Simulation time in nanoseconds <-> seconds.

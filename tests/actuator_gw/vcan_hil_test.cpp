@@ -22,6 +22,7 @@
 #include "actuator_gw/gateway.hpp"
 #include "actuator_gw/health_codes.hpp"
 #include "idl/dds.hpp"
+#include "tests/support/can_log.hpp"
 #include "tests/support/child_process.hpp"
 
 namespace {
@@ -34,47 +35,10 @@ constexpr double kForceMaxC3_N = 50000.0;  // tests/actuator_gw/two_cylinders.to
 
 std::string config_path() { return hil::test::source_dir() + "/tests/actuator_gw/two_cylinders.toml"; }
 
-std::string tool(const std::string& name) {
-  for (const char* dir : {"/usr/bin/", "/usr/sbin/", "/bin/", "/sbin/"}) {
-    const std::string p = std::string(dir) + name;
-    if (::access(p.c_str(), X_OK) == 0) return p;
-  }
-  return name;
-}
-
-bool vcan_present() { return std::system((tool("ip") + " link show vcan0 >/dev/null 2>&1").c_str()) == 0; }
-
-struct LoggedFrame {
-  int64_t stamp_ns = 0;  // candump's receive time (CLOCK_REALTIME)
-  std::string interface;
-  hil::can::CanFrame frame;
-};
-
-// Parses candump -L lines: "(1700000000.123456) vcan0 201#0300E8030000".
-std::vector<LoggedFrame> parse_candump_log(const std::string& path) {
-  std::vector<LoggedFrame> out;
-  std::ifstream in(path);
-  std::string stamp, iface, body;
-  while (in >> stamp >> iface >> body) {
-    const auto hash = body.find('#');
-    if (hash == std::string::npos) continue;
-    LoggedFrame f;
-    f.stamp_ns = static_cast<int64_t>(std::stod(stamp.substr(1, stamp.size() - 2)) * 1e9);
-    f.interface = iface;
-    f.frame.id = static_cast<uint32_t>(std::stoul(body.substr(0, hash), nullptr, 16));
-    f.frame.extended = hash > 3;
-    const std::string data = body.substr(hash + 1);
-    if (!data.empty() && data[0] == 'R') {
-      f.frame.remote = true;
-    } else {
-      f.frame.dlc = static_cast<uint8_t>(std::min<std::size_t>(data.size() / 2, hil::can::kMaxDataBytes));
-      for (std::size_t i = 0; i < f.frame.dlc; ++i)
-        f.frame.data[i] = static_cast<uint8_t>(std::stoul(data.substr(2 * i, 2), nullptr, 16));
-    }
-    out.push_back(f);
-  }
-  return out;
-}
+using hil::test::LoggedFrame;
+using hil::test::parse_candump_log;
+using hil::test::tool;
+using hil::test::vcan_present;
 
 class VcanHil : public ::testing::Test {
  protected:

@@ -32,7 +32,7 @@ constexpr uint64_t kUnsecuredBase = 2000000;
 constexpr uint64_t kRogueBase = 3000000;
 constexpr uint64_t kForeignBase = 4000000;
 constexpr uint64_t kBaseSpan = 1000000;
-constexpr uint32_t kHealthCodeWriterDenied = 9001;  // sec_peer.cpp
+constexpr uint32_t kHealthCodeWriterDenied = hil::dds::kHealthWriterDenied;  // sec_peer.cpp
 constexpr auto kDiscoveryTimeout = 20s;             // only reached when a test fails
 constexpr auto kQuietWindow = 3s;                   // after the control arrived: nothing else may
 
