@@ -19,9 +19,10 @@ struct SyntheticFrame {
 
 // storeys levels, 2 DOFs (x, y) each; storey masses m_kg, storey stiffness k_N_per_m (x) and 1.3 k (y), a
 // weak x-y coupling; an actuator per storey and direction between level i-1 and i; x0 = K^-1 f, f lateral.
-inline SyntheticFrame make_shear_frame(int storeys = 6, double u_max_N = 1e5, double load_N = 1e5) {
+inline SyntheticFrame make_shear_frame(int storeys = 6, double u_max_N = 1e5, double load_N = 1e5,
+                                       double k_N_per_m = 4e7) {
   const int n = 2 * storeys;
-  const double m_kg = 2000.0, k = 4e7;
+  const double m_kg = 2000.0, k = k_N_per_m;
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(n, n), K = Eigen::MatrixXd::Zero(n, n);
   for (int i = 0; i < storeys; ++i)
     for (int c = 0; c < 2; ++c) M(2 * i + c, 2 * i + c) = m_kg * (1.0 + 0.1 * i);
