@@ -185,6 +185,13 @@ bool Gateway::evaluate_command(int64_t now_ns) {
   return valid;
 }
 
+bool Gateway::feedback_complete() const {
+  return std::all_of(cylinders_.begin(), cylinders_.end(), [this](const Cylinder& c) {
+    return c.answered || (options_.sync_on_command && (c.tpdo_missing_reported || c.heartbeat_lost ||
+                                                       !ifaces_[c.interface_index].up));
+  });
+}
+
 void Gateway::publish_pending_state() {
   if (!state_pending_) return;
   for (std::size_t i = 0; i < cylinders_.size(); ++i) {
@@ -247,6 +254,7 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
     out.push_back({i, f});
   }
   ++sync_index_;
+  last_sync_ns_ = now_ns;
   state_pending_ = true;
   pending_ = StateSample{};
   pending_.sync_index = sync_index_;
@@ -308,6 +316,10 @@ std::vector<OutgoingFrame> Gateway::tick(int64_t now_ns) {
   const bool was_valid = command_valid_;
   const bool valid = evaluate_command(now_ns);
   if (!options_.sync_on_command) return period_frames(now_ns);
+  // Lockstep: do not wait for cylinders that cannot answer (see GatewayOptions::feedback_timeout_s).
+  if (state_pending_ && (feedback_complete() || (options_.feedback_timeout_s > 0 &&
+                                                 now_ns - last_sync_ns_ >= to_ns(options_.feedback_timeout_s))))
+    publish_pending_state();
   // Lockstep: SYNCs come with commands; when they stop, HOLD goes out once (it acts on reception).
   std::vector<OutgoingFrame> out;
   if (was_valid && !valid) {
@@ -388,9 +400,7 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
       c.tpdo_missing_reported = false;
       restored_tpdo_ += (restored_tpdo_.empty() ? "" : ", ") + c.spec.name;
     }
-    if (state_pending_ &&
-        std::all_of(cylinders_.begin(), cylinders_.end(), [](const Cylinder& x) { return x.answered; }))
-      publish_pending_state();
+    if (state_pending_ && feedback_complete()) publish_pending_state();
     return {};
   }
   if (const auto* h = std::get_if<Heartbeat>(&m)) {

@@ -73,6 +73,11 @@ struct GatewayOptions {
   bool sync_on_command = false;                          // lockstep: one SYNC per command sample
   double lockstep_timeout_s = kDefaultLockstepTimeout_s; // lockstep: HOLD when no command for this long
   double health_repeat_s = kDefaultHealthRepeat_s;       // the same event (code, subject) at most once per this
+  // Lockstep: actuators/state goes out once every cylinder that can answer did (not those on a downed
+  // interface, nor those already reported without TPDO or heartbeat), or feedback_timeout_s after the SYNC
+  // with the missing ones flagged (0: no timeout, wait for them). Without it a silent cylinder would stall
+  // the lockstep loop (plant_sim waits for this state before its next tick).
+  double feedback_timeout_s = 0.0;
 };
 
 struct CommandSample {
@@ -178,6 +183,8 @@ class Gateway final {
 
   uint64_t sync_index_ = 0;
   bool state_pending_ = false;
+  int64_t last_sync_ns_ = 0;
+  bool feedback_complete() const;
   StateSample pending_;
   std::optional<StateSample> ready_;
   std::vector<HealthReport> health_;

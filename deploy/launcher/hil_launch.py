@@ -15,12 +15,15 @@ The scenario format is documented in README ("Scenarios"); deploy/scenarios/ hol
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
+import math
 import os
 import shlex
 import signal
 import subprocess
 import sys
+import threading
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -36,10 +39,27 @@ class ScenarioError(Exception):
 
 
 PROCESS_FAULTS = {"kill", "sigstop", "restart"}
+# Faults the launcher performs itself (on the CAN interfaces and the network of the run; inside the vcan-run
+# guest when the scenario runs there). Any other kind is a FaultCommand on system/fault.
+#   can_down          target: a CAN interface of can_interfaces; `ip link set down` for duration_s (> 0) wall s
+#   can_error_frames  target: a CAN interface; parameters [error_class, count]: count (default 1) CAN error
+#                     frames (CAN_ERR_FLAG | error_class; default 0x40 = CAN_ERR_BUSOFF) sent with cansend,
+#                     spread over duration_s (default: at once). vcan passes them on to every reader that asked
+#                     for error frames (CAN_RAW_ERR_FILTER), as a controller's own error frames would be.
+#   can_flood         target: a CAN interface; parameters [gap_ms] (default 1): garbage frames (random 11-bit
+#                     ids, lengths and data: cangen -I r -L r -D r) every gap_ms for duration_s (> 0) wall s
+#   command_loss      target: a process with host = a [host.*] namespace; parameters [loss_percent] (default 10):
+#                     that share of its outgoing UDP user-data packets (RTPS user traffic: odd destination
+#                     ports; discovery uses the even ones) dropped at random, for duration_s wall s (0: to the
+#                     end): nftables `numgen random` in the namespace, else (no ip family in nf_tables, as in
+#                     the user-mode guest) netem behind a u32 filter on the namespace's veth
+LAUNCHER_FAULTS = {"can_down", "can_error_frames", "can_flood", "command_loss"}
+CAN_ERR_FLAG = 0x20000000
+CAN_ERR_MASK = 0x1FFFFFFF
 ASSERT_KINDS = {
     "final_energy_fraction_below", "withdrawn_at_least_J", "withdrawn_fraction_of_at_least", "forces_within_limits",
     "energy_balance_closes", "record_complete", "health_event_after_fault", "no_health_event", "process_exit",
-    "energy_decreasing", "estimation_error_below_m",
+    "energy_decreasing", "estimation_error_below_m", "device_state_within", "bus_load_percent",
 }
 
 
@@ -173,6 +193,11 @@ def load_scenario(path: Path) -> Scenario:
             raise ScenarioError(f"{wf}.target: '{spec.target}' is not a process of the scenario ({', '.join(names)})")
         if spec.at_s < 0:
             raise ScenarioError(f"{wf}.at_s: must be >= 0")
+        if spec.duration_s < 0:
+            raise ScenarioError(f"{wf}.duration_s: must be >= 0, got {spec.duration_s}")
+        for k in f:
+            if k not in ("at_s", "kind", "target", "duration_s", "parameters", "name"):
+                raise ScenarioError(f"{wf}: unknown key '{k}' (known: at_s, kind, target, duration_s, parameters, name)")
         faults.append(spec)
     asserts = []
     for i, a in enumerate(_get(doc, "assert", list, where, [])):
@@ -180,7 +205,7 @@ def load_scenario(path: Path) -> Scenario:
         kind = _get(a, "kind", str, wa, required=True)
         if kind not in ASSERT_KINDS:
             raise ScenarioError(f"{wa}.kind: unknown assertion '{kind}' (known: {', '.join(sorted(ASSERT_KINDS))})")
-        if kind == "health_event_after_fault" and a.get("fault") not in [f.name for f in faults]:
+        if kind in ("health_event_after_fault", "device_state_within") and a.get("fault") not in [f.name for f in faults]:
             raise ScenarioError(f"{wa}.fault: '{a.get('fault')}' names no fault of the scenario")
         asserts.append(dict(a))
     references = _get(doc, "reference", dict, where, {})
@@ -188,8 +213,81 @@ def load_scenario(path: Path) -> Scenario:
     can_interfaces = _get(sc, "can_interfaces", list, w, [])
     if not all(isinstance(i, str) and i and "/" not in i for i in can_interfaces):
         raise ScenarioError(f"{w}.can_interfaces: expected a list of interface names, e.g. [\"vcan0\"]")
+    for i, f in enumerate(faults):
+        if f.kind in LAUNCHER_FAULTS:
+            check_launcher_fault(f, f"{where}: fault[{i}] ({f.name})", can_interfaces, processes)
+    _check_hosts(hosts, where)
     return Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
                     hosts, references, security, can_interfaces)
+
+
+def check_launcher_fault(f: FaultSpec, wf: str, can_interfaces: list[str], processes: list[ProcessSpec]):
+    """The parameters of a fault the launcher performs itself: each wrong one named with what is expected."""
+    def count(n_max):
+        if len(f.parameters) > n_max:
+            raise ScenarioError(f"{wf}.parameters: {f.kind} takes at most {n_max} parameter(s), got {f.parameters}")
+
+    if f.kind in ("can_down", "can_error_frames", "can_flood"):
+        if f.target not in can_interfaces:
+            raise ScenarioError(f"{wf}.target: '{f.target}' is not one of the scenario's can_interfaces "
+                                f"({', '.join(can_interfaces) or 'none: set [scenario] can_interfaces'})")
+    if f.kind == "can_down":
+        count(0)
+        if f.duration_s <= 0:
+            raise ScenarioError(f"{wf}.duration_s: can_down needs duration_s > 0 (wall seconds the link stays down)")
+    elif f.kind == "can_error_frames":
+        count(2)
+        cls = f.parameters[0] if f.parameters else 0x40
+        if cls != int(cls) or not 1 <= cls <= CAN_ERR_MASK:
+            raise ScenarioError(f"{wf}.parameters[0]: error_class must be an integer in 1..0x1FFFFFFF (the "
+                                f"CAN_ERR_* class bits of linux/can/error.h, e.g. 64 = CAN_ERR_BUSOFF), got {cls}")
+        n = f.parameters[1] if len(f.parameters) > 1 else 1
+        if n != int(n) or not 1 <= n <= 10000:
+            raise ScenarioError(f"{wf}.parameters[1]: count must be an integer in 1..10000, got {n}")
+    elif f.kind == "can_flood":
+        count(1)
+        if f.duration_s <= 0:
+            raise ScenarioError(f"{wf}.duration_s: can_flood needs duration_s > 0 (wall seconds of flooding)")
+        gap = f.parameters[0] if f.parameters else 1.0
+        if not 0 < gap <= 1000:
+            raise ScenarioError(f"{wf}.parameters[0]: gap_ms must be in (0, 1000], got {gap}")
+    elif f.kind == "command_loss":
+        count(1)
+        p = next((p for p in processes if p.name == f.target), None)
+        if p is None:
+            raise ScenarioError(f"{wf}.target: '{f.target}' is not a process of the scenario "
+                                f"({', '.join(q.name for q in processes)})")
+        if p.host == "local":
+            raise ScenarioError(f"{wf}.target: command_loss drops the packets of '{f.target}' in its own network "
+                                f"namespace: give that process host = \"NAME\" and a [host.NAME] table")
+        loss = f.parameters[0] if f.parameters else 10.0
+        if not 0 < loss <= 100:
+            raise ScenarioError(f"{wf}.parameters[0]: loss_percent must be in (0, 100], got {loss}")
+
+
+def _check_hosts(hosts: dict, where: str):
+    """[host.NAME] address: an IPv4 interface address; all in one network (the namespaces share a bridge)."""
+    nets = set()
+    seen = set()
+    for h, spec in hosts.items():
+        for k in spec:
+            if k != "address":
+                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address)")
+        try:
+            a = ipaddress.IPv4Interface(spec["address"])
+        except (ipaddress.AddressValueError, ipaddress.NetmaskValueError, ValueError) as e:
+            raise ScenarioError(f"{where}: [host.{h}].address: '{spec['address']}' is not an IPv4 address with "
+                                f"prefix length, e.g. 10.200.0.1/24 ({e})")
+        if a.network.prefixlen > 30 or a.ip in (a.network.network_address, a.network.broadcast_address):
+            raise ScenarioError(f"{where}: [host.{h}].address: {a} is not a host address of a network with room "
+                                f"for the launcher's bridge (prefix at most /30)")
+        if a.ip in seen:
+            raise ScenarioError(f"{where}: [host.{h}].address: {a.ip} is used by another [host.*]")
+        seen.add(a.ip)
+        nets.add(a.network)
+    if len(nets) > 1:
+        raise ScenarioError(f"{where}: [host.*] addresses must share one network (one bridge joins them), got "
+                            f"{', '.join(str(n) for n in sorted(nets))}")
 
 
 def resolve_variables(variables: dict) -> dict:
@@ -365,27 +463,70 @@ class ShmTracker:
         return sorted((self.used & shm_segments()) - self.before - living)
 
 
+def _ip(*args, netns: str | None = None):
+    argv = (["ip", "netns", "exec", netns] if netns else []) + list(args)
+    r = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"network set-up: '{shlex.join(argv)}' failed: {r.stdout.strip()}")
+
+
+def bridge_address(sc: Scenario) -> str:
+    """The launcher's end of the [host.*] network: the highest host address of their network not taken."""
+    addrs = [ipaddress.IPv4Interface(h["address"]) for h in sc.hosts.values()]
+    taken = {a.ip for a in addrs}
+    net = addrs[0].network
+    ip = next(a for a in reversed(list(net.hosts())) if a not in taken)
+    return f"{ip}/{net.prefixlen}"
+
+
 def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
-    """Each [host.NAME] becomes a network namespace joined to a bridge-less veth pair with the host side."""
-    netns = {}
-    for i, (h, spec) in enumerate(sc.hosts.items()):
-        ns = f"{prefix}-{h}"
-        subprocess.run(["ip", "netns", "add", ns], check=True)
-        a, b = f"{prefix[:6]}{i}a", f"{prefix[:6]}{i}b"
-        subprocess.run(["ip", "link", "add", a, "type", "veth", "peer", "name", b], check=True)
-        subprocess.run(["ip", "link", "set", b, "netns", ns], check=True)
-        subprocess.run(["ip", "netns", "exec", ns, "ip", "addr", "add", spec["address"], "dev", b], check=True)
-        subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", b, "up", "multicast", "on"], check=True)
-        subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", "lo", "up"], check=True)
-        subprocess.run(["ip", "netns", "exec", ns, "ip", "route", "add", "224.0.0.0/4", "dev", b], check=False)
-        subprocess.run(["ip", "link", "set", a, "up"], check=True)
-        netns[h] = ns
+    """Each [host.NAME] becomes a network namespace (its own host) with a veth pair; the host ends of all pairs
+    join one bridge that has an address in the same network, so the namespaces reach each other and this
+    host's processes (the recorder among them) over UDP, multicast discovery included. Returns the
+    namespace of each host; on an error what was made is removed again and RuntimeError says what failed."""
+    netns: dict[str, str] = {}
+    br = f"{prefix}br"
+    try:
+        _ip("ip", "link", "add", br, "type", "bridge")
+        netns[""] = br  # marks the bridge for teardown_hosts
+        _ip("ip", "link", "set", br, "type", "bridge", "forward_delay", "0", "mcast_snooping", "0")
+        _ip("ip", "addr", "add", bridge_address(sc), "dev", br)
+        _ip("ip", "link", "set", br, "up", "multicast", "on")
+        for i, (h, spec) in enumerate(sc.hosts.items()):
+            ns = f"{prefix}-{h}"
+            a, b = f"{prefix}v{i}a", f"{prefix}v{i}b"
+            _ip("ip", "netns", "add", ns)
+            netns[h] = ns
+            _ip("ip", "link", "add", a, "type", "veth", "peer", "name", b)
+            _ip("ip", "link", "set", b, "netns", ns)
+            _ip("ip", "link", "set", a, "master", br)
+            _ip("ip", "link", "set", a, "up")
+            _ip("ip", "addr", "add", spec["address"], "dev", b, netns=ns)
+            _ip("ip", "link", "set", b, "up", "multicast", "on", netns=ns)
+            _ip("ip", "link", "set", "lo", "up", netns=ns)
+            _ip("ip", "route", "add", "224.0.0.0/4", "dev", b, netns=ns)
+    except (RuntimeError, OSError) as e:
+        teardown_hosts(netns)
+        raise RuntimeError(f"[host.*] namespaces: {e}")
     return netns
 
 
+def host_device(netns: str) -> str:
+    """The veth end inside a namespace made by setup_hosts (the namespace's only interface besides lo)."""
+    r = subprocess.run(["ip", "netns", "exec", netns, "ip", "-o", "link", "show"], stdout=subprocess.PIPE, text=True)
+    for line in r.stdout.splitlines():
+        name = line.split(":")[1].strip().split("@")[0]
+        if name != "lo":
+            return name
+    raise RuntimeError(f"namespace {netns} has no veth")
+
+
 def teardown_hosts(netns: dict[str, str]):
-    for ns in netns.values():
-        subprocess.run(["ip", "netns", "delete", ns], check=False, stderr=subprocess.DEVNULL)
+    for h, ns in netns.items():
+        if h:
+            subprocess.run(["ip", "netns", "delete", ns], check=False, stderr=subprocess.DEVNULL)
+    if "" in netns:  # deleting a namespace deletes its veth pair; the bridge goes last
+        subprocess.run(["ip", "link", "delete", netns[""]], check=False, stderr=subprocess.DEVNULL)
 
 
 _TTY = sys.stderr.isatty()
@@ -425,9 +566,16 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     sc.resolved_variables = variables
     shm = ShmTracker()
     memory = MemorySampler()
-    netns = setup_hosts(sc, f"hil{os.getpid() % 10000}") if sc.hosts else {}
+    try:
+        netns = setup_hosts(sc, f"hil{os.getpid() % 10000}") if sc.hosts else {}
+    except RuntimeError as e:
+        print(f"hil-launch: {e}", file=sys.stderr)
+        return 1
     t_start = time.monotonic()
+    epoch_offset_s = time.time() - (time.monotonic() - t_start)  # host clock at launcher wall 0
     events: list[dict] = []  # launcher timeline: faults, restarts, exits (wall and sim time)
+    faults = FaultContext(sc, netns, log_dir, t_start)
+    recorder_offset_s = 0.0
 
     record = out / "record.mat"
     recorder = Recorder(bin_dir, record, env, log_dir)
@@ -437,6 +585,9 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     interrupted = False
     launch_error = ""
     try:
+        # The recorder stamps what it receives with its own wall clock (from its start): the offset to the
+        # launcher's puts health events and faults on one time axis in the report.
+        recorder_offset_s = (time.monotonic() - t_start) - float(recorder.ask("status").get("wall_s", 0.0))
         for spec in sc.processes:
             exe = spec.exe if "/" in spec.exe else str(bin_dir / spec.exe)
             argv = [expand(exe, variables)] + [expand(a, variables) for a in spec.args]
@@ -471,7 +622,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             now = time.monotonic() - t_start
             while pending and sim_t >= pending[0].at_s:
                 f = pending.pop(0)
-                inject(f, procs, recorder, events, now, sim_t)
+                inject(f, procs, recorder, events, now, sim_t, faults)
+            faults.poll(events, now, sim_t)
             for sp in procs.values():
                 if sp.stopped_until is not None and time.monotonic() >= sp.stopped_until:
                     sp.signal(signal.SIGCONT)
@@ -510,6 +662,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     finally:
         if _TTY:
             sys.stderr.write("\n")
+        faults.undo_all(events, time.monotonic() - t_start, sim_t)
         time.sleep(0.3)  # let the last samples reach the recorder
         shm.sample([sp.proc.pid for sp in procs.values() if sp.proc is not None], force=True)
         for sp in reversed(list(procs.values())):
@@ -526,7 +679,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         "restarts": {n: sp.restarts for n, sp in procs.items()},
         "leftover_shm": leftover, "interrupted": interrupted, "domain_id": domain, "launch_error": launch_error,
         "logs": {n: str(sp.log_path) for n, sp in procs.items()},
-        "memory_kB": memory.series,
+        "memory_kB": memory.series, "recorder_wall_offset_s": recorder_offset_s,
+        "epoch_offset_s": epoch_offset_s,
     }
     (out / "run.json").write_text(json.dumps(result, indent=2))
     ok, report_path = report_mod.write_report(sc, out, record if recorded else None, result)
@@ -540,8 +694,109 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     return 0 if ok and not interrupted else 1
 
 
-def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: float, sim_t: float):
+class FaultContext:
+    """What the launcher's own faults need: the scenario, the namespaces, and the actions that end a fault
+    after its duration (link up again, flood stopped, loss removed), run when due or at the end of the run."""
+
+    def __init__(self, sc: Scenario, netns: dict, log_dir: Path, t_start: float):
+        self.sc, self.netns, self.log_dir, self.t_start = sc, netns, log_dir, t_start
+        self.undo: list[tuple[float, str, object]] = []  # (monotonic deadline, what, action)
+
+    def later(self, duration_s: float, what: str, action):
+        self.undo.append((time.monotonic() + duration_s if duration_s > 0 else math.inf, what, action))
+
+    def poll(self, events: list, wall: float, sim_t: float):
+        now = time.monotonic()
+        for item in [u for u in self.undo if u[0] <= now]:
+            self.undo.remove(item)
+            self._run(item, events, wall, sim_t)
+
+    def undo_all(self, events: list, wall: float, sim_t: float):
+        for item in list(self.undo):
+            self.undo.remove(item)
+            self._run(item, events, wall, sim_t)
+
+    @staticmethod
+    def _run(item, events, wall, sim_t):
+        _, what, action = item
+        try:
+            extra = action()
+            events.append({"wall_s": wall, "sim_s": sim_t, "what": what + (extra if isinstance(extra, str) else "")})
+        except (RuntimeError, OSError) as e:
+            events.append({"wall_s": wall, "sim_s": sim_t, "what": f"{what} FAILED: {e}"})
+            print(f"hil-launch: {what} failed: {e}", file=sys.stderr)
+
+
+def _cmd(argv: list[str]):
+    r = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"'{shlex.join(argv)}' failed (exit {r.returncode}): {r.stdout.strip()}")
+
+
+def _stop_process(p: subprocess.Popen):
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(3)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+def _send_error_frames(iface: str, can_id: int, count: int, spread_s: float):
+    frame = f"{can_id:08X}#0000000000000000"  # 8 hex digits with CAN_ERR_FLAG: cansend sends an error frame
+    for k in range(count):
+        _cmd(["cansend", iface, frame])
+        if count > 1 and spread_s > 0 and k + 1 < count:
+            time.sleep(spread_s / (count - 1))
+
+
+def _command_loss(ns: str, loss: float) -> tuple[str, object]:
+    """Drop loss % of the namespace's outgoing RTPS user traffic (UDP to odd ports: user unicast 7400+250d+11+2p
+    and user multicast 7400+250d+1; discovery/metatraffic ports are even). nftables where the kernel's nf_tables
+    has the ip family, else netem (prio qdisc, u32 filter on the UDP destination port's lowest bit)."""
+    table = "hil_loss"
+    mod = 1000
+    drop_below = int(round(loss * mod / 100))
+    rule = (f"table ip {table} {{\n chain out {{\n  type filter hook output priority 0; policy accept;\n"
+            f"  udp dport & 1 == 1 numgen random mod {mod} < {drop_below} counter drop\n }}\n}}\n")
+    r = subprocess.run(["ip", "netns", "exec", ns, "nft", "-f", "-"], input=rule, text=True,
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    if r.returncode == 0:
+        def undo_nft() -> str:
+            listing = subprocess.run(["ip", "netns", "exec", ns, "nft", "list", "table", "ip", table],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True).stdout
+            _cmd(["ip", "netns", "exec", ns, "nft", "delete", "table", "ip", table])
+            words = listing.split()
+            dropped = words[words.index("packets") + 1] if "packets" in words else "?"
+            return f" ({dropped} packets dropped)"
+        return f"nftables numgen random mod {mod} < {drop_below} on udp dport & 1 == 1", undo_nft
+    dev = host_device(ns)
+    tc = ["ip", "netns", "exec", ns, "tc"]
+    _cmd(tc + ["qdisc", "add", "dev", dev, "root", "handle", "1:", "prio", "bands", "3", "priomap"] + ["1"] * 16)
+    _cmd(tc + ["qdisc", "add", "dev", dev, "parent", "1:3", "handle", "30:", "netem", "loss", f"{loss:g}%"])
+    _cmd(tc + ["filter", "add", "dev", dev, "parent", "1:", "protocol", "ip", "prio", "1", "u32", "match", "ip",
+               "protocol", "17", "0xff", "match", "u16", "0x0001", "0x0001", "at", "22", "flowid", "1:3"])
+    def undo_tc() -> str:
+        stats = subprocess.run(tc + ["-s", "qdisc", "show", "dev", dev], stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True).stdout
+        _cmd(tc + ["qdisc", "del", "dev", dev, "root"])
+        # "qdisc netem 30: ... Sent B bytes P pkt (dropped D, ...": what reached the netem band and was dropped
+        netem = stats[stats.find("qdisc netem"):].split()
+        try:
+            sent, dropped = netem[netem.index("pkt") - 1], netem[netem.index("(dropped") + 1].rstrip(",")
+            return f" (netem: {dropped} of {int(sent) + int(dropped)} user-data packets dropped)"
+        except (ValueError, IndexError):
+            return ""
+    return f"netem loss {loss:g}% on {dev} for udp dport & 1 == 1 (nftables refused: {r.stdout.strip()[:60]})", undo_tc
+
+
+def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: float, sim_t: float,
+           ctx: FaultContext | None = None):
     what = f"fault {f.name}: {f.kind} {f.target}"
+    # Host clock (CLOCK_REALTIME) of the injection: actuator_gw and cylinder_sim stamp their health events
+    # with it, so detection delays need no recorder reception time (which lags by seconds in a busy guest).
+    epoch_s = time.time()
     if f.kind == "kill":
         procs[f.target].signal(signal.SIGKILL)
     elif f.kind == "sigstop":
@@ -551,11 +806,40 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         what += f" for {f.duration_s} s"
     elif f.kind == "restart":
         procs[f.target].signal(signal.SIGTERM)
+    elif f.kind == "can_down":
+        _cmd(["ip", "link", "set", f.target, "down"])
+        ctx.later(f.duration_s, f"end of fault {f.name}: ip link set {f.target} up",
+                  lambda: _cmd(["ip", "link", "set", f.target, "up"]))
+        what += f" for {f.duration_s} s"
+    elif f.kind == "can_error_frames":
+        cls = int(f.parameters[0]) if f.parameters else 0x40
+        n = int(f.parameters[1]) if len(f.parameters) > 1 else 1
+        can_id = CAN_ERR_FLAG | cls
+        if f.duration_s > 0 and n > 1:
+            threading.Thread(target=_send_error_frames, args=(f.target, can_id, n, f.duration_s), daemon=True).start()
+        else:
+            _send_error_frames(f.target, can_id, n, 0.0)
+        what += f": {n} error frame(s) 0x{can_id:08X}" + (f" over {f.duration_s} s" if f.duration_s > 0 else "")
+    elif f.kind == "can_flood":
+        gap = f.parameters[0] if f.parameters else 1.0
+        log = open(ctx.log_dir / f"fault-{f.name}.log", "ab")
+        p = subprocess.Popen(["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r", "-D", "r", "-i"],
+                             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        log.close()
+        ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))
+        what += f": cangen -g {gap:g} -I r -L r -D r for {f.duration_s} s"
+    elif f.kind == "command_loss":
+        loss = f.parameters[0] if f.parameters else 10.0
+        ns = ctx.netns[procs[f.target].spec.host]
+        how, undo = _command_loss(ns, loss)
+        ctx.later(f.duration_s, f"end of fault {f.name}: packet loss of {f.target} removed", undo)
+        what += f": {loss:g} % of its outgoing user data dropped ({how})" + (
+            f" for {f.duration_s} s" if f.duration_s > 0 else "")
     else:  # a FaultCommand on system/fault, for the process named target
         params = " ".join(str(p) for p in f.parameters)
         recorder.ask(f"fault {f.target} {f.kind} {f.duration_s} {params}".strip())
     events.append({"wall_s": wall, "sim_s": sim_t, "what": what, "fault": f.name, "kind": f.kind,
-                   "target": f.target})
+                   "target": f.target, "epoch_s": epoch_s})
 
 
 def main(argv=None) -> int:

@@ -60,7 +60,13 @@ def energy_account(data: dict) -> dict:
     }
 
 
-def health_events(data: dict) -> list[dict]:
+HOST_STAMP_MIN_S = 1e6  # a stamp beyond this is the host's CLOCK_REALTIME (actuator_gw, cylinder_sim), not sim time
+
+
+def health_events(data: dict, wall_offset_s: float = 0.0, epoch_offset_s: float | None = None) -> list[dict]:
+    """Every HealthEvent of the record; wall_s on the launcher's clock: for events stamped with the host clock
+    their stamp minus the launcher's epoch offset (run.json epoch_offset_s; exact), for the others the
+    recorder's reception time plus the offset between the two clocks (run.json recorder_wall_offset_s)."""
     h = data.get("system_health")
     if not h:
         return []
@@ -70,9 +76,87 @@ def health_events(data: dict) -> list[dict]:
     code = _col(h, "code")
     out = []
     for i in range(t.size):
-        out.append({"t_s": float(t[i]), "wall_s": float(wall[i]), "source": h["source"][i], "severity": int(sev[i]),
-                    "code": int(code[i]), "text": h["text"][i]})
+        w = float(wall[i]) + wall_offset_s
+        if epoch_offset_s is not None and t[i] > HOST_STAMP_MIN_S:
+            w = float(t[i]) - epoch_offset_s
+        out.append({"t_s": float(t[i]), "wall_s": w, "received_wall_s": float(wall[i]) + wall_offset_s,
+                    "source": h["source"][i], "severity": int(sev[i]), "code": int(code[i]), "text": h["text"][i]})
     return out
+
+
+class SimClock:
+    """Simulation time as a function of (launcher) wall time: the newest plant/truth sample the recorder had
+    received by then. Gives health events stamped with the host clock (actuator_gw, cylinder_sim) and the
+    launcher's own faults a simulation time."""
+
+    def __init__(self, data: dict, wall_offset_s: float = 0.0):
+        tr = data.get("plant_truth") or {}
+        w = _col(tr, "wall_s") + wall_offset_s if tr else np.zeros(0)
+        self.offset = wall_offset_s
+        t = _col(tr, "t_s") if tr else np.zeros(0)
+        order = np.argsort(w, kind="stable")
+        self.wall, self.t = w[order], np.maximum.accumulate(t[order]) if t.size else t
+
+    def at(self, wall_s: float) -> float:
+        if self.wall.size == 0:
+            return float("nan")
+        i = int(np.searchsorted(self.wall, wall_s, side="right")) - 1
+        return float(self.t[i]) if i >= 0 else 0.0
+
+
+def host_stamped(e: dict, sim_end_s: float) -> bool:
+    """A health stamp that is not simulation time (actuator_gw, cylinder_sim: the host's CLOCK_REALTIME)."""
+    return not (0.0 <= e["t_s"] <= sim_end_s + 1.0)
+
+
+def after_fault(e: dict, fe: dict, sim_end_s: float) -> bool:
+    """Was event e raised after fault fe? Host-stamped events are compared with the fault's host-clock
+    injection time (exact); the others by reception time (the recorder's, on the launcher's clock)."""
+    if host_stamped(e, sim_end_s) and "epoch_s" in fe:
+        return e["t_s"] >= fe["epoch_s"]
+    # Simulation-stamped: stamped at or after the fault's simulation time, or received after the fault.
+    return e["t_s"] >= fe["sim_s"] - 1e-9 or e["wall_s"] >= fe["wall_s"] - 0.05
+
+
+def wall_delay(e: dict, fe: dict, sim_end_s: float) -> float:
+    if host_stamped(e, sim_end_s) and "epoch_s" in fe:
+        return e["t_s"] - fe["epoch_s"]
+    return e["wall_s"] - fe["wall_s"]
+
+
+def sim_time_of(e: dict, clock: SimClock, sim_end_s: float) -> float:
+    return clock.at(e.get("received_wall_s", e["wall_s"])) if host_stamped(e, sim_end_s) else e["t_s"]
+
+
+DEVICE_STATES = {"NOT_READY": 0, "ACTIVE": 1, "HOLD": 2, "FAULT_HOLD": 3, "FAULT_DISABLED": 4}
+STATE_NAMES = {v: k for k, v in DEVICE_STATES.items()}
+STATUS_FLAGS = {"node_lost": 0x40, "no_feedback": 0x80}
+# Acknowledgements of an injected fault, not its detection (cylinder_sim 820 fault injected, 821 cleared).
+ACK_CODES = {820, 821, 822}
+
+
+def actuator_names(sc) -> list[str]:
+    """Actuator names in model order, from the building file of the scenario's variable 'building'."""
+    try:
+        import tomllib
+        with open(sc.resolved_variables["building"], "rb") as f:
+            return [a["name"] for a in tomllib.load(f).get("actuator", [])]
+    except (KeyError, OSError, ValueError):
+        return []
+
+
+def describe_status(st: int) -> str:
+    d = STATE_NAMES.get(st & 0x07, f"state{st & 0x07}")
+    flags = [n for n, m in STATUS_FLAGS.items() if st & m]
+    return d + ("+" + "+".join(flags) if flags else "")
+
+
+def status_changes(before: np.ndarray, after: np.ndarray, names: list[str]) -> str:
+    out = []
+    for i in np.nonzero(before != after)[0]:
+        n = names[i] if i < len(names) else f"#{i}"
+        out.append(f"{n} {describe_status(int(before[i]))}->{describe_status(int(after[i]))}")
+    return ", ".join(out[:4]) + (f" (+{len(out) - 4} more)" if len(out) > 4 else "")
 
 
 def _num(value, sc) -> float:
@@ -84,7 +168,10 @@ def _num(value, sc) -> float:
 
 def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
     checks = []
-    events = health_events(data)
+    offset = float(result.get("recorder_wall_offset_s", 0.0))
+    events = health_events(data, offset, result.get("epoch_offset_s"))
+    clock = SimClock(data, offset)
+    sim_end = float(result.get("sim_s", 0.0))
     fault_events = {e["fault"]: e for e in result["events"] if "fault" in e}
     for a in sc.asserts:
         kind = a["kind"]
@@ -141,20 +228,27 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 if fe is None:
                     detail = f"fault {a['fault']} was never injected"
                 else:
-                    cand = [e for e in events if e["wall_s"] >= fe["wall_s"] - 0.05
+                    cand = [e for e in events if after_fault(e, fe, sim_end)
                             and (a.get("code") is None or e["code"] == a["code"])
-                            and (a.get("source") is None or e["source"] == a["source"])]
+                            and (a.get("source") is None or e["source"] == a["source"])
+                            and (a.get("text_contains") is None or a["text_contains"] in e["text"])]
                     if cand:
-                        first = min(cand, key=lambda e: e["wall_s"])
-                        delay_wall = first["wall_s"] - fe["wall_s"]
-                        delay_sim = first["t_s"] - fe["sim_s"]
+                        by_sim = a.get("clock", "sim") == "sim"
+                        first = min(cand, key=lambda e: sim_time_of(e, clock, sim_end) if by_sim
+                                    else wall_delay(e, fe, sim_end))
+                        delay_wall = wall_delay(first, fe, sim_end)
+                        # Host-clock stamps (actuator_gw, cylinder_sim): the simulation time the plant had
+                        # reached when the recorder received the event.
+                        delay_sim = sim_time_of(first, clock, sim_end) - fe["sim_s"]
                         bound = a.get("within_s", math.inf)
                         measure = delay_sim if a.get("clock", "sim") == "sim" else delay_wall
                         ok = measure <= bound
                         detail = (f"{first['source']} code {first['code']} after {measure * 1e3:.1f} ms "
                                   f"({a.get('clock', 'sim')} time; bound {bound * 1e3:.0f} ms): {first['text'][:80]}")
                     else:
-                        detail = f"no health event (code {a.get('code')}, source {a.get('source')}) after the fault"
+                        detail = (f"no health event (code {a.get('code')}, source {a.get('source')}"
+                                  + (f", text containing '{a['text_contains']}'" if a.get("text_contains") else "")
+                                  + ") after the fault")
             elif kind == "no_health_event":
                 bad = [e for e in events if e["severity"] >= a.get("min_severity", 2)
                        and (a.get("source") is None or e["source"] == a["source"])]
@@ -165,6 +259,24 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 codes = result["exit_codes"].get(a["process"], [])
                 ok = bool(codes) and codes[-1] == a.get("code", 0)
                 detail = f"{a['process']} exit codes {codes}"
+            elif kind == "device_state_within":
+                ok, detail = _device_state_within(a, sc, data, fault_events, offset)
+            elif kind == "bus_load_percent":
+                loads = {}
+                for e in events:
+                    parts = e["text"].split()
+                    if e["code"] == 800 and len(parts) >= 3 and parts[0] == "bus_load":
+                        if a.get("interface") in (None, parts[1]):
+                            loads.setdefault(parts[1], []).append(float(parts[2]))
+                if not loads:
+                    detail = f"no bus_load event (800) for {a.get('interface', 'any interface')}"
+                else:
+                    peak = max(max(v) for v in loads.values())
+                    ok = ("at_least" in a or "at_most" in a) and peak >= _num(a.get("at_least", -1.0), sc) \
+                        and peak <= _num(a.get("at_most", math.inf), sc)
+                    detail = (f"peak bus load {peak:.2f} % (" + ", ".join(f"{k}: {len(v)} windows, max {max(v):.2f} %"
+                                                                       for k, v in loads.items())
+                              + f"); bounds at_least {a.get('at_least', '-')}, at_most {a.get('at_most', '-')}")
             elif kind == "estimation_error_below_m":
                 err = estimation_error(data, float(a.get("after_s", 0.0)))
                 ok = err is not None and err < _num(a["value"], sc)
@@ -174,6 +286,124 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
             ok, detail = False, f"cannot evaluate: missing {e}"
         checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail})
     return checks
+
+
+def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: float) -> tuple[bool, str]:
+    """An actuators/state sample stamped at most within_s (simulation time) after fault `fault` shows actuator
+    `actuator` (a name of the building file, an index, or "all") in device `state` (and/or with `flag`
+    node_lost / no_feedback set); with `stays = true` every later sample keeps it."""
+    fe = fault_events.get(a["fault"])
+    if fe is None:
+        return False, f"fault {a['fault']} was never injected"
+    tab = data.get("actuators_state", {})
+    t, st = _col(tab, "t_s"), np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float)
+    if st.size == 0:
+        return False, "no actuators/state samples"
+    st = np.nan_to_num(st, nan=0).astype(int)
+    names = actuator_names(sc)
+    which = a.get("actuator", "all")
+    if which == "all":
+        cols = list(range(st.shape[1]))
+    elif isinstance(which, int):
+        cols = [which]
+    elif which in names:
+        cols = [names.index(which)]
+    else:
+        return False, f"actuator '{which}' is neither 'all', an index nor a name of the building ({len(names)} actuators)"
+    want_state = a.get("state")
+    if want_state is not None and want_state not in DEVICE_STATES:
+        return False, f"state '{want_state}' is not one of {', '.join(DEVICE_STATES)}"
+    flag = a.get("flag")
+    if flag is not None and flag not in STATUS_FLAGS:
+        return False, f"flag '{flag}' is not one of {', '.join(STATUS_FLAGS)}"
+
+    def holds(row) -> bool:
+        v = st[row, cols]
+        good = np.ones(len(cols), dtype=bool)
+        if want_state is not None:
+            good &= (v & 0x07) == DEVICE_STATES[want_state]
+        if flag is not None:
+            good &= (v & STATUS_FLAGS[flag]) != 0
+        return bool(good.all())
+
+    order = np.argsort(t, kind="stable")
+    after = [i for i in order if t[i] >= fe["sim_s"] - 1e-9]
+    first = next((i for i in after if holds(i)), None)
+    bound = _num(a.get("within_s", math.inf), sc)
+    label = f"{which} {want_state or ''}{'+' + flag if flag else ''}".strip()
+    if first is None:
+        last = describe_status(int(st[order[-1], cols[0]]))
+        return False, f"{label}: never after the fault (sim {fe['sim_s']:.3f} s); last: {last}"
+    delay = t[first] - fe["sim_s"]
+    ok = delay <= bound + 1e-9
+    detail = f"{label} at t = {t[first]:.3f} s, {delay * 1e3:.0f} ms after the fault (bound {bound * 1e3:.0f} ms)"
+    if a.get("stays", False):
+        left = next((i for i in after if t[i] >= t[first] and not holds(i)), None)
+        if left is not None:
+            ok = False
+            detail += f"; left it at t = {t[left]:.3f} s ({describe_status(int(st[left, cols[0]]))})"
+        else:
+            detail += f"; kept to the end (t = {t[order[-1]]:.3f} s)"
+    return ok, detail
+
+
+def fault_reactions(sc, data: dict, result: dict) -> list[str]:
+    """Markdown table: per injected fault its detection (first health event of severity >= WARNING that is not
+    the injection's acknowledgement) and reactions (first change of any cylinder's status on actuators/state,
+    first mpc event), each as wall and simulation delay after the injection."""
+    faults = [e for e in result["events"] if "fault" in e]
+    if not faults:
+        return []
+    offset = float(result.get("recorder_wall_offset_s", 0.0))
+    events = sorted(health_events(data, offset, result.get("epoch_offset_s")), key=lambda e: e["wall_s"])
+    clock = SimClock(data, offset)
+    sim_end = float(result.get("sim_s", 0.0))
+    names = actuator_names(sc)
+    tab = data.get("actuators_state", {})
+    at_t = _col(tab, "t_s") if tab else np.zeros(0)
+    st = np.nan_to_num(np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float), nan=0).astype(int) if tab else None
+
+    def delays(wall, sim):
+        w = "-" if wall is None else f"{1e3 * wall:.0f} ms"
+        return f"{w} / {'-' if math.isnan(sim) else f'{1e3 * sim:.0f} ms'}"
+
+    def wall_of(e):  # only host-stamped events have an exact wall delay
+        return wall_delay(e, fe, sim_end) if host_stamped(e, sim_end) and "epoch_s" in fe else None
+
+    md = ["## Fault reactions", "",
+          "Delays after the injection, wall / simulation time. Wall delays of actuator_gw and cylinder_sim events come "
+          "from their host-clock stamps (exact); the others, and every simulation delay of a host-stamped event "
+          "(the simulation time the plant had reached when the recorder received it), from the recorder's "
+          "reception times, which lag by up to seconds in a busy user-mode guest. Device state: the first "
+          "actuators/state sample stamped at or after the fault's simulation time whose status differs from the "
+          "sample before.", "",
+          "| fault | injected (wall / sim) | detection: first health event | delay | device state: first change "
+          "on actuators/state | delay | mpc: first event | delay |", "|---|---|---|---|---|---|---|---|"]
+    for fe in faults:
+        w0, s0 = fe["wall_s"], fe["sim_s"]
+        later = sorted((e for e in events if after_fault(e, fe, sim_end)), key=lambda e: sim_time_of(e, clock, sim_end))
+        det = next((e for e in later if e["severity"] >= 1 and e["code"] not in ACK_CODES), None)
+        det_txt, det_d = ("-", "-")
+        if det:
+            det_txt = f"{det['source']} #{det['code']}: {det['text'][:60]}".replace("|", "/")
+            det_d = delays(wall_of(det), sim_time_of(det, clock, sim_end) - s0)
+        dev_txt, dev_d = ("-", "-")
+        if st is not None and st.size:
+            order = np.argsort(at_t, kind="stable")
+            before = [i for i in order if at_t[i] < s0 - 1e-9]
+            ref = st[before[-1]] if before else st[order[0]]
+            chg = next((i for i in order if at_t[i] >= s0 - 1e-9 and not np.array_equal(st[i], ref)), None)
+            if chg is not None:
+                dev_txt = status_changes(ref, st[chg], names)
+                dev_d = delays(None, at_t[chg] - s0)
+        mpc = next((e for e in later if e["source"] == "mpc" and e["severity"] >= 1), None)
+        mpc_txt, mpc_d = ("-", "-")
+        if mpc:
+            mpc_txt = f"#{mpc['code']}: {mpc['text'][:60]}".replace("|", "/")
+            mpc_d = delays(wall_of(mpc), sim_time_of(mpc, clock, sim_end) - s0)
+        md.append(f"| {fe['fault']} ({fe['kind']} {fe['target']}) | {w0:.3f} s / {s0:.3f} s | {det_txt} | {det_d} | "
+                  f"{dev_txt} | {dev_d} | {mpc_txt} | {mpc_d} |")
+    return md + [""]
 
 
 def estimation_error_series(data: dict) -> tuple[np.ndarray, np.ndarray]:
@@ -343,12 +573,13 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     md += ["## Assertions", "", "| assertion | result | detail |", "|---|---|---|"]
     for c in checks:
         md.append(f"| {c['name']} | {'pass' if c['passed'] else '**FAIL**'} | {c['detail']} |")
-    md += [""] + timing_and_memory(data, result)
+    md += [""] + fault_reactions(sc, data, result) + timing_and_memory(data, result)
     md += ["## Timeline (launcher events and health events of severity warning or above)", "",
            "| wall [s] | sim [s] | event |", "|---|---|---|"]
     timeline = [(e["wall_s"], e["sim_s"], e["what"]) for e in result["events"]]
     timeline += [(e["wall_s"], e["t_s"], f"health {e['source']} #{e['code']}: {e['text'][:100]}")
-                 for e in health_events(data) if e["severity"] >= 1]
+                 for e in health_events(data, float(result.get("recorder_wall_offset_s", 0.0)), result.get("epoch_offset_s"))
+                 if e["severity"] >= 1]
     for w, s, what in sorted(timeline)[:200]:
         # actuator_gw and cylinder_sim stamp their events with the host's monotonic clock, not simulation
         # time: a stamp beyond the run's simulated span is shown as "-" rather than as 1e9 s.

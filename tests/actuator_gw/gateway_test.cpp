@@ -263,5 +263,58 @@ TEST(Gateway, LockstepSendsOneSyncPerCommandAndStampsTheStateWithIt) {
   EXPECT_EQ(b.nodes[0]->device_state(), DeviceState::kHold);
 }
 
+// Lockstep with a silent cylinder: the state of a SYNC still goes out (the plant waits for it), after the
+// feedback timeout at first and, once the cylinder is reported without TPDO, without waiting; a downed
+// interface's cylinders are not waited for either.
+TEST(Gateway, LockstepDoesNotWaitForACylinderThatCannotAnswer) {
+  GatewayOptions o = lockstep_options();
+  o.feedback_timeout_s = 0.5;
+  o.lockstep_timeout_s = 100.0;
+  o.heartbeat_timeout_s = 100.0;  // the TPDO supervision, not the heartbeat consumer, ends the waiting here
+  Bench b(o);
+  b.nodes[1]->set_fault(CylinderFault::kSilent, true);
+  for (uint64_t k = 1; k <= 5; ++k) {
+    b.now += kPeriodNs;
+    b.command({10.0, 20.0, 30.0}, 2 * kPeriodNs, k);
+    auto s = b.gw.take_state();
+    if (k <= GatewayOptions::kDefaultTpdoMissingPeriods) {
+      EXPECT_FALSE(s) << "SYNC " << k << ": published before the timeout although B did not answer";
+      b.step();  // 10 ms: still within the timeout
+      EXPECT_FALSE(b.gw.take_state());
+      b.now += 500'000'000;
+      b.step();
+      s = b.gw.take_state();
+    }
+    ASSERT_TRUE(s) << "SYNC " << k;
+    EXPECT_EQ(s->seq, k);
+    EXPECT_FALSE(s->complete);
+    EXPECT_TRUE(s->status[1] & kStatusNoFeedback);
+    EXPECT_FALSE(s->status[0] & kStatusNoFeedback);
+  }
+  EXPECT_TRUE(b.has(health::kTpdoMissing));
+  // vcan1 down: C is not waited for; A answers, B is known missing.
+  b.nodes[1]->set_fault(CylinderFault::kSilent, false);
+  b.deliver(b.gw.on_link(1, false, b.now));
+  b.now += kPeriodNs;
+  b.command({10.0, 20.0, 30.0}, 2 * kPeriodNs, 6);
+  auto s = b.gw.take_state();
+  ASSERT_TRUE(s);
+  EXPECT_TRUE(s->status[2] & kStatusNoFeedback);
+}
+
+// Without a feedback timeout (the default) a cylinder that has not answered yet, and is neither reported
+// without TPDO nor without heartbeat, is waited for.
+TEST(Gateway, LockstepWaitsForLateAnswersByDefault) {
+  GatewayOptions o = lockstep_options();
+  o.heartbeat_timeout_s = 100.0;
+  Bench b(o);
+  b.nodes[2]->set_fault(CylinderFault::kSilent, true);
+  b.now += kPeriodNs;
+  b.command({10.0, 20.0, 30.0}, 2 * kPeriodNs, 1);
+  b.now += 10'000'000'000;
+  b.step();
+  EXPECT_FALSE(b.gw.take_state());
+}
+
 }  // namespace
 }  // namespace hil::can

@@ -4,6 +4,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "tests/support/child_process.hpp"
 
@@ -84,6 +87,35 @@ TEST(Launcher, CanScenarioWithoutVcanRefusesAnOutputUnderTmp) {
                                 {{"HIL_LAUNCH_IN_VCAN_RUN", "1"}});
   EXPECT_EQ(inner.wait(60s), 2) << inner.output();
   EXPECT_NE(inner.output().find("hilnocan7 missing inside deploy/vcan-run"), std::string::npos) << inner.output();
+  fs::remove_all(dir);
+}
+
+// The launcher's own faults (can_down, can_error_frames, can_flood, command_loss) check their parameters before
+// anything starts: each wrong one is named with the file, the fault and what is expected (exit 2).
+TEST(Launcher, BadFaultParameterIsNamed) {
+  const fs::path dir = fs::temp_directory_path() / ("hil_launch_fault_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string head = "[scenario]\nname = \"x\"\ncan_interfaces = [\"vcan0\"]\n"
+                           "[[process]]\nname=\"a\"\nexe=\"/bin/true\"\nrole=\"clock\"\n";
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"can_flood\"\ntarget=\"vcan0\"\n",
+       "fault[0] (f).duration_s: can_flood needs duration_s > 0"},
+      {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"can_down\"\ntarget=\"vcan7\"\nduration_s=0.1\n",
+       "fault[0] (f).target: 'vcan7' is not one of the scenario's can_interfaces (vcan0)"},
+      {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"can_error_frames\"\ntarget=\"vcan0\"\nparameters=[0.5]\n",
+       "fault[0] (f).parameters[0]: error_class must be an integer in 1..0x1FFFFFFF"},
+      {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"command_loss\"\ntarget=\"a\"\n",
+       "fault[0] (f).target: command_loss drops the packets of 'a' in its own network namespace"},
+      {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"can_down\"\ntarget=\"vcan0\"\nduration=0.1\n",
+       "fault[0]: unknown key 'duration'"},
+  };
+  for (const auto& [fault, message] : cases) {
+    std::ofstream(dir / "bad.toml") << head << fault;
+    hil::test::ChildProcess run({launcher(), (dir / "bad.toml").string(), "--out", (dir / "out").string()});
+    EXPECT_EQ(run.wait(60s), 2) << run.output();
+    EXPECT_NE(run.output().find(message), std::string::npos) << "expected: " << message << "\n" << run.output();
+    EXPECT_FALSE(fs::exists(dir / "out"));
+  }
   fs::remove_all(dir);
 }
 

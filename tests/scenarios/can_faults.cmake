@@ -1,1 +1,4 @@
-# CAN-side fault scenarios: hil_add_scenario_test(... VCAN) lines (see CMakeLists.txt).
+# CAN-side fault scenarios: hil_add_scenario_test(... VCAN) lines (see CMakeLists.txt). Each runs the paper's
+# tower over CAN in lockstep (1 s simulated) inside deploy/vcan-run; about 2 to 3 minutes each in the
+# user-mode guest. What each must show is in the header of its file (deploy/scenarios/faults/).
+hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml VCAN TIMEOUT 900)
