@@ -9,9 +9,12 @@ function(hil_add_scenario_test name scenario)
     set(S_TIMEOUT 600)
   endif()
   set(out "${CMAKE_BINARY_DIR}/scenario-out/${name}")
+  if(NOT IS_ABSOLUTE ${scenario})
+    set(scenario ${PROJECT_SOURCE_DIR}/${scenario})
+  endif()
   add_test(NAME scenario_${name}
     COMMAND ${CMAKE_COMMAND} -E env HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin
-            ${PROJECT_SOURCE_DIR}/deploy/hil-launch ${PROJECT_SOURCE_DIR}/${scenario} --out ${out})
+            ${PROJECT_SOURCE_DIR}/deploy/hil-launch ${scenario} --out ${out})
   set(labels scenario)
   if(S_VCAN)
     list(APPEND labels vcan hil)
@@ -24,3 +27,15 @@ endfunction()
 include(${CMAKE_CURRENT_SOURCE_DIR}/can_faults.cmake)
 # Faults of sensors, processes and topics (deploy/scenarios/faults/sensor-*, estimator-*, mpc-*, rogue-*).
 include(${CMAKE_CURRENT_SOURCE_DIR}/dds_faults.cmake)
+
+# The default scenario (the main job) with DDS Security on (README "DDS Security"): the same file with
+# `security = true` added to [scenario], written into the build tree at configure time.
+set(default_scenario ${PROJECT_SOURCE_DIR}/deploy/scenarios/can-estimator.toml)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${default_scenario})
+file(READ ${default_scenario} text)
+string(REPLACE "[scenario]\n" "[scenario]\nsecurity = true\n" secure_text "${text}")
+if(secure_text STREQUAL text)
+  message(FATAL_ERROR "${default_scenario}: no [scenario] line to add security = true to")
+endif()
+file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml "${secure_text}")
+hil_add_scenario_test(can_estimator_secure ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml VCAN TIMEOUT 1200)
