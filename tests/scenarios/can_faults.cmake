@@ -2,3 +2,4 @@
 # tower over CAN in lockstep (1 s simulated) inside deploy/vcan-run; about 2 to 3 minutes each in the
 # user-mode guest. What each must show is in the header of its file (deploy/scenarios/faults/).
 hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml VCAN TIMEOUT 900)
+hil_add_scenario_test(cylinder_silent deploy/scenarios/faults/cylinder-silent.toml VCAN TIMEOUT 900)
