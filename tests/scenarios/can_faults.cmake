@@ -3,3 +3,4 @@
 # user-mode guest. What each must show is in the header of its file (deploy/scenarios/faults/).
 hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(cylinder_silent deploy/scenarios/faults/cylinder-silent.toml VCAN TIMEOUT 900)
+hil_add_scenario_test(can_down deploy/scenarios/faults/can-down.toml VCAN TIMEOUT 900)
