@@ -1,7 +1,5 @@
 # Multi-process integration tests of the whole loop (real processes over DDS, started through hil-launch).
-hil_add_test(closed_loop_comparison_test SOURCES closed_loop_comparison_test.cpp
-  DEPS hil_mpc_ocp hil_model hil_record LABELS integration TIMEOUT 900)
-add_dependencies(closed_loop_comparison_test hil-recorder mpc plant_sim estimator)
+# (The paper's comparison in closed loop is the ctest scenario_paper_comparison, tests/scenarios.)
 
 # The closed loop over CAN (labels vcan, hil): ideal-truth natively, can-truth through deploy/vcan-run
 # (actuator_gw + cylinder_sim on vcan0); the CAN run withdraws within 10 % of the ideal one.

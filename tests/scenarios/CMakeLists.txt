@@ -39,3 +39,18 @@ if(secure_text STREQUAL text)
 endif()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml "${secure_text}")
 hil_add_scenario_test(can_estimator_secure ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml VCAN TIMEOUT 1200)
+
+# The paper's comparison in closed loop (deploy/scenarios/paper-comparison.toml): pH cost against the quadratic
+# cost with mu = 1e-6 and 1e-8, each a run of ideal-estimator.toml, beside hil-ocp's open-loop optima. Passes
+# when every run passes and the pH closed loop withdraws the most and at least 80 % of the open-loop optimum.
+add_test(NAME scenario_paper_comparison
+  COMMAND ${CMAKE_COMMAND} -E env HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin
+          ${PROJECT_SOURCE_DIR}/deploy/hil-compare ${PROJECT_SOURCE_DIR}/deploy/scenarios/paper-comparison.toml
+          --out ${CMAKE_BINARY_DIR}/scenario-out/paper_comparison)
+set_tests_properties(scenario_paper_comparison PROPERTIES LABELS "scenario;integration" TIMEOUT 1800)
+# A bad comparison file is an error naming the file and the key (exit 2).
+add_test(NAME scenario_bad_comparison_file
+  COMMAND ${PROJECT_SOURCE_DIR}/deploy/hil-compare ${CMAKE_CURRENT_SOURCE_DIR}/data/bad-comparison.toml
+          --out ${CMAKE_BINARY_DIR}/scenario-out/bad_comparison)
+set_tests_properties(scenario_bad_comparison_file PROPERTIES LABELS "scenario" TIMEOUT 60
+  PASS_REGULAR_EXPRESSION "bad-comparison.toml: case\\[0\\]\\.set: expected a list of \"VAR=VALUE\" strings")
