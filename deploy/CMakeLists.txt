@@ -4,3 +4,4 @@ hil_add_executable(hil-recorder SOURCES recorder/recorder_main.cpp DEPS hil_reco
 # build/bin/hil-launch: the launcher script, linked beside the executables it starts.
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 file(CREATE_LINK ${CMAKE_SOURCE_DIR}/deploy/hil-launch ${CMAKE_BINARY_DIR}/bin/hil-launch SYMBOLIC)
+add_subdirectory(rogue)

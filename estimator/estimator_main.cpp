@@ -47,7 +47,16 @@ enum HealthCode : uint32_t {
   kHealthInputRejected = 6002,  // error: an actuators/state or mpc/command sample failed its check
   kHealthModelMismatch = 6003,  // fatal: model/info differs from the estimator's model; it exits with 3
   kHealthFinished = 6004,       // info: summary JSON (estimates, rejected frames and inputs)
+  kHealthOutliers = 6005,       // warning: readings the MHE's robust loss down-weighted (spikes)
+  kHealthSensorsInvalid = 6006, // warning: readings flagged invalid or lost frames (dropout)
+  kHealthSensorsValid = 6007,   // info: every reading valid again for kRecoveryFrames frames
+  kHealthJoinedRunning = 6008,  // warning: started in a running loop (a restart): estimates resume at a later t
 };
+constexpr double kOutlierReportPeriod_s = 0.1;  // at most one 6005 per this much simulation time
+// The first estimates after a (re)start converge from the initial guess: their down-weighted readings are
+// the guess's error, not outliers, and are counted in the summary but not reported as 6005.
+constexpr uint64_t kSettlingEstimates = 20;
+constexpr uint64_t kRecoveryFrames = 100;       // consecutive fully valid frames that end a dropout (6007)
 constexpr size_t kForceHistory = 64;
 
 struct ForceSample {
@@ -159,6 +168,21 @@ int main(int argc, char** argv) {
     hil::msg::ActuatorCommand command;
     bool have_seq = false;
     uint64_t next_seq = 0, published = 0, rejected = 0, rejected_inputs = 0;
+    // Restart: a new process in a running loop first gets the plant's recent frames (plant/sensors keeps a
+    // history for late joiners); the estimates of those ticks were answered by the mpc already (their
+    // mpc/command samples are there), so they are computed (the window re-converges on them) but not
+    // published again. Once one estimate is published, every later one is.
+    bool published_any = false;
+    uint64_t suppressed = 0, first_frame_seq = 0;
+    // Sensor health: outliers (6005) and invalid readings / lost frames (6006, 6007).
+    uint64_t outliers = 0, settling_outliers = 0, estimates_made = 0, invalid_readings = 0, lost_frames = 0,
+             valid_run = 0;
+    bool degraded = false, any_outlier_report = false;
+    uint64_t last_outlier_report_ns = 0;
+    const auto sensor_name = [&](int i) {
+      return i >= 0 && static_cast<size_t>(i) < model.sensors.size() ? model.sensors[static_cast<size_t>(i)].name
+                                                                     : "#" + std::to_string(i);
+    };
     const std::vector<double> force_max(model.u_max.data(), model.u_max.data() + model.u_max.size());
     // A rejected sample is reported the first time and then every kReportEvery-th time (counts in the summary).
     const auto reject = [&](uint64_t& count, uint64_t stamp_ns, uint32_t code, const std::string& what) {
@@ -225,8 +249,18 @@ int main(int argc, char** argv) {
       }
       hil::estimator::Frame f;
       f.u_N = forces.input_before(frame.stamp_ns(), em.n_inputs());
+      if (!have_seq) first_frame_seq = frame.seq();
       // Lost frames: all-invalid frames keep the time grid.
       if (have_seq && frame.seq() > next_seq) {
+        lost_frames += frame.seq() - next_seq;
+        valid_run = 0;
+        if (!degraded) {
+          degraded = true;
+          health.report(frame.stamp_ns(), hil::msg::SEVERITY_WARNING, kHealthSensorsInvalid,
+                        std::to_string(frame.seq() - next_seq) + " plant/sensors frames lost before frame " +
+                            std::to_string(frame.seq()) + " (t = " + std::to_string(hil::dds::stamp_to_s(frame.stamp_ns())) +
+                            " s): predicted over the gap");
+        }
         hil::estimator::Frame gap;
         gap.y = Eigen::VectorXd::Zero(em.n_sensors());
         gap.valid.assign(static_cast<size_t>(em.n_sensors()), false);
@@ -236,20 +270,77 @@ int main(int argc, char** argv) {
       if (have_seq && frame.seq() < next_seq) continue;  // old or duplicate
       f.y = Eigen::Map<const Eigen::VectorXd>(frame.values().data(), em.n_sensors());
       f.valid.assign(static_cast<size_t>(em.n_sensors()), true);
+      int n_invalid = 0, first_invalid = -1;
       for (int i = 0; i < em.n_sensors(); ++i) {
         const bool ok = (static_cast<size_t>(i) >= frame.valid().size() || frame.valid()[static_cast<size_t>(i)]) &&
                         std::isfinite(f.y(i));
         f.valid[static_cast<size_t>(i)] = ok;
-        if (!ok) f.y(i) = 0.0;
+        if (!ok) {
+          f.y(i) = 0.0;
+          if (n_invalid++ == 0) first_invalid = i;
+        }
+      }
+      invalid_readings += static_cast<uint64_t>(n_invalid);
+      if (n_invalid > 0) {
+        valid_run = 0;
+        if (!degraded) {
+          degraded = true;
+          health.report(frame.stamp_ns(), hil::msg::SEVERITY_WARNING, kHealthSensorsInvalid,
+                        std::to_string(n_invalid) + " of " + std::to_string(em.n_sensors()) +
+                            " readings invalid in frame " + std::to_string(frame.seq()) + " (t = " +
+                            std::to_string(hil::dds::stamp_to_s(frame.stamp_ns())) + " s; first: " +
+                            sensor_name(first_invalid) + "): ignored, the model predicts them");
+        }
+      } else if (degraded && ++valid_run >= kRecoveryFrames) {
+        degraded = false;
+        health.report(frame.stamp_ns(), hil::msg::SEVERITY_INFO, kHealthSensorsValid,
+                      "every reading valid for " + std::to_string(kRecoveryFrames) + " frames (t = " +
+                          std::to_string(hil::dds::stamp_to_s(frame.stamp_ns())) + " s); " +
+                          std::to_string(invalid_readings) + " invalid readings and " + std::to_string(lost_frames) +
+                          " lost frames so far");
       }
       estimator->add_frame(f);
       have_seq = true;
       next_seq = frame.seq() + 1;
       if (frame.seq() % static_cast<uint64_t>(frames_per_estimate) == 0) {
         const auto e = estimator->estimate();
+        ++estimates_made;
+        if (e.outliers > 0) {
+          outliers += static_cast<uint64_t>(e.outliers);
+          if (estimates_made <= kSettlingEstimates) {
+            settling_outliers += static_cast<uint64_t>(e.outliers);
+          } else if (!any_outlier_report ||
+              frame.stamp_ns() >= last_outlier_report_ns + hil::dds::s_to_stamp(kOutlierReportPeriod_s)) {
+            any_outlier_report = true;
+            last_outlier_report_ns = frame.stamp_ns();
+            health.report(frame.stamp_ns(), hil::msg::SEVERITY_WARNING, kHealthOutliers,
+                          std::to_string(e.outliers) + " readings down-weighted as outliers in the estimate at t = " +
+                              std::to_string(hil::dds::stamp_to_s(frame.stamp_ns())) + " s (worst: " +
+                              sensor_name(e.worst_outlier_sensor) + " at " +
+                              std::to_string(static_cast<int>(std::lround(e.worst_outlier_sigma))) + " sigma); " +
+                              std::to_string(outliers - settling_outliers) + " since the start-up");
+          }
+        }
+        // Restart: an estimate the mpc has answered already (see published_any) is not sent again.
+        if (!published_any && !commanded.empty() && commanded.latest_stamp_ns() >= frame.stamp_ns()) {
+          ++suppressed;
+          continue;
+        }
+        if (!published_any && frame.stamp_ns() > 0) {
+          health.report(frame.stamp_ns(), hil::msg::SEVERITY_WARNING, kHealthJoinedRunning,
+                        "joined a running loop: first estimate at t = " +
+                            std::to_string(hil::dds::stamp_to_s(frame.stamp_ns())) + " s after " +
+                            std::to_string(frame.seq() - first_frame_seq + 1) + " frames from frame " +
+                            std::to_string(first_frame_seq) + " (" + std::to_string(suppressed) +
+                            " estimates of ticks the mpc had answered not sent)");
+        }
+        published_any = true;
         hil::msg::StateEstimate msg;
         msg.stamp_ns(frame.stamp_ns());
-        msg.seq(published++);
+        // seq = control tick of the stamp: contiguous across a restart of this process, a gap where ticks
+        // had no estimate.
+        msg.seq(frame.seq() / static_cast<uint64_t>(frames_per_estimate));
+        ++published;
         msg.x(std::vector<double>(e.x_full.data(), e.x_full.data() + e.x_full.size()));
         msg.std_dev(std::vector<double>(e.std_dev.data(), e.std_dev.data() + e.std_dev.size()));
         msg.residual(e.residual);
@@ -262,7 +353,11 @@ int main(int argc, char** argv) {
     health.report(0, hil::msg::SEVERITY_INFO, kHealthFinished,
                   "{\"estimates\":" + std::to_string(published) + ",\"frames_rejected\":" + std::to_string(rejected) +
                       ",\"inputs_rejected\":" + std::to_string(rejected_inputs) +
-                      ",\"input_waits_timed_out\":" + std::to_string(input_waits_timed_out) + "}");
+                      ",\"input_waits_timed_out\":" + std::to_string(input_waits_timed_out) +
+                      ",\"estimates_not_sent_after_join\":" + std::to_string(suppressed) +
+                      ",\"outliers\":" + std::to_string(outliers) + ",\"outliers_while_settling\":" +
+                      std::to_string(settling_outliers) + ",\"invalid_readings\":" +
+                      std::to_string(invalid_readings) + ",\"lost_frames\":" + std::to_string(lost_frames) + "}");
     health.flush(std::chrono::seconds(2));
   } catch (const std::exception& e) {
     spdlog::error("estimator: {}", e.what());

@@ -208,6 +208,7 @@ void MovingHorizonEstimator::reset(const Eigen::VectorXd& guess) {
   set_arrival_weight();
   count_ = 0;
   frames_ = 0;
+  new_frames_ = 0;
   solved_once_ = false;
   solver_->problem.reset();
   built_for_count_ = -1;
@@ -283,6 +284,7 @@ void MovingHorizonEstimator::add_frame(const Frame& frame) {
   }
   ++count_;
   ++frames_;
+  ++new_frames_;
 }
 
 void MovingHorizonEstimator::set_arrival_weight() {
@@ -371,6 +373,22 @@ Estimate MovingHorizonEstimator::estimate() {
     ++valid;
   }
   e.residual = valid ? std::sqrt(sum / valid) : 0.0;
+  // Outliers among the readings that are new since the previous estimate (each frame is counted once).
+  if (solver_->loss) {
+    for (int j = std::max(0, count_ - new_frames_); j < count_; ++j) {
+      const auto jj = static_cast<size_t>(j);
+      for (int i = 0; i < ns; ++i) {
+        if (!valid_[jj][static_cast<size_t>(i)] || weight_[jj](i) >= kOutlierWeight) continue;
+        ++e.outliers;
+        const double r = std::abs(y_white_[jj](i) - c_white_.row(i).dot(x_[jj]));
+        if (r > e.worst_outlier_sigma) {
+          e.worst_outlier_sigma = r;
+          e.worst_outlier_sensor = i;
+        }
+      }
+    }
+  }
+  new_frames_ = 0;
   return e;
 }
 

@@ -143,6 +143,7 @@ class MovingHorizonEstimator final : public StateEstimator {
   bool steady_ = false;
   bool solved_once_ = false;              // a solve since reset(): predictions start from a solved state
   int frames_ = 0;
+  int new_frames_ = 0;                    // frames added since the last estimate() (its outlier report)
 
   std::unique_ptr<Solver> solver_;
   int built_for_count_ = -1;

@@ -36,7 +36,17 @@ struct Estimate {
   double solve_us = 0.0;      // wall time spent in this estimate() (MHE: the solve; KF: the updates since the last call)
   int iterations = 0;         // MHE: solver iterations; KF: frames processed since the last call
   int frames = 0;             // frames processed since reset()
+  // Outlier report (MHE; the Kalman filter rejects nothing and leaves these at 0 / -1): readings of the frames
+  // added since the previous estimate() whose robust weight after this solve is below kOutlierWeight, and the
+  // worst of them (sensor index, whitened residual |y_i - C_i x| / sigma_i).
+  int outliers = 0;
+  int worst_outlier_sensor = -1;
+  double worst_outlier_sigma = 0.0;
 };
+
+// A reading whose robust weight sqrt(rho'(r^2)) falls below this counts as an outlier in Estimate::outliers
+// (Huber at 3 sigma: a residual beyond 12 sigma; Gaussian noise alone never gets there).
+inline constexpr double kOutlierWeight = 0.5;
 
 class StateEstimator {
  public:

@@ -141,4 +141,98 @@ TEST(EstimatorProcess, RejectsBadFramesAndStopsOnAModelMismatch) {
   EXPECT_EQ(p.wait(30s), 3) << p.output();
 }
 
+// A (re)started estimator in a running loop, and sensor faults. The mpc "has answered" ticks up to 0.1 s
+// (mpc/command samples, transient local like the real ones) when the estimator first sees frames from
+// t = 0: it computes those estimates but does not send them again, says it joined (6008) and sends from
+// tick 0.11 s on, with seq = control tick. Frames 150-152 have every reading invalid: 6006 at the first,
+// 6007 after 100 valid frames. A 1000-sigma spike on one reading at frames 300, 320 and 340: 6005 naming it.
+TEST(EstimatorProcess, JoinsARunningLoopAndReportsSensorFaults) {
+  const int domain = hil::test::unique_domain_id();
+  const auto model = hil::model::load_model(paper_building());
+  hil::estimator::SimulationOptions so;
+  so.duration_s = 0.4;
+  so.seed = 5;
+  const auto run = hil::estimator::simulate_sensors(model, model.x0, so);
+  constexpr uint64_t kTickNs = 10'000'000;   // 100 Hz control
+  constexpr uint64_t kAnsweredTicks = 11;    // 0 .. 0.1 s
+  const int spiked = 0;
+  const double spike = 1000.0 * model.sensors[spiked].noise_std;
+
+  ChildProcess p({estimator_bin(), "--building", paper_building(), "--method", "mhe", "--max-duration-s", "0.4"},
+                 {{"HIL_DOMAIN_ID", std::to_string(domain)}});
+  hil::dds::ParticipantOptions po;
+  po.domain_id = domain;
+  hil::dds::Participant participant("estimator_process_test", po);
+  hil::dds::Writer<hil::msg::SensorFrame> sensors(participant, hil::dds::topics::kSensors);
+  hil::dds::Writer<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
+  hil::dds::Reader<hil::msg::StateEstimate> estimates(participant, hil::dds::topics::kEstimate);
+  hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
+  ASSERT_TRUE(sensors.wait_for_readers(1, 60000ms)) << p.output();
+  ASSERT_TRUE(commands.wait_for_readers(1, 60000ms)) << p.output();
+  ASSERT_TRUE(estimates.wait_for_writers(1, 60000ms)) << p.output();
+  for (uint64_t k = 0; k < kAnsweredTicks; ++k) {
+    hil::msg::ActuatorCommand c;
+    c.stamp_ns(k * kTickNs);
+    c.seq(k);
+    c.force_N(std::vector<double>(static_cast<size_t>(model.n_inputs()), 0.0));
+    c.valid_until_ns(k * kTickNs + 2 * kTickNs);
+    ASSERT_TRUE(commands.write(c));
+  }
+  ASSERT_TRUE(commands.wait_for_acknowledgments(10s));
+
+  std::vector<hil::msg::StateEstimate> received;
+  std::vector<hil::msg::HealthEvent> events;
+  hil::msg::StateEstimate e;
+  hil::msg::HealthEvent h;
+  const auto drain = [&] {
+    while (estimates.take(e)) received.push_back(e);
+    while (health.take(h))
+      if (h.source() == "estimator") events.push_back(h);
+  };
+  for (size_t k = 0; k < run.frames.size(); ++k) {
+    hil::msg::SensorFrame f;
+    f.seq(k);
+    f.stamp_ns(hil::dds::s_to_stamp(run.t_s[k]));
+    std::vector<double> y(run.frames[k].y.data(), run.frames[k].y.data() + run.frames[k].y.size());
+    std::vector<bool> valid(y.size(), true);
+    if (k >= 150 && k <= 152) valid.assign(y.size(), false);
+    if (k == 300 || k == 320 || k == 340) y[spiked] += spike;
+    f.values(y);
+    f.valid(valid);
+    ASSERT_TRUE(sensors.write(f));
+    std::this_thread::sleep_for(2ms);
+    drain();
+  }
+  EXPECT_EQ(p.wait(60s), 0) << p.output();
+  std::this_thread::sleep_for(500ms);
+  drain();
+
+  ASSERT_FALSE(received.empty()) << p.output();
+  EXPECT_EQ(received.front().stamp_ns(), kAnsweredTicks * kTickNs) << "the first estimate not yet answered";
+  for (const auto& r : received) {
+    EXPECT_GE(r.stamp_ns(), kAnsweredTicks * kTickNs) << "an estimate of an answered tick was sent again";
+    EXPECT_EQ(r.seq(), r.stamp_ns() / kTickNs) << "seq is the control tick";
+  }
+  EXPECT_EQ(received.size(), 41u - kAnsweredTicks) << p.output();  // ticks 0.11 .. 0.40
+  const auto first = [&](uint32_t code) -> const hil::msg::HealthEvent* {
+    for (const auto& ev : events)
+      if (ev.code() == code) return &ev;
+    return nullptr;
+  };
+  const auto* joined = first(6008);
+  ASSERT_NE(joined, nullptr) << p.output();
+  EXPECT_EQ(joined->stamp_ns(), kAnsweredTicks * kTickNs);
+  const auto* invalid = first(6006);
+  ASSERT_NE(invalid, nullptr) << p.output();
+  EXPECT_EQ(invalid->stamp_ns(), hil::dds::s_to_stamp(run.t_s[150]));
+  EXPECT_NE(invalid->text().find("72 of 72 readings invalid"), std::string::npos) << invalid->text();
+  const auto* valid_again = first(6007);
+  ASSERT_NE(valid_again, nullptr) << p.output();
+  EXPECT_EQ(valid_again->stamp_ns(), hil::dds::s_to_stamp(run.t_s[252]));
+  const auto* outlier = first(6005);
+  ASSERT_NE(outlier, nullptr) << p.output();
+  EXPECT_EQ(outlier->stamp_ns(), 30 * kTickNs) << outlier->text();
+  EXPECT_NE(outlier->text().find(model.sensors[spiked].name), std::string::npos) << outlier->text();
+}
+
 }  // namespace
