@@ -21,6 +21,8 @@ import math
 import os
 import shlex
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import threading
@@ -43,8 +45,8 @@ PROCESS_FAULTS = {"kill", "sigstop", "restart"}
 # guest when the scenario runs there). Any other kind is a FaultCommand on system/fault.
 #   can_down          target: a CAN interface of can_interfaces; `ip link set down` for duration_s (> 0) wall s
 #   can_error_frames  target: a CAN interface; parameters [error_class, count]: count (default 1) CAN error
-#                     frames (CAN_ERR_FLAG | error_class; default 0x40 = CAN_ERR_BUSOFF) sent with cansend,
-#                     spread over duration_s (default: at once). vcan passes them on to every reader that asked
+#                     frames (CAN_ERR_FLAG | error_class; default 0x40 = CAN_ERR_BUSOFF) written to a raw CAN
+#                     socket (as cansend IFACE 20000040#... does), spread over duration_s (default: at once). vcan passes them on to every reader that asked
 #                     for error frames (CAN_RAW_ERR_FILTER), as a controller's own error frames would be.
 #   can_flood         target: a CAN interface; parameters [gap_ms] (default 1): garbage frames (random 11-bit
 #                     ids, lengths and data: cangen -I r -L r -D r) every gap_ms for duration_s (> 0) wall s
@@ -216,7 +218,7 @@ def load_scenario(path: Path) -> Scenario:
     for i, f in enumerate(faults):
         if f.kind in LAUNCHER_FAULTS:
             check_launcher_fault(f, f"{where}: fault[{i}] ({f.name})", can_interfaces, processes)
-    _check_hosts(hosts, where)
+    _check_hosts(hosts, where, can_interfaces)
     return Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
                     hosts, references, security, can_interfaces)
 
@@ -265,14 +267,26 @@ def check_launcher_fault(f: FaultSpec, wf: str, can_interfaces: list[str], proce
             raise ScenarioError(f"{wf}.parameters[0]: loss_percent must be in (0, 100], got {loss}")
 
 
-def _check_hosts(hosts: dict, where: str):
-    """[host.NAME] address: an IPv4 interface address; all in one network (the namespaces share a bridge)."""
+def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
+    """[host.NAME] address: an IPv4 interface address; all in one network (the namespaces share a bridge).
+    can_interfaces: CAN interfaces of [scenario] can_interfaces that move into this namespace (the rig's)."""
     nets = set()
     seen = set()
+    moved: dict[str, str] = {}
     for h, spec in hosts.items():
         for k in spec:
-            if k != "address":
-                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address)")
+            if k not in ("address", "can_interfaces"):
+                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address, can_interfaces)")
+        ifaces = spec.get("can_interfaces", [])
+        if not isinstance(ifaces, list) or not all(isinstance(i, str) for i in ifaces):
+            raise ScenarioError(f"{where}: [host.{h}].can_interfaces: expected a list of interface names")
+        for i in ifaces:
+            if i not in can_interfaces:
+                raise ScenarioError(f"{where}: [host.{h}].can_interfaces: '{i}' is not in [scenario] can_interfaces "
+                                    f"({', '.join(can_interfaces) or 'none'})")
+            if i in moved:
+                raise ScenarioError(f"{where}: [host.{h}].can_interfaces: '{i}' already moves to [host.{moved[i]}]")
+            moved[i] = h
         try:
             a = ipaddress.IPv4Interface(spec["address"])
         except (ipaddress.AddressValueError, ipaddress.NetmaskValueError, ValueError) as e:
@@ -505,6 +519,10 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
             _ip("ip", "link", "set", b, "up", "multicast", "on", netns=ns)
             _ip("ip", "link", "set", "lo", "up", netns=ns)
             _ip("ip", "route", "add", "224.0.0.0/4", "dev", b, netns=ns)
+            for can in spec.get("can_interfaces", []):  # the rig's buses go with it
+                _ip("ip", "link", "set", can, "netns", ns)
+                netns.setdefault("can:" + can, ns)
+                _ip("ip", "link", "set", can, "up", netns=ns)
     except (RuntimeError, OSError) as e:
         teardown_hosts(netns)
         raise RuntimeError(f"[host.*] namespaces: {e}")
@@ -522,8 +540,14 @@ def host_device(netns: str) -> str:
 
 
 def teardown_hosts(netns: dict[str, str]):
+    for h, ns in netns.items():  # CAN interfaces back to this host's namespace first (a netns takes vcan with it)
+        if h.startswith("can:"):
+            can = h[4:]
+            subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", can, "netns", str(os.getpid())],
+                           check=False, stderr=subprocess.DEVNULL)
+            subprocess.run(["ip", "link", "set", can, "up"], check=False, stderr=subprocess.DEVNULL)
     for h, ns in netns.items():
-        if h:
+        if h and not h.startswith("can:"):
             subprocess.run(["ip", "netns", "delete", ns], check=False, stderr=subprocess.DEVNULL)
     if "" in netns:  # deleting a namespace deletes its veth pair; the bridge goes last
         subprocess.run(["ip", "link", "delete", netns[""]], check=False, stderr=subprocess.DEVNULL)
@@ -702,6 +726,11 @@ class FaultContext:
         self.sc, self.netns, self.log_dir, self.t_start = sc, netns, log_dir, t_start
         self.undo: list[tuple[float, str, object]] = []  # (monotonic deadline, what, action)
 
+    def in_can_ns(self, iface: str) -> list[str]:
+        """Command prefix that runs in the namespace holding CAN interface iface ([] on this host)."""
+        ns = self.netns.get("can:" + iface)
+        return ["ip", "netns", "exec", ns] if ns else []
+
     def later(self, duration_s: float, what: str, action):
         self.undo.append((time.monotonic() + duration_s if duration_s > 0 else math.inf, what, action))
 
@@ -743,12 +772,28 @@ def _stop_process(p: subprocess.Popen):
             p.wait(5)
 
 
-def _send_error_frames(iface: str, can_id: int, count: int, spread_s: float):
-    frame = f"{can_id:08X}#0000000000000000"  # 8 hex digits with CAN_ERR_FLAG: cansend sends an error frame
-    for k in range(count):
-        _cmd(["cansend", iface, frame])
-        if count > 1 and spread_s > 0 and k + 1 < count:
-            time.sleep(spread_s / (count - 1))
+def _error_frame_socket(iface: str) -> socket.socket:
+    s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    s.bind((iface,))
+    return s
+
+
+def _error_frame(can_id: int) -> bytes:
+    # struct can_frame: can_id (with CAN_ERR_FLAG: an error frame, as `cansend IFACE 20000040#...` sends), dlc 8
+    return struct.pack("=IB3x8s", can_id, 8, bytes(8))
+
+
+def _send_error_frames(sock: socket.socket, can_id: int, count: int, spread_s: float):
+    """Frames 2..count (the first went out at the injection), spread evenly over spread_s."""
+    try:
+        for _ in range(1, count):
+            if spread_s > 0:
+                time.sleep(spread_s / (count - 1))
+            sock.send(_error_frame(can_id))
+    except OSError as e:
+        print(f"hil-launch: error frames: {e}", file=sys.stderr)
+    finally:
+        sock.close()
 
 
 def _command_loss(ns: str, loss: float) -> tuple[str, object]:
@@ -794,8 +839,10 @@ def _command_loss(ns: str, loss: float) -> tuple[str, object]:
 def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: float, sim_t: float,
            ctx: FaultContext | None = None):
     what = f"fault {f.name}: {f.kind} {f.target}"
-    # Host clock (CLOCK_REALTIME) of the injection: actuator_gw and cylinder_sim stamp their health events
-    # with it, so detection delays need no recorder reception time (which lags by seconds in a busy guest).
+    # Host clock (CLOCK_REALTIME) of the injection, taken before the action (so a delay measured from it
+    # includes the action's own start-up, e.g. the ip command, which is slow in the guest): actuator_gw and
+    # cylinder_sim stamp their health events with it, so detection delays need no recorder reception time
+    # (which lags by seconds in a busy guest).
     epoch_s = time.time()
     if f.kind == "kill":
         procs[f.target].signal(signal.SIGKILL)
@@ -807,23 +854,34 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
     elif f.kind == "restart":
         procs[f.target].signal(signal.SIGTERM)
     elif f.kind == "can_down":
-        _cmd(["ip", "link", "set", f.target, "down"])
+        _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "down"])
         ctx.later(f.duration_s, f"end of fault {f.name}: ip link set {f.target} up",
-                  lambda: _cmd(["ip", "link", "set", f.target, "up"]))
+                  lambda: _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "up"]))
         what += f" for {f.duration_s} s"
     elif f.kind == "can_error_frames":
         cls = int(f.parameters[0]) if f.parameters else 0x40
         n = int(f.parameters[1]) if len(f.parameters) > 1 else 1
         can_id = CAN_ERR_FLAG | cls
-        if f.duration_s > 0 and n > 1:
-            threading.Thread(target=_send_error_frames, args=(f.target, can_id, n, f.duration_s), daemon=True).start()
+        if ctx.in_can_ns(f.target):  # the interface is in a [host.*] namespace: cansend there
+            for _ in range(n):
+                _cmd(ctx.in_can_ns(f.target) + ["cansend", f.target, f"{can_id:08X}#0000000000000000"])
+            n = 1
+            sock = None
         else:
-            _send_error_frames(f.target, can_id, n, 0.0)
+            sock = _error_frame_socket(f.target)
+            epoch_s = time.time()  # just before the first frame (the gateway may see it before send() returns)
+            sock.send(_error_frame(can_id))
+        if sock is None:
+            pass
+        elif n > 1 and f.duration_s > 0:
+            threading.Thread(target=_send_error_frames, args=(sock, can_id, n, f.duration_s), daemon=True).start()
+        else:
+            _send_error_frames(sock, can_id, n, 0.0)
         what += f": {n} error frame(s) 0x{can_id:08X}" + (f" over {f.duration_s} s" if f.duration_s > 0 else "")
     elif f.kind == "can_flood":
         gap = f.parameters[0] if f.parameters else 1.0
         log = open(ctx.log_dir / f"fault-{f.name}.log", "ab")
-        p = subprocess.Popen(["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r", "-D", "r", "-i"],
+        p = subprocess.Popen(ctx.in_can_ns(f.target) + ["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r", "-D", "r", "-i"],
                              stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         log.close()
         ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))

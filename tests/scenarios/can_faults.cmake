@@ -4,3 +4,4 @@
 hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(cylinder_silent deploy/scenarios/faults/cylinder-silent.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_down deploy/scenarios/faults/can-down.toml VCAN TIMEOUT 900)
+hil_add_scenario_test(can_error_frames deploy/scenarios/faults/can-error-frames.toml VCAN TIMEOUT 900)
