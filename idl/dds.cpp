@@ -267,13 +267,15 @@ std::optional<std::string> RejectionWatch::poll(const Participant& participant) 
 HealthReporter::HealthReporter(Participant& participant, std::string source)
     : source_(std::move(source)), writer_(participant, topics::kHealth) {}
 
-void HealthReporter::report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text) {
+void HealthReporter::report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text,
+                            const std::vector<std::string>& actuators) {
   hil::msg::HealthEvent e;
   e.stamp_ns(stamp_ns);
   e.source(source_);
   e.severity(severity);
   e.code(code);
   e.text(text);
+  e.actuators(actuators);
   writer_.write(e);
   switch (severity) {
     case hil::msg::SEVERITY_INFO: spdlog::info("{}: [{}] {}", source_, code, text); break;

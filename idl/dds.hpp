@@ -22,6 +22,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include <fastdds/dds/core/status/PublicationMatchedStatus.hpp>
 #include <fastdds/dds/core/status/SubscriptionMatchedStatus.hpp>
@@ -241,7 +242,9 @@ bool Reader<T>::wait_for_writers(int count, std::chrono::milliseconds timeout) c
 class HealthReporter final {
  public:
   HealthReporter(Participant& participant, std::string source);
-  void report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text);
+  // `actuators`: the building-file names of the actuators the event is about (HealthEvent::actuators).
+  void report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text,
+              const std::vector<std::string>& actuators = {});
   // Waits until the matched readers have every event (call before exiting); false on timeout.
   bool flush(std::chrono::milliseconds timeout) const { return writer_.wait_for_acknowledgments(timeout); }
   const std::string& source() const { return source_; }

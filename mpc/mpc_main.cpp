@@ -3,13 +3,16 @@
 // Inputs:  estimator/state (StateEstimate), or with --state-source truth the plant's plant/truth (a mode for
 //          tests and for runs without an estimator, named as such in every log line and diagnostics);
 //          actuators/state (ActuatorState: a cylinder in FAULT_HOLD / FAULT_DISABLED or with a lost
-//          heartbeat leaves the problem until it recovers).
+//          heartbeat leaves the problem until it recovers); system/health (HealthEvent: an ERROR or FATAL
+//          event naming actuators in HealthEvent::actuators takes them out too, an INFO one naming them brings
+//          them back; events of its own and warnings change nothing).
 // Outputs: mpc/command (ActuatorCommand, stamp = the state's stamp, valid_until = stamp + 2 periods),
 //          mpc/diagnostics (MpcDiagnostics), system/health (HealthEvent: bad samples, overruns, exclusions).
 // It answers every state sample exactly once (duplicates by stamp are ignored), so it follows plant_sim's
 // lockstep as well as real time.
 #include <signal.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -41,6 +44,7 @@ constexpr uint32_t kHealthMpcShiftedPlan = 7005;
 constexpr uint32_t kHealthMpcFinished = 7006;
 constexpr uint32_t kHealthMpcBadActuatorState = 7007;
 constexpr uint32_t kHealthMpcModelMismatch = 7008;
+constexpr uint32_t kHealthMpcUnknownActuator = 7009;
 constexpr int kExitModelMismatch = 3;
 
 
@@ -122,7 +126,12 @@ int main(int argc, char** argv) {
       health.report(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
     }
 
+    hil::dds::Reader<hil::msg::HealthEvent> r_health(participant, hil::dds::topics::kHealth);
+    // An actuator is in the problem when actuators/state reports it healthy and no health event has reported
+    // it faulty since (HealthEvent::actuators: ERROR or FATAL takes it out, INFO brings it back).
+    std::vector<bool> status_ok(static_cast<size_t>(m), true), reported_faulty(static_cast<size_t>(m), false);
     std::vector<bool> healthy(static_cast<size_t>(m), true);
+    std::vector<std::string> why_out(static_cast<size_t>(m));
     Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
     std::optional<uint64_t> last_answered;
     uint64_t seq = 0, overruns = 0, bad_states = 0, bad_actuator_states = 0;
@@ -142,7 +151,8 @@ int main(int argc, char** argv) {
         }
         spdlog::info("mpc: model/info matches this model (matrix hash {})", own_matrix_hash);
       }
-      // Actuator health from the cylinders' status.
+      // Actuator health: the cylinders' status on actuators/state, and health events that name actuators.
+      bool health_input = false;
       hil::msg::ActuatorState as;
       while (r_act.take(as)) {
         if (auto why = hil::dds::check_actuator_state(as, static_cast<size_t>(m))) {
@@ -151,18 +161,47 @@ int main(int argc, char** argv) {
                    "actuators/state sample rejected: " + *why + "; actuator health unchanged");
           continue;
         }
-        std::vector<bool> now(static_cast<size_t>(m));
-        for (int i = 0; i < m; ++i) {
-          now[static_cast<size_t>(i)] = !hil::dds::actuator_status_faulty(as.status()[static_cast<size_t>(i)]);
-          measured(i) = as.force_N()[static_cast<size_t>(i)];
+        for (size_t i = 0; i < static_cast<size_t>(m); ++i) {
+          const bool ok = !hil::dds::actuator_status_faulty(as.status()[i]);
+          if (!ok && status_ok[i]) why_out[i] = "faulty on actuators/state";
+          status_ok[i] = ok;
+          measured(static_cast<Eigen::Index>(i)) = as.force_N()[i];
         }
-        for (int i = 0; i < m; ++i) {
-          if (now[static_cast<size_t>(i)] != healthy[static_cast<size_t>(i)]) {
-            health.report(as.stamp_ns(), now[static_cast<size_t>(i)] ? hil::msg::SEVERITY_INFO : hil::msg::SEVERITY_WARNING,
-                   now[static_cast<size_t>(i)] ? kHealthMpcActuatorRestored : kHealthMpcActuatorExcluded,
-                   "actuator " + model.actuators[static_cast<size_t>(i)].name +
-                       (now[static_cast<size_t>(i)] ? " back in the problem" : " faulty: out of the problem"));
+        health_input = true;
+      }
+      hil::msg::HealthEvent he;
+      while (r_health.take(he)) {
+        if (he.source() == health.source() || he.actuators().empty()) continue;
+        const bool faulty = he.severity() >= hil::msg::SEVERITY_ERROR;
+        if (!faulty && he.severity() != hil::msg::SEVERITY_INFO) continue;  // a warning changes nothing
+        for (const auto& name : he.actuators()) {
+          const auto it = std::find_if(model.actuators.begin(), model.actuators.end(),
+                                       [&](const auto& a) { return a.name == name; });
+          if (it == model.actuators.end()) {
+            health.report(last_answered.value_or(0), hil::msg::SEVERITY_WARNING, kHealthMpcUnknownActuator,
+                          "health event " + std::to_string(he.code()) + " from " + he.source() +
+                              " names actuator '" + name + "', which this model does not have; ignored");
+            continue;
           }
+          const auto i = static_cast<size_t>(it - model.actuators.begin());
+          if (faulty && !reported_faulty[i])
+            why_out[i] = "reported faulty by " + he.source() + " (health " + std::to_string(he.code()) + ")";
+          reported_faulty[i] = faulty;
+          health_input = true;
+        }
+      }
+      if (health_input) {
+        std::vector<bool> now(static_cast<size_t>(m));
+        for (size_t i = 0; i < now.size(); ++i) now[i] = status_ok[i] && !reported_faulty[i];
+        for (size_t i = 0; i < now.size(); ++i) {
+          if (now[i] == healthy[i]) continue;
+          const std::string& name = model.actuators[i].name;
+          if (now[i])
+            health.report(last_answered.value_or(0), hil::msg::SEVERITY_INFO, kHealthMpcActuatorRestored,
+                          "actuator " + name + " back in the problem", {name});
+          else
+            health.report(last_answered.value_or(0), hil::msg::SEVERITY_WARNING, kHealthMpcActuatorExcluded,
+                          "actuator " + name + " " + why_out[i] + ": out of the problem", {name});
         }
         healthy = now;
         controller.set_actuator_health(healthy, measured);

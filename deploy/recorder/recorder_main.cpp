@@ -176,6 +176,9 @@ int main(int argc, char** argv) {
         tab.scalar("severity", static_cast<double>(he.severity()));
         tab.scalar("code", he.code());
         tab.text("text", he.text());
+        std::string names;
+        for (const auto& a : he.actuators()) names += (names.empty() ? "" : " ") + a;
+        tab.text("actuators", names);
         tab.end_row();
       }
       hil::msg::FaultCommand fc;

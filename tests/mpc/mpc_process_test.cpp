@@ -1,7 +1,9 @@
 // The mpc process over real DDS (its own domain; the test plays plant_sim and actuator_gw): it answers every
 // state with a command within the limits; a cylinder reported faulty on actuators/state leaves the problem
 // at the next period (commanded its measured force, HealthEvent 7003) and comes back when healthy (7004); a
-// malformed actuators/state is rejected (7007) and changes nothing.
+// malformed actuators/state is rejected (7007) and changes nothing; a cylinder named faulty by an ERROR health
+// event on system/health (HealthEvent::actuators) leaves the problem too and comes back on an INFO event naming
+// it, while a warning changes nothing and an unknown name is reported (7009).
 #include <gtest/gtest.h>
 
 #include <optional>
@@ -31,6 +33,7 @@ class MpcProcess : public ::testing::Test {
     actuators_.emplace(*participant_, hil::dds::topics::kActuatorState);
     commands_.emplace(*participant_, hil::dds::topics::kCommand);
     health_.emplace(*participant_, hil::dds::topics::kHealth);
+    monitor_.emplace(*participant_, hil::dds::topics::kHealth);
     ASSERT_TRUE(commands_->wait_for_writers(1, 120000ms)) << mpc_->output();
     ASSERT_TRUE(truth_->wait_for_readers(1, 60000ms)) << mpc_->output();
     ASSERT_TRUE(actuators_->wait_for_readers(1, 60000ms)) << mpc_->output();
@@ -74,6 +77,7 @@ class MpcProcess : public ::testing::Test {
   std::optional<hil::dds::Writer<hil::msg::ActuatorState>> actuators_;
   std::optional<hil::dds::Reader<hil::msg::ActuatorCommand>> commands_;
   std::optional<hil::dds::Reader<hil::msg::HealthEvent>> health_;
+  std::optional<hil::dds::Writer<hil::msg::HealthEvent>> monitor_;  // a health monitor naming actuators
 };
 
 TEST_F(MpcProcess, FaultyCylinderLeavesTheProblemAndComesBack) {
@@ -105,6 +109,48 @@ TEST_F(MpcProcess, FaultyCylinderLeavesTheProblemAndComesBack) {
   const auto c2 = command_for_tick(3);
   ASSERT_TRUE(c2) << mpc_->output();
   EXPECT_GT(std::abs(c2->force_N()[kFaulty] - kMeasured), 1.0);  // planned again
+  EXPECT_TRUE(saw_health(7004)) << mpc_->output();
+}
+
+TEST_F(MpcProcess, ActuatorNamedFaultyOnSystemHealthLeavesTheProblemAndComesBack) {
+  const size_t m = static_cast<size_t>(model_.n_inputs());
+  constexpr size_t kFaulty = 5;
+  constexpr double kMeasured = -2345.0;
+  const std::string name = model_.actuators[kFaulty].name;
+  ASSERT_TRUE(monitor_->wait_for_readers(1, 60000ms)) << mpc_->output();
+  std::vector<double> force(m, 0.0);
+  force[kFaulty] = kMeasured;
+  publish_actuators(std::vector<uint8_t>(m, 1), force);  // all ACTIVE: healthy by their status
+  const auto c0 = command_for_tick(1);
+  ASSERT_TRUE(c0) << mpc_->output();
+  ASSERT_GT(std::abs(c0->force_N()[kFaulty] - kMeasured), 1.0);
+
+  auto event = [&](hil::msg::Severity severity, std::vector<std::string> actuators) {
+    hil::msg::HealthEvent e;
+    e.source("monitor");
+    e.severity(severity);
+    e.code(4242);
+    e.text("test monitor");
+    e.actuators(std::move(actuators));
+    ASSERT_TRUE(monitor_->write(e));
+    std::this_thread::sleep_for(300ms);  // the mpc reads system/health before the next state sample
+  };
+  event(hil::msg::SEVERITY_WARNING, {name});  // a warning changes nothing
+  const auto c1 = command_for_tick(2);
+  ASSERT_TRUE(c1) << mpc_->output();
+  EXPECT_GT(std::abs(c1->force_N()[kFaulty] - kMeasured), 1.0);
+
+  event(hil::msg::SEVERITY_ERROR, {name, "no-such-actuator"});
+  const auto c2 = command_for_tick(3);
+  ASSERT_TRUE(c2) << mpc_->output();
+  EXPECT_DOUBLE_EQ(c2->force_N()[kFaulty], kMeasured);  // out of the problem: its measured force
+  EXPECT_TRUE(saw_health(7009)) << mpc_->output();  // reported first, while reading the event
+  EXPECT_TRUE(saw_health(7003)) << mpc_->output();
+
+  event(hil::msg::SEVERITY_INFO, {name});
+  const auto c3 = command_for_tick(4);
+  ASSERT_TRUE(c3) << mpc_->output();
+  EXPECT_GT(std::abs(c3->force_N()[kFaulty] - kMeasured), 1.0);  // planned again
   EXPECT_TRUE(saw_health(7004)) << mpc_->output();
 }
 
