@@ -56,6 +56,10 @@ constexpr double kOutlierReportPeriod_s = 0.1;  // at most one 6005 per this muc
 // The first estimates after a (re)start converge from the initial guess: their down-weighted readings are
 // the guess's error, not outliers, and are counted in the summary but not reported as 6005.
 constexpr uint64_t kSettlingEstimates = 20;
+// Joining a running lockstep loop: how long to wait for the mpc's commands (another participant, whose
+// discovery can lag the plant's by seconds on a loaded machine), and the quiet time that ends their history.
+constexpr auto kJoinWait = std::chrono::seconds(20);
+constexpr auto kJoinHistoryQuiet = std::chrono::milliseconds(100);
 constexpr uint64_t kRecoveryFrames = 100;       // consecutive fully valid frames that end a dropout (6007)
 constexpr size_t kForceHistory = 64;
 
@@ -227,6 +231,27 @@ int main(int argc, char** argv) {
         reject(rejected, frame.stamp_ns(), kHealthFrameRejected, "plant/sensors frame " + std::to_string(frame.seq()) +
                                                                   " rejected: " + *why);
         continue;
+      }
+      // Joining a running loop in lockstep (the first frame is not frame 0, e.g. after a restart): the mpc's
+      // commands (transient local) tell which ticks it has answered; wait for their history before the
+      // first estimate, so that no answered tick is estimated and sent again.
+      if (!have_seq && frame.stamp_ns() > 0 && input_wait.count() > 0) {
+        const auto t_join = std::chrono::steady_clock::now();
+        auto last_arrival = t_join;
+        bool any = !commanded.empty();
+        while (!g_stop) {
+          const auto now = std::chrono::steady_clock::now();
+          if (any ? now - last_arrival >= kJoinHistoryQuiet : now - t_join >= kJoinWait) break;
+          if (commands.take(command, std::chrono::milliseconds(5))) {
+            accept_command();
+            any = true;
+            last_arrival = std::chrono::steady_clock::now();
+          }
+        }
+        spdlog::info("estimator: joined a running loop at frame {} (t = {:.3f} s): mpc/command history up to t = {:.3f} s "
+                     "after {:.0f} ms",
+                     frame.seq(), hil::dds::stamp_to_s(frame.stamp_ns()), hil::dds::stamp_to_s(commanded.latest_stamp_ns()),
+                     std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_join).count());
       }
       const bool use_measured = input_source == "actuators" || (input_source == "auto" && !measured.empty());
       const ForceHistory& forces = use_measured ? measured : commanded;
