@@ -1,6 +1,7 @@
 // hil-ocp: the paper's open-loop optimal-control study and its theory checks.
 //
 //   hil-ocp paper --weight hamiltonian|top-storey | --all  [--building FILE] [--out DIR] [--json]
+//                 [--top-variant dof-energy|state-block|translations|displacement] [--top-scale C]
 //   hil-ocp turnpike [--building FILE] [--out DIR] [--json]
 //
 // `paper` writes, per weight, table_<weight>.md / .csv (ours beside the paper's figures), the time series
@@ -47,7 +48,8 @@ std::string case_json(const hil::mpc::StudyCase& c) {
   return os.str();
 }
 
-int run_paper(const std::string& building, const std::vector<std::string>& weights, const fs::path& out, bool json) {
+int run_paper(const std::string& building, const std::vector<std::string>& weights, const fs::path& out, bool json,
+              const hil::mpc::PaperStudyOptions& options) {
   const hil::model::PhModel model = hil::model::load_model(building);
   fs::create_directories(out);
   std::ostringstream report, js;
@@ -59,7 +61,7 @@ int run_paper(const std::string& building, const std::vector<std::string>& weigh
   bool first = true;
   for (const auto& w : weights) {
     const PaperWeight weight = w == "hamiltonian" ? PaperWeight::kHamiltonian : PaperWeight::kTopStorey;
-    const auto study = hil::mpc::run_paper_study(model, weight);
+    const auto study = hil::mpc::run_paper_study(model, weight, options);
     const std::string md = hil::mpc::study_markdown(study, weight);
     write_file(out / ("table_" + w + ".md"), md);
     write_file(out / ("table_" + w + ".csv"), hil::mpc::study_csv(study, weight));
@@ -125,6 +127,14 @@ int main(int argc, char** argv) {
   paper->add_option("--building", building, "building file")->capture_default_str();
   paper->add_option("--out", out, "output directory")->capture_default_str();
   paper->add_flag("--json", json, "print one JSON object as the last line");
+  hil::mpc::PaperStudyOptions options;
+  paper->add_option("--top-variant", options.top_storey_variant,
+                    "reading of the top-storey weight: dof-energy, state-block, translations, displacement")
+      ->check(CLI::IsMember(hil::mpc::top_storey_variants()))
+      ->capture_default_str();
+  paper->add_option("--top-scale", options.top_storey_scale, "factor on the top-storey weight")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
 
   auto* turnpike = app.add_subcommand("turnpike", "the pH problem for T = 1, 2, 4, 8 s: integral of |x|^2");
   turnpike->add_option("--building", building, "building file")->capture_default_str();
@@ -136,7 +146,7 @@ int main(int argc, char** argv) {
     if (*paper) {
       std::vector<std::string> weights = all ? std::vector<std::string>{"hamiltonian", "top-storey"}
                                              : std::vector<std::string>{weight};
-      return run_paper(building, weights, out, json);
+      return run_paper(building, weights, out, json, options);
     }
     if (*turnpike) return run_turnpike(building, out, json);
   } catch (const std::exception& e) {

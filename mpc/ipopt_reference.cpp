@@ -46,6 +46,9 @@ class SparseOcpNlp final : public Ipopt::TNLP {
           Wv(a, b) = M(a, b);
           Wq(a, b) = model.K(a, b);
         }
+    } else if (spec.weight.kind == StateWeight::Kind::kStateBlocks) {
+      Wv = M * spec.weight.Wp * M;  // p = M v
+      Wq = spec.weight.Wq;
     }
     supplied_ = spec.cost == ControlCost::kSuppliedEnergy;
     if (supplied_) Wv += model.D;

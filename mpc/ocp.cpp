@@ -18,6 +18,20 @@ Eigen::MatrixXd psd_factor(const Eigen::MatrixXd& S) {
   return lambda.cwiseSqrt().asDiagonal() * es.eigenvectors().transpose();
 }
 
+// The same factor without the rows of (numerically) zero eigenvalues: rank x n.
+Eigen::MatrixXd psd_factor_trimmed(const Eigen::MatrixXd& S) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (S + S.transpose()));
+  const Eigen::VectorXd lambda = es.eigenvalues();
+  const double tol = 1e-12 * std::max(1e-300, lambda.cwiseAbs().maxCoeff());
+  std::vector<int> keep;
+  for (int i = 0; i < lambda.size(); ++i)
+    if (lambda[i] > tol) keep.push_back(i);
+  Eigen::MatrixXd F(static_cast<int>(keep.size()), S.cols());
+  for (size_t r = 0; r < keep.size(); ++r)
+    F.row(static_cast<int>(r)) = std::sqrt(lambda[keep[r]]) * es.eigenvectors().col(keep[r]).transpose();
+  return F;
+}
+
 // Below this reciprocal condition number of H the explicit inverse is not trusted (and not prepared).
 constexpr double kExplicitMinRcond = 1e-13;
 // Block size of the triangular inverse in the explicit form.
@@ -101,6 +115,25 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
       Pb_ = std::sqrt(h) * psd_factor(Kss) * Vs;
       W_physical_.topLeftCorner(n, n) = Minv * E * Mss * E.transpose() * Minv;
       W_physical_.bottomRightCorner(n, n) = E * Kss * E.transpose();
+      break;
+    }
+    case StateWeight::Kind::kStateBlocks: {
+      const auto& Wp = spec.weight.Wp;
+      const auto& Wq = spec.weight.Wq;
+      if (Wp.rows() != n || Wp.cols() != n || Wq.rows() != n || Wq.cols() != n)
+        throw std::invalid_argument("ModalOcp: the state-block weight needs Wp and Wq of size " + std::to_string(n) +
+                                    " x " + std::to_string(n) + " (got " + std::to_string(Wp.rows()) + " x " +
+                                    std::to_string(Wp.cols()) + " and " + std::to_string(Wq.rows()) + " x " +
+                                    std::to_string(Wq.cols()) + ")");
+      // p = M V a, q = V b: p^T Wp p = a^T (V^T M Wp M V) a, q^T Wq q = b^T (V^T Wq V) b.
+      Pa_ = std::sqrt(h) * psd_factor_trimmed(VtM_ * Wp * VtM_.transpose());
+      Pb_ = std::sqrt(h) * psd_factor_trimmed(V_.transpose() * Wq * V_);
+      // The low-rank path needs both factors with the same number of rows.
+      const Eigen::Index r = std::max(Pa_.rows(), Pb_.rows());
+      Pa_.conservativeResizeLike(Eigen::MatrixXd::Zero(r, n));
+      Pb_.conservativeResizeLike(Eigen::MatrixXd::Zero(r, n));
+      W_physical_.topLeftCorner(n, n) = 0.5 * (Wp + Wp.transpose());
+      W_physical_.bottomRightCorner(n, n) = 0.5 * (Wq + Wq.transpose());
       break;
     }
   }

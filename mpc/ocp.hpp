@@ -45,13 +45,18 @@ struct StateWeight {
     kZero,         // W = 0
     kHamiltonian,  // W = Q: x^T W x = 2 H(x) = qdot^T M qdot + q^T K q
     kDofSubset,    // x^T W x = qdot_S^T M_SS qdot_S + q_S^T K_SS q_S, S = dofs (e.g. the top storey's DOFs)
+    kStateBlocks,  // x^T W x = p^T Wp p + q^T Wq q, Wp and Wq given (symmetric positive semidefinite, n_dof x n_dof)
   };
   Kind kind = Kind::kHamiltonian;
   std::vector<int> dofs;  // S, for kDofSubset (0-based DOF indices)
+  Eigen::MatrixXd Wp, Wq; // for kStateBlocks, in physical units of x = (p, q)
 
-  static StateWeight zero() { return {Kind::kZero, {}}; }
-  static StateWeight hamiltonian() { return {Kind::kHamiltonian, {}}; }
-  static StateWeight dof_subset(std::vector<int> dofs) { return {Kind::kDofSubset, std::move(dofs)}; }
+  static StateWeight zero() { return {Kind::kZero, {}, {}, {}}; }
+  static StateWeight hamiltonian() { return {Kind::kHamiltonian, {}, {}, {}}; }
+  static StateWeight dof_subset(std::vector<int> dofs) { return {Kind::kDofSubset, std::move(dofs), {}, {}}; }
+  static StateWeight state_blocks(Eigen::MatrixXd Wp, Eigen::MatrixXd Wq) {
+    return {Kind::kStateBlocks, {}, std::move(Wp), std::move(Wq)};
+  }
 };
 
 enum class ControlCost {

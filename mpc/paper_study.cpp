@@ -61,6 +61,39 @@ StateWeight paper_state_weight(const hil::model::PhModel& model, PaperWeight wei
   return StateWeight::dof_subset(dofs);
 }
 
+StateWeight top_storey_weight(const hil::model::PhModel& model, const std::string& variant, double scale) {
+  std::vector<int> S = hil::model::dofs_at_top_level(model);
+  if (S.empty())
+    throw std::invalid_argument("top_storey_weight: model '" + model.name +
+                                "' has no node labels, so its top storey is unknown; load it from a building file");
+  if (!(scale > 0.0) || !std::isfinite(scale))
+    throw std::invalid_argument("top_storey_weight: the scale must be positive and finite");
+  if (variant == "dof-energy" && scale == 1.0) return StateWeight::dof_subset(S);
+  if (variant == "translations") {
+    std::vector<int> T;
+    for (int d : S)
+      if (model.dofs[static_cast<size_t>(d)].component < 3) T.push_back(d);
+    S = T;
+  }
+  const int n = model.n_dof();
+  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(n, static_cast<int>(S.size()));
+  for (size_t i = 0; i < S.size(); ++i) E(S[i], static_cast<int>(i)) = 1.0;
+  const Eigen::MatrixXd Minv = model.M.inverse();
+  const Eigen::MatrixXd Kss = E.transpose() * model.K * E;
+  Eigen::MatrixXd Wp, Wq = E * Kss * E.transpose();
+  if (variant == "dof-energy" || variant == "translations") {
+    Wp = Minv * E * (E.transpose() * model.M * E) * E.transpose() * Minv;  // qdot_S^T M_SS qdot_S
+  } else if (variant == "state-block") {
+    Wp = E * (E.transpose() * Minv * E) * E.transpose();  // p_S^T (M^-1)_SS p_S
+  } else if (variant == "displacement") {
+    Wp = Eigen::MatrixXd::Zero(n, n);
+  } else {
+    throw std::invalid_argument("top_storey_weight: unknown variant '" + variant +
+                                "' (use dof-energy, state-block, translations or displacement)");
+  }
+  return StateWeight::state_blocks(scale * Wp, scale * Wq);
+}
+
 PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight, const PaperStudyOptions& options) {
   PaperStudy study;
   study.weight_key = weight == PaperWeight::kHamiltonian ? "hamiltonian" : "top-storey";
@@ -68,7 +101,9 @@ PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight,
                                                            : "W = Hamiltonian of the upmost storey";
   study.n_steps = options.n_steps;
   study.h_s = options.horizon_s / options.n_steps;
-  const StateWeight W = paper_state_weight(model, weight);
+  const StateWeight W = weight == PaperWeight::kHamiltonian
+                            ? paper_state_weight(model, weight)
+                            : top_storey_weight(model, options.top_storey_variant, options.top_storey_scale);
   const int m = model.n_inputs();
 
   {

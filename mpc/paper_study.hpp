@@ -67,11 +67,28 @@ struct PaperStudyOptions {
   int n_steps = 300;  // 301 grid points
   std::vector<double> mus = {1e-6, 1e-8};
   OcpSolverOptions solver;
+  // Which reading of "the Hamiltonian of the upmost storey" (top_storey_weight), and a factor on it.
+  std::string top_storey_variant = "dof-energy";
+  double top_storey_scale = 1.0;
 };
 
 // The state weight of the paper's choice for this model (the top storey: model/building.hpp
-// dofs_at_top_level).
+// dofs_at_top_level, the "dof-energy" variant below).
 StateWeight paper_state_weight(const hil::model::PhModel& model, PaperWeight weight);
+
+// Readings of the paper's top-storey weight (it is not written out there), S = the DOFs of the highest
+// level's nodes, E their selection, x = (p, q), qdot = M^-1 p; every one times `scale`:
+//   "dof-energy"    qdot_S^T M_SS qdot_S + q_S^T K_SS q_S  (twice the kinetic + potential energy of the top
+//                   level's own DOFs; the default)
+//   "state-block"   p_S^T (M^-1)_SS p_S + q_S^T K_SS q_S   (W = the S-rows and columns of Q in x)
+//   "translations"  "dof-energy" on the translational DOFs of S only
+//   "displacement"  q_S^T K_SS q_S (the potential part only: the paper's section title "displacements")
+// Throws std::invalid_argument for another name or a model without node labels.
+StateWeight top_storey_weight(const hil::model::PhModel& model, const std::string& variant, double scale = 1.0);
+inline const std::vector<std::string>& top_storey_variants() {
+  static const std::vector<std::string> v = {"dof-energy", "state-block", "translations", "displacement"};
+  return v;
+}
 
 PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight, const PaperStudyOptions& options = {});
 

@@ -6,3 +6,4 @@ hil_add_test(mpc_controller_test SOURCES mpc_controller_test.cpp DEPS hil_mpc_co
 hil_add_test(mpc_process_test SOURCES mpc_process_test.cpp DEPS hil_dds hil_model LABELS mpc dds TIMEOUT 300)
 add_dependencies(mpc_process_test mpc)
 hil_add_test(turnpike_test SOURCES turnpike_test.cpp DEPS hil_mpc_ocp LABELS mpc UNIT)
+hil_add_test(singular_arc_test SOURCES singular_arc_test.cpp DEPS hil_mpc_ocp LABELS mpc UNIT)

@@ -32,10 +32,26 @@ double physical_cost(const PhModel& model, const OcpSpec& spec, const Eigen::Mat
   return J;
 }
 
+// A general block weight p^T Wp p + q^T Wq q: the S-rows and columns of Q (the "state-block" reading of the
+// top-storey weight) plus a rank-one momentum term on another DOF.
+StateWeight state_block_weight(const test::SyntheticFrame& f) {
+  const int n = f.model.n_dof();
+  Eigen::MatrixXd Wp = Eigen::MatrixXd::Zero(n, n), Wq = Eigen::MatrixXd::Zero(n, n);
+  const Eigen::MatrixXd Minv = f.model.M.inverse();
+  for (int a : f.top_dofs)
+    for (int b : f.top_dofs) {
+      Wp(a, b) = Minv(a, b);
+      Wq(a, b) = f.model.K(a, b);
+    }
+  Wp(0, 0) += 2.0 * Minv(0, 0);
+  return StateWeight::state_blocks(Wp, Wq);
+}
+
 std::vector<OcpSpec> specs(const test::SyntheticFrame& f) {
   std::vector<OcpSpec> s;
   for (auto cost : {ControlCost::kSuppliedEnergy, ControlCost::kQuadratic})
-    for (const auto& w : {StateWeight::hamiltonian(), StateWeight::dof_subset(f.top_dofs), StateWeight::zero()}) {
+    for (const auto& w : {StateWeight::hamiltonian(), StateWeight::dof_subset(f.top_dofs), StateWeight::zero(),
+                          state_block_weight(f)}) {
       OcpSpec spec;
       spec.h_s = 0.01;
       spec.n_steps = 40;
