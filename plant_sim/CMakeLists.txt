@@ -1,8 +1,8 @@
 # plant_sim: the SUNDIALS plant simulator (library hil_plant_sim) + the plant_sim process + bench_plant.
 hil_add_library(hil_plant_sim
-  SOURCES integrator.cpp loads.cpp sensors.cpp force_input.cpp plant_loop.cpp model_identity.cpp
+  SOURCES integrator.cpp fast_kernels.cpp loads.cpp sensors.cpp force_input.cpp plant_loop.cpp model_identity.cpp
   DEPS hil_model hil_idl_types hil_sample_checks Eigen3::Eigen spdlog::spdlog
-       SUNDIALS::cvodes_shared SUNDIALS::nvecserial_shared
+       SUNDIALS::cvodes_shared SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared
        SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
        SUNDIALS::sunmatrixband_shared SUNDIALS::sunlinsolband_shared)
 hil_add_executable(plant_sim SOURCES plant_sim_main.cpp DEPS hil_plant_sim hil_dds CLI11::CLI11 spdlog::spdlog)

@@ -4,6 +4,8 @@
 // the forces change every tick and the integrator restarts every tick: the worst case for a BDF method).
 // No DDS: this measures the simulator (integration, sensors, noise, truth incl. the 304-vector x), not the
 // network. Several repetitions; medians are reported. The last line is one JSON object.
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -59,63 +61,117 @@ double median(std::vector<double> v) {
   return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
 }
 
+double thread_cpu_s() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// One integrator configuration as the bench names it.
+struct Config {
+  std::string name;
+  hil::plant::IntegratorOptions options;
+};
+
 struct Case {
+  std::string key;  // JSON key prefix
   double control_hz;
-  double sensor_hz;
   double gain;
-  hil::plant::Method method;
+  const Config* config;
+};
+
+struct Result {
+  std::vector<double> rtf, cpu_rtf;
+  long steps = 0, rhs = 0, setups = 0, nonlinear = 0, error_fails = 0, restarts = 0;
+  double residual = 0.0;
 };
 
 }  // namespace
 
 int main(int argc, char** argv) {
+  // usage: bench_plant [building] [rtol] [atol fraction] [repetitions]   (rtol/atol apply to the fast config)
   spdlog::set_level(spdlog::level::warn);
   const std::string building = argc > 1 ? argv[1] : "deploy/buildings/paper-6storey.toml";
-  const int kRepetitions = argc > 4 ? std::stoi(argv[4]) : 5;  // usage: bench_plant [building] [rtol] [atol fraction] [repetitions]
-  constexpr double kDurationS = 1.0;      // the paper's horizon
-  constexpr double kGainNPerM = 2e7;      // collocated stroke feedback: forces of some 10 kN, changing every tick
+  const int kRepetitions = argc > 4 ? std::stoi(argv[4]) : 5;
+  constexpr double kDurationS = 1.0;   // the paper's horizon
+  constexpr double kSensorHz = 1000.0;
+  constexpr double kGainNPerM = 2e7;   // collocated stroke feedback: forces of some 10 kN, changing every tick
   const auto model = hil::model::load_model(building);
-  using hil::plant::Method;
-  const std::vector<Case> cases = {{100.0, 1000.0, kGainNPerM, Method::kCvodes},
-                                   {1000.0, 1000.0, kGainNPerM, Method::kCvodes},
-                                   {100.0, 1000.0, 0.0, Method::kCvodes},
-                                   {100.0, 1000.0, kGainNPerM, Method::kModalExact},
-                                   {1000.0, 1000.0, kGainNPerM, Method::kModalExact}};
-  std::vector<double> rtf_median(cases.size()), steps(cases.size()), residual(cases.size());
-  for (size_t c = 0; c < cases.size(); ++c) {
-    std::vector<double> rtf;
-    for (int r = 0; r < kRepetitions; ++r) {
-      hil::plant::IntegratorOptions options;
-      if (argc > 2) options.relative_tolerance = std::stod(argv[2]);
-      if (argc > 3) options.absolute_tolerance_fraction = std::stod(argv[3]);
-      options.method = cases[c].method;
-      hil::plant::PlantIntegrator integrator(model, options);
+
+  Config fast{"cvodes (default)", {}};
+  if (argc > 2) fast.options.relative_tolerance = std::stod(argv[2]);
+  if (argc > 3) fast.options.absolute_tolerance_fraction = std::stod(argv[3]);
+  Config arkode{"arkode", fast.options};
+  arkode.options.method = hil::plant::Method::kArkode;
+  arkode.options.max_order = 5;
+  // The configuration before issue 5's rework: CVODES stopping at every sensor sample, SUNDIALS' own (Debian:
+  // unoptimised) serial vector and band solver, tolerances 1e-9 / 1e-10.
+  Config baseline{"cvodes baseline", {}};
+  baseline.options.relative_tolerance = 1e-9;
+  baseline.options.absolute_tolerance_fraction = 1e-10;
+  baseline.options.interpolate_outputs = false;
+  baseline.options.fast_kernels = false;
+  Config exact{"modal-exact", {}};
+  exact.options.method = hil::plant::Method::kModalExact;
+
+  const std::vector<Case> cases = {{"fast", 100.0, kGainNPerM, &fast},
+                                   {"baseline", 100.0, kGainNPerM, &baseline},
+                                   {"fast_control_1khz", 1000.0, kGainNPerM, &fast},
+                                   {"fast_uncontrolled", 100.0, 0.0, &fast},
+                                   {"arkode", 100.0, kGainNPerM, &arkode},
+                                   {"exact", 100.0, kGainNPerM, &exact}};
+  std::vector<Result> results(cases.size());
+  std::vector<double> pair_ratio;
+  // Repetitions interleaved over the cases, so that a change of the machine's load hits all of them alike.
+  for (int r = 0; r < kRepetitions; ++r) {
+    for (size_t c = 0; c < cases.size(); ++c) {
+      hil::plant::PlantIntegrator integrator(model, cases[c].config->options);
       hil::plant::SensorModel sensors = hil::plant::SensorModel::from_model(model, 1);
       hil::plant::PlantConfig config;
       config.control_rate_hz = cases[c].control_hz;
-      config.sensor_rate_hz = cases[c].sensor_hz;
+      config.sensor_rate_hz = kSensorHz;
       config.duration_s = kDurationS;
       hil::plant::PlantLoop loop(model, integrator, sensors, config);
       InstantIo io(model, loop.control_period_ns(), cases[c].gain);
+      const double cpu0 = thread_cpu_s();
       const auto summary = loop.run(io);
-      rtf.push_back(summary.real_time_factor);
-      steps[c] = static_cast<double>(summary.integrator.steps);
-      residual[c] = summary.energy_residual_J / summary.initial_J;
+      const double cpu_s = thread_cpu_s() - cpu0;
+      Result& res = results[c];
+      res.rtf.push_back(summary.real_time_factor);
+      res.cpu_rtf.push_back(cpu_s > 0 ? summary.simulated_s / cpu_s : 0.0);
+      res.steps = summary.integrator.steps;
+      res.rhs = summary.integrator.rhs_evaluations;
+      res.setups = summary.integrator.linear_solver_setups;
+      res.nonlinear = summary.integrator.nonlinear_iterations;
+      res.error_fails = summary.integrator.error_test_failures;
+      res.restarts = summary.integrator.restarts;
+      res.residual = summary.energy_residual_J / summary.initial_J;
     }
-    rtf_median[c] = median(rtf);
-    std::printf("%-11s control %6.0f Hz, sensors %6.0f Hz, gain %.0e N/m: real-time factor median %.2f (min %.2f, max %.2f) "
-                "over %d runs of %.1f s; %g steps; energy residual %.2e of H0\n",
-                hil::plant::method_name(cases[c].method), cases[c].control_hz, cases[c].sensor_hz, cases[c].gain,
-                rtf_median[c],
-                *std::min_element(rtf.begin(), rtf.end()), *std::max_element(rtf.begin(), rtf.end()), kRepetitions,
-                kDurationS, steps[c], residual[c]);
+    pair_ratio.push_back(results[0].rtf.back() / results[1].rtf.back());
   }
+  for (size_t c = 0; c < cases.size(); ++c) {
+    const Result& res = results[c];
+    std::printf("%-17s control %5.0f Hz, sensors %4.0f Hz, gain %.0e N/m: real-time factor median %7.2f (min %.2f, "
+                "max %.2f; per CPU s %.2f) over %d runs of %.1f s; %ld steps, %ld rhs, %ld setups, %ld Newton, %ld "
+                "error-test fails, %ld restarts; energy residual %.2e of H0\n",
+                cases[c].config->name.c_str(), cases[c].control_hz, kSensorHz, cases[c].gain, median(res.rtf),
+                *std::min_element(res.rtf.begin(), res.rtf.end()), *std::max_element(res.rtf.begin(), res.rtf.end()),
+                median(res.cpu_rtf), kRepetitions, kDurationS, res.steps, res.rhs, res.setups, res.nonlinear,
+                res.error_fails, res.restarts, res.residual);
+  }
+  const double rtf = median(results[0].rtf), base = median(results[1].rtf);
   std::printf("{\"bench\":\"plant\",\"model\":\"%s\",\"n_state\":%d,\"sensor_rate_hz\":1000,\"control_rate_hz\":100,"
-              "\"in_process\":true,\"repetitions\":%d,\"real_time_factor\":%.3f,"
+              "\"in_process\":true,\"repetitions\":%d,\"integrator\":\"cvodes\",\"rtol\":%g,\"atol_fraction\":%g,"
+              "\"real_time_factor\":%.3f,\"baseline_real_time_factor\":%.3f,\"ratio\":%.3f,\"ratio_median_of_pairs\":%.3f,"
+              "\"cpu_real_time_factor\":%.3f,\"baseline_cpu_real_time_factor\":%.3f,"
               "\"real_time_factor_control_1khz\":%.3f,\"real_time_factor_uncontrolled\":%.3f,"
-              "\"real_time_factor_exact\":%.3f,\"real_time_factor_exact_control_1khz\":%.3f,"
-              "\"energy_residual_rel\":%.3e,\"integrator\":\"cvodes\"}\n",
-              model.name.c_str(), model.n_state(), kRepetitions, rtf_median[0], rtf_median[1], rtf_median[2],
-              rtf_median[3], rtf_median[4], residual[0]);
+              "\"real_time_factor_arkode\":%.3f,\"real_time_factor_exact\":%.3f,"
+              "\"steps\":%ld,\"baseline_steps\":%ld,\"energy_residual_rel\":%.3e,\"baseline_energy_residual_rel\":%.3e,"
+              "\"energy_residual_rel_control_1khz\":%.3e}\n",
+              model.name.c_str(), model.n_state(), kRepetitions, fast.options.relative_tolerance,
+              fast.options.absolute_tolerance_fraction, rtf, base, base > 0 ? rtf / base : 0.0, median(pair_ratio),
+              median(results[0].cpu_rtf), median(results[1].cpu_rtf), median(results[2].rtf), median(results[3].rtf),
+              median(results[4].rtf), median(results[5].rtf), results[0].steps, results[1].steps, results[0].residual,
+              results[1].residual, results[2].residual);
   return 0;
 }

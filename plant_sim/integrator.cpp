@@ -1,9 +1,13 @@
 #include "plant_sim/integrator.hpp"
 
+#include "plant_sim/fast_kernels.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
 
+#include <arkode/arkode_arkstep.h>
 #include <cvodes/cvodes.h>
 #include <cvodes/cvodes_ls.h>
 #include <nvector/nvector_serial.h>
@@ -25,7 +29,14 @@ const char* coordinates_name(Coordinates c) {
   return "?";
 }
 
-const char* method_name(Method m) { return m == Method::kCvodes ? "cvodes" : "modal-exact"; }
+const char* method_name(Method m) {
+  switch (m) {
+    case Method::kCvodes: return "cvodes";
+    case Method::kArkode: return "arkode";
+    case Method::kModalExact: return "modal-exact";
+  }
+  return "?";
+}
 
 struct PlantIntegrator::Impl {
   SUNContext context = nullptr;
@@ -36,8 +47,19 @@ struct PlantIntegrator::Impl {
   SUNMatrix jacobian = nullptr;
   SUNLinearSolver solver = nullptr;
   bool initialised = false;
+  // ARKODE: state (z, supplied, dissipated, external), its absolute tolerances, band matrix and solver.
+  void* arkode = nullptr;
+  N_Vector ya = nullptr;
+  N_Vector abstol_a = nullptr;
+  SUNMatrix jacobian_a = nullptr;
+  SUNLinearSolver solver_a = nullptr;
 
   ~Impl() {
+    if (arkode) ARKStepFree(&arkode);
+    if (solver_a) SUNLinSolFree(solver_a);
+    if (jacobian_a) SUNMatDestroy(jacobian_a);
+    if (abstol_a) N_VDestroy(abstol_a);
+    if (ya) N_VDestroy(ya);
     if (cvode) CVodeFree(&cvode);
     if (solver) SUNLinSolFree(solver);
     if (jacobian) SUNMatDestroy(jacobian);
@@ -55,6 +77,21 @@ struct PlantIntegrator::Impl {
     static_cast<const PlantIntegrator*>(user)->quadrature_rhs(t, NV_DATA_S(y), NV_DATA_S(qdot));
     return 0;
   }
+  // ARKODE: implicit part = the state equation (quadrature rows zero), explicit part = the quadratures.
+  static int ark_implicit(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
+    const auto* self = static_cast<const PlantIntegrator*>(user);
+    double* yd = NV_DATA_S(ydot);
+    self->rhs(t, NV_DATA_S(y), yd);
+    yd[self->n_] = yd[self->n_ + 1] = yd[self->n_ + 2] = 0.0;
+    return 0;
+  }
+  static int ark_explicit(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
+    const auto* self = static_cast<const PlantIntegrator*>(user);
+    double* yd = NV_DATA_S(ydot);
+    std::fill(yd, yd + self->n_, 0.0);
+    self->quadrature_rhs(t, NV_DATA_S(y), yd + self->n_);
+    return 0;
+  }
   // The Jacobian is constant (linear system); CVODES calls this only when it decides to refresh it.
   static int band_jacobian(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* user, N_Vector, N_Vector,
                            N_Vector) {
@@ -65,6 +102,36 @@ struct PlantIntegrator::Impl {
       SM_ELEMENT_B(J, 2 * i, 2 * i + 1) = -self->w2_[i];
       SM_ELEMENT_B(J, 2 * i + 1, 2 * i) = 1.0;
     }
+    return 0;
+  }
+  static int ark_band_jacobian(sunrealtype t, N_Vector y, N_Vector fy, SUNMatrix J, void* user, N_Vector a,
+                               N_Vector b, N_Vector c) {
+    return band_jacobian(t, y, fy, J, user, a, b, c);  // the quadrature rows and columns stay zero
+  }
+  // Fast path: the Newton matrix I - gamma J written straight into its 2 x 2 blocks (the off-block band entries
+  // stay zero from construction), for the block-diagonal solver; saves SUNDIALS' copy and scale-add of the
+  // whole band matrix at every setup.
+  static void write_newton_blocks(const PlantIntegrator* self, SUNMatrix A, double gamma, int n_rows) {
+    for (int i = 0; i < self->n_dof_; ++i) {
+      SM_ELEMENT_B(A, 2 * i, 2 * i) = 1.0 + gamma * self->c_[i];
+      SM_ELEMENT_B(A, 2 * i, 2 * i + 1) = gamma * self->w2_[i];
+      SM_ELEMENT_B(A, 2 * i + 1, 2 * i) = -gamma;
+      SM_ELEMENT_B(A, 2 * i + 1, 2 * i + 1) = 1.0;
+    }
+    for (int k = 2 * self->n_dof_; k < n_rows; ++k) SM_ELEMENT_B(A, k, k) = 1.0;
+  }
+  static int cv_linsys(sunrealtype, N_Vector, N_Vector, SUNMatrix A, sunbooleantype, sunbooleantype* jcur,
+                       sunrealtype gamma, void* user, N_Vector, N_Vector, N_Vector) {
+    const auto* self = static_cast<const PlantIntegrator*>(user);
+    write_newton_blocks(self, A, gamma, self->n_);
+    *jcur = SUNTRUE;
+    return 0;
+  }
+  static int ark_linsys(sunrealtype, N_Vector, N_Vector, SUNMatrix A, SUNMatrix, sunbooleantype,
+                        sunbooleantype* jcur, sunrealtype gamma, void* user, N_Vector, N_Vector, N_Vector) {
+    const auto* self = static_cast<const PlantIntegrator*>(user);
+    write_newton_blocks(self, A, gamma, self->n_ + 3);
+    *jcur = SUNTRUE;
     return 0;
   }
   static int dense_jacobian(sunrealtype, N_Vector, N_Vector, SUNMatrix J, void* user, N_Vector, N_Vector,
@@ -195,15 +262,41 @@ PlantIntegrator::PlantIntegrator(const model::PhModel& model, IntegratorOptions 
   impl_->cvode = CVodeCreate(CV_BDF, impl_->context);
   if (!impl_->y || !impl_->yq || !impl_->abstol || !impl_->cvode)
     throw std::runtime_error("plant_sim integrator: could not allocate the SUNDIALS objects");
+  if (options_.fast_kernels) {
+    use_fast_serial_ops(impl_->y);
+    use_fast_serial_ops(impl_->yq);
+    use_fast_serial_ops(impl_->abstol);
+  }
   if (modal) {
     impl_->jacobian = SUNBandMatrix(n_, 1, 1, impl_->context);
-    impl_->solver = SUNLinSol_Band(impl_->y, impl_->jacobian, impl_->context);
+    impl_->solver = options_.fast_kernels ? make_block_diagonal_solver(impl_->y, n_dof_, impl_->context)
+                                          : SUNLinSol_Band(impl_->y, impl_->jacobian, impl_->context);
   } else {
     impl_->jacobian = SUNDenseMatrix(n_, n_, impl_->context);
     impl_->solver = SUNLinSol_Dense(impl_->y, impl_->jacobian, impl_->context);
   }
   if (!impl_->jacobian || !impl_->solver)
     throw std::runtime_error("plant_sim integrator: could not allocate the linear solver");
+  SUNMatZero(impl_->jacobian);
+  if (options_.method == Method::kArkode) {
+    if (!modal)
+      throw std::invalid_argument("PlantIntegrator: the ARKODE method needs a classically damped model in modal "
+                                  "coordinates ('" + model_.name + "' is not, or kPhysical was asked for); use kCvodes");
+    if (options_.max_order != 4 && options_.max_order != 5) options_.max_order = 4;
+    impl_->ya = N_VNew_Serial(n_ + 3, impl_->context);
+    impl_->abstol_a = N_VNew_Serial(n_ + 3, impl_->context);
+    impl_->jacobian_a = SUNBandMatrix(n_ + 3, 1, 1, impl_->context);
+    if (!impl_->ya || !impl_->abstol_a || !impl_->jacobian_a)
+      throw std::runtime_error("plant_sim integrator: could not allocate the ARKODE objects");
+    SUNMatZero(impl_->jacobian_a);
+    if (options_.fast_kernels) {
+      use_fast_serial_ops(impl_->ya);
+      use_fast_serial_ops(impl_->abstol_a);
+    }
+    impl_->solver_a = options_.fast_kernels ? make_block_diagonal_solver(impl_->ya, n_dof_, impl_->context)
+                                            : SUNLinSol_Band(impl_->ya, impl_->jacobian_a, impl_->context);
+    if (!impl_->solver_a) throw std::runtime_error("plant_sim integrator: could not allocate the ARKODE linear solver");
+  }
 
   reset(model_.x0.size() == n_ ? model_.x0 : Eigen::VectorXd::Zero(n_), 0.0);
 }
@@ -221,12 +314,21 @@ void PlantIntegrator::reset(const Eigen::VectorXd& x0, double t0_s) {
   h0_J_ = hamiltonian_J();
   restarts_ = 0;
   exact_steps_ = 0;
+  // ARKODE's counters run on over resets: remember where this run starts.
+  arkode_base_ = IntegratorStats{};
+  if (options_.method == Method::kArkode && impl_->arkode) {
+    arkode_base_ = stats();
+    arkode_base_.restarts = 0;
+  }
   // The CVODES counters still hold the previous run until the next ReInit: start the totals below them.
   accumulated_ = IntegratorStats{};
   const IntegratorStats stale = stats();
   accumulated_.steps = -stale.steps;
   accumulated_.rhs_evaluations = -stale.rhs_evaluations;
   accumulated_.linear_solver_setups = -stale.linear_solver_setups;
+  accumulated_.nonlinear_iterations = -stale.nonlinear_iterations;
+  accumulated_.error_test_failures = -stale.error_test_failures;
+  accumulated_.jacobian_evaluations = -stale.jacobian_evaluations;
 
   // Energy-norm absolute tolerances.
   const double e_ref = std::max(h0_J_, options_.energy_floor_J);
@@ -266,9 +368,13 @@ void PlantIntegrator::restart() {
     check(CVodeSetUserData(cv, this), "CVodeSetUserData");
     check(CVodeSVtolerances(cv, options_.relative_tolerance, impl_->abstol), "CVodeSVtolerances");
     check(CVodeSetLinearSolver(cv, impl_->solver, impl_->jacobian), "CVodeSetLinearSolver");
-    check(CVodeSetJacFn(cv, coordinates_ == Coordinates::kModal ? &Impl::band_jacobian : &Impl::dense_jacobian),
-          "CVodeSetJacFn");
+    if (coordinates_ == Coordinates::kModal && options_.fast_kernels)
+      check(CVodeSetLinSysFn(cv, &Impl::cv_linsys), "CVodeSetLinSysFn");
+    else
+      check(CVodeSetJacFn(cv, coordinates_ == Coordinates::kModal ? &Impl::band_jacobian : &Impl::dense_jacobian),
+            "CVodeSetJacFn");
     check(CVodeSetMaxNumSteps(cv, options_.max_steps_per_call), "CVodeSetMaxNumSteps");
+    check(CVodeSetMaxOrd(cv, options_.max_order), "CVodeSetMaxOrd");
     check(CVodeQuadInit(cv, &Impl::quadrature, impl_->yq), "CVodeQuadInit");
     const double e_ref = std::max(h0_J_, options_.energy_floor_J);
     check(CVodeQuadSStolerances(cv, options_.relative_tolerance, options_.absolute_tolerance_fraction * e_ref),
@@ -280,6 +386,9 @@ void PlantIntegrator::restart() {
     accumulated_.steps = before.steps;
     accumulated_.rhs_evaluations = before.rhs_evaluations;
     accumulated_.linear_solver_setups = before.linear_solver_setups;
+    accumulated_.nonlinear_iterations = before.nonlinear_iterations;
+    accumulated_.error_test_failures = before.error_test_failures;
+    accumulated_.jacobian_evaluations = before.jacobian_evaluations;
     check(CVodeReInit(cv, t_s_, impl_->y), "CVodeReInit");
     check(CVodeQuadReInit(cv, impl_->yq), "CVodeQuadReInit");
     check(CVodeSVtolerances(cv, options_.relative_tolerance, impl_->abstol), "CVodeSVtolerances");
@@ -297,9 +406,18 @@ void PlantIntegrator::advance_to(double t_s) {
     advance_exact(t_s);
     return;
   }
+  if (options_.method == Method::kArkode) {
+    advance_arkode(t_s);
+    return;
+  }
   if (needs_restart_) restart();
   void* cv = impl_->cvode;
-  check(CVodeSetStopTime(cv, t_s), "CVodeSetStopTime");
+  // Stop where the forces may change; in between, CV_NORMAL returns the interpolant at t_s.
+  double stop_s = options_.interpolate_outputs && horizon_s_ > t_s ? horizon_s_ : t_s;
+  double t_internal = t_s_;
+  CVodeGetCurrentTime(cv, &t_internal);
+  stop_s = std::max(stop_s, t_internal);  // already integrated further with the same forces
+  check(CVodeSetStopTime(cv, stop_s), "CVodeSetStopTime");
   double t_reached = t_s_;
   const int flag = CVode(cv, t_s, impl_->y, &t_reached, CV_NORMAL);
   if (flag < 0) {
@@ -311,6 +429,67 @@ void PlantIntegrator::advance_to(double t_s) {
   check(CVodeGetQuad(cv, &t_reached, impl_->yq), "CVodeGetQuad");
   std::copy(NV_DATA_S(impl_->y), NV_DATA_S(impl_->y) + n_, z_.data());
   std::copy(NV_DATA_S(impl_->yq), NV_DATA_S(impl_->yq) + 3, quad_);
+  t_s_ = t_s;
+}
+
+void PlantIntegrator::restart_arkode() {
+  double* y = NV_DATA_S(impl_->ya);
+  std::copy(z_.data(), z_.data() + n_, y);
+  std::copy(quad_, quad_ + 3, y + n_);
+  work2_ = Gu_ * u_;
+  if (!impl_->arkode) {
+    impl_->arkode = ARKStepCreate(&Impl::ark_explicit, &Impl::ark_implicit, t_s_, impl_->ya, impl_->context);
+    if (!impl_->arkode) throw std::runtime_error("plant_sim integrator: ARKStepCreate failed");
+    void* ark = impl_->arkode;
+    check(ARKStepSetUserData(ark, this), "ARKStepSetUserData");
+    check(ARKStepSetOrder(ark, options_.max_order), "ARKStepSetOrder");
+    // Energy-norm absolute tolerances of the state (as for CVODES), of the quadratures in J.
+    const double* tol = NV_DATA_S(impl_->abstol);
+    double* tol_a = NV_DATA_S(impl_->abstol_a);
+    std::copy(tol, tol + n_, tol_a);
+    const double e_ref = std::max(h0_J_, options_.energy_floor_J);
+    tol_a[n_] = tol_a[n_ + 1] = tol_a[n_ + 2] = options_.absolute_tolerance_fraction * e_ref;
+    check(ARKStepSVtolerances(ark, options_.relative_tolerance, impl_->abstol_a), "ARKStepSVtolerances");
+    check(ARKStepSetLinearSolver(ark, impl_->solver_a, impl_->jacobian_a), "ARKStepSetLinearSolver");
+    if (options_.fast_kernels)
+      check(ARKStepSetLinSysFn(ark, &Impl::ark_linsys), "ARKStepSetLinSysFn");
+    else
+      check(ARKStepSetJacFn(ark, &Impl::ark_band_jacobian), "ARKStepSetJacFn");
+    check(ARKStepSetLinear(ark, 0), "ARKStepSetLinear");  // linear, constant Jacobian: one solve per stage
+    check(ARKStepSetDeduceImplicitRhs(ark, SUNTRUE), "ARKStepSetDeduceImplicitRhs");
+    check(ARKStepSetMaxNumSteps(ark, options_.max_steps_per_call), "ARKStepSetMaxNumSteps");
+  } else {
+    // Tolerances may have changed with reset() (another H0).
+    const double* tol = NV_DATA_S(impl_->abstol);
+    double* tol_a = NV_DATA_S(impl_->abstol_a);
+    std::copy(tol, tol + n_, tol_a);
+    const double e_ref = std::max(h0_J_, options_.energy_floor_J);
+    tol_a[n_] = tol_a[n_ + 1] = tol_a[n_ + 2] = options_.absolute_tolerance_fraction * e_ref;
+    check(ARKStepReset(impl_->arkode, t_s_, impl_->ya), "ARKStepReset");
+  }
+  ++restarts_;
+  needs_restart_ = false;
+}
+
+void PlantIntegrator::advance_arkode(double t_s) {
+  if (needs_restart_) restart_arkode();
+  void* ark = impl_->arkode;
+  double stop_s = options_.interpolate_outputs && horizon_s_ > t_s ? horizon_s_ : t_s;
+  double t_internal = t_s_;
+  ARKStepGetCurrentTime(ark, &t_internal);
+  stop_s = std::max(stop_s, t_internal);
+  check(ARKStepSetStopTime(ark, stop_s), "ARKStepSetStopTime");
+  double t_reached = t_s_;
+  const int flag = ARKStepEvolve(ark, t_s, impl_->ya, &t_reached, ARK_NORMAL);
+  if (flag < 0) {
+    std::ostringstream os;
+    os << "plant_sim integrator: ARKStepEvolve failed with flag " << flag << " between t = " << t_s_ << " s and "
+       << t_s << " s; loosen the tolerances or check the model";
+    throw std::runtime_error(os.str());
+  }
+  const double* y = NV_DATA_S(impl_->ya);
+  std::copy(y, y + n_, z_.data());
+  std::copy(y + n_, y + n_ + 3, quad_);
   t_s_ = t_s;
 }
 
@@ -466,19 +645,46 @@ double PlantIntegrator::energy_residual_J() const {
 IntegratorStats PlantIntegrator::stats() const {
   IntegratorStats s = accumulated_;
   s.restarts = restarts_;
+  if (options_.method == Method::kArkode) {
+    if (impl_->arkode) {
+      long steps = 0, nfe = 0, nfi = 0, setups = 0, nli = 0, etf = 0, jac = 0;
+      ARKStepGetNumSteps(impl_->arkode, &steps);
+      ARKStepGetNumRhsEvals(impl_->arkode, &nfe, &nfi);
+      ARKStepGetNumLinSolvSetups(impl_->arkode, &setups);
+      ARKStepGetNumNonlinSolvIters(impl_->arkode, &nli);
+      ARKStepGetNumErrTestFails(impl_->arkode, &etf);
+      ARKStepGetNumJacEvals(impl_->arkode, &jac);
+      s.steps = steps - arkode_base_.steps;
+      s.rhs_evaluations = nfi - arkode_base_.rhs_evaluations;
+      s.linear_solver_setups = setups - arkode_base_.linear_solver_setups;
+      s.nonlinear_iterations = nli - arkode_base_.nonlinear_iterations;
+      s.error_test_failures = etf - arkode_base_.error_test_failures;
+      s.jacobian_evaluations = jac - arkode_base_.jacobian_evaluations;
+    } else {
+      s = IntegratorStats{};
+      s.restarts = restarts_;
+    }
+    return s;
+  }
   if (options_.method == Method::kModalExact) {
     IntegratorStats exact;
     exact.steps = exact_steps_;
     return exact;
   }
   if (impl_->initialised) {
-    long steps = 0, rhs = 0, setups = 0;
+    long steps = 0, rhs = 0, setups = 0, nli = 0, etf = 0, jac = 0;
     CVodeGetNumSteps(impl_->cvode, &steps);
     CVodeGetNumRhsEvals(impl_->cvode, &rhs);
     CVodeGetNumLinSolvSetups(impl_->cvode, &setups);
+    CVodeGetNumNonlinSolvIters(impl_->cvode, &nli);
+    CVodeGetNumErrTestFails(impl_->cvode, &etf);
+    CVodeGetNumJacEvals(impl_->cvode, &jac);
     s.steps += steps;
     s.rhs_evaluations += rhs;
     s.linear_solver_setups += setups;
+    s.nonlinear_iterations += nli;
+    s.error_test_failures += etf;
+    s.jacobian_evaluations += jac;
   }
   return s;
 }

@@ -51,21 +51,35 @@ const char* coordinates_name(Coordinates c);
 //   closes to round-off BY CONSTRUCTION (no independent check: use kCvodes for that). External loads are held
 //   at their value at the middle of each advance_to() interval (second order in the sensor period). About
 //   100x cheaper than kCvodes under per-tick force changes; tests check it against kCvodes.
-enum class Method { kCvodes, kModalExact };
+// kArkode: SUNDIALS ARKODE, ARKStep ImEx additive Runge-Kutta (ARK4(3)6L[2]SA or ARK5(4)8L[2]SA, Kennedy &
+//   Carpenter): the linear stiff state equation implicitly (ESDIRK, L-stable, stiffly accurate, linearly implicit
+//   with the constant Jacobian: ARKStepSetLinear, one linear solve per stage, band direct solver), the three
+//   energy quadratures as extra state components in the explicit part (they do not feed back), error-controlled
+//   like the state. A one-step method: a force change costs a reset, not a climb from order 1.
+enum class Method { kCvodes, kArkode, kModalExact };
 const char* method_name(Method m);
 
 struct IntegratorOptions {
-  // CVODES relative tolerance for the state and the quadratures.
-  double relative_tolerance = 1e-9;
+  // Relative tolerance for the state and the quadratures (CVODES or ARKODE).
+  double relative_tolerance = 1e-8;
   // Absolute tolerances are set in the energy norm: a component may err by absolute_tolerance_fraction
   // times the amplitude that would hold the reference energy (max(H(x0), energy_floor_J)) in it.
-  double absolute_tolerance_fraction = 1e-10;
+  double absolute_tolerance_fraction = 1e-9;
   double energy_floor_J = 1.0;
   Coordinates coordinates = Coordinates::kAuto;
   Method method = Method::kCvodes;
   // Classical-damping test for kAuto/kModal: |(Phi^T D Phi)_ij| <= tol sqrt(c_ii c_jj) for i != j.
   double modal_damping_tolerance = 1e-8;
   long max_steps_per_call = 1000000;
+  // true: CVODES stops only where the forces may change (the horizon given to hold_forces_until(), else the
+  // requested time) and the outputs in between are its interpolant (CV_NORMAL, CVodeGetDky of the Nordsieck
+  // history); false: it stops exactly at every advance_to() time (the old configuration).
+  bool interpolate_outputs = true;
+  // true: the optimised vector kernels and the block-diagonal direct solver of plant_sim/fast_kernels.hpp
+  // (modal coordinates); false: SUNDIALS' own serial vector and band solver (the old configuration).
+  bool fast_kernels = true;
+  // Largest BDF order (1..5) for kCvodes; the ARK order (4 or 5) for kArkode.
+  int max_order = 5;
 };
 
 struct IntegratorStats {
@@ -73,6 +87,9 @@ struct IntegratorStats {
   long rhs_evaluations = 0;
   long linear_solver_setups = 0;
   long restarts = 0;
+  long nonlinear_iterations = 0;
+  long error_test_failures = 0;
+  long jacobian_evaluations = 0;
 };
 
 class PlantIntegrator final {
@@ -88,6 +105,10 @@ class PlantIntegrator final {
   // Holds u_N (n_inputs) from the current time on. Not checked against the actuator limits (that is the
   // job of plant_sim/force_input.hpp); must be finite and of length n_inputs.
   void set_forces(const Eigen::VectorXd& u_N);
+  // A promise that the forces stay as they are until t_s (the next control tick): advance_to() may then step
+  // past intermediate output times and interpolate (IntegratorOptions::interpolate_outputs). A set_forces()
+  // with other forces before t_s is still handled correctly (a restart from the interpolated state).
+  void hold_forces_until(double t_s) { horizon_s_ = t_s; }
   // Integrates to t_s >= time_s().
   void advance_to(double t_s);
 
@@ -119,7 +140,9 @@ class PlantIntegrator final {
   void rhs(double t, const double* z, double* zdot) const;
   void quadrature_rhs(double t, const double* z, double* qdot) const;
   void restart();
+  void restart_arkode();
   void advance_exact(double t_s);
+  void advance_arkode(double t_s);
 
   model::PhModel model_;
   IntegratorOptions options_;
@@ -146,8 +169,10 @@ class PlantIntegrator final {
   double quad_[3] = {0, 0, 0};
   double t_s_ = 0.0, h0_J_ = 0.0;
   bool needs_restart_ = true;
+  double horizon_s_ = 0.0;
   long restarts_ = 0;
-  IntegratorStats accumulated_;  // counters of CVODES before its last ReInit (which zeroes them)
+  IntegratorStats accumulated_;
+  IntegratorStats arkode_base_;  // ARKODE's counters at the last reset()  // counters of CVODES before its last ReInit (which zeroes them)
   std::unique_ptr<Impl> impl_;
 };
 

@@ -253,6 +253,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         if (have) accept(io, newest, tick_ns, forces, s);
       }
       integrator_.set_forces(forces);
+      integrator_.hold_forces_until(to_s(tick_ns + control_period_ns_));  // held over the whole tick
 
       for (int j = 1; j <= frames_per_tick_; ++j) {
         const uint64_t t_ns = tick_ns + static_cast<uint64_t>(j) * frame_ns;

@@ -105,9 +105,9 @@ int main(int argc, char** argv) {
   uint64_t seed = 1;
   hil::plant::PlantConfig config;
   std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv, profiles;
-  double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 1e-9, atol_fraction = 1e-10;
+  double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 1e-8, atol_fraction = 1e-9;
   int truth_readers = 0, fault_writers = 0;
-  bool json = false, gust = false;
+  bool json = false, gust = false, legacy_cvodes = false;
   hil::plant::GustOptions gust_options;
   std::string gust_direction = "x";
   app.add_option("--building", building, "building file (TOML)")->capture_default_str();
@@ -130,13 +130,18 @@ int main(int argc, char** argv) {
   app.add_option("--wait-fault-writers", fault_writers, "lockstep: also wait for this many system/fault writers")
       ->capture_default_str();
   app.add_option("--limit-tolerance", config.limit_tolerance, "accept |f| <= u_max (1 + this)")->capture_default_str();
-  app.add_option("--rtol", rtol, "CVODES relative tolerance")->capture_default_str();
-  app.add_option("--atol-fraction", atol_fraction, "CVODES absolute tolerance, as a fraction of the energy-norm amplitude")
+  app.add_option("--rtol", rtol, "relative tolerance (CVODES, ARKODE)")->capture_default_str();
+  app.add_option("--atol-fraction", atol_fraction, "absolute tolerance, as a fraction of the energy-norm amplitude (CVODES, ARKODE)")
       ->capture_default_str();
   app.add_option("--coordinates", coordinates, "auto | modal | physical (integrator coordinates)")
       ->check(CLI::IsMember({"auto", "modal", "physical"}))->capture_default_str();
-  app.add_option("--integrator", method, "cvodes (SUNDIALS, the reference) | exact (modal exponentials, fast)")
-      ->check(CLI::IsMember({"cvodes", "exact"}))->capture_default_str();
+  app.add_option("--integrator", method,
+                 "cvodes (SUNDIALS CVODES BDF, the default) | arkode (SUNDIALS ARKODE ImEx ARK) | exact (modal "
+                 "exponentials, not SUNDIALS)")
+      ->check(CLI::IsMember({"cvodes", "arkode", "exact"}))->capture_default_str();
+  app.add_flag("--legacy-cvodes", legacy_cvodes,
+               "the configuration before the speed-up: stop at every sensor sample, SUNDIALS' own serial vector and "
+               "band solver (pair with --rtol 1e-9 --atol-fraction 1e-10 for the old figures)");
   app.add_option("--wind-csv", wind_csv, "wind load time series (README: wind CSV format)");
   app.add_flag("--gust", gust, "add a Kaimal gust load (see --gust-*)");
   app.add_option("--gust-nodes", gust_options.nodes, "1-based nodes the gust acts on")->delimiter(',');
@@ -174,7 +179,13 @@ int main(int argc, char** argv) {
     hil::plant::IntegratorOptions options;
     options.relative_tolerance = rtol;
     options.absolute_tolerance_fraction = atol_fraction;
-    options.method = method == "exact" ? hil::plant::Method::kModalExact : hil::plant::Method::kCvodes;
+    options.method = method == "exact"    ? hil::plant::Method::kModalExact
+                     : method == "arkode" ? hil::plant::Method::kArkode
+                                          : hil::plant::Method::kCvodes;
+    if (legacy_cvodes) {
+      options.interpolate_outputs = false;
+      options.fast_kernels = false;
+    }
     options.coordinates = coordinates == "modal"      ? hil::plant::Coordinates::kModal
                           : coordinates == "physical" ? hil::plant::Coordinates::kPhysical
                                                       : hil::plant::Coordinates::kAuto;

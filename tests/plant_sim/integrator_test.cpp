@@ -5,7 +5,11 @@
 #include <cmath>
 #include <cstdio>
 
+#include <nvector/nvector_serial.h>
+#include <sunmatrix/sunmatrix_band.h>
+
 #include "model/building.hpp"
+#include "plant_sim/fast_kernels.hpp"
 #include "plant_sim/integrator.hpp"
 #include "tests/plant_sim/test_models.hpp"
 
@@ -19,6 +23,16 @@ constexpr double kPaperHorizonS = 1.0;   // the paper's T
 constexpr int kPaperGridPoints = 301;    // the paper's grid
 constexpr double kHRelTolerance = 1e-6;
 constexpr double kEnergyTolerance = 1e-6;  // of the initial energy
+
+// The forced chain tests push several times the chain's initial energy (about 1 J) through it, and check the
+// account to 1e-6 of that small H0: tighter tolerances than plant_sim's defaults (which close the tower's account
+// to a few 1e-8 of its H0, see the tower tests below).
+IntegratorOptions chain_forced_options() {
+  IntegratorOptions o;
+  o.relative_tolerance = 1e-9;
+  o.absolute_tolerance_fraction = 1e-10;
+  return o;
+}
 
 TEST(Integrator, ChainDecayMatchesExactSolutionInBothCoordinates) {
   const auto model = t::chain_model(6, 3);
@@ -55,7 +69,7 @@ TEST(Integrator, ForcedResponseMatchesMatrixExponentialAndEnergyCloses) {
   for (bool rayleigh : {true, false}) {
     SCOPED_TRACE(rayleigh ? "rayleigh" : "non-classical");
     const auto model = t::chain_model(6, 3, rayleigh);
-    PlantIntegrator integrator(model);
+    PlantIntegrator integrator(model, chain_forced_options());
     const Eigen::MatrixXd A = model.A();
     Eigen::VectorXd x = model.x0;
     const double h0 = integrator.hamiltonian_J();
@@ -202,5 +216,197 @@ TEST(Integrator, ModalExactMethodAgreesWithCvodes) {
     const double h_ref = reference.hamiltonian(time);
     ASSERT_NEAR(exact.hamiltonian_J(), h_ref, kHRelTolerance * h_ref) << "t = " << time;
   }
+}
+}  // namespace
+
+namespace {
+// The fast configuration (interpolated outputs, compiled kernels, block-diagonal solver) against the old one
+// (a stop at every output time, SUNDIALS' own serial vector and band solver) and against the exact solution,
+// and ARKODE against both: the paper tower with forces changing every 10 ms and outputs every 1 ms.
+struct ForcedRun {
+  std::vector<double> h;                 // H at every 1 ms output
+  std::vector<Eigen::VectorXd> outputs;  // C x at every 1 ms output
+  Eigen::VectorXd x;
+  double supplied = 0, dissipated = 0, residual = 0, h0 = 0;
+  long restarts = 0;
+};
+
+ForcedRun run_forced(const hil::model::PhModel& model, const IntegratorOptions& options, bool hold) {
+  PlantIntegrator integrator(model, options);
+  const int out = integrator.prepare_output(model.C);
+  ForcedRun r;
+  r.h0 = integrator.hamiltonian_J();
+  constexpr double kOutputS = 1e-3;
+  for (int k = 0; k < 300; ++k) {
+    if (k % 10 == 0) {
+      Eigen::VectorXd u(model.n_inputs());
+      for (int i = 0; i < u.size(); ++i) u[i] = 5e4 * std::sin(0.7 * i + 0.05 * k);
+      integrator.set_forces(u);
+      if (hold) integrator.hold_forces_until((k + 10) * kOutputS);
+    }
+    integrator.advance_to((k + 1) * kOutputS);
+    r.h.push_back(integrator.hamiltonian_J());
+    r.outputs.push_back(integrator.output(out));
+  }
+  r.x = integrator.state();
+  r.supplied = integrator.supplied_J();
+  r.dissipated = integrator.dissipated_J();
+  r.residual = integrator.energy_residual_J();
+  r.restarts = integrator.stats().restarts;
+  return r;
+}
+
+TEST(Integrator, FastConfigurationsAgreeWithTheLegacyOneAndCloseTheAccount) {
+  const auto model = hil::model::load_model(t::paper_building_file());
+  IntegratorOptions legacy;
+  legacy.relative_tolerance = 1e-10;
+  legacy.absolute_tolerance_fraction = 1e-12;
+  legacy.interpolate_outputs = false;
+  legacy.fast_kernels = false;
+  const ForcedRun ref = run_forced(model, legacy, /*hold=*/false);
+  IntegratorOptions arkode;
+  arkode.method = hil::plant::Method::kArkode;
+  arkode.max_order = 5;
+  IntegratorOptions fast_no_interp;
+  fast_no_interp.interpolate_outputs = false;
+  const std::vector<std::pair<std::string, IntegratorOptions>> configs = {
+      {"cvodes default", IntegratorOptions{}}, {"cvodes, stop at every output", fast_no_interp}, {"arkode", arkode}};
+  for (const auto& [name, options] : configs) {
+    SCOPED_TRACE(name);
+    const ForcedRun r = run_forced(model, options, /*hold=*/true);
+    EXPECT_EQ(r.restarts, 30);
+    EXPECT_LT(std::abs(r.residual), kEnergyTolerance * r.h0) << "energy account";
+    EXPECT_NEAR(r.supplied, ref.supplied, kEnergyTolerance * r.h0);
+    EXPECT_NEAR(r.dissipated, ref.dissipated, kEnergyTolerance * r.h0);
+    double worst_h = 0.0, worst_y = 0.0, scale_y = 0.0;
+    for (size_t k = 0; k < ref.h.size(); ++k) {
+      worst_h = std::max(worst_h, std::abs(r.h[k] - ref.h[k]));
+      worst_y = std::max(worst_y, (r.outputs[k] - ref.outputs[k]).lpNorm<Eigen::Infinity>());
+      scale_y = std::max(scale_y, ref.outputs[k].lpNorm<Eigen::Infinity>());
+    }
+    // H at every output, interpolated ones included, to 1e-6 of H0; the sensor outputs to 1e-5 of their range.
+    EXPECT_LT(worst_h, kEnergyTolerance * r.h0);
+    EXPECT_LT(worst_y, 1e-5 * scale_y);
+    EXPECT_LT((r.x - ref.x).norm(), 1e-5 * ref.x.norm());
+  }
+}
+
+TEST(Integrator, ArkodeDecayOfThePaperTowerMatchesTheExactSolution) {
+  const auto model = hil::model::load_model(t::paper_building_file());
+  const t::ModalReference reference(model);
+  IntegratorOptions arkode;
+  arkode.method = hil::plant::Method::kArkode;
+  PlantIntegrator integrator(model, arkode);
+  const double h0 = integrator.hamiltonian_J();
+  for (int k = 1; k < kPaperGridPoints; ++k) {
+    const double time = kPaperHorizonS * k / (kPaperGridPoints - 1);
+    integrator.advance_to(time);
+    ASSERT_NEAR(integrator.hamiltonian_J(), reference.hamiltonian(time), kEnergyTolerance * h0) << "t = " << time;
+  }
+  EXPECT_LT(std::abs(integrator.energy_residual_J()), kEnergyTolerance * h0);
+  EXPECT_GT(integrator.stats().steps, 0);
+  // ARKODE needs modal coordinates.
+  IntegratorOptions physical = arkode;
+  physical.coordinates = Coordinates::kPhysical;
+  EXPECT_THROW(PlantIntegrator(model, physical), std::invalid_argument);
+}
+
+// A force change inside a promised hold (the promise broken) is still integrated correctly: a restart from the
+// interpolated state, the same as without the promise up to the tolerance.
+TEST(Integrator, ForceChangeInsideAHoldIsStillExact) {
+  const auto model = t::chain_model(6, 3);
+  const Eigen::MatrixXd A = model.A();
+  PlantIntegrator integrator(model, chain_forced_options());
+  Eigen::VectorXd x = model.x0;
+  integrator.hold_forces_until(1.0);
+  for (int k = 0; k < 50; ++k) {
+    Eigen::VectorXd u(3);
+    u << 700.0 * std::sin(0.4 * k), -300.0, (k % 3) * 200.0;
+    if (k % 5 == 0) integrator.set_forces(u);
+    else u = integrator.forces_N();
+    integrator.advance_to((k + 1) * 0.01);
+    x = t::exact_step(A, model.B, x, u, 0.01);
+    ASSERT_LT((integrator.state() - x).norm(), 1e-6 * (x.norm() + model.x0.norm())) << "step " << k;
+  }
+  EXPECT_LT(std::abs(integrator.energy_residual_J()), kEnergyTolerance * integrator.initial_hamiltonian_J());
+}
+}  // namespace
+
+namespace {
+// plant_sim/fast_kernels: the compiled vector operations equal SUNDIALS' serial ones, and the block-diagonal
+// solver solves its matrices exactly and refuses any other.
+TEST(FastKernels, VectorOperationsMatchTheSerialOnes) {
+  SUNContext ctx = nullptr;
+  ASSERT_EQ(SUNContext_Create(nullptr, &ctx), 0);
+  constexpr int kN = 37;
+  N_Vector a = N_VNew_Serial(kN, ctx), b = N_VNew_Serial(kN, ctx), fast = N_VNew_Serial(kN, ctx);
+  hil::plant::use_fast_serial_ops(fast);
+  N_Vector fa = N_VClone(fast), fb = N_VClone(fast), fz = N_VClone(fast), z = N_VClone(a);
+  for (int i = 0; i < kN; ++i) {
+    NV_Ith_S(a, i) = NV_Ith_S(fa, i) = std::sin(1.3 * i) + 0.1;
+    NV_Ith_S(b, i) = NV_Ith_S(fb, i) = 0.5 + std::cos(0.7 * i) * std::cos(0.7 * i);
+  }
+  auto same = [&](const char* what) {
+    for (int i = 0; i < kN; ++i) ASSERT_NEAR(NV_Ith_S(z, i), NV_Ith_S(fz, i), 1e-15 * (1 + std::abs(NV_Ith_S(z, i)))) << what << " " << i;
+  };
+  N_VLinearSum(0.3, a, -1.7, b, z), N_VLinearSum(0.3, fa, -1.7, fb, fz), same("linear sum");
+  N_VScale(2.5, a, z), N_VScale(2.5, fa, fz), same("scale");
+  N_VProd(a, b, z), N_VProd(fa, fb, fz), same("prod");
+  N_VDiv(a, b, z), N_VDiv(fa, fb, fz), same("div");
+  N_VAbs(a, z), N_VAbs(fa, fz), same("abs");
+  N_VInv(b, z), N_VInv(fb, fz), same("inv");
+  N_VAddConst(a, 0.25, z), N_VAddConst(fa, 0.25, fz), same("add const");
+  N_VCompare(0.5, a, z), N_VCompare(0.5, fa, fz), same("compare");
+  EXPECT_NEAR(N_VDotProd(a, b), N_VDotProd(fa, fb), 1e-13);
+  EXPECT_NEAR(N_VWrmsNorm(a, b), N_VWrmsNorm(fa, fb), 1e-14);
+  EXPECT_EQ(N_VMaxNorm(a), N_VMaxNorm(fa));
+  double c[3] = {0.5, -2.0, 1.25};
+  N_Vector X[3] = {z, a, b}, FX[3] = {fz, fa, fb};
+  N_VConst(1.0, z), N_VConst(1.0, fz);
+  N_VLinearCombination(3, c, X, z), N_VLinearCombination(3, c, FX, fz), same("linear combination (z = X[0])");
+  N_Vector Y[2] = {z, z}, FY[2] = {fz, fz};
+  N_VScaleAddMulti(2, c, a, Y, Y), N_VScaleAddMulti(2, c, fa, FY, FY), same("scale add multi");
+  for (N_Vector v : {a, b, fast, fa, fb, fz, z}) N_VDestroy(v);
+  SUNContext_Free(&ctx);
+}
+
+TEST(FastKernels, BlockDiagonalSolverSolvesItsMatricesAndRefusesOthers) {
+  SUNContext ctx = nullptr;
+  ASSERT_EQ(SUNContext_Create(nullptr, &ctx), 0);
+  constexpr int kBlocks = 4, kN = 2 * kBlocks + 3;
+  N_Vector x = N_VNew_Serial(kN, ctx), rhs = N_VNew_Serial(kN, ctx);
+  SUNMatrix A = SUNBandMatrix(kN, 1, 1, ctx);
+  SUNMatZero(A);
+  Eigen::MatrixXd dense = Eigen::MatrixXd::Zero(kN, kN);
+  for (int b = 0; b < kBlocks; ++b) {
+    const int r = 2 * b;
+    const double e[4] = {2.0 + b, 0.3 * b + 0.1, -0.7, 1.0 + 0.1 * b};
+    SM_ELEMENT_B(A, r, r) = dense(r, r) = e[0];
+    SM_ELEMENT_B(A, r, r + 1) = dense(r, r + 1) = e[1];
+    SM_ELEMENT_B(A, r + 1, r) = dense(r + 1, r) = e[2];
+    SM_ELEMENT_B(A, r + 1, r + 1) = dense(r + 1, r + 1) = e[3];
+  }
+  for (int k = 2 * kBlocks; k < kN; ++k) SM_ELEMENT_B(A, k, k) = dense(k, k) = 1.5 + k;
+  Eigen::VectorXd b(kN);
+  for (int i = 0; i < kN; ++i) b[i] = NV_Ith_S(rhs, i) = std::cos(0.9 * i);
+  SUNLinearSolver S = hil::plant::make_block_diagonal_solver(x, kBlocks, ctx);
+  ASSERT_NE(S, nullptr);
+  EXPECT_EQ(SUNLinSolGetType(S), SUNLINEARSOLVER_DIRECT);
+  ASSERT_EQ(SUNLinSolInitialize(S), SUNLS_SUCCESS);
+  ASSERT_EQ(SUNLinSolSetup(S, A), SUNLS_SUCCESS);
+  ASSERT_EQ(SUNLinSolSolve(S, A, x, rhs, 0.0), SUNLS_SUCCESS);
+  const Eigen::VectorXd expected = dense.lu().solve(b);
+  for (int i = 0; i < kN; ++i) EXPECT_NEAR(NV_Ith_S(x, i), expected[i], 1e-14 * (1 + std::abs(expected[i])));
+  SM_ELEMENT_B(A, 2, 1) = 0.5;  // couples block 0 and block 1: not a matrix for this solver
+  EXPECT_LT(SUNLinSolSetup(S, A), 0);
+  SM_ELEMENT_B(A, 2, 1) = 0.0;
+  SM_ELEMENT_B(A, 0, 0) = 0.0;
+  SM_ELEMENT_B(A, 0, 1) = 0.0;  // singular block: recoverable failure
+  EXPECT_GT(SUNLinSolSetup(S, A), 0);
+  SUNLinSolFree(S);
+  SUNMatDestroy(A);
+  N_VDestroy(x);
+  N_VDestroy(rhs);
+  SUNContext_Free(&ctx);
 }
 }  // namespace
