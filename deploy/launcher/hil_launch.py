@@ -48,8 +48,10 @@ PROCESS_FAULTS = {"kill", "sigstop", "restart"}
 #                     frames (CAN_ERR_FLAG | error_class; default 0x40 = CAN_ERR_BUSOFF) written to a raw CAN
 #                     socket (as cansend IFACE 20000040#... does), spread over duration_s (default: at once). vcan passes them on to every reader that asked
 #                     for error frames (CAN_RAW_ERR_FILTER), as a controller's own error frames would be.
-#   can_flood         target: a CAN interface; parameters [gap_ms] (default 1): garbage frames (random 11-bit
-#                     ids, lengths and data: cangen -I r -L r -D r) every gap_ms for duration_s (> 0) wall s
+#   can_flood         target: a CAN interface; parameters [gap_ms, seed] (default 1, 1): garbage frames (random
+#                     11-bit ids, lengths and data from a seeded generator, written to a raw CAN socket; cangen
+#                     -I r -L r -D r when the interface is in a [host.*] namespace) every gap_ms (0: as fast as
+#                     the socket takes them) for duration_s (> 0) wall s
 #   command_loss      target: a process with host = a [host.*] namespace; parameters [loss_percent] (default 10):
 #                     that share of its outgoing UDP user-data packets (RTPS user traffic: odd destination
 #                     ports; discovery uses the even ones) dropped at random, for duration_s wall s (0: to the
@@ -247,12 +249,14 @@ def check_launcher_fault(f: FaultSpec, wf: str, can_interfaces: list[str], proce
         if n != int(n) or not 1 <= n <= 10000:
             raise ScenarioError(f"{wf}.parameters[1]: count must be an integer in 1..10000, got {n}")
     elif f.kind == "can_flood":
-        count(1)
+        count(2)
         if f.duration_s <= 0:
             raise ScenarioError(f"{wf}.duration_s: can_flood needs duration_s > 0 (wall seconds of flooding)")
         gap = f.parameters[0] if f.parameters else 1.0
-        if not 0 < gap <= 1000:
-            raise ScenarioError(f"{wf}.parameters[0]: gap_ms must be in (0, 1000], got {gap}")
+        if not 0 <= gap <= 1000:
+            raise ScenarioError(f"{wf}.parameters[0]: gap_ms must be in [0, 1000], got {gap}")
+        if len(f.parameters) > 1 and f.parameters[1] != int(f.parameters[1]):
+            raise ScenarioError(f"{wf}.parameters[1]: seed must be an integer, got {f.parameters[1]}")
     elif f.kind == "command_loss":
         count(1)
         p = next((p for p in processes if p.name == f.target), None)
@@ -796,6 +800,43 @@ def _send_error_frames(sock: socket.socket, can_id: int, count: int, spread_s: f
         sock.close()
 
 
+class Flood:
+    """Garbage frames from a raw CAN socket in a thread (no process start-up: the first frame goes out at once):
+    random 11-bit ids, DLC 0..8 and data from a seeded generator, one every gap_ms (below 0.05 ms: as fast as
+    the socket takes them; ENOBUFS waits briefly), until stop() or duration_s."""
+
+    def __init__(self, iface: str, gap_ms: float, seed: int, duration_s: float):
+        import random
+        self.rng = random.Random(seed)
+        self.sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        self.sock.bind((iface,))
+        self.gap_s, self.end = gap_ms / 1e3, time.monotonic() + duration_s
+        self.sent = self.refused = 0
+        self.running = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while self.running and time.monotonic() < self.end:
+            dlc = self.rng.randrange(9)
+            frame = struct.pack("=IB3x8s", self.rng.randrange(0x800), dlc,
+                                bytes(self.rng.randrange(256) for _ in range(dlc)).ljust(8, b"\0"))
+            try:
+                self.sock.send(frame)
+                self.sent += 1
+            except OSError:
+                self.refused += 1
+                time.sleep(0.001)
+            if self.gap_s >= 5e-5:
+                time.sleep(self.gap_s)
+
+    def stop(self) -> str:
+        self.running = False
+        self.thread.join(5)
+        self.sock.close()
+        return f" ({self.sent} frames sent, {self.refused} refused by the socket)"
+
+
 def _command_loss(ns: str, loss: float) -> tuple[str, object]:
     """Drop loss % of the namespace's outgoing RTPS user traffic (UDP to odd ports: user unicast 7400+250d+11+2p
     and user multicast 7400+250d+1; discovery/metatraffic ports are even). nftables where the kernel's nf_tables
@@ -880,12 +921,20 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         what += f": {n} error frame(s) 0x{can_id:08X}" + (f" over {f.duration_s} s" if f.duration_s > 0 else "")
     elif f.kind == "can_flood":
         gap = f.parameters[0] if f.parameters else 1.0
-        log = open(ctx.log_dir / f"fault-{f.name}.log", "ab")
-        p = subprocess.Popen(ctx.in_can_ns(f.target) + ["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r", "-D", "r", "-i"],
-                             stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        log.close()
-        ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))
-        what += f": cangen -g {gap:g} -I r -L r -D r for {f.duration_s} s"
+        seed = int(f.parameters[1]) if len(f.parameters) > 1 else 1
+        if ctx.in_can_ns(f.target):  # in a [host.*] namespace: cangen there
+            log = open(ctx.log_dir / f"fault-{f.name}.log", "ab")
+            p = subprocess.Popen(ctx.in_can_ns(f.target) + ["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r",
+                                                            "-D", "r", "-i"],
+                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            log.close()
+            ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))
+            what += f": cangen -g {gap:g} -I r -L r -D r for {f.duration_s} s"
+        else:
+            flood = Flood(f.target, gap, seed, f.duration_s)
+            ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", flood.stop)
+            what += (f": random 11-bit ids, lengths and data (seed {seed}) every {gap:g} ms for {f.duration_s} s, "
+                     f"from a raw CAN socket")
     elif f.kind == "command_loss":
         loss = f.parameters[0] if f.parameters else 10.0
         ns = ctx.netns[procs[f.target].spec.host]

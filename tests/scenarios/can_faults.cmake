@@ -5,3 +5,4 @@ hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml
 hil_add_scenario_test(cylinder_silent deploy/scenarios/faults/cylinder-silent.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_down deploy/scenarios/faults/can-down.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_error_frames deploy/scenarios/faults/can-error-frames.toml VCAN TIMEOUT 900)
+hil_add_scenario_test(can_flood deploy/scenarios/faults/can-flood.toml VCAN TIMEOUT 900)
