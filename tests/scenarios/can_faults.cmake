@@ -6,3 +6,4 @@ hil_add_scenario_test(cylinder_silent deploy/scenarios/faults/cylinder-silent.to
 hil_add_scenario_test(can_down deploy/scenarios/faults/can-down.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_error_frames deploy/scenarios/faults/can-error-frames.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_flood deploy/scenarios/faults/can-flood.toml VCAN TIMEOUT 900)
+hil_add_scenario_test(command_loss deploy/scenarios/faults/command-loss.toml VCAN TIMEOUT 900)
