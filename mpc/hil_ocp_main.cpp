@@ -1,7 +1,7 @@
 // hil-ocp: the paper's open-loop optimal-control study and its theory checks.
 //
 //   hil-ocp paper --weight hamiltonian|top-storey | --all  [--building FILE] [--out DIR] [--json]
-//                 [--top-variant dof-energy|state-block|translations|displacement] [--top-scale C]
+//                 [--top-variant dof-energy|state-block|translations|displacement|elements] [--top-scale C]
 //   hil-ocp turnpike [--building FILE] [--out DIR] [--json]
 //
 // `paper` writes, per weight, table_<weight>.md / .csv (ours beside the paper's figures), the time series
@@ -49,8 +49,12 @@ std::string case_json(const hil::mpc::StudyCase& c) {
 }
 
 int run_paper(const std::string& building, const std::vector<std::string>& weights, const fs::path& out, bool json,
-              const hil::mpc::PaperStudyOptions& options) {
-  const hil::model::PhModel model = hil::model::load_model(building);
+              const hil::mpc::PaperStudyOptions& options_in) {
+  const hil::model::Building parsed = hil::model::parse_building_file(building);
+  const hil::model::PhModel model = hil::model::assemble_model(parsed);
+  hil::mpc::PaperStudyOptions options = options_in;
+  if (options.top_storey_variant == "elements")
+    options.top_storey_weight = hil::mpc::top_storey_element_weight(parsed, model, options.top_storey_scale);
   fs::create_directories(out);
   std::ostringstream report, js;
   report << "# The paper's optimal-control study reproduced\n\n"
@@ -129,7 +133,7 @@ int main(int argc, char** argv) {
   paper->add_flag("--json", json, "print one JSON object as the last line");
   hil::mpc::PaperStudyOptions options;
   paper->add_option("--top-variant", options.top_storey_variant,
-                    "reading of the top-storey weight: dof-energy, state-block, translations, displacement")
+                    "reading of the top-storey weight: dof-energy, state-block, translations, displacement, elements")
       ->check(CLI::IsMember(hil::mpc::top_storey_variants()))
       ->capture_default_str();
   paper->add_option("--top-scale", options.top_storey_scale, "factor on the top-storey weight")

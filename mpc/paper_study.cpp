@@ -1,11 +1,13 @@
 #include "mpc/paper_study.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
 
 #include "model/building.hpp"
+#include "model/fem_elements.hpp"
 
 namespace hil::mpc {
 
@@ -87,11 +89,64 @@ StateWeight top_storey_weight(const hil::model::PhModel& model, const std::strin
     Wp = E * (E.transpose() * Minv * E) * E.transpose();  // p_S^T (M^-1)_SS p_S
   } else if (variant == "displacement") {
     Wp = Eigen::MatrixXd::Zero(n, n);
+  } else if (variant == "elements") {
+    throw std::invalid_argument("top_storey_weight: the 'elements' reading needs the building: use "
+                                "top_storey_element_weight(building, model)");
   } else {
     throw std::invalid_argument("top_storey_weight: unknown variant '" + variant +
                                 "' (use dof-energy, state-block, translations or displacement)");
   }
   return StateWeight::state_blocks(scale * Wp, scale * Wq);
+}
+
+StateWeight top_storey_element_weight(const hil::model::Building& building, const hil::model::PhModel& model,
+                                      double scale) {
+  if (building.nodes.empty() || model.dofs.empty())
+    throw std::invalid_argument("top_storey_element_weight: the building has no nodes or the model no DOF labels");
+  // The two highest distinct levels.
+  constexpr double kLevelTol_m = 1e-6;
+  std::vector<double> z;
+  for (const auto& x : building.nodes) z.push_back(x.z());
+  std::sort(z.begin(), z.end());
+  const double z_top = z.back();
+  double z_below = z_top;
+  for (auto it = z.rbegin(); it != z.rend(); ++it)
+    if (*it < z_top - kLevelTol_m) {
+      z_below = *it;
+      break;
+    }
+  const int n = model.n_dof();
+  Eigen::MatrixXd Mt = Eigen::MatrixXd::Zero(n, n), Kt = Eigen::MatrixXd::Zero(n, n);
+  int used = 0;
+  for (const auto& e : building.elements) {
+    const Eigen::Vector3d& xa = building.nodes[static_cast<std::size_t>(e.node_a)];
+    const Eigen::Vector3d& xb = building.nodes[static_cast<std::size_t>(e.node_b)];
+    if (std::min(xa.z(), xb.z()) < z_below - kLevelTol_m) continue;
+    const auto& mat = building.materials[static_cast<std::size_t>(e.material)];
+    const auto& sec = building.sections[static_cast<std::size_t>(e.section)];
+    hil::model::fem::ElementMatrices em;
+    std::vector<int> map;
+    const int per_node = e.type == hil::model::ElementType::kBeam ? 6 : 3;
+    if (e.type == hil::model::ElementType::kBeam)
+      em = hil::model::fem::beam_global(xa, xb, e.orientation, mat.E_Pa, mat.G_Pa, mat.density_kg_m3, sec.A_m2,
+                                        sec.Iy_m4, sec.Iz_m4, sec.It_m4);
+    else
+      em = hil::model::fem::link_global(xa, xb, mat.E_Pa, mat.density_kg_m3, sec.A_m2);
+    for (int nd : {e.node_a, e.node_b})
+      for (int c = 0; c < per_node; ++c) map.push_back(hil::model::dof_index(model, nd, c));
+    for (std::size_t i = 0; i < map.size(); ++i) {
+      if (map[i] < 0) continue;
+      for (std::size_t j = 0; j < map.size(); ++j) {
+        if (map[j] < 0) continue;
+        Mt(map[i], map[j]) += em.M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+        Kt(map[i], map[j]) += em.K(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+      }
+    }
+    ++used;
+  }
+  if (used == 0) throw std::invalid_argument("top_storey_element_weight: no element lies in the top storey");
+  const Eigen::MatrixXd Minv = model.M.inverse();
+  return StateWeight::state_blocks(scale * Minv * Mt * Minv, scale * Kt);
 }
 
 PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight, const PaperStudyOptions& options) {
@@ -101,8 +156,9 @@ PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight,
                                                            : "W = Hamiltonian of the upmost storey";
   study.n_steps = options.n_steps;
   study.h_s = options.horizon_s / options.n_steps;
-  const StateWeight W = weight == PaperWeight::kHamiltonian
-                            ? paper_state_weight(model, weight)
+  const StateWeight W = weight == PaperWeight::kHamiltonian ? paper_state_weight(model, weight)
+                        : options.top_storey_weight
+                            ? *options.top_storey_weight
                             : top_storey_weight(model, options.top_storey_variant, options.top_storey_scale);
   const int m = model.n_inputs();
 

@@ -8,11 +8,13 @@
 //
 // Used by hil-ocp (tables, CSV, plots, report) and by the tests that assert the paper's findings.
 
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <Eigen/Dense>
 
+#include "model/building.hpp"
 #include "model/ph_model.hpp"
 #include "mpc/ocp.hpp"
 #include "mpc/ocp_solver.hpp"
@@ -70,6 +72,9 @@ struct PaperStudyOptions {
   // Which reading of "the Hamiltonian of the upmost storey" (top_storey_weight), and a factor on it.
   std::string top_storey_variant = "dof-energy";
   double top_storey_scale = 1.0;
+  // When set, the top-storey weight used instead of top_storey_weight(variant, scale) (e.g. the
+  // "elements" reading, which needs the building).
+  std::optional<StateWeight> top_storey_weight;
 };
 
 // The state weight of the paper's choice for this model (the top storey: model/building.hpp
@@ -83,12 +88,21 @@ StateWeight paper_state_weight(const hil::model::PhModel& model, PaperWeight wei
 //   "state-block"   p_S^T (M^-1)_SS p_S + q_S^T K_SS q_S   (W = the S-rows and columns of Q in x)
 //   "translations"  "dof-energy" on the translational DOFs of S only
 //   "displacement"  q_S^T K_SS q_S (the potential part only: the paper's section title "displacements")
+//   "elements"      twice the kinetic + potential energy of the top storey's elements (top_storey_element_weight;
+//                   needs the building, so top_storey_weight throws for it)
 // Throws std::invalid_argument for another name or a model without node labels.
 StateWeight top_storey_weight(const hil::model::PhModel& model, const std::string& variant, double scale = 1.0);
 inline const std::vector<std::string>& top_storey_variants() {
-  static const std::vector<std::string> v = {"dof-energy", "state-block", "translations", "displacement"};
+  static const std::vector<std::string> v = {"dof-energy", "state-block", "translations", "displacement", "elements"};
   return v;
 }
+// The "elements" reading: the elements with both nodes between the two highest levels (on the paper tower
+// the 4 columns of storey 6 and the floor and plan bars of level 6; not the facade diagonals, which span
+// three storeys): x^T W x = qdot^T M_top qdot + q^T K_top q with M_top, K_top their assembled element
+// matrices (the same element matrices and DOF map as the model), times scale. `model` must be
+// assemble_model(building).
+StateWeight top_storey_element_weight(const hil::model::Building& building, const hil::model::PhModel& model,
+                                      double scale = 1.0);
 
 PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight, const PaperStudyOptions& options = {});
 

@@ -41,6 +41,40 @@ void check_common(const PaperStudy& study) {
     EXPECT_LT(m[k].energy.remaining_J, m["uncontrolled"].energy.remaining_J) << study.weight_key << "/" << k;
 }
 
+// The readings of the top-storey weight (README "The top-storey weight: readings tried") are what they say.
+TEST(PaperStudy, TopStoreyWeightReadings) {
+  const char* src = std::getenv("HIL_SOURCE_DIR");
+  const auto building = hil::model::parse_building_file(std::string(src ? src : ".") + "/deploy/buildings/paper-6storey.toml");
+  const auto model = hil::model::assemble_model(building);
+  const int n = model.n_dof();
+  const auto top = hil::model::dofs_at_top_level(model);
+  ASSERT_EQ(top.size(), 24u);
+  // A rigid translation of the whole tower in x (every ux DOF = 1 m), as q: no strain in any element.
+  Eigen::VectorXd q = Eigen::VectorXd::Zero(n);
+  for (int i = 0; i < n; ++i)
+    if (model.dofs[static_cast<size_t>(i)].component == 0) q[i] = 1.0;
+  const StateWeight el = top_storey_element_weight(building, model);
+  ASSERT_EQ(el.kind, StateWeight::Kind::kStateBlocks);
+  EXPECT_LT(std::abs(q.dot(el.Wq * q)), 1e-6 * el.Wq.norm());
+  // ... but the DOF reading (top DOFs moved, all others held) stores q_S^T K_SS q_S > 0.
+  const StateWeight de = top_storey_weight(model, "dof-energy", 2.0);
+  EXPECT_GT(q.dot(de.Wq * q), 1e3);
+  // Kinetic parts at a rigid x velocity v = 1 m/s (p = M v): the elements' mass times v^2 (4 columns and
+  // 8 bars of the top storey: 2 * 1/2 m v^2 = m), against the top nodes' own mass M_SS.
+  const Eigen::VectorXd p = model.M * q;
+  const double m_el = p.dot(el.Wp * p);
+  EXPECT_GT(m_el, 0.0);
+  EXPECT_LT(m_el, model.mass_kg);
+  // The translational reading drops the rotations: its K part is the ux/uy/uz block only.
+  const StateWeight tr = top_storey_weight(model, "translations");
+  for (int d : top)
+    if (model.dofs[static_cast<size_t>(d)].component >= 3) {
+      EXPECT_EQ(tr.Wq.row(d).norm(), 0.0);
+    }
+  EXPECT_THROW(top_storey_weight(model, "elements"), std::invalid_argument);
+  EXPECT_THROW(top_storey_weight(model, "nonsense"), std::invalid_argument);
+}
+
 TEST(PaperStudy, HamiltonianWeightPhWithdrawsMostEnergy) {
   const auto model = paper_model();
   const auto study = run_paper_study(model, PaperWeight::kHamiltonian);
