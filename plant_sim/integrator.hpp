@@ -14,16 +14,21 @@
 //  - kModal: when the damping is classical (Phi^T D Phi diagonal for the M-orthonormal modes Phi of
 //    K phi = w^2 M phi, which Rayleigh damping D = a M + b K guarantees), x = T z with z = (v_1, eta_1,
 //    v_2, eta_2, ...), q = Phi eta, p = M Phi v. ALL modes are kept (no truncation): this is a change of
-//    variables, not a reduction. The Jacobian is then tridiagonal (2x2 blocks), so CVODES' band direct solver
-//    (SUNLinSol_Band, bandwidth 1) factorises it in O(n) instead of O(n^3); the right-hand side costs
-//    O(n (1 + m)). This is what makes the 304-state tower run faster than real time at 1 kHz.
+//    variables, not a reduction. The Newton matrix I - gamma J is then block diagonal (2x2 blocks): with
+//    fast_kernels (the default) the block-diagonal direct solver of plant_sim/fast_kernels.hpp inverts it
+//    exactly in O(n), else CVODES' band solver (SUNLinSol_Band, bandwidth 1) factorises it; the right-hand
+//    side costs O(n (1 + m)).
 //  - kPhysical: x = (p, q) itself, with the dense direct solver (SUNLinSol_Dense) and the constant dense
 //    Jacobian A. Used for non-classical damping, and selectable to cross-check the modal path.
 // kAuto picks kModal when the damping check passes, else kPhysical.
 //
 // Forces are piecewise constant: every change restarts the BDF history at the switching time
 // (CVodeReInit), because a multistep method must not step across a discontinuity of the right-hand side.
-// advance_to() always stops exactly at the requested time (CVodeSetStopTime), never past it.
+// CVODES never steps past the hold horizon (hold_forces_until(), the next control tick in PlantLoop; without
+// one, the requested time): CVodeSetStopTime. Output times inside the horizon are interpolated (CV_NORMAL)
+// when interpolate_outputs is set (the default), else CVODES stops at each of them (the old configuration).
+// The defaults (rtol 1e-8, atol fraction 1e-9) close the tower's energy account to a few 1e-8 of H0 with
+// forces changing every 10 ms (README, plant_sim).
 //
 // Lifecycle: construct (validates the model, factorises once), reset(x0) (optional; the model's x0 is the
 // default), then any sequence of set_forces() and advance_to(t) with non-decreasing t. Not copyable.
