@@ -7,3 +7,6 @@ hil_add_scenario_test(can_down deploy/scenarios/faults/can-down.toml VCAN TIMEOU
 hil_add_scenario_test(can_error_frames deploy/scenarios/faults/can-error-frames.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_flood deploy/scenarios/faults/can-flood.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(command_loss deploy/scenarios/faults/command-loss.toml VCAN TIMEOUT 900)
+# The default scenario (can-estimator.toml) across two hosts: controller and rig in network namespaces of their
+# own (veth + bridge, DDS over UDP), vcan0 moved into the rig's; the same assertions (issue 9).
+hil_add_scenario_test(two_hosts deploy/scenarios/two-hosts.toml VCAN TIMEOUT 900)
