@@ -615,7 +615,10 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     try:
         # The recorder stamps what it receives with its own wall clock (from its start): the offset to the
         # launcher's puts health events and faults on one time axis in the report.
-        recorder_offset_s = (time.monotonic() - t_start) - float(recorder.ask("status").get("wall_s", 0.0))
+        # Ask first, then read the launcher's clock: the answer waits for the recorder's start-up (its clock
+        # starts after its DDS participant), and both clocks must be read at the same moment.
+        recorder_wall_s = float(recorder.ask("status").get("wall_s", 0.0))
+        recorder_offset_s = (time.monotonic() - t_start) - recorder_wall_s
         for spec in sc.processes:
             exe = spec.exe if "/" in spec.exe else str(bin_dir / spec.exe)
             argv = [expand(exe, variables)] + [expand(a, variables) for a in spec.args]
