@@ -886,7 +886,7 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
     # Host clock (CLOCK_REALTIME) of the injection, taken before the action (so a delay measured from it
     # includes the action's own start-up, e.g. the ip command, which is slow in the guest): actuator_gw and
     # cylinder_sim stamp their health events with it, so detection delays need no recorder reception time
-    # (which lags by seconds in a busy guest).
+    # (which includes the DDS delivery to the recorder).
     epoch_s = time.time()
     if f.kind == "kill":
         procs[f.target].signal(signal.SIGKILL)

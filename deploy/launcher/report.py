@@ -374,7 +374,7 @@ def fault_reactions(sc, data: dict, result: dict) -> list[str]:
           "Delays after the injection, wall / simulation time. Wall delays of actuator_gw and cylinder_sim events come "
           "from their host-clock stamps (exact); the others, and every simulation delay of a host-stamped event "
           "(the simulation time the plant had reached when the recorder received it), from the recorder's "
-          "reception times, which lag by up to seconds in a busy user-mode guest. Device state: the first "
+          "reception times (DDS delivery to the recorder included). Device state: the first "
           "actuators/state sample stamped at or after the fault's simulation time whose status differs from the "
           "sample before.", "",
           "| fault | injected (wall / sim) | detection: first health event | delay | device state: first change "
