@@ -1,24 +1,36 @@
 // hil-rogue: a rogue publisher for the fault scenarios (README, "Fault scenarios: sensors, processes and
 // topics"). It joins the scenario's DDS domain like every process (HIL_DOMAIN_ID, HIL_DDS_PROFILES,
 // HIL_DDS_PARTICIPANT_PROFILE), reads model/info for the sizes and force limits, follows plant/truth until the
-// simulation time reaches --at-s, then publishes a burst of --count bad samples on --topic, one per control
-// tick, each stamped with its tick: exactly where a lockstep plant (or the mpc, or the estimator) takes the
-// real sample of the tick, so each bad sample competes with the real one and must be rejected by its reader's
-// check (idl/sample_checks.hpp) with a health event, never used. It logs every sample it sent, with units,
-// and exits 0 (1 bad arguments, 2 the plant never reached --at-s or model/info never came).
+// simulation time reaches --at-s, then publishes a burst of --count bad samples on --topic, one for each of
+// --count consecutive control ticks, each stamped with its tick: exactly where a lockstep plant (or the mpc,
+// or the estimator) takes the real sample of the tick, so each bad sample competes with the real one and
+// must be rejected by its reader's check (idl/sample_checks.hpp) with a health event, never used. It logs every sample it sent, with units,
+// and exits 0 (1 bad arguments, 2 model/info never came, or it was stopped or timed out before the whole burst).
 //
 // Winning the race in lockstep: plant_sim takes the FIRST command stamped with its tick, the mpc answers the
 // first estimate of a tick, and both drop a sample of another tick without checking it. Measured: a bad
 // command sent for tick k when plant/truth k appears loses to the real one (the estimator and the mpc answer
 // within a few ms); one sent for tick k+1 when the real command of tick k appears may reach the plant before
-// that real one and is dropped as not yet due. So on mpc/command and estimator/state the rogue sends its bad
-// sample for tick k+1 when it sees the FIRST sensor frame after tick k (seq = k r + 1, r frames per tick):
-// plant_sim publishes it only after it has taken the command of tick k (so the mpc has taken estimate k),
-// and the real sample of tick k+1 needs the frame of tick k+1, r - 1 frames later, an estimate and a solve.
+// that real one and is dropped as not yet due. So on mpc/command and estimator/state the rogue waits for the
+// FIRST sensor frame after tick k (seq = k r + 1, r frames per tick): plant_sim publishes it only after it
+// has taken the command of tick k (so the mpc has taken estimate k). Then it sends the whole burst at once,
+// stamped k+1, k+2, ..., k+count. Only the first can still lose (the real sample of k+1 needs r - 1 more
+// frames, an estimate and a solve, and a loaded machine may be that fast while the rogue waits for the CPU);
+// the others are queued in front of the real samples of their ticks, which do not exist yet, so they are
+// taken first. (The mpc answers a bad estimate of a future tick at once with its previous command and then
+// ignores the real estimate of that tick as old: count ticks of held command.)
 // On plant/sensors every frame is checked whatever its order, and the rogue sends its frame for tick k on
 // plant/truth k. (With one frame per tick, r = 1, the rogue falls back to plant/truth k for tick k: racy.)
 //
 //   hil-rogue --topic mpc/command --kind all --at-s 0.3 --count 3
+//   hil-rogue --topic mpc/command --kind all --on-fault rogue_command   # when the launcher's [[fault]] with
+//                                                                       # target "rogue_command" arrives
+//
+// --on-fault NAME: the burst starts at the first tick >= --at-s after a FaultCommand with target NAME arrived
+// on system/fault (any kind; a scenario's [[fault]] that no other process acts on): hil-launch's
+// health_event_after_fault then measures the rejections from the moment the burst was triggered. The
+// launcher injects asynchronously to a lockstep loop (measured: 1 to 14 ticks after at_s), so a marker at a
+// fixed time beside a burst at a fixed time is no reference.
 //
 // Kinds per topic (entry 0 is the one spoiled; the rest is a plausible sample: zeros, or the true state):
 //   mpc/command      nan: force_N[0] = NaN; wrong-length: n_actuators + 1 forces; out-of-range: force_N[0] =
@@ -189,17 +201,22 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"mpc/command", "estimator/state", "plant/sensors"}));
   app.add_option("--kind", kind_arg, "bad sample: nan | wrong-length | out-of-range | all (cycles the three)")
       ->check(CLI::IsMember({"nan", "wrong-length", "out-of-range", "all"}));
+  std::string on_fault;
   app.add_option("--at-s", at_s, "simulation time (plant/truth) of the first bad sample, s")
-      ->required()
       ->check(CLI::Range(0.0, 1e9));
   app.add_option("--count", count, "bad samples in the burst, one per control tick")->check(CLI::PositiveNumber);
   app.add_option("--range-factor", range_factor, "out-of-range mpc/command: force_N[0] = this x its limit")
       ->check(CLI::Range(1.0 + 1e-9, 1e12));
   app.add_option("--timeout-s", timeout_s, "give up (exit 2) when the plant has not reached --at-s after this wall time")
       ->check(CLI::PositiveNumber);
+  app.add_option("--on-fault", on_fault,
+                 "start only after a FaultCommand with this target arrived on system/fault (and t >= --at-s)");
   app.add_flag("--json", json, "print a summary JSON object as the last line of stdout");
   try {
     app.parse(argc, argv);
+    if (app.count("--at-s") == 0 && on_fault.empty())
+      throw CLI::ValidationError("--at-s / --on-fault", "give the time of the burst (--at-s T), its trigger "
+                                 "(--on-fault TARGET) or both");
   } catch (const CLI::ParseError& e) {
     const int rc = app.exit(e);
     return rc == 0 ? 0 : kExitArguments;
@@ -215,6 +232,10 @@ int main(int argc, char** argv) {
     hil::dds::Participant participant("rogue");
     hil::dds::Reader<hil::msg::ModelInfo> info_reader(participant, hil::dds::topics::kModelInfo);
     hil::dds::Reader<hil::msg::PlantTruth> truth(participant, hil::dds::topics::kTruth);
+    std::unique_ptr<hil::dds::Reader<hil::msg::FaultCommand>> faults;
+    if (!on_fault.empty())
+      faults = std::make_unique<hil::dds::Reader<hil::msg::FaultCommand>>(participant, hil::dds::topics::kFault);
+    bool armed = on_fault.empty();
     const auto give_up = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
     const auto timed_out = [&] { return std::chrono::steady_clock::now() > give_up; };
 
@@ -230,7 +251,10 @@ int main(int argc, char** argv) {
       }
     }
     if (!have_info) {
-      if (g_stop) return 0;
+      if (g_stop) {
+        spdlog::error("rogue: stopped before model/info came; no bad sample sent");
+        return kExitNoPlant;
+      }
       spdlog::error("rogue: no valid model/info within {} s (is plant_sim running on domain {}?)", timeout_s,
                     participant.domain_id());
       return kExitNoPlant;
@@ -287,23 +311,46 @@ int main(int argc, char** argv) {
       } else {
         std::this_thread::sleep_for(std::chrono::milliseconds(1));
       }
+      if (!armed) {
+        hil::msg::FaultCommand fc;
+        while (faults->take(fc)) {
+          if (fc.target() != on_fault) continue;
+          armed = true;
+          spdlog::info("rogue: triggered by FaultCommand '{}' on {} (stamp t = {:.3f} s; plant at t = {:.3f} s)",
+                       fc.kind(), fc.target(), hil::dds::stamp_to_s(fc.stamp_ns()),
+                       hil::dds::stamp_to_s(last_truth_stamp));
+        }
+        if (!armed) continue;
+      }
       if (!target || (any_target && *target <= last_target)) continue;
       const double target_s = hil::dds::stamp_to_s(*target);
       if (target_s + 1e-9 < at_s) continue;
       any_target = true;
       last_target = *target;
-      const Kind kind = kinds[static_cast<size_t>(sent) % kinds.size()];
-      const std::string what = rogue->send(kind, *target, newest, kRogueSeqBase + static_cast<uint64_t>(sent));
-      if (sent == 0) first_s = target_s;
-      last_s = target_s;
-      ++sent;
-      spdlog::info("rogue: sent {} of {} on {} for tick t = {:.3f} s (plant at t = {:.3f} s, {} readers matched): {} "
-                   "sample, {}",
-                   sent, count, topic, target_s, hil::dds::stamp_to_s(last_truth_stamp), rogue->matched(),
-                   kind_name(kind), what);
+      // mpc/command, estimator/state: the whole burst at once, for ticks k+1 .. k+count (see the file comment);
+      // plant/sensors: one frame per tick, on plant/truth.
+      const int now_count = frames ? count - sent : 1;
+      for (int i = 0; i < now_count; ++i) {
+        const uint64_t stamp = *target + static_cast<uint64_t>(i) * period_ns;
+        const double stamp_s = hil::dds::stamp_to_s(stamp);
+        const Kind kind = kinds[static_cast<size_t>(sent) % kinds.size()];
+        const std::string what = rogue->send(kind, stamp, newest, kRogueSeqBase + static_cast<uint64_t>(sent));
+        if (sent == 0) first_s = stamp_s;
+        last_s = stamp_s;
+        ++sent;
+        spdlog::info("rogue: sent {} of {} on {} for tick t = {:.3f} s (plant at t = {:.3f} s, {} readers matched): "
+                     "{} sample, {}",
+                     sent, count, topic, stamp_s, hil::dds::stamp_to_s(last_truth_stamp), rogue->matched(),
+                     kind_name(kind), what);
+      }
     }
     if (rogue && !rogue->flush(std::chrono::seconds(2)))
       spdlog::warn("rogue: not every reader acknowledged the bad samples within 2 s");
+    if (sent < count) {
+      spdlog::error("rogue: stopped after {} of {} bad samples on {} (plant at t = {:.3f} s)", sent, count, topic,
+                    hil::dds::stamp_to_s(last_truth_stamp));
+      return kExitNoPlant;
+    }
     spdlog::info("rogue: done, {} bad samples on {} from t = {:.3f} s to {:.3f} s", sent, topic, first_s, last_s);
     if (json)
       std::printf("{\"topic\":\"%s\",\"kind\":\"%s\",\"sent\":%d,\"first_s\":%.6f,\"last_s\":%.6f}\n", topic.c_str(),
