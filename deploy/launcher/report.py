@@ -291,7 +291,8 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
 def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: float) -> tuple[bool, str]:
     """An actuators/state sample stamped at most within_s (simulation time) after fault `fault` shows actuator
     `actuator` (a name of the building file, an index, or "all") in device `state` (and/or with `flag`
-    node_lost / no_feedback set); with `stays = true` every later sample keeps it."""
+    node_lost / no_feedback set); with `stays = true` every later sample keeps it; with `at_end = true` only
+    the last sample counts (and, without `flag`, no status flag may be set there)."""
     fe = fault_events.get(a["fault"])
     if fe is None:
         return False, f"fault {a['fault']} was never injected"
@@ -327,6 +328,15 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
         return bool(good.all())
 
     order = np.argsort(t, kind="stable")
+    if a.get("at_end", False):  # the last sample: that state, and no flag set unless one is asked for
+        last = order[-1]
+        v = st[last, cols]
+        good = np.ones(len(cols), dtype=bool) if want_state is None else (v & 0x07) == DEVICE_STATES[want_state]
+        good &= (v & STATUS_FLAGS[flag]) != 0 if flag is not None else (v & 0xC0) == 0
+        bad = [describe_status(int(x)) for x in v[~good]]
+        return bool(good.all()), (f"{which} at the end (t = {t[last]:.3f} s): "
+                                  + ("all " + describe_status(int(v[0])) if good.all() else
+                                     f"{len(bad)} not {want_state or ''}{'+' + flag if flag else ''}, e.g. {bad[0]}"))
     after = [i for i in order if t[i] >= fe["sim_s"] - 1e-9]
     first = next((i for i in after if holds(i)), None)
     bound = _num(a.get("within_s", math.inf), sc)
