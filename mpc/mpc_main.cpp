@@ -45,6 +45,7 @@ constexpr uint32_t kHealthMpcFinished = 7006;
 constexpr uint32_t kHealthMpcBadActuatorState = 7007;
 constexpr uint32_t kHealthMpcModelMismatch = 7008;
 constexpr uint32_t kHealthMpcUnknownActuator = 7009;
+constexpr uint32_t kHealthMpcStatesSkipped = 7010;
 constexpr int kExitModelMismatch = 3;
 
 
@@ -134,7 +135,7 @@ int main(int argc, char** argv) {
     std::vector<std::string> why_out(static_cast<size_t>(m));
     Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
     std::optional<uint64_t> last_answered;
-    uint64_t seq = 0, overruns = 0, bad_states = 0, bad_actuator_states = 0;
+    uint64_t seq = 0, overruns = 0, bad_states = 0, bad_actuator_states = 0, skipped_states = 0, skip_events = 0;
     std::vector<double> solve_ms;
     auto last_state_wall = std::chrono::steady_clock::now();
     Eigen::VectorXd last_force = Eigen::VectorXd::Zero(m);
@@ -207,27 +208,38 @@ int main(int argc, char** argv) {
         controller.set_actuator_health(healthy, measured);
       }
 
-      // The next state sample.
+      // The next state sample: after a stall several may be queued; only the newest is answered (a command
+      // for an older state would be expired on arrival), the others are counted and reported.
       uint64_t stamp = 0;
       std::vector<double> xs;
       std::optional<std::string> bad;  // why the sample is rejected (idl/sample_checks.hpp)
-      bool got = false;
-      if (r_truth) {
-        hil::msg::PlantTruth t;
-        if (r_truth->take(t, std::chrono::milliseconds(20))) {
-          got = true;
+      auto take_state = [&](std::chrono::milliseconds wait) {
+        if (r_truth) {
+          hil::msg::PlantTruth t;
+          if (!(wait.count() > 0 ? r_truth->take(t, wait) : r_truth->take(t))) return false;
           stamp = t.stamp_ns();
           xs = t.x();
           bad = hil::dds::check_state_vector(xs, static_cast<size_t>(controller.n_state()));
-        }
-      } else {
-        hil::msg::StateEstimate e;
-        if (r_est->take(e, std::chrono::milliseconds(20))) {
-          got = true;
+        } else {
+          hil::msg::StateEstimate e;
+          if (!(wait.count() > 0 ? r_est->take(e, wait) : r_est->take(e))) return false;
           stamp = e.stamp_ns();
           xs = e.x();
           bad = hil::dds::check_state_estimate(e, static_cast<size_t>(controller.n_state()));
         }
+        return true;
+      };
+      bool got = take_state(std::chrono::milliseconds(20));
+      if (got) {
+        uint64_t skipped = 0;
+        const uint64_t first_stamp = stamp;
+        while (take_state(std::chrono::milliseconds(0))) ++skipped;
+        skipped_states += skipped;
+        if (skipped > 0 && (skip_events++ < 5 || skip_events % 100 == 0))
+          health.report(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcStatesSkipped,
+                        std::to_string(skipped) + " queued state sample(s) from t = " +
+                            std::to_string(hil::dds::stamp_to_s(first_stamp)) + " s skipped: answering the newest, t = " +
+                            std::to_string(hil::dds::stamp_to_s(stamp)) + " s");
       }
       if (!got) {
         if (idle_exit_s > 0 && last_answered &&
@@ -279,7 +291,9 @@ int main(int argc, char** argv) {
       diag.seq(seq);
       w_diag.write(diag);
       ++seq;
-      last_answered = stamp;
+      // A rejected sample is answered (the plant may wait for this tick) but does not count as answered: a
+      // valid state of the same tick, or a bogus stamp far ahead, must not be ignored afterwards.
+      if (!bad) last_answered = stamp;
       if (seq % 100 == 0)
         spdlog::info("mpc: t = {:.3f} s, {} commands, solve median {:.2f} ms{}", hil::dds::stamp_to_s(stamp), seq,
                      median(solve_ms), mode_tag);
@@ -288,7 +302,7 @@ int main(int argc, char** argv) {
     w_cmd.wait_for_acknowledgments(std::chrono::seconds(2));
     std::ostringstream js;
     js << "{\"commands\":" << seq << ",\"solve_median_ms\":" << median(solve_ms) << ",\"solve_p99_ms\":" << p99(solve_ms)
-       << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states
+       << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states << ",\"skipped_states\":" << skipped_states
        << ",\"bad_actuator_states\":" << bad_actuator_states << "}";
     health.report(last_answered.value_or(0), hil::msg::SEVERITY_INFO, kHealthMpcFinished, js.str());
     health.flush(std::chrono::seconds(2));

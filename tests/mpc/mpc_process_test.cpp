@@ -3,9 +3,11 @@
 // at the next period (commanded its measured force, HealthEvent 7003) and comes back when healthy (7004); a
 // malformed actuators/state is rejected (7007) and changes nothing; a cylinder named faulty by an ERROR health
 // event on system/health (HealthEvent::actuators) leaves the problem too and comes back on an INFO event naming
-// it, while a warning changes nothing and an unknown name is reported (7009).
+// it, while a warning changes nothing and an unknown name is reported (7009); after a stall only the newest of
+// the queued states is answered (7010), and a rejected state stamped far ahead does not hide the next valid one.
 #include <gtest/gtest.h>
 
+#include <csignal>
 #include <optional>
 #include <thread>
 
@@ -39,13 +41,19 @@ class MpcProcess : public ::testing::Test {
     ASSERT_TRUE(actuators_->wait_for_readers(1, 60000ms)) << mpc_->output();
   }
 
-  // Publishes the state at tick k (the paper tower's initial deflection) and returns the command for it.
-  std::optional<hil::msg::ActuatorCommand> command_for_tick(uint64_t k) {
+  // Publishes the state at tick k (the paper tower's initial deflection; `x` instead if given).
+  bool publish_state(uint64_t k, std::optional<std::vector<double>> x = std::nullopt) {
     hil::msg::PlantTruth t;
     t.stamp_ns(k * 10'000'000ull);
     t.seq(k);
-    t.x(std::vector<double>(model_.x0.data(), model_.x0.data() + model_.x0.size()));
-    if (!truth_->write(t)) return std::nullopt;
+    t.x(x ? *x : std::vector<double>(model_.x0.data(), model_.x0.data() + model_.x0.size()));
+    return truth_->write(t);
+  }
+  // Publishes the state at tick k and returns the command for it.
+  std::optional<hil::msg::ActuatorCommand> command_for_tick(uint64_t k) {
+    hil::msg::PlantTruth t;
+    t.stamp_ns(k * 10'000'000ull);
+    if (!publish_state(k)) return std::nullopt;
     hil::msg::ActuatorCommand c;
     const auto deadline = std::chrono::steady_clock::now() + 30s;
     while (std::chrono::steady_clock::now() < deadline)
@@ -152,6 +160,35 @@ TEST_F(MpcProcess, ActuatorNamedFaultyOnSystemHealthLeavesTheProblemAndComesBack
   ASSERT_TRUE(c3) << mpc_->output();
   EXPECT_GT(std::abs(c3->force_N()[kFaulty] - kMeasured), 1.0);  // planned again
   EXPECT_TRUE(saw_health(7004)) << mpc_->output();
+}
+
+TEST_F(MpcProcess, AfterAStallOnlyTheNewestStateIsAnsweredAndABadStampHidesNothing) {
+  ASSERT_TRUE(command_for_tick(1)) << mpc_->output();
+  // A stall: the mpc is stopped while five states queue up.
+  mpc_->signal(SIGSTOP);
+  for (uint64_t k = 10; k <= 14; ++k) ASSERT_TRUE(publish_state(k));
+  std::this_thread::sleep_for(500ms);
+  mpc_->signal(SIGCONT);
+  int answered = 0;
+  bool newest = false;
+  hil::msg::ActuatorCommand c;
+  const auto deadline = std::chrono::steady_clock::now() + 20s;
+  while (std::chrono::steady_clock::now() < deadline && !newest) {
+    if (!commands_->take(c, 200ms)) continue;
+    const uint64_t k = c.stamp_ns() / 10'000'000ull;
+    if (k >= 10 && k <= 14) ++answered;
+    newest = k == 14;
+  }
+  EXPECT_TRUE(newest) << mpc_->output();
+  EXPECT_LT(answered, 5) << "every queued state was answered";
+  EXPECT_TRUE(saw_health(7010)) << mpc_->output();
+
+  // A malformed state stamped far ahead is answered with the previous command, then the next valid state
+  // is answered as usual.
+  ASSERT_TRUE(publish_state(1000, std::vector<double>(3, 0.0)));
+  EXPECT_TRUE(saw_health(7001)) << mpc_->output();
+  const auto next = command_for_tick(15);
+  ASSERT_TRUE(next) << "the valid state after a bad one far ahead was ignored\n" << mpc_->output();
 }
 
 }  // namespace
