@@ -443,6 +443,33 @@ def estimation_error(data: dict, after_s: float = 0.0):
     return float(np.sqrt(np.mean(err[keep] ** 2)))
 
 
+BUS_LOAD_CODE = 800  # actuator_gw/health_codes.hpp kBusLoad: "bus_load <iface> <percent> % (...)"
+
+
+def bus_load_series(data: dict) -> dict[str, tuple[list[float], list[float]]]:
+    """Per CAN interface, the bus load that actuator_gw reports once per window: (recorder wall s, percent)."""
+    h = data.get("system_health")
+    if not h:
+        return {}
+    out: dict[str, tuple[list[float], list[float]]] = {}
+    code, wall, texts = _col(h, "code"), _col(h, "wall_s"), h.get("text", [])
+    sources = h.get("source", [])
+    for i in range(min(code.size, wall.size, len(texts), len(sources))):
+        if int(code[i]) != BUS_LOAD_CODE or sources[i] != "actuator_gw":
+            continue
+        parts = texts[i].split()
+        if len(parts) < 3 or parts[0] != "bus_load":
+            continue
+        try:
+            pct = float(parts[2])
+        except ValueError:
+            continue
+        w, p = out.setdefault(parts[1], ([], []))
+        w.append(float(wall[i]))
+        p.append(pct)
+    return out
+
+
 def plots(data: dict, out: Path) -> list[str]:
     try:
         import matplotlib
@@ -500,6 +527,13 @@ def plots(data: dict, out: Path) -> list[str]:
         ax.plot(_col(diag, "t_s"), _col(diag, "solve_us") / 1e3, ".", ms=3)
         ax.set_xlabel("t [s]"); ax.set_ylabel("MPC solve time [ms]"); ax.grid(alpha=.3)
         save(fig, "solve_times")
+    loads = bus_load_series(data)
+    if loads:
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        for iface, (w, pct) in sorted(loads.items()):
+            ax.plot(w, pct, ".-", label=iface)
+        ax.set_xlabel("wall time of the recorder [s]"); ax.set_ylabel("bus load [%]"); ax.legend(); ax.grid(alpha=.3)
+        save(fig, "bus_load")
     ts, err = estimation_error_series(data)
     if ts.size:
         fig, ax = plt.subplots(figsize=(6, 3.4))
