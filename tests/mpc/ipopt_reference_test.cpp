@@ -50,15 +50,8 @@ TEST(IpoptReference, MatchesTheFastSolverOnASyntheticFrame) {
 TEST(IpoptReference, MatchesTheFastSolverForAStateBlockWeight) {
   // p^T Wp p + q^T Wq q (StateWeight::state_blocks): the S-rows and columns of Q, S = the top storey.
   const auto f = test::make_shear_frame();
-  const int n = f.model.n_dof();
-  Eigen::MatrixXd Wp = Eigen::MatrixXd::Zero(n, n), Wq = Eigen::MatrixXd::Zero(n, n);
-  const Eigen::MatrixXd Minv = f.model.M.inverse();
-  for (int a : f.top_dofs)
-    for (int b : f.top_dofs) {
-      Wp(a, b) = Minv(a, b);
-      Wq(a, b) = f.model.K(a, b);
-    }
-  const StateWeight w = StateWeight::state_blocks(Wp, Wq);
+  const test::StateBlocks b = test::top_storey_blocks(f);
+  const StateWeight w = StateWeight::state_blocks(b.Wp, b.Wq);
   expect_match(f.model, OcpSpec{0.01, 60, w, ControlCost::kSuppliedEnergy, 0.0}, "pH state blocks");
   expect_match(f.model, OcpSpec{0.01, 60, w, ControlCost::kQuadratic, 1e-8}, "LQ mu=1e-8 state blocks");
 }

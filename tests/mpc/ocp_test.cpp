@@ -35,16 +35,9 @@ double physical_cost(const PhModel& model, const OcpSpec& spec, const Eigen::Mat
 // A general block weight p^T Wp p + q^T Wq q: the S-rows and columns of Q (the "state-block" reading of the
 // top-storey weight) plus a rank-one momentum term on another DOF.
 StateWeight state_block_weight(const test::SyntheticFrame& f) {
-  const int n = f.model.n_dof();
-  Eigen::MatrixXd Wp = Eigen::MatrixXd::Zero(n, n), Wq = Eigen::MatrixXd::Zero(n, n);
-  const Eigen::MatrixXd Minv = f.model.M.inverse();
-  for (int a : f.top_dofs)
-    for (int b : f.top_dofs) {
-      Wp(a, b) = Minv(a, b);
-      Wq(a, b) = f.model.K(a, b);
-    }
-  Wp(0, 0) += 2.0 * Minv(0, 0);
-  return StateWeight::state_blocks(Wp, Wq);
+  test::StateBlocks b = test::top_storey_blocks(f);
+  b.Wp(0, 0) += 2.0 * f.model.M.inverse()(0, 0);
+  return StateWeight::state_blocks(b.Wp, b.Wq);
 }
 
 std::vector<OcpSpec> specs(const test::SyntheticFrame& f) {

@@ -65,4 +65,21 @@ inline SyntheticFrame make_shear_frame(int storeys = 6, double u_max_N = 1e5, do
   return f;
 }
 
+// The top-storey rows and columns of Q as momentum and displacement blocks: p^T Wp p + q^T Wq q with
+// Wp = (M^-1)_SS and Wq = K_SS, S the frame's top DOFs (the "state-block" reading of the top-storey weight).
+struct StateBlocks {
+  Eigen::MatrixXd Wp, Wq;
+};
+inline StateBlocks top_storey_blocks(const SyntheticFrame& f) {
+  const int n = f.model.n_dof();
+  StateBlocks b{Eigen::MatrixXd::Zero(n, n), Eigen::MatrixXd::Zero(n, n)};
+  const Eigen::MatrixXd Minv = f.model.M.inverse();
+  for (int a : f.top_dofs)
+    for (int c : f.top_dofs) {
+      b.Wp(a, c) = Minv(a, c);
+      b.Wq(a, c) = f.model.K(a, c);
+    }
+  return b;
+}
+
 }  // namespace hil::mpc::test
