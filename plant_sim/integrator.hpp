@@ -27,8 +27,8 @@
 // CVODES never steps past the hold horizon (hold_forces_until(), the next control tick in PlantLoop; without
 // one, the requested time): CVodeSetStopTime. Output times inside the horizon are interpolated (CV_NORMAL)
 // when interpolate_outputs is set (the default), else CVODES stops at each of them (the old configuration).
-// The defaults (rtol 1e-8, atol fraction 1e-9) close the tower's energy account to a few 1e-8 of H0 with
-// forces changing every 10 ms (README, plant_sim).
+// The defaults (rtol 3e-8, atol fraction 3e-9) close the tower's energy account to about 4e-8 of H0 with
+// forces changing every 10 ms, 5e-7 with forces changing every 1 ms (README, plant_sim; bound 1e-6).
 //
 // Lifecycle: construct (validates the model, factorises once), reset(x0) (optional; the model's x0 is the
 // default), then any sequence of set_forces() and advance_to(t) with non-decreasing t. Not copyable.
@@ -66,10 +66,10 @@ const char* method_name(Method m);
 
 struct IntegratorOptions {
   // Relative tolerance for the state and the quadratures (CVODES or ARKODE).
-  double relative_tolerance = 1e-8;
+  double relative_tolerance = 3e-8;
   // Absolute tolerances are set in the energy norm: a component may err by absolute_tolerance_fraction
   // times the amplitude that would hold the reference energy (max(H(x0), energy_floor_J)) in it.
-  double absolute_tolerance_fraction = 1e-9;
+  double absolute_tolerance_fraction = 3e-9;
   double energy_floor_J = 1.0;
   Coordinates coordinates = Coordinates::kAuto;
   Method method = Method::kCvodes;

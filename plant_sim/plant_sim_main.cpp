@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
   uint64_t seed = 1;
   hil::plant::PlantConfig config;
   std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv, profiles;
-  double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 1e-8, atol_fraction = 1e-9;
+  double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 3e-8, atol_fraction = 3e-9;
   int truth_readers = 0, fault_writers = 0;
   bool json = false, gust = false, legacy_cvodes = false;
   hil::plant::GustOptions gust_options;

@@ -24,15 +24,7 @@ constexpr int kPaperGridPoints = 301;    // the paper's grid
 constexpr double kHRelTolerance = 1e-6;
 constexpr double kEnergyTolerance = 1e-6;  // of the initial energy
 
-// The forced chain tests push several times the chain's initial energy (about 1 J) through it, and check the
-// account to 1e-6 of that small H0: tighter tolerances than plant_sim's defaults (which close the tower's account
-// to a few 1e-8 of its H0, see the tower tests below).
-IntegratorOptions chain_forced_options() {
-  IntegratorOptions o;
-  o.relative_tolerance = 1e-9;
-  o.absolute_tolerance_fraction = 1e-10;
-  return o;
-}
+using t::chain_forced_options;
 
 TEST(Integrator, ChainDecayMatchesExactSolutionInBothCoordinates) {
   const auto model = t::chain_model(6, 3);

@@ -89,7 +89,7 @@ hil::plant::PlantConfig fast_config() {
 
 TEST(PlantLoop, BadCommandsAreRejectedWithHealthEventsAndNeverApplied) {
   const auto model = t::chain_model(4, 2);
-  hil::plant::PlantIntegrator integrator(model);
+  hil::plant::PlantIntegrator integrator(model, t::chain_forced_options());
   auto sensors = hil::plant::SensorModel::from_model(model, 7);
   hil::plant::PlantLoop loop(model, integrator, sensors, fast_config());
   ScriptedIo io;
@@ -112,7 +112,7 @@ TEST(PlantLoop, BadCommandsAreRejectedWithHealthEventsAndNeverApplied) {
 
   // The same run with the bad ticks answered by the previous forces must give the same trajectory:
   // the rejected vectors were never applied, not even partly or clipped.
-  hil::plant::PlantIntegrator integrator2(model);
+  hil::plant::PlantIntegrator integrator2(model, t::chain_forced_options());
   auto sensors2 = hil::plant::SensorModel::from_model(model, 7);
   hil::plant::PlantLoop loop2(model, integrator2, sensors2, fast_config());
   ScriptedIo io2;

@@ -9,6 +9,7 @@
 
 #include "model/building.hpp"
 #include "model/ph_model.hpp"
+#include "plant_sim/integrator.hpp"
 #include "tests/support/child_process.hpp"
 
 namespace hil::plant::test {
@@ -83,5 +84,15 @@ class ModalReference {
  private:
   Eigen::VectorXd w2_, c_, v0_, eta0_;
 };
+
+// The forced chain tests push several times the chain's initial energy (about 1 J) through it, and check the
+// account to 1e-6 of that small H0: tighter tolerances than plant_sim's defaults (which close the tower's account
+// to about 4e-8 of its H0, see the tower tests in integrator_test.cpp).
+inline IntegratorOptions chain_forced_options() {
+  IntegratorOptions o;
+  o.relative_tolerance = 1e-9;
+  o.absolute_tolerance_fraction = 1e-10;
+  return o;
+}
 
 }  // namespace hil::plant::test
