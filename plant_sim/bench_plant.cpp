@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdio>
 #include <deque>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -88,8 +89,29 @@ struct Result {
 
 }  // namespace
 
+int run(int argc, char** argv);
+
+constexpr const char* kUsage =
+    "usage: bench_plant [BUILDING [RTOL [ATOL_FRACTION [REPETITIONS]]]]  (rtol/atol apply to the fast "
+    "configuration; default deploy/buildings/paper-6storey.toml, plant_sim's tolerances, 5 repetitions)";
+
 int main(int argc, char** argv) {
-  // usage: bench_plant [building] [rtol] [atol fraction] [repetitions]   (rtol/atol apply to the fast config)
+  if (argc > 1 && (std::string(argv[1]) == "--help" || std::string(argv[1]) == "-h")) {
+    std::puts(kUsage);
+    return 0;
+  }
+  try {
+    return run(argc, argv);
+  } catch (const std::logic_error&) {  // std::stod / std::stoi: invalid_argument, out_of_range
+    std::fprintf(stderr, "bench_plant: RTOL, ATOL_FRACTION and REPETITIONS must be numbers\n%s\n", kUsage);
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_plant: %s\n%s\n", e.what(), kUsage);
+    return 2;
+  }
+}
+
+int run(int argc, char** argv) {
   spdlog::set_level(spdlog::level::warn);
   const std::string building = argc > 1 ? argv[1] : "deploy/buildings/paper-6storey.toml";
   const int kRepetitions = argc > 4 ? std::stoi(argv[4]) : 5;
