@@ -37,6 +37,11 @@ PairRun run_pair(const std::string& seed, std::vector<std::string> responder_arg
   hil::dds::Reader<hil::msg::PlantTruth> truth(participant, hil::dds::topics::kTruth);
   hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
   hil::dds::Writer<hil::msg::FaultCommand> faults(participant, hil::dds::topics::kFault);
+  // A fault stamped in the simulated future: it takes effect at that sim time whenever it arrives before.
+  // Written before the plant starts (system/fault is transient local): the plant's reader gets it on
+  // matching, while the plant still waits for its other peers. (Written after matching, it raced the whole
+  // 0.3 s run, which the plant integrates in about 50 ms.)
+  if (fault) faults.write(*fault);
   std::vector<std::string> resp = {hil::test::bin_dir() + "/plant_instant_responder", "--gain", "2e7", "--ticks",
                                    std::to_string(kTicks), "--timeout-s", "60", "--answer", can ? "state" : "command"};
   resp.insert(resp.end(), responder_args.begin(), responder_args.end());
@@ -47,8 +52,7 @@ PairRun run_pair(const std::string& seed, std::vector<std::string> responder_arg
                       can ? "can" : "ideal", "--lockstep-timeout-ms", "5000", "--wait-fault-writers",
                       fault ? "1" : "0", "--json"},
                      env);
-  // A fault stamped in the simulated future: it takes effect at that sim time whenever it arrives before.
-  if (fault && faults.wait_for_readers(1, 60s)) faults.write(*fault);
+  if (fault && !faults.wait_for_readers(1, 60s)) ADD_FAILURE() << "plant_sim's system/fault reader never matched";
   const auto deadline = std::chrono::steady_clock::now() + 90s;
   hil::msg::PlantTruth t;
   while (run.truths.size() < kTicks + 1 && std::chrono::steady_clock::now() < deadline) {
@@ -107,7 +111,7 @@ TEST(PlantLockstepDds, TwoProcessesInLockstepWithABadCommandRejected) {
 
 TEST(PlantLockstepDds, FaultCommandOverDdsIsApplied) {
   hil::msg::FaultCommand fault;
-  fault.stamp_ns(100000000);  // 0.1 s
+  fault.stamp_ns(200000000);  // 0.2 s, two thirds into the run
   fault.target("plant_sim:*");
   fault.kind("sensor_dropout");
   fault.duration_s(0.05);
