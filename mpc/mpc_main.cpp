@@ -208,8 +208,8 @@ int main(int argc, char** argv) {
         controller.set_actuator_health(healthy, measured);
       }
 
-      // The next state sample: after a stall several may be queued; only the newest is answered (a command
-      // for an older state would be expired on arrival), the others are counted and reported.
+      // The next state sample: after a stall several may be queued; only the newest valid one is answered (a
+      // command for an older state would be expired on arrival), the others are counted and reported.
       uint64_t stamp = 0;
       std::vector<double> xs;
       std::optional<std::string> bad;  // why the sample is rejected (idl/sample_checks.hpp)
@@ -231,15 +231,34 @@ int main(int argc, char** argv) {
       };
       bool got = take_state(std::chrono::milliseconds(20));
       if (got) {
-        uint64_t skipped = 0;
-        const uint64_t first_stamp = stamp;
-        while (take_state(std::chrono::milliseconds(0))) ++skipped;
+        // Drain the queue: answer the newest valid sample (by stamp); every rejected one is still reported
+        // (7001), so a burst of bad samples is never hidden behind a good one.
+        struct Queued {
+          uint64_t stamp;
+          std::vector<double> xs;
+          std::optional<std::string> bad;
+        };
+        std::vector<Queued> queue{{stamp, std::move(xs), bad}};
+        while (take_state(std::chrono::milliseconds(0))) queue.push_back({stamp, std::move(xs), bad});
+        size_t pick = queue.size() - 1;  // no valid sample: the last one (answered with the previous command)
+        for (size_t i = 0; i < queue.size(); ++i)
+          if (!queue[i].bad && (queue[pick].bad || queue[i].stamp > queue[pick].stamp)) pick = i;
+        for (size_t i = 0; i < queue.size(); ++i) {
+          if (i == pick || !queue[i].bad) continue;
+          ++bad_states;
+          health.report(queue[i].stamp, hil::msg::SEVERITY_ERROR, kHealthMpcBadState,
+                        "state sample at t=" + std::to_string(hil::dds::stamp_to_s(queue[i].stamp)) +
+                            " s rejected: " + *queue[i].bad + "; not answered (a newer state was queued)");
+        }
+        const uint64_t skipped = queue.size() - 1;
+        stamp = queue[pick].stamp;
+        xs = std::move(queue[pick].xs);
+        bad = queue[pick].bad;
         skipped_states += skipped;
         if (skipped > 0 && (skip_events++ < 5 || skip_events % 100 == 0))
           health.report(stamp, hil::msg::SEVERITY_WARNING, kHealthMpcStatesSkipped,
-                        std::to_string(skipped) + " queued state sample(s) from t = " +
-                            std::to_string(hil::dds::stamp_to_s(first_stamp)) + " s skipped: answering the newest, t = " +
-                            std::to_string(hil::dds::stamp_to_s(stamp)) + " s");
+                        std::to_string(skipped) + " other queued state sample(s) skipped: answering t = " +
+                            std::to_string(hil::dds::stamp_to_s(stamp)) + " s, the newest valid one");
       }
       if (!got) {
         if (idle_exit_s > 0 && last_answered &&
