@@ -17,6 +17,7 @@ Format (errors name the file, the key and what is wrong):
     description = "..."
     scenario = "ideal-estimator.toml"     # relative to this file's folder (or absolute)
     open_loop = "hamiltonian"             # optional: hil-ocp paper --weight W --json gives the open-loop rows
+    building = "../buildings/paper-6storey.toml"   # for hil-ocp (relative to this file; default the paper tower)
 
     [[case]]
     key = "ph"                            # unique; DIR/<key>/ holds the run
@@ -98,6 +99,11 @@ def load_comparison(path: Path) -> dict:
     open_loop = c.get("open_loop")
     if open_loop is not None and open_loop not in ("hamiltonian", "top-storey"):
         raise ComparisonError(f"{w}.open_loop: '{open_loop}' is not hamiltonian or top-storey")
+    building = Path(c.get("building", str(ROOT / "deploy/buildings/paper-6storey.toml")))
+    if not building.is_absolute():
+        building = path.resolve().parent / building
+    if open_loop is not None and not building.exists():
+        raise ComparisonError(f"{w}.building: {building} does not exist")
     cases = []
     for i, k in enumerate(doc.get("case", [])):
         wc = f"{path}: case[{i}]"
@@ -137,7 +143,7 @@ def load_comparison(path: Path) -> dict:
             _need(a, "value", float, wa)
         asserts.append(dict(a, name=a.get("name", f"{kind} {a['case']}")))
     return {"path": path, "name": name, "description": c.get("description", ""), "scenario": scenario,
-            "open_loop": open_loop, "cases": cases, "asserts": asserts}
+            "open_loop": open_loop, "building": building, "cases": cases, "asserts": asserts}
 
 
 def open_loop_rows(weight: str, building: str, out: Path, bin_dir: Path) -> dict:
@@ -267,7 +273,7 @@ def main(argv=None) -> int:
         print(f"[hil-compare] {cmp['name']}: open-loop study (hil-ocp paper --weight {cmp['open_loop']})",
               file=sys.stderr)
         try:
-            open_loop = open_loop_rows(cmp["open_loop"], "", out / "open-loop", args.bin.resolve())
+            open_loop = open_loop_rows(cmp["open_loop"], str(cmp["building"]), out / "open-loop", args.bin.resolve())
         except (RuntimeError, OSError, ValueError) as e:
             print(f"hil-compare: {e}", file=sys.stderr)
     closed, runs, series = {}, {}, {}
