@@ -148,9 +148,7 @@ def load_comparison(path: Path) -> dict:
 
 def open_loop_rows(weight: str, building: str, out: Path, bin_dir: Path) -> dict:
     """hil-ocp's paper study for one weight: {case: {withdrawn_J, ...}}."""
-    cmd = [str(bin_dir / "hil-ocp"), "paper", "--weight", weight, "--out", str(out), "--json"]
-    if building:
-        cmd += ["--building", building]
+    cmd = [str(bin_dir / "hil-ocp"), "paper", "--weight", weight, "--out", str(out), "--json", "--building", building]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0 or not r.stdout.strip():
         raise RuntimeError(f"hil-ocp failed ({r.returncode}): {r.stderr.strip()[-400:]}")

@@ -127,10 +127,9 @@ TEST(Integrator, PaperTowerDecayMatchesExactSolution) {
 
 // With the default tolerances (those of the plant_sim process) H(t) is right to 1e-6 of H(0) and the energy
 // account closes to 1e-6 of H(0).
-TEST(Integrator, PaperTowerDecayWithDefaultTolerances) {
-  const auto model = hil::model::load_model(t::paper_building_file());
-  const t::ModalReference reference(model);
-  PlantIntegrator integrator(model);
+// The paper tower's free decay over the paper's grid: H(t) within 1e-6 of H0 of the exact modal solution at
+// every grid point, and the energy account closed to 1e-6 of H0.
+void expect_paper_decay_within_h0_tolerance(PlantIntegrator& integrator, const t::ModalReference& reference) {
   const double h0 = integrator.hamiltonian_J();
   for (int k = 1; k < kPaperGridPoints; ++k) {
     const double time = kPaperHorizonS * k / (kPaperGridPoints - 1);
@@ -138,6 +137,13 @@ TEST(Integrator, PaperTowerDecayWithDefaultTolerances) {
     ASSERT_NEAR(integrator.hamiltonian_J(), reference.hamiltonian(time), kEnergyTolerance * h0) << "t = " << time;
   }
   EXPECT_LT(std::abs(integrator.energy_residual_J()), kEnergyTolerance * h0);
+}
+
+TEST(Integrator, PaperTowerDecayWithDefaultTolerances) {
+  const auto model = hil::model::load_model(t::paper_building_file());
+  const t::ModalReference reference(model);
+  PlantIntegrator integrator(model);
+  expect_paper_decay_within_h0_tolerance(integrator, reference);
 }
 
 // The model library's implicit midpoint rule with a fine step as a second, independent reference. The
@@ -289,13 +295,7 @@ TEST(Integrator, ArkodeDecayOfThePaperTowerMatchesTheExactSolution) {
   IntegratorOptions arkode;
   arkode.method = hil::plant::Method::kArkode;
   PlantIntegrator integrator(model, arkode);
-  const double h0 = integrator.hamiltonian_J();
-  for (int k = 1; k < kPaperGridPoints; ++k) {
-    const double time = kPaperHorizonS * k / (kPaperGridPoints - 1);
-    integrator.advance_to(time);
-    ASSERT_NEAR(integrator.hamiltonian_J(), reference.hamiltonian(time), kEnergyTolerance * h0) << "t = " << time;
-  }
-  EXPECT_LT(std::abs(integrator.energy_residual_J()), kEnergyTolerance * h0);
+  expect_paper_decay_within_h0_tolerance(integrator, reference);
   EXPECT_GT(integrator.stats().steps, 0);
   // ARKODE needs modal coordinates.
   IntegratorOptions physical = arkode;

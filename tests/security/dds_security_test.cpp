@@ -32,7 +32,6 @@ constexpr uint64_t kUnsecuredBase = 2000000;
 constexpr uint64_t kRogueBase = 3000000;
 constexpr uint64_t kForeignBase = 4000000;
 constexpr uint64_t kBaseSpan = 1000000;
-constexpr uint32_t kHealthCodeWriterDenied = hil::dds::kHealthWriterDenied;  // sec_peer.cpp
 constexpr auto kDiscoveryTimeout = 20s;             // only reached when a test fails
 constexpr auto kQuietWindow = 3s;                   // after the control arrived: nothing else may
 
@@ -174,7 +173,7 @@ TEST_F(DdsSecurity, WriterWithoutPermissionIsRefusedAndReported) {
   while (!reported && std::chrono::steady_clock::now() < give_up) {
     if (health.take(event, 100ms) && event.source() == "sec_rogue_writer") {
       reported = true;
-      EXPECT_EQ(event.code(), kHealthCodeWriterDenied);
+      EXPECT_EQ(event.code(), hil::dds::kHealthWriterDenied);
       EXPECT_EQ(event.severity(), hil::msg::SEVERITY_ERROR);
       EXPECT_NE(event.text().find("may not publish 'mpc/command'"), std::string::npos) << event.text();
     }
