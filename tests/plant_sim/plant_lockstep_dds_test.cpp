@@ -38,21 +38,26 @@ PairRun run_pair(const std::string& seed, std::vector<std::string> responder_arg
   hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
   hil::dds::Writer<hil::msg::FaultCommand> faults(participant, hil::dds::topics::kFault);
   // A fault stamped in the simulated future: it takes effect at that sim time whenever it arrives before.
-  // Written before the plant starts (system/fault is transient local): the plant's reader gets it on
-  // matching, while the plant still waits for its other peers. (Written after matching, it raced the whole
-  // 0.3 s run, which the plant integrates in about 50 ms.)
+  // Written before the plant starts (system/fault is transient local).
   if (fault) faults.write(*fault);
-  std::vector<std::string> resp = {hil::test::bin_dir() + "/plant_instant_responder", "--gain", "2e7", "--ticks",
-                                   std::to_string(kTicks), "--timeout-s", "60", "--answer", can ? "state" : "command"};
-  resp.insert(resp.end(), responder_args.begin(), responder_args.end());
-  ChildProcess responder(resp, env);
   ChildProcess plant({hil::test::bin_dir() + "/plant_sim", "--building",
                       hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml", "--seed", seed,
                       "--duration-s", std::to_string(kDurationS), "--wait-truth-readers", "1", "--actuators",
                       can ? "can" : "ideal", "--lockstep-timeout-ms", "5000", "--wait-fault-writers",
                       fault ? "1" : "0", "--json"},
                      env);
-  if (fault && !faults.wait_for_readers(1, 60s)) ADD_FAILURE() << "plant_sim's system/fault reader never matched";
+  if (fault) {
+    // The plant waits for its mpc/command writer before tick 0: the responder starts only once the plant's
+    // reader has acknowledged the fault, so the sample is in its history before the run begins. (Matching
+    // alone is not enough: the transient-local sample follows a heartbeat exchange, and the plant integrates
+    // the whole 0.3 s in about 40 ms; failed in CI.)
+    if (!faults.wait_for_readers(1, 60s)) ADD_FAILURE() << "plant_sim's system/fault reader never matched";
+    if (!faults.wait_for_acknowledgments(30s)) ADD_FAILURE() << "plant_sim never acknowledged the fault";
+  }
+  std::vector<std::string> resp = {hil::test::bin_dir() + "/plant_instant_responder", "--gain", "2e7", "--ticks",
+                                   std::to_string(kTicks), "--timeout-s", "60", "--answer", can ? "state" : "command"};
+  resp.insert(resp.end(), responder_args.begin(), responder_args.end());
+  ChildProcess responder(resp, env);
   const auto deadline = std::chrono::steady_clock::now() + 90s;
   hil::msg::PlantTruth t;
   while (run.truths.size() < kTicks + 1 && std::chrono::steady_clock::now() < deadline) {
