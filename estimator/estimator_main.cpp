@@ -9,7 +9,9 @@
 // exactly the topics it reads and writes, and the tests check it.
 //
 // Time: a frame with sequence number s is at s sensor periods; a force sample applies from its stamp on, so
-// the input of the interval before frame s is the latest force stamped before the frame. A gap in the
+// the input of the interval before frame s is the latest force stamped before the frame, or zero when that
+// is a command whose valid_until lies before the control tick of the interval (plant_sim's expiry rule,
+// README "plant_sim": an expired command is replaced by zero forces until a fresh one). A gap in the
 // sequence numbers is filled with all-invalid frames (the estimators predict over it).
 #include <csignal>
 #include <chrono>
@@ -27,6 +29,7 @@
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "idl/dds.hpp"
+#include "idl/realtime.hpp"
 #include "idl/sample_checks.hpp"
 #include "model/model_identity.hpp"
 #include "model/building.hpp"
@@ -65,22 +68,28 @@ constexpr size_t kForceHistory = 64;
 
 struct ForceSample {
   uint64_t stamp_ns = 0;
+  uint64_t valid_until_ns = 0;  // 0: no expiry (actuators/state)
   Eigen::VectorXd force_N;
 };
 
-// Force history from one topic; input_before(stamp) = the latest sample stamped strictly before `stamp`.
+// Force history from one topic; input_before(stamp, tick) = the latest sample stamped strictly before
+// `stamp`, zero if that sample expired before `tick_ns` (the control tick of the interval).
 class ForceHistory {
  public:
-  void add(uint64_t stamp_ns, const std::vector<double>& f) {
-    samples_.push_back({stamp_ns, Eigen::Map<const Eigen::VectorXd>(f.data(), static_cast<Eigen::Index>(f.size()))});
+  void add(uint64_t stamp_ns, const std::vector<double>& f, uint64_t valid_until_ns = 0) {
+    samples_.push_back({stamp_ns, valid_until_ns,
+                        Eigen::Map<const Eigen::VectorXd>(f.data(), static_cast<Eigen::Index>(f.size()))});
     while (samples_.size() > kForceHistory) samples_.pop_front();
   }
   bool empty() const { return samples_.empty(); }
   // Stamp of the newest sample (0 when there is none).
   uint64_t latest_stamp_ns() const { return samples_.empty() ? 0 : samples_.back().stamp_ns; }
-  Eigen::VectorXd input_before(uint64_t stamp_ns, int n_inputs) const {
+  Eigen::VectorXd input_before(uint64_t stamp_ns, uint64_t tick_ns, int n_inputs) const {
     for (auto it = samples_.rbegin(); it != samples_.rend(); ++it)
-      if (it->stamp_ns < stamp_ns) return it->force_N;
+      if (it->stamp_ns < stamp_ns) {
+        if (it->valid_until_ns != 0 && it->valid_until_ns < tick_ns) break;  // expired: the plant applies zero
+        return it->force_N;
+      }
     return Eigen::VectorXd::Zero(n_inputs);
   }
 
@@ -120,6 +129,8 @@ int main(int argc, char** argv) {
                  "latest one (0: never wait; real time)");
   app.add_option("--max-duration-s", max_duration_s, "stop after this much simulation time (0: run until signalled)");
   app.add_flag("--list-topics", list_topics, "print the topics read and written, then exit");
+  int rt_priority = 0;
+  app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   if (list_topics) {
@@ -149,6 +160,7 @@ int main(int argc, char** argv) {
 
     std::signal(SIGINT, on_signal);
     std::signal(SIGTERM, on_signal);
+    hil::rt::enter_realtime_logged(rt_priority);
     hil::dds::Participant participant("estimator");
     hil::dds::Reader<hil::msg::SensorFrame> sensors(participant, hil::dds::topics::kSensors);
     hil::dds::Reader<hil::msg::ActuatorState> actuators(participant, hil::dds::topics::kActuatorState);
@@ -204,7 +216,7 @@ int main(int argc, char** argv) {
       if (auto why = hil::dds::check_actuator_command(command, force_max, kForceLimitTolerance))
         reject(rejected_inputs, command.stamp_ns(), kHealthInputRejected, "mpc/command rejected: " + *why);
       else
-        commanded.add(command.stamp_ns(), command.force_N());
+        commanded.add(command.stamp_ns(), command.force_N(), command.valid_until_ns());
     };
     const auto drain_inputs = [&] {
       while (actuators.take(state)) accept_state();
@@ -258,8 +270,8 @@ int main(int argc, char** argv) {
       // Lockstep: the input of the frame's period is the sample stamped at the last control tick before the
       // frame. plant_sim publishes the frame only after that sample reached it, so it is on its way here too;
       // waiting for it makes the estimate independent of the arrival order of the two topics.
+      const uint64_t tick_ns = frame.stamp_ns() > 0 ? (frame.stamp_ns() - 1) / control_period_ns * control_period_ns : 0;
       if (input_wait.count() > 0 && frame.stamp_ns() > 0) {
-        const uint64_t tick_ns = (frame.stamp_ns() - 1) / control_period_ns * control_period_ns;
         const auto deadline = std::chrono::steady_clock::now() + input_wait;
         while ((forces.empty() || forces.latest_stamp_ns() < tick_ns) && !g_stop) {
           const auto left = deadline - std::chrono::steady_clock::now();
@@ -273,7 +285,7 @@ int main(int argc, char** argv) {
         }
       }
       hil::estimator::Frame f;
-      f.u_N = forces.input_before(frame.stamp_ns(), em.n_inputs());
+      f.u_N = forces.input_before(frame.stamp_ns(), tick_ns, em.n_inputs());
       if (!have_seq) first_frame_seq = frame.seq();
       // Lost frames: all-invalid frames keep the time grid.
       if (have_seq && frame.seq() > next_seq) {

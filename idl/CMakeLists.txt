@@ -21,5 +21,8 @@ hil_add_library(hil_dds
   SOURCES dds.cpp
   DEPS hil_idl_types fastrtps fastcdr spdlog::spdlog Threads::Threads)
 
+# SCHED_FIFO and mlockall for the loop's processes (--rt-priority).
+hil_add_library(hil_realtime SOURCES realtime.cpp DEPS spdlog::spdlog)
+
 # Validation of received samples (pure functions on the generated types; fuzzed in tests/fuzz).
 hil_add_library(hil_sample_checks SOURCES sample_checks.cpp DEPS hil_idl_types)

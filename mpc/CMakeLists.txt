@@ -8,5 +8,5 @@ hil_add_bench(bench_ocp SOURCES bench_ocp.cpp DEPS hil_mpc_ocp CLI11::CLI11)
 
 # The receding-horizon controller (library, no DDS), the mpc process and its benchmark.
 hil_add_library(hil_mpc_controller SOURCES mpc_controller.cpp DEPS hil_mpc_ocp hil_model)
-hil_add_executable(mpc SOURCES mpc_main.cpp DEPS hil_mpc_controller hil_dds hil_sample_checks CLI11::CLI11 spdlog::spdlog)
+hil_add_executable(mpc SOURCES mpc_main.cpp DEPS hil_realtime hil_mpc_controller hil_dds hil_sample_checks CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_mpc SOURCES bench_mpc.cpp DEPS hil_mpc_controller CLI11::CLI11)

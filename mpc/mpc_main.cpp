@@ -26,6 +26,7 @@
 #include <spdlog/spdlog.h>
 
 #include "idl/dds.hpp"
+#include "idl/realtime.hpp"
 #include "idl/sample_checks.hpp"
 #include "model/model_identity.hpp"
 #include "model/building.hpp"
@@ -85,6 +86,8 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
   app.add_flag("--json", json, "print a JSON summary as the last line");
+  int rt_priority = 0;
+  app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   ::signal(SIGINT, on_signal);
   ::signal(SIGTERM, on_signal);
@@ -105,6 +108,7 @@ int main(int argc, char** argv) {
 
     hil::dds::ParticipantOptions opt;
     opt.profiles_file = profiles;
+    hil::rt::enter_realtime_logged(rt_priority);
     hil::dds::Participant participant("mpc", opt);
     std::optional<hil::dds::Reader<hil::msg::StateEstimate>> r_est;
     std::optional<hil::dds::Reader<hil::msg::PlantTruth>> r_truth;

@@ -5,5 +5,5 @@ hil_add_library(hil_plant_sim
        SUNDIALS::cvodes_shared SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared
        SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared
        SUNDIALS::sunmatrixband_shared SUNDIALS::sunlinsolband_shared)
-hil_add_executable(plant_sim SOURCES plant_sim_main.cpp DEPS hil_plant_sim hil_dds CLI11::CLI11 spdlog::spdlog)
+hil_add_executable(plant_sim SOURCES plant_sim_main.cpp DEPS hil_realtime hil_plant_sim hil_dds CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_plant SOURCES bench_plant.cpp DEPS hil_plant_sim spdlog::spdlog)

@@ -28,6 +28,9 @@ enum HealthCode : uint32_t {
   kHealthStartupTimeout = 5006,    // fatal: the peers never matched before tick 0
   kHealthFinished = 5007,          // info: the run ended; text carries the summary
   kHealthIntegratorFailed = 5008,  // fatal: SUNDIALS failed
+  kHealthCommandExpired = 5009,    // error: the command in effect passed its valid_until with no newer valid
+                                   //        one; forces are zero (the passive safe state) until a fresh one
+  kHealthCommandResumed = 5010,    // info: a fresh command after an expiry; its forces are applied again
 };
 
 // One force input, whichever topic it came from.

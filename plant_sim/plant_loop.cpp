@@ -44,6 +44,7 @@ std::string PlantSummary::to_json() const {
   os << "{\"ticks\":" << ticks << ",\"frames\":" << frames << ",\"frames_resent\":" << frames_resent
      << ",\"forces_accepted\":" << forces_accepted << ",\"forces_rejected\":" << forces_rejected
      << ",\"inputs_ignored\":" << inputs_ignored << ",\"lockstep_timeouts\":" << lockstep_timeouts
+     << ",\"commands_expired\":" << commands_expired
      << ",\"faults_applied\":" << faults_applied << ",\"faults_rejected\":" << faults_rejected
      << ",\"max_lateness_s\":" << max_lateness_s << ",\"mean_lateness_s\":" << mean_lateness_s
      << ",\"simulated_s\":" << simulated_s << ",\"wall_s\":" << wall_s << ",\"real_time_factor\":" << real_time_factor
@@ -175,6 +176,22 @@ PlantSummary PlantLoop::run(PlantIo& io) {
 
   MonotonicPacer pacer;
   Eigen::VectorXd forces = Eigen::VectorXd::Zero(model_.n_inputs());
+  // The command in effect: its stamp and valid_until (0 = no expiry), and whether it has expired.
+  uint64_t in_effect_stamp_ns = 0, in_effect_until_ns = 0;
+  bool expired = false;
+  uint64_t expired_at_ns = 0;
+  auto accept_input = [&](const ForceInput& in, uint64_t tick_ns) {
+    if (!accept(io, in, tick_ns, forces, s)) return;
+    in_effect_stamp_ns = in.stamp_ns;
+    in_effect_until_ns = in.valid_until_ns;
+    if (expired) {
+      expired = false;
+      std::ostringstream os;
+      os << "fresh command (stamp " << to_s(in.stamp_ns) << " s) at tick t = " << to_s(tick_ns) << " s, "
+         << (to_s(tick_ns) - to_s(expired_at_ns)) * 1e3 << " ms after the expiry: its forces are applied";
+      health(io, tick_ns, hil::msg::SEVERITY_INFO, kHealthCommandResumed, os.str());
+    }
+  };
   hil::msg::SensorFrame pending = sample(0, 0);
   double lateness_sum = 0.0;
   uint64_t lateness_count = 0;
@@ -222,7 +239,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
           const auto wait = std::min(deadline, next_resend) - now;
           if (io.next_force_input(input, std::chrono::duration_cast<std::chrono::nanoseconds>(wait))) {
             if (input.stamp_ns != tick_ns) { ++s.inputs_ignored; continue; }
-            accept(io, input, tick_ns, forces, s);
+            accept_input(input, tick_ns);
             answered = true;
           } else if (std::chrono::steady_clock::now() >= next_resend) {
             io.publish_sensors(pending);  // same seq and content: idempotent for the reader
@@ -250,7 +267,18 @@ PlantSummary PlantLoop::run(PlantIo& io) {
             ++s.inputs_ignored;
           }
         }
-        if (have) accept(io, newest, tick_ns, forces, s);
+        if (have) accept_input(newest, tick_ns);
+      }
+      if (!expired && in_effect_until_ns != 0 && in_effect_until_ns < tick_ns) {
+        expired = true;
+        expired_at_ns = tick_ns;
+        ++s.commands_expired;
+        forces.setZero();
+        std::ostringstream os;
+        os << "command expired: the one in effect (stamp " << to_s(in_effect_stamp_ns) << " s) was valid until "
+           << to_s(in_effect_until_ns) << " s, no newer valid command by tick t = " << to_s(tick_ns)
+           << " s; forces set to zero until a fresh command arrives";
+        health(io, tick_ns, hil::msg::SEVERITY_ERROR, kHealthCommandExpired, os.str());
       }
       integrator_.set_forces(forces);
       integrator_.hold_forces_until(to_s(tick_ns + control_period_ns_));  // held over the whole tick

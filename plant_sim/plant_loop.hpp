@@ -21,7 +21,10 @@
 //   TIMER_ABSTIME) from the start); at tick k the newest force input received so far is applied (no waiting);
 //   lateness = wall time of publication - deadline, in PlantTruth::lateness_s and in the summary.
 // Forces are checked by plant_sim/force_input.hpp; a rejected vector gives kHealthForceRejected and the
-// previous forces stay.
+// previous forces stay. Expiry (both modes): when a tick comes after the valid_until of the command in
+// effect and no newer valid command has arrived (a frozen or dead mpc, a lockstep timeout), the forces go to
+// zero, the passive safe state of an ideal actuator, with one kHealthCommandExpired event; the next accepted
+// command applies again with a kHealthCommandResumed event. ActuatorState inputs (CAN mode) carry no expiry.
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -51,8 +54,10 @@ struct PlantConfig {
   double resend_interval_s = 0.2;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;
-  // Real time: a tick later than this gives a kHealthLate event (rate-limited to one per second).
-  double late_warning_s = 1e-3;
+  // Real time: a frame or tick later than this gives a kHealthLate event (rate-limited to one per second).
+  // Half a 100 Hz period: on an idle machine p99 lateness is about 1.5 ms, and a 1 ms limit warned in 545 of
+  // the soak's 600 seconds.
+  double late_warning_s = 5e-3;
   // A progress line every this many simulated seconds (0 = none).
   double progress_every_s = 0.0;
 };
@@ -78,6 +83,7 @@ struct PlantSummary {
   uint64_t forces_rejected = 0;
   uint64_t inputs_ignored = 0;   // duplicates, stale or future stamps
   uint64_t lockstep_timeouts = 0;
+  uint64_t commands_expired = 0;  // expiries of the command in effect (each one an episode of zero forces)
   uint64_t faults_applied = 0;
   uint64_t faults_rejected = 0;
   double max_lateness_s = 0.0;

@@ -17,6 +17,7 @@
 #include <spdlog/spdlog.h>
 
 #include "idl/dds.hpp"
+#include "idl/realtime.hpp"
 #include "model/building.hpp"
 #include "plant_sim/integrator.hpp"
 #include "plant_sim/loads.hpp"
@@ -153,11 +154,17 @@ int main(int argc, char** argv) {
   app.add_option("--gust-drag", gust_options.drag_coefficient, "drag coefficient")->capture_default_str();
   app.add_option("--gust-max-frequency-hz", gust_options.max_frequency_hz, "highest synthesised frequency")->capture_default_str();
   app.add_option("--gust-components", gust_options.n_components, "number of harmonics")->capture_default_str();
+  double late_warning_ms = config.late_warning_s * 1e3;
+  app.add_option("--late-warning-ms", late_warning_ms, "real time: a 5005 warning (at most one a second) above this lateness")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--progress-s", config.progress_every_s, "a progress line every this many simulated s (0: none)")
       ->capture_default_str();
   app.add_option("--dds-profiles", profiles, "QoS profiles file (default: HIL_DDS_PROFILES, deploy/dds/profiles.xml)");
   app.add_flag("--json", json, "print the run summary as one JSON object on the last line of stdout");
+  int rt_priority = 0;
+  app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  config.late_warning_s = late_warning_ms * 1e-3;
 
   config.seed = seed;
   config.mode = mode == "lockstep" ? hil::plant::TimeMode::kLockstep : hil::plant::TimeMode::kRealTime;
@@ -200,6 +207,7 @@ int main(int argc, char** argv) {
 
     hil::dds::ParticipantOptions popt;
     popt.profiles_file = profiles;
+    hil::rt::enter_realtime_logged(rt_priority);
     hil::dds::Participant participant("plant_sim", popt);
     hil::dds::Writer<hil::msg::ModelInfo> info_writer(participant, hil::dds::topics::kModelInfo);
     const auto info = hil::plant::make_model_info(model, building, 1.0 / config.control_rate_hz,

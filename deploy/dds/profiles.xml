@@ -144,9 +144,17 @@
         <durability><kind>VOLATILE</kind></durability>
       </qos>
     </data_reader>
-    <!-- system/health: keep all: no health event is ever dropped -->
+    <!-- system/health: keep all: no health event is ever dropped. Bounded: a writer keeps at most 1000
+         events for late joiners (beyond that the oldest acknowledged one goes; write() blocks only while 1000
+         are unacknowledged), and payloads are allocated at their real size (DYNAMIC_REUSABLE): with the
+         default preallocation every event held the type's maximum, 26.5 kB, and a 10-minute real-time run
+         grew plant_sim by 1.4 MiB/min (the soak benchmark). -->
     <data_writer profile_name="system/health">
-      <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
+      <topic>
+        <historyQos><kind>KEEP_ALL</kind></historyQos>
+        <resourceLimitsQos><max_samples>1000</max_samples><allocated_samples>16</allocated_samples></resourceLimitsQos>
+      </topic>
+      <historyMemoryPolicy>DYNAMIC_REUSABLE</historyMemoryPolicy>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <data_sharing><kind>OFF</kind></data_sharing>
@@ -155,6 +163,7 @@
     </data_writer>
     <data_reader profile_name="system/health">
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
+      <historyMemoryPolicy>DYNAMIC_REUSABLE</historyMemoryPolicy>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <data_sharing><kind>OFF</kind></data_sharing>

@@ -168,6 +168,58 @@ TEST(PlantLoop, LockstepProtocolIgnoresDuplicatesAndTimesOutWithoutDeadlock) {
   EXPECT_EQ(by_seq.size(), loop.n_ticks() * loop.frames_per_tick() + 1);
 }
 
+TEST(PlantLoop, AnExpiredCommandGoesToZeroForcesWithEventsAndFreshOnesApplyAgain) {
+  // Commands valid for two periods (as the mpc sends them); ticks 5..9 get none (a frozen mpc). Tick 5 and 6
+  // still hold the command of tick 4 (valid until t_6); at tick 7 it has expired: one 5009 event and zero
+  // forces through tick 9; tick 10's command applies again with a 5010 event.
+  const auto model = t::chain_model(4, 2);
+  auto config = fast_config();
+  config.lockstep_timeout_s = 0.01;
+  hil::plant::PlantIntegrator integrator(model, t::chain_forced_options());
+  auto sensors = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop(model, integrator, sensors, config);
+  ScriptedIo io;
+  io.period_ns = loop.control_period_ns();
+  const uint64_t p = io.period_ns;
+  const std::vector<double> f = {300.0, -250.0};
+  io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+    const uint64_t k = stamp / p;
+    if (k >= 5 && k <= 9) return {};
+    ForceInput in = input(stamp, f);
+    in.valid_until_ns = stamp + 2 * p;
+    return {in};
+  };
+  const auto s = loop.run(io);
+  EXPECT_EQ(s.lockstep_timeouts, 5u);
+  EXPECT_EQ(s.commands_expired, 1u);
+  ASSERT_EQ(io.count(hil::plant::kHealthCommandExpired), 1);
+  ASSERT_EQ(io.count(hil::plant::kHealthCommandResumed), 1);
+  for (const auto& e : io.health) {
+    if (e.code() == hil::plant::kHealthCommandExpired) {
+      EXPECT_EQ(e.stamp_ns(), 7 * p);
+      EXPECT_EQ(e.severity(), hil::msg::SEVERITY_ERROR);
+    }
+    if (e.code() == hil::plant::kHealthCommandResumed) {
+      EXPECT_EQ(e.stamp_ns(), 10 * p);
+    }
+  }
+
+  // The same trajectory as a peer that answers ticks 5, 6 with the old forces and 7..9 with zero ones.
+  hil::plant::PlantIntegrator integrator2(model, t::chain_forced_options());
+  auto sensors2 = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop2(model, integrator2, sensors2, config);
+  ScriptedIo io2;
+  io2.period_ns = p;
+  io2.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+    const uint64_t k = stamp / p;
+    return {input(stamp, k >= 7 && k <= 9 ? std::vector<double>{0.0, 0.0} : f)};
+  };
+  const auto s2 = loop2.run(io2);
+  EXPECT_EQ(s2.commands_expired, 0u);
+  ASSERT_EQ(io.truths.size(), io2.truths.size());
+  for (size_t i = 0; i < io.truths.size(); ++i) EXPECT_EQ(io.truths[i].x(), io2.truths[i].x()) << "tick " << i;
+}
+
 TEST(PlantLoop, SameSeedSameTruthDifferentSeedDifferentNoise) {
   const auto model = t::chain_model(4, 2);
   auto run = [&](uint64_t seed) {

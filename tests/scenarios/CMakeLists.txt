@@ -1,10 +1,11 @@
 # Scenario tests: each scenario of deploy/scenarios/faults runs through hil-launch (real processes, real DDS,
 # lockstep and seeded) and passes when every [[assert]] of the scenario holds (hil-launch exits 0).
-# hil_add_scenario_test(NAME SCENARIO [VCAN] [TIMEOUT s]): VCAN scenarios run inside deploy/vcan-run and hold the
-# ctest resource lock uml_vcan (one user-mode guest at a time). The record, logs and report stay in
+# hil_add_scenario_test(NAME SCENARIO [VCAN] [REALTIME] [TIMEOUT s]): VCAN scenarios run inside deploy/vcan-run and
+# hold the ctest resource lock uml_vcan (one user-mode guest at a time); REALTIME scenarios (plant_sim --mode
+# realtime, wall-clock bounds) run alone (RUN_SERIAL), so that no other test takes their cores. The record, logs and report stay in
 # build/scenario-out/NAME (outside /tmp: the guest's /tmp is its own).
 function(hil_add_scenario_test name scenario)
-  cmake_parse_arguments(S "VCAN" "TIMEOUT" "" ${ARGN})
+  cmake_parse_arguments(S "VCAN;REALTIME" "TIMEOUT" "" ${ARGN})
   if(NOT S_TIMEOUT)
     set(S_TIMEOUT 600)
   endif()
@@ -19,6 +20,10 @@ function(hil_add_scenario_test name scenario)
   if(S_VCAN)
     list(APPEND labels vcan hil)
     set_tests_properties(scenario_${name} PROPERTIES RESOURCE_LOCK uml_vcan)
+  endif()
+  if(S_REALTIME)
+    list(APPEND labels realtime)
+    set_tests_properties(scenario_${name} PROPERTIES RUN_SERIAL TRUE)
   endif()
   set_tests_properties(scenario_${name} PROPERTIES LABELS "${labels}" TIMEOUT ${S_TIMEOUT})
 endfunction()
