@@ -7,3 +7,4 @@ hil_add_library(hil_plant_sim
        SUNDIALS::sunmatrixband_shared SUNDIALS::sunlinsolband_shared)
 hil_add_executable(plant_sim SOURCES plant_sim_main.cpp DEPS hil_realtime hil_plant_sim hil_dds CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_plant SOURCES bench_plant.cpp DEPS hil_plant_sim spdlog::spdlog)
+hil_add_bench(bench_timer SOURCES bench_timer.cpp DEPS hil_plant_sim hil_realtime CLI11::CLI11)

@@ -1,0 +1,50 @@
+// bench_timer: the machine's own timing floor for the real-time loop. plant_sim's pacer (MonotonicPacer:
+// absolute clock_nanosleep on CLOCK_MONOTONIC) wakes at every sensor frame (1 kHz by default) and does
+// nothing else; the lateness of each wake-up is what any real-time process here gets at best. The soak
+// benchmark's deadline misses are judged against this baseline (README "Soak benchmark"): a stall that the
+// empty loop sees too comes from the machine (a virtual CPU descheduled by its host), not from the loop.
+//   bench_timer --duration-s 120 --rate-hz 1000 --rt-priority 50
+// Prints median, p99, max lateness and the wake-ups later than 1 ms, 5 ms and one 100 Hz period (10 ms);
+// the last line is one JSON object.
+#include <algorithm>
+#include <cstdio>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include "idl/realtime.hpp"
+#include "plant_sim/plant_loop.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"bench_timer: lateness of an empty absolute-sleep loop (plant_sim's pacer), the machine's floor"};
+  double duration_s = 60.0, rate_hz = 1000.0;
+  int rt_priority = 0;
+  app.add_option("--duration-s", duration_s, "wall time to run")->check(CLI::Range(0.1, 86400.0))->capture_default_str();
+  app.add_option("--rate-hz", rate_hz, "wake-ups per second")->check(CLI::Range(1.0, 100000.0))->capture_default_str();
+  app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  const auto rt = hil::rt::enter_realtime(rt_priority);
+  std::fprintf(stderr, "bench_timer: %s; %.0f wake-ups per s for %.1f s\n", rt.message.c_str(), rate_hz, duration_s);
+
+  const auto period_ns = static_cast<uint64_t>(1e9 / rate_hz);
+  const auto n = static_cast<uint64_t>(duration_s * rate_hz);
+  std::vector<double> late;
+  late.reserve(n);
+  hil::plant::MonotonicPacer pacer;
+  for (uint64_t k = 1; k <= n; ++k) late.push_back(pacer.sleep_until(k * period_ns));
+
+  auto count_above = [&](double s) { return std::count_if(late.begin(), late.end(), [s](double x) { return x > s; }); };
+  const long over1 = count_above(1e-3), over5 = count_above(5e-3), over10 = count_above(10e-3);
+  std::vector<double> sorted = late;
+  std::sort(sorted.begin(), sorted.end());
+  const double median = sorted[sorted.size() / 2], p99 = sorted[static_cast<size_t>(0.99 * (sorted.size() - 1))];
+  const double max = sorted.back();
+  std::printf("wake-ups %zu: lateness median %.3f ms, p99 %.3f ms, max %.3f ms; later than 1 ms: %ld, 5 ms: %ld, "
+              "10 ms: %ld\n",
+              late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1, over5, over10);
+  std::printf("{\"bench\":\"timer\",\"rt_priority\":%d,\"rt_ok\":%s,\"rate_hz\":%g,\"wakeups\":%zu,\"median_ms\":%.6f,"
+              "\"p99_ms\":%.6f,\"max_ms\":%.6f,\"over_1ms\":%ld,\"over_5ms\":%ld,\"over_10ms\":%ld}\n",
+              rt_priority, rt.ok ? "true" : "false", rate_hz, late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1,
+              over5, over10);
+  return 0;
+}
