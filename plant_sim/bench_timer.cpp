@@ -4,9 +4,12 @@
 // benchmark's deadline misses are judged against this baseline (README "Soak benchmark"): a stall that the
 // empty loop sees too comes from the machine (a virtual CPU descheduled by its host), not from the loop.
 //   bench_timer --duration-s 120 --rate-hz 1000 --rt-priority 50
-// Prints median, p99, max lateness and the wake-ups later than 1 ms, 5 ms and one 100 Hz period (10 ms);
-// the last line is one JSON object.
+// Prints median, p99, max lateness and the wake-ups later than 1 ms, 5 ms, 10 ms and --deadline-ms; the last
+// line is one JSON object ({"bench":"timer",...}). The soak scenario runs it beside the loop at the control
+// rate, and hil-launch's report puts it in its Timing table as the machine's floor for the same run.
 #include <algorithm>
+#include <atomic>
+#include <csignal>
 #include <cstdio>
 #include <vector>
 
@@ -15,14 +18,25 @@
 #include "idl/realtime.hpp"
 #include "plant_sim/plant_loop.hpp"
 
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+}  // namespace
+
+// SIGTERM or SIGINT (hil-launch stops the run's processes when the plant's clock ends) ends the loop at the
+// next wake-up; the summary covers what was measured until then.
 int main(int argc, char** argv) {
   CLI::App app{"bench_timer: lateness of an empty absolute-sleep loop (plant_sim's pacer), the machine's floor"};
-  double duration_s = 60.0, rate_hz = 1000.0;
+  double duration_s = 60.0, rate_hz = 1000.0, deadline_ms = 10.0;
   int rt_priority = 0;
   app.add_option("--duration-s", duration_s, "wall time to run")->check(CLI::Range(0.1, 86400.0))->capture_default_str();
   app.add_option("--rate-hz", rate_hz, "wake-ups per second")->check(CLI::Range(1.0, 100000.0))->capture_default_str();
+  app.add_option("--deadline-ms", deadline_ms, "count the wake-ups later than this")->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  std::signal(SIGTERM, on_signal);
+  std::signal(SIGINT, on_signal);
   const auto rt = hil::rt::enter_realtime(rt_priority);
   std::fprintf(stderr, "bench_timer: %s; %.0f wake-ups per s for %.1f s\n", rt.message.c_str(), rate_hz, duration_s);
 
@@ -31,20 +45,23 @@ int main(int argc, char** argv) {
   std::vector<double> late;
   late.reserve(n);
   hil::plant::MonotonicPacer pacer;
-  for (uint64_t k = 1; k <= n; ++k) late.push_back(pacer.sleep_until(k * period_ns));
+  for (uint64_t k = 1; k <= n && !g_stop; ++k) late.push_back(pacer.sleep_until(k * period_ns));
+  if (late.empty()) late.push_back(0.0);
 
   auto count_above = [&](double s) { return std::count_if(late.begin(), late.end(), [s](double x) { return x > s; }); };
   const long over1 = count_above(1e-3), over5 = count_above(5e-3), over10 = count_above(10e-3);
+  const long over_deadline = count_above(deadline_ms * 1e-3);
   std::vector<double> sorted = late;
   std::sort(sorted.begin(), sorted.end());
   const double median = sorted[sorted.size() / 2], p99 = sorted[static_cast<size_t>(0.99 * (sorted.size() - 1))];
   const double max = sorted.back();
   std::printf("wake-ups %zu: lateness median %.3f ms, p99 %.3f ms, max %.3f ms; later than 1 ms: %ld, 5 ms: %ld, "
-              "10 ms: %ld\n",
-              late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1, over5, over10);
+              "10 ms: %ld, %g ms: %ld\n",
+              late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1, over5, over10, deadline_ms, over_deadline);
   std::printf("{\"bench\":\"timer\",\"rt_priority\":%d,\"rt_ok\":%s,\"rate_hz\":%g,\"wakeups\":%zu,\"median_ms\":%.6f,"
-              "\"p99_ms\":%.6f,\"max_ms\":%.6f,\"over_1ms\":%ld,\"over_5ms\":%ld,\"over_10ms\":%ld}\n",
+              "\"p99_ms\":%.6f,\"max_ms\":%.6f,\"over_1ms\":%ld,\"over_5ms\":%ld,\"over_10ms\":%ld,"
+              "\"deadline_ms\":%g,\"over_deadline\":%ld}\n",
               rt_priority, rt.ok ? "true" : "false", rate_hz, late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1,
-              over5, over10);
+              over5, over10, deadline_ms, over_deadline);
   return 0;
 }

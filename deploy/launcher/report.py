@@ -543,6 +543,25 @@ def plots(data: dict, out: Path) -> list[str]:
     return made
 
 
+def machine_floor(result: dict) -> dict:
+    """The summaries ({"bench":"timer",...}, the last such line of its log) of every bench_timer process of
+    the run: the machine's own lateness floor beside the loop (README "Soak benchmark")."""
+    floors = {}
+    for name, log in (result.get("logs") or {}).items():
+        try:
+            lines = Path(log).read_text(errors="replace").splitlines()
+        except OSError:
+            continue
+        for line in reversed(lines):
+            if line.startswith('{"bench":"timer"'):
+                try:
+                    floors[name] = json.loads(line)
+                except json.JSONDecodeError:
+                    pass
+                break
+    return floors
+
+
 def timing_and_memory(data: dict, result: dict) -> list[str]:
     """Markdown: deadline misses and latencies (plant lateness, MPC and estimator solve times; medians and
     p99) and each process's memory over the run (VmRSS at start and end, growth per minute over the second
@@ -567,6 +586,10 @@ def timing_and_memory(data: dict, result: dict) -> list[str]:
             over = int(np.sum(us > 1e6 * period)) if period else 0
             rows.append(f"| {label} | {np.median(us) / 1e3:.3f} ms | {np.percentile(us, 99) / 1e3:.3f} ms | "
                         f"{us.max() / 1e3:.3f} ms | {over} of {us.size} above one control period |")
+    for name, floor in machine_floor(result).items():
+        rows.append(f"| machine floor: {name} (bench_timer, empty loop at {floor['rate_hz']:g} Hz, same run) | "
+                    f"{floor['median_ms']:.3f} ms | {floor['p99_ms']:.3f} ms | {floor['max_ms']:.3f} ms | "
+                    f"{floor['over_deadline']} of {floor['wakeups']} wake-ups later than {floor['deadline_ms']:g} ms |")
     if rows:
         md += ["## Timing", "", "| quantity | median | p99 | max | deadline misses |", "|---|---|---|---|---|"]
         md += rows + [""]
