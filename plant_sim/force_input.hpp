@@ -25,7 +25,7 @@ enum HealthCode : uint32_t {
   kHealthFaultRejected = 5003,     // warning: an invalid FaultCommand addressed to plant_sim
   kHealthFaultApplied = 5004,      // info: a FaultCommand was applied
   kHealthLate = 5005,              // warning: real time: a tick published later than the lateness limit
-  kHealthStartupTimeout = 5006,    // fatal: the peers never matched before tick 0
+  kHealthStartupTimeout = 5006,    // the peers never matched before tick 0: fatal in lockstep, a warning in real time
   kHealthFinished = 5007,          // info: the run ended; text carries the summary
   kHealthIntegratorFailed = 5008,  // fatal: SUNDIALS failed
   kHealthCommandExpired = 5009,    // error: the command in effect passed its valid_until with no newer valid

@@ -16,7 +16,8 @@
 //           event and the previous forces are held;
 //           integrate to t_{k+1} with the accepted forces held, sampling the sensors at every frame time.
 //   Nothing depends on the wall clock: the same seed, inputs and fault stamps give bit-identical PlantTruth
-//   (lateness_s is 0 in lockstep). The process waits for its peers to match before tick 0 (PlantIo::wait_ready).
+//   (lateness_s is 0 in lockstep). The process waits for its peers to match before tick 0 (in both modes;
+//   plant_sim_main.cpp).
 // Real time: every frame and tick is published at its absolute deadline (clock_nanosleep(CLOCK_MONOTONIC,
 //   TIMER_ABSTIME) from the start); at tick k the newest force input received so far is applied (no waiting);
 //   lateness = wall time of publication - deadline, in PlantTruth::lateness_s and in the summary.

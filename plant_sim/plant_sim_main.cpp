@@ -124,7 +124,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--resend-ms", resend_ms, "lockstep: re-publish the tick's frame (same seq) this often while waiting")
       ->capture_default_str();
-  app.add_option("--startup-timeout-s", startup_timeout_s, "lockstep: wait at most this for the peers to match")
+  app.add_option("--startup-timeout-s", startup_timeout_s,
+                 "wait at most this for the peers to match before tick 0 (lockstep: exit 2 after; real time: start "
+                 "anyway; 0 in real time: do not wait)")
       ->capture_default_str();
   app.add_option("--wait-truth-readers", truth_readers, "lockstep: also wait for this many plant/truth readers")
       ->capture_default_str();
@@ -216,21 +218,30 @@ int main(int argc, char** argv) {
     spdlog::info("model/info: building hash {}, matrix hash {}", info.building_hash(), info.matrix_hash());
     DdsIo io(participant, config.actuators);
 
-    if (config.mode == hil::plant::TimeMode::kLockstep) {
-      spdlog::info("lockstep: waiting up to {} s for the peers (plant/sensors reader, {} writer{})", startup_timeout_s,
-                   actuators == "ideal" ? "mpc/command" : "actuators/state",
+    // Both modes start the clock only once the loop is complete. Lockstep cannot run without its peers (fatal
+    // after the timeout); real time starts anyway with a warning (the uncontrolled structure), and does not
+    // wait at all with --startup-timeout-s 0.
+    const bool lockstep = config.mode == hil::plant::TimeMode::kLockstep;
+    if (lockstep || startup_timeout_s > 0) {
+      const char* mode_name = lockstep ? "lockstep" : "real time";
+      spdlog::info("{}: waiting up to {} s for the peers (plant/sensors reader, {} writer{})", mode_name,
+                   startup_timeout_s, actuators == "ideal" ? "mpc/command" : "actuators/state",
                    truth_readers > 0 ? ", plant/truth readers" : "");
       if (!io.wait_ready(truth_readers, fault_writers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
         hil::msg::HealthEvent e;
         e.source("plant_sim");
-        e.severity(hil::msg::SEVERITY_FATAL);
+        e.severity(lockstep ? hil::msg::SEVERITY_FATAL : hil::msg::SEVERITY_WARNING);
         e.code(hil::plant::kHealthStartupTimeout);
-        e.text("lockstep start-up: the peers did not match within " + std::to_string(startup_timeout_s) +
-               " s; start the estimator/mpc (or actuator_gw) on the same DDS domain");
+        e.text(fmt::format("{} start-up: the peers did not match within {:g} s; start the estimator/mpc (or "
+                           "actuator_gw) on the same DDS domain{}",
+                           mode_name, startup_timeout_s, lockstep ? "" : "; the real-time clock starts without them"));
         io.publish_health(e);
-        spdlog::error("{}", e.text());
-        io.flush(1s);
-        return 2;
+        if (lockstep) {
+          spdlog::error("{}", e.text());
+          io.flush(1s);
+          return 2;
+        }
+        spdlog::warn("{}", e.text());
       }
     }
     hil::plant::PlantSummary summary;

@@ -159,10 +159,34 @@ TEST(PlantRealtimeDds, PacesOnTheWallClockAndPublishesLateness) {
             1e-6 * h0);
   EXPECT_NE(last.supplied_J(), 0.0);
 
-  // The run's health events (5000 started, 5005 late, 5007 finished) are not asserted here: on HEAD of
-  // 2026-12-14 no HealthEvent from plant_sim reaches a reader (matched, but nothing delivered; the lockstep test
-  // fails on it too) since HealthEvent got 'actuators' (f5beb2b). The summary above carries the same figures.
-  (void)events;
+  // The run's health events: started and finished (5005 late depends on the machine's load: not asserted).
+  auto count = [&](uint32_t code) {
+    return std::count_if(events.begin(), events.end(),
+                         [&](const hil::msg::HealthEvent& h) { return h.source() == "plant_sim" && h.code() == code; });
+  };
+  EXPECT_EQ(count(5000), 1) << out;
+  EXPECT_EQ(count(5007), 1) << out;
+  EXPECT_EQ(count(5006), 0) << "the responder matched: no start-up warning";
+}
+
+// Without peers, a real-time plant waits --startup-timeout-s for them, then starts its clock anyway with a
+// 5006 warning and runs to the end (the uncontrolled structure); lockstep would exit 2 instead.
+TEST(PlantRealtimeDds, StartsWithoutPeersAfterTheStartupTimeoutWithAWarning) {
+  const int domain = hil::test::unique_domain_id();
+  const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
+  const auto started = std::chrono::steady_clock::now();
+  ChildProcess plant({hil::test::bin_dir() + "/plant_sim", "--building",
+                      hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml", "--mode", "realtime",
+                      "--duration-s", "0.3", "--startup-timeout-s", "1", "--json"},
+                     env);
+  ASSERT_EQ(plant.wait(60s), 0) << plant.output();
+  const std::chrono::duration<double> wall = std::chrono::steady_clock::now() - started;
+  const std::string out = plant.output();
+  EXPECT_GE(wall.count(), 1.3) << "it waited for the peers, then ran 0.3 s of real time";
+  EXPECT_NE(out.find("real time start-up: the peers did not match within 1 s"), std::string::npos) << out;
+  EXPECT_NE(out.find("the real-time clock starts without them"), std::string::npos) << out;
+  EXPECT_EQ(json_number(json_line(out), "ticks"), 31) << out;
+  EXPECT_EQ(json_number(json_line(out), "forces_accepted"), 0) << out;
 }
 
 }  // namespace
