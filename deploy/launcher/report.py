@@ -527,6 +527,17 @@ def plots(data: dict, out: Path) -> list[str]:
         ax.plot(_col(diag, "t_s"), _col(diag, "solve_us") / 1e3, ".", ms=3)
         ax.set_xlabel("t [s]"); ax.set_ylabel("MPC solve time [ms]"); ax.grid(alpha=.3)
         save(fig, "solve_times")
+    tr = data.get("plant_truth")
+    late = _col(tr, "lateness_s") if tr else np.zeros(0)
+    if late.size and np.any(late > 0):  # real time only (lateness is 0 in lockstep)
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        ax.semilogy(_col(tr, "t_s"), np.maximum(late * 1e3, 1e-3), ".", ms=2, label="plant tick lateness")
+        period = _col(data.get("model_info"), "control_period_s") if data.get("model_info") else np.zeros(0)
+        if period.size:
+            ax.axhline(float(period.reshape(-1)[0]) * 1e3, color="C3", lw=1, label="one control period")
+        ax.set_xlabel("t [s]"); ax.set_ylabel("lateness [ms]"); ax.legend(loc="upper right")
+        ax.grid(alpha=.3, which="both")
+        save(fig, "lateness")
     loads = bus_load_series(data)
     if loads:
         fig, ax = plt.subplots(figsize=(6, 3.4))
