@@ -395,6 +395,8 @@ int main(int argc, char** argv) {
                       ",\"outliers\":" + std::to_string(outliers) + ",\"outliers_while_settling\":" +
                       std::to_string(settling_outliers) + ",\"invalid_readings\":" +
                       std::to_string(invalid_readings) + ",\"lost_frames\":" + std::to_string(lost_frames) + "}");
+    // Every estimate reaches its readers (the recorder) before the writer goes: nothing lost from the record.
+    out.wait_for_acknowledgments(std::chrono::seconds(2));
     health.flush(std::chrono::seconds(2));
   } catch (const std::exception& e) {
     spdlog::error("estimator: {}", e.what());
