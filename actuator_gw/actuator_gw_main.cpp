@@ -137,6 +137,7 @@ struct Publisher {
     e.severity(static_cast<hil::msg::Severity>(r.severity));
     e.code(r.code);
     e.text(r.text);
+    e.actuators(r.actuators);
     health.post(std::move(e));
     ++health_count;
   }

@@ -47,7 +47,7 @@ Gateway::Gateway(CanConfig config, GatewayOptions options) : config_(std::move(c
 }
 
 void Gateway::report(HealthSeverity severity, uint32_t code, const std::string& subject, const std::string& text,
-                     int64_t now_ns) {
+                     int64_t now_ns, const std::vector<std::string>& actuators) {
   std::string t = text;
   for (auto& r : repeats_) {
     if (r.code != code || r.subject != subject) continue;
@@ -58,11 +58,11 @@ void Gateway::report(HealthSeverity severity, uint32_t code, const std::string& 
     if (r.suppressed > 0) t += " (" + std::to_string(r.suppressed) + " similar events suppressed)";
     r.last_ns = now_ns;
     r.suppressed = 0;
-    health_.push_back({severity, code, t});
+    health_.push_back({severity, code, t, actuators});
     return;
   }
   repeats_.push_back({code, subject, now_ns, 0});
-  health_.push_back({severity, code, t});
+  health_.push_back({severity, code, t, actuators});
 }
 
 std::optional<std::size_t> Gateway::cylinder_of(std::size_t iface, uint8_t node) const {
@@ -212,7 +212,7 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
   publish_pending_state();
   std::vector<OutgoingFrame> out;
   const bool valid = command_valid_;
-  std::string missing;
+  CylinderList missing;
   for (auto& c : cylinders_) {
     Iface& iface = ifaces_[c.interface_index];
     // TPDO supervision of the previous SYNC.
@@ -220,8 +220,7 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
       ++c.periods_without_tpdo;
       if (c.periods_without_tpdo >= options_.tpdo_missing_periods && !c.tpdo_missing_reported) {
         c.tpdo_missing_reported = true;
-        missing += (missing.empty() ? "" : ", ") + c.spec.name + " (node " + std::to_string(c.spec.node_id) +
-                   " on " + iface.name + ")";
+        missing.add(c.spec.name, "node " + std::to_string(c.spec.node_id) + " on " + iface.name);
       }
     }
     c.answered = false;
@@ -244,7 +243,8 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
   }
   if (!missing.empty())
     report(HealthSeverity::kError, health::kTpdoMissing, "tpdo-missing",
-           "no TPDO1 for " + std::to_string(options_.tpdo_missing_periods) + " SYNC periods from " + missing, now_ns);
+           "no TPDO1 for " + std::to_string(options_.tpdo_missing_periods) + " SYNC periods from " + missing.text, now_ns,
+           missing.names);
   for (std::size_t i = 0; i < ifaces_.size(); ++i) {
     Iface& iface = ifaces_[i];
     if (!iface.up) continue;
@@ -272,27 +272,27 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
 
 std::vector<OutgoingFrame> Gateway::tick(int64_t now_ns) {
   // Heartbeat consumer; events of one tick are aggregated (one event, not one per cylinder).
-  std::string lost;
+  CylinderList lost;
   for (auto& c : cylinders_) {
     const int64_t ref = std::max(c.last_heartbeat_ns, start_ns_);
     if (started_ && !c.heartbeat_lost && now_ns - ref > to_ns(options_.heartbeat_timeout_s)) {
       c.heartbeat_lost = true;
-      lost += (lost.empty() ? "" : ", ") + c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " +
-              c.spec.interface + ")";
+      lost.add(c.spec.name, "node " + std::to_string(c.spec.node_id) + " on " + c.spec.interface);
     }
   }
   if (!lost.empty())
     report(HealthSeverity::kError, health::kHeartbeatLost, "heartbeat-lost",
-           "no heartbeat for " + std::to_string(options_.heartbeat_timeout_s) + " s from " + lost, now_ns);
+           "no heartbeat for " + std::to_string(options_.heartbeat_timeout_s) + " s from " + lost.text, now_ns,
+           lost.names);
   if (!restored_heartbeat_.empty())
     report(HealthSeverity::kInfo, health::kHeartbeatRestored, "heartbeat-restored",
-           "heartbeat restored: " + restored_heartbeat_, now_ns);
+           "heartbeat restored: " + restored_heartbeat_.text, now_ns, restored_heartbeat_.names);
   if (!restored_tpdo_.empty())
-    report(HealthSeverity::kInfo, health::kTpdoMissing, "tpdo-restored", "TPDO1 received again from " + restored_tpdo_,
-           now_ns);
+    report(HealthSeverity::kInfo, health::kTpdoMissing, "tpdo-restored",
+           "TPDO1 received again from " + restored_tpdo_.text, now_ns, restored_tpdo_.names);
   if (!booted_.empty())
     report(HealthSeverity::kWarning, health::kNodeBoot, "boot",
-           "booted (NMT start sent; HOLD until a valid command): " + booted_, now_ns);
+           "booted (NMT start sent; HOLD until a valid command): " + booted_.text, now_ns, booted_.names);
   restored_heartbeat_.clear();
   restored_tpdo_.clear();
   booted_.clear();
@@ -398,7 +398,7 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
     c.periods_without_tpdo = 0;
     if (c.tpdo_missing_reported) {
       c.tpdo_missing_reported = false;
-      restored_tpdo_ += (restored_tpdo_.empty() ? "" : ", ") + c.spec.name;
+      restored_tpdo_.add(c.spec.name);
     }
     if (state_pending_ && feedback_complete()) publish_pending_state();
     return {};
@@ -410,10 +410,10 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
     c.last_heartbeat_ns = now_ns;
     if (c.heartbeat_lost) {
       c.heartbeat_lost = false;
-      restored_heartbeat_ += (restored_heartbeat_.empty() ? "" : ", ") + c.spec.name;
+      restored_heartbeat_.add(c.spec.name);
     }
     if (h->state == NmtState::kBootUp)
-      booted_ += (booted_.empty() ? "" : ", ") + c.spec.name + " (node " + std::to_string(c.spec.node_id) + " on " + name + ")";
+      booted_.add(c.spec.name, "node " + std::to_string(c.spec.node_id) + " on " + name);
     if (started_ && h->state != NmtState::kOperational) {
       const CanFrame f = encode(NmtCommand{NmtCommandSpecifier::kStart, h->node_id});
       count_bits(iface, f);
@@ -429,7 +429,7 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
                                    ? HealthSeverity::kWarning
                                    : HealthSeverity::kError;
     report(sev, health::kEmergency, cylinders_[*ci].spec.name + "/emcy/" + std::to_string(e->error_code),
-           cylinders_[*ci].spec.name + ": " + describe(m), now_ns);
+           cylinders_[*ci].spec.name + ": " + describe(m), now_ns, {cylinders_[*ci].spec.name});
     return {};
   }
   return {};

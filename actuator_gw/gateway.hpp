@@ -161,7 +161,7 @@ class Gateway final {
   bool evaluate_command(int64_t now_ns);
   void publish_pending_state();
   void report(HealthSeverity severity, uint32_t code, const std::string& subject, const std::string& text,
-              int64_t now_ns);
+              int64_t now_ns, const std::vector<std::string>& actuators = {});
   void count_bits(std::size_t iface, const CanFrame& f) { ifaces_[iface].window_bits += frame_bits_on_wire(f); }
   std::optional<std::size_t> cylinder_of(std::size_t iface, uint8_t node) const;
   std::vector<OutgoingFrame> nmt_start(std::size_t iface);
@@ -196,7 +196,7 @@ class Gateway final {
   };
   std::vector<Repeat> repeats_;
   uint64_t rejected_frames_ = 0;
-  std::string restored_heartbeat_, restored_tpdo_, booted_;  // aggregated into one event per tick
+  CylinderList restored_heartbeat_, restored_tpdo_, booted_;  // aggregated into one event per tick
 };
 
 }  // namespace hil::can

@@ -3,6 +3,7 @@
 // "cylinder_sim"). The README section of actuator_gw lists them with their severities.
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace hil::can {
 
@@ -36,6 +37,19 @@ struct HealthReport {
   HealthSeverity severity = HealthSeverity::kInfo;
   uint32_t code = 0;
   std::string text;
+  std::vector<std::string> actuators{};  // the cylinders it is about (HealthEvent::actuators), building-file names
+};
+
+// Cylinders gathered for one aggregated event: "A01 (node 1 on vcan0), A02 (...)" and the bare names.
+struct CylinderList {
+  std::string text;
+  std::vector<std::string> names;
+  void add(const std::string& name, const std::string& detail = "") {
+    text += (text.empty() ? "" : ", ") + name + (detail.empty() ? "" : " (" + detail + ")");
+    names.push_back(name);
+  }
+  bool empty() const { return names.empty(); }
+  void clear() { text.clear(); names.clear(); }
 };
 
 }  // namespace hil::can

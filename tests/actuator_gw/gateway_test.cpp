@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <set>
+
 #include <cmath>
 #include <memory>
 
@@ -86,6 +88,13 @@ struct Bench {
     for (const auto& h : health)
       if (h.code == code) return true;
     return false;
+  }
+  // The cylinders named (HealthReport::actuators) by the reports with this code and severity.
+  std::set<std::string> named(uint32_t code, HealthSeverity severity) const {
+    std::set<std::string> out;
+    for (const auto& h : health)
+      if (h.code == code && h.severity == severity) out.insert(h.actuators.begin(), h.actuators.end());
+    return out;
   }
   std::vector<Rpdo> last_rpdos() const {
     std::vector<Rpdo> r;
@@ -214,12 +223,22 @@ TEST(Gateway, ReportsHeartbeatLossAndNodeFaults) {
   EXPECT_TRUE(b.has(health::kTpdoMissing));
   EXPECT_TRUE(b.has(health::kEmergency));
   EXPECT_TRUE(b.has(health::kNodeFault));
+  // The events name their cylinders (HealthEvent::actuators): B is silent, A lost pressure.
+  using Names = std::set<std::string>;
+  EXPECT_EQ(b.named(health::kHeartbeatLost, HealthSeverity::kError), Names{"B"});
+  EXPECT_EQ(b.named(health::kTpdoMissing, HealthSeverity::kError), Names{"B"});
+  EXPECT_EQ(b.named(health::kEmergency, HealthSeverity::kError), Names{"A"});
   const auto s = b.gw.take_state();
   ASSERT_TRUE(s);
   EXPECT_FALSE(s->complete);
   EXPECT_TRUE(s->status[1] & kStatusNoFeedback);
   EXPECT_TRUE(s->status[1] & kStatusNodeLost);
   EXPECT_EQ(s->status[0] & 0x07, static_cast<uint8_t>(DeviceState::kFaultDisabled));
+  // B speaks again: the restoring events name it.
+  b.nodes[1]->set_fault(CylinderFault::kSilent, false);
+  for (int k = 0; k < 50; ++k) b.step();
+  EXPECT_EQ(b.named(health::kHeartbeatRestored, HealthSeverity::kInfo), Names{"B"});
+  EXPECT_EQ(b.named(health::kTpdoMissing, HealthSeverity::kInfo), Names{"B"});
 }
 
 TEST(Gateway, ComputesBusLoadPerInterface) {
