@@ -26,6 +26,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include "estimator/force_history.hpp"
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "idl/dds.hpp"
@@ -64,38 +65,6 @@ constexpr uint64_t kSettlingEstimates = 20;
 constexpr auto kJoinWait = std::chrono::seconds(20);
 constexpr auto kJoinHistoryQuiet = std::chrono::milliseconds(100);
 constexpr uint64_t kRecoveryFrames = 100;       // consecutive fully valid frames that end a dropout (6007)
-constexpr size_t kForceHistory = 64;
-
-struct ForceSample {
-  uint64_t stamp_ns = 0;
-  uint64_t valid_until_ns = 0;  // 0: no expiry (actuators/state)
-  Eigen::VectorXd force_N;
-};
-
-// Force history from one topic; input_before(stamp, tick) = the latest sample stamped strictly before
-// `stamp`, zero if that sample expired before `tick_ns` (the control tick of the interval).
-class ForceHistory {
- public:
-  void add(uint64_t stamp_ns, const std::vector<double>& f, uint64_t valid_until_ns = 0) {
-    samples_.push_back({stamp_ns, valid_until_ns,
-                        Eigen::Map<const Eigen::VectorXd>(f.data(), static_cast<Eigen::Index>(f.size()))});
-    while (samples_.size() > kForceHistory) samples_.pop_front();
-  }
-  bool empty() const { return samples_.empty(); }
-  // Stamp of the newest sample (0 when there is none).
-  uint64_t latest_stamp_ns() const { return samples_.empty() ? 0 : samples_.back().stamp_ns; }
-  Eigen::VectorXd input_before(uint64_t stamp_ns, uint64_t tick_ns, int n_inputs) const {
-    for (auto it = samples_.rbegin(); it != samples_.rend(); ++it)
-      if (it->stamp_ns < stamp_ns) {
-        if (it->valid_until_ns != 0 && it->valid_until_ns < tick_ns) break;  // expired: the plant applies zero
-        return it->force_N;
-      }
-    return Eigen::VectorXd::Zero(n_inputs);
-  }
-
- private:
-  std::deque<ForceSample> samples_;
-};
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -178,7 +147,7 @@ int main(int argc, char** argv) {
       health.report(0, hil::msg::SEVERITY_INFO, kHealthStarted, s.str());
     }
 
-    ForceHistory measured, commanded;
+    hil::estimator::ForceHistory measured, commanded;
     hil::msg::SensorFrame frame;
     hil::msg::ActuatorState state;
     hil::msg::ActuatorCommand command;
@@ -266,7 +235,7 @@ int main(int argc, char** argv) {
                      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_join).count());
       }
       const bool use_measured = input_source == "actuators" || (input_source == "auto" && !measured.empty());
-      const ForceHistory& forces = use_measured ? measured : commanded;
+      const hil::estimator::ForceHistory& forces = use_measured ? measured : commanded;
       // Lockstep: the input of the frame's period is the sample stamped at the last control tick before the
       // frame. plant_sim publishes the frame only after that sample reached it, so it is on its way here too;
       // waiting for it makes the estimate independent of the arrival order of the two topics.

@@ -58,4 +58,9 @@ std::optional<std::string> check_model_info_matches(const msg::ModelInfo& info, 
 // duration >= 0.
 std::optional<std::string> check_fault_command(const msg::FaultCommand& f);
 
+// The expiry rule of mpc/command, one for every consumer: a command with valid_until_ns (0 = none, as for
+// actuators/state) may be applied at time t_ns up to and including valid_until. plant_sim rejects a command
+// that arrives expired and replaces an expired one by zero forces; the estimator models the same.
+inline bool command_expired(uint64_t valid_until_ns, uint64_t t_ns) { return valid_until_ns != 0 && valid_until_ns < t_ns; }
+
 }  // namespace hil::dds

@@ -1,5 +1,7 @@
 #include "plant_sim/plant_loop.hpp"
 
+#include "idl/sample_checks.hpp"
+
 #include <time.h>
 
 #include <cmath>
@@ -139,7 +141,7 @@ void PlantLoop::poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& s) {
 bool PlantLoop::accept(PlantIo& io, const ForceInput& input, uint64_t tick_ns, Eigen::VectorXd& forces,
                        PlantSummary& s) {
   auto error = check_forces(input.force_N, model_.u_max, config_.limit_tolerance);
-  if (!error && input.valid_until_ns != 0 && input.valid_until_ns < tick_ns)
+  if (!error && hil::dds::command_expired(input.valid_until_ns, tick_ns))
     error = "expired: valid_until " + std::to_string(to_s(input.valid_until_ns)) + " s is before the tick";
   if (error) {
     ++s.forces_rejected;
@@ -269,7 +271,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         }
         if (have) accept_input(newest, tick_ns);
       }
-      if (!expired && in_effect_until_ns != 0 && in_effect_until_ns < tick_ns) {
+      if (!expired && hil::dds::command_expired(in_effect_until_ns, tick_ns)) {
         expired = true;
         expired_at_ns = tick_ns;
         ++s.commands_expired;

@@ -125,8 +125,6 @@ TEST(Integrator, PaperTowerDecayMatchesExactSolution) {
               1e-6 * integrator.hamiltonian_J());
 }
 
-// With the default tolerances (those of the plant_sim process) H(t) is right to 1e-6 of H(0) and the energy
-// account closes to 1e-6 of H(0).
 // The paper tower's free decay over the paper's grid: H(t) within 1e-6 of H0 of the exact modal solution at
 // every grid point, and the energy account closed to 1e-6 of H0.
 void expect_paper_decay_within_h0_tolerance(PlantIntegrator& integrator, const t::ModalReference& reference) {
@@ -139,6 +137,8 @@ void expect_paper_decay_within_h0_tolerance(PlantIntegrator& integrator, const t
   EXPECT_LT(std::abs(integrator.energy_residual_J()), kEnergyTolerance * h0);
 }
 
+// With the default tolerances (those of the plant_sim process) H(t) is right to 1e-6 of H(0) and the energy
+// account closes to 1e-6 of H(0).
 TEST(Integrator, PaperTowerDecayWithDefaultTolerances) {
   const auto model = hil::model::load_model(t::paper_building_file());
   const t::ModalReference reference(model);

@@ -2,8 +2,8 @@
 # lockstep and seeded) and passes when every [[assert]] of the scenario holds (hil-launch exits 0).
 # hil_add_scenario_test(NAME SCENARIO [VCAN] [REALTIME] [TIMEOUT s]): VCAN scenarios run inside deploy/vcan-run and
 # hold the ctest resource lock uml_vcan (one user-mode guest at a time); REALTIME scenarios (plant_sim --mode
-# realtime, wall-clock bounds) run alone (RUN_SERIAL), so that no other test takes their cores. The record, logs and report stay in
-# build/scenario-out/NAME (outside /tmp: the guest's /tmp is its own).
+# realtime, wall-clock bounds) run alone (RUN_SERIAL), so that no other test takes their cores. The record,
+# logs and report stay in build/scenario-out/NAME (outside /tmp: the guest's /tmp is its own).
 function(hil_add_scenario_test name scenario)
   cmake_parse_arguments(S "VCAN;REALTIME" "TIMEOUT" "" ${ARGN})
   if(NOT S_TIMEOUT)
