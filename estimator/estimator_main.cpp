@@ -55,6 +55,7 @@ enum HealthCode : uint32_t {
   kHealthSensorsInvalid = 6006, // warning: readings flagged invalid or lost frames (dropout)
   kHealthSensorsValid = 6007,   // info: every reading valid again for kRecoveryFrames frames
   kHealthJoinedRunning = 6008,  // warning: started in a running loop (a restart): estimates resume at a later t
+  kHealthReadersMissing = 6009, // warning: fewer estimator/state readers than --wait-estimate-readers at start
 };
 constexpr double kOutlierReportPeriod_s = 0.1;  // at most one 6005 per this much simulation time
 // The first estimates after a (re)start converge from the initial guess: their down-weighted readings are
@@ -98,6 +99,14 @@ int main(int argc, char** argv) {
                  "latest one (0: never wait; real time)");
   app.add_option("--max-duration-s", max_duration_s, "stop after this much simulation time (0: run until signalled)");
   app.add_flag("--list-topics", list_topics, "print the topics read and written, then exit");
+  int wait_estimate_readers = 0;
+  double startup_timeout_s = 30.0;
+  app.add_option("--wait-estimate-readers", wait_estimate_readers,
+                 "before the first estimate, wait for this many estimator/state readers (the mpc, hil-recorder; 0: no "
+                 "wait)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--startup-timeout-s", startup_timeout_s, "how long --wait-estimate-readers waits, then warns (6009)")
+      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
   int rt_priority = 0;
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -146,6 +155,9 @@ int main(int argc, char** argv) {
         << input_source;
       health.report(0, hil::msg::SEVERITY_INFO, kHealthStarted, s.str());
     }
+    hil::dds::await_readers(out, wait_estimate_readers,
+                            std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
+                            kHealthReadersMissing);
 
     hil::estimator::ForceHistory measured, commanded;
     hil::msg::SensorFrame frame;

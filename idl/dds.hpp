@@ -254,6 +254,20 @@ class HealthReporter final {
   Writer<hil::msg::HealthEvent> writer_;
 };
 
+// Start-up of a process whose output others consume and hil-recorder records: waits up to `timeout` until
+// `writer` has `count` matched readers, so that no consumer and not the record misses the first samples
+// (discovery between two participants can lag by seconds on a loaded machine). `count` 0 does not wait.
+// On timeout it reports `code` as a WARNING naming the topic and the counts, and returns false: the process
+// goes on, and a reader that matches later still gets the writer's transient-local history.
+//   hil::dds::await_readers(w_cmd, wait_command_readers, 10s, health, kHealthMpcReadersMissing);
+bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, int count,
+                        std::chrono::milliseconds timeout, HealthReporter& health, uint32_t code);
+template <class T>
+bool await_readers(const Writer<T>& writer, int count, std::chrono::milliseconds timeout, HealthReporter& health,
+                   uint32_t code) {
+  return await_readers_impl(writer.topic_name(), [&] { return writer.matched(); }, count, timeout, health, code);
+}
+
 // Health codes of the DDS layer itself (README "DDS Security"), reported by any process.
 inline constexpr uint32_t kHealthWriterDenied = 9001;          // ERROR: the permissions refuse this writer
 inline constexpr uint32_t kHealthParticipantRejected = 9002;  // ERROR: a remote participant failed authentication

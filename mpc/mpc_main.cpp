@@ -47,6 +47,7 @@ constexpr uint32_t kHealthMpcBadActuatorState = 7007;
 constexpr uint32_t kHealthMpcModelMismatch = 7008;
 constexpr uint32_t kHealthMpcUnknownActuator = 7009;
 constexpr uint32_t kHealthMpcStatesSkipped = 7010;
+constexpr uint32_t kHealthMpcReadersMissing = 7011;  // warning: fewer mpc/command readers than expected at start
 constexpr int kExitModelMismatch = 3;
 
 
@@ -68,6 +69,8 @@ int main(int argc, char** argv) {
   std::string building = "deploy/buildings/paper-6storey.toml";
   std::string cost = "ph", weight = "hamiltonian", state_source = "estimator", profiles;
   double mu = 1e-6, control_rate_hz = 100.0, horizon_s = 0.5, budget_ms = 5.0, duration_s = 0.0, idle_exit_s = 0.0;
+  double startup_timeout_s = 30.0;
+  int wait_command_readers = 0;
   bool json = false;
   app.add_option("--building", building, "building file (TOML)")->check(CLI::ExistingFile);
   app.add_option("--cost", cost, "ph: supplied energy u^T y (the paper's); lq: mu |u|^2")
@@ -85,6 +88,12 @@ int main(int argc, char** argv) {
   app.add_option("--idle-exit-s", idle_exit_s, "exit when no state arrived for this wall time (0: never)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
+  app.add_option("--wait-command-readers", wait_command_readers,
+                 "before the first command, wait for this many mpc/command readers (plant_sim or actuator_gw, the "
+                 "estimator, hil-recorder; 0: no wait)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--startup-timeout-s", startup_timeout_s, "how long --wait-command-readers waits, then warns (7011)")
+      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
   app.add_flag("--json", json, "print a JSON summary as the last line");
   int rt_priority = 0;
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
@@ -130,6 +139,9 @@ int main(int argc, char** argv) {
       spdlog::info("mpc: {}", s.str());
       health.report(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
     }
+    hil::dds::await_readers(w_cmd, wait_command_readers,
+                            std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
+                            kHealthMpcReadersMissing);
 
     hil::dds::Reader<hil::msg::HealthEvent> r_health(participant, hil::dds::topics::kHealth);
     // An actuator is in the problem when actuators/state reports it healthy and no health event has reported

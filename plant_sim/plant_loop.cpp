@@ -4,6 +4,7 @@
 
 #include <time.h>
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -233,7 +234,10 @@ PlantSummary PlantLoop::run(PlantIo& io) {
       ForceInput input;
       if (lockstep) {
         bool answered = false;
-        const auto deadline = std::chrono::steady_clock::now() + timeout;
+        const auto tick_timeout =
+            k == 0 ? std::max(timeout, std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS)))
+                   : timeout;
+        const auto deadline = std::chrono::steady_clock::now() + tick_timeout;
         auto next_resend = std::chrono::steady_clock::now() + resend;
         while (!answered) {
           const auto now = std::chrono::steady_clock::now();
@@ -253,7 +257,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
           ++s.lockstep_timeouts;
           std::ostringstream os;
           os << "no force input for tick " << k << " (t = " << to_s(tick_ns) << " s) within "
-             << config_.lockstep_timeout_s << " s; previous forces held";
+             << std::chrono::duration<double>(tick_timeout).count() << " s; previous forces held";
           health(io, tick_ns, hil::msg::SEVERITY_WARNING, kHealthLockstepTimeout, os.str());
         }
       } else {

@@ -52,6 +52,10 @@ struct PlantConfig {
   ActuatorSource actuators = ActuatorSource::kIdeal;
   uint64_t seed = 1;
   double lockstep_timeout_s = 2.0;
+  // Lockstep: tick 0 waits up to max(this, lockstep_timeout_s) for its forces. Its answer includes the peers'
+  // start-up (the mpc holds its first command until its readers have matched), so plant_sim sets it to
+  // --startup-timeout-s.
+  double first_tick_timeout_s = 0.0;
   double resend_interval_s = 0.2;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;

@@ -64,9 +64,9 @@ class DdsIo final : public hil::plant::PlantIo {
   bool next_fault(hil::msg::FaultCommand& c) override { return faults_.take(c); }
 
   // Lockstep start-up: the frames must have a reader and the forces a writer before tick 0.
-  bool wait_ready(int truth_readers, int fault_writers, std::chrono::milliseconds timeout) {
+  bool wait_ready(int sensor_readers, int truth_readers, int fault_writers, std::chrono::milliseconds timeout) {
     const bool forces = commands_ ? commands_->wait_for_writers(1, timeout) : states_->wait_for_writers(1, timeout);
-    return forces && sensors_.wait_for_readers(1, timeout) && truth_.wait_for_readers(truth_readers, timeout) &&
+    return forces && sensors_.wait_for_readers(sensor_readers, timeout) && truth_.wait_for_readers(truth_readers, timeout) &&
            faults_.wait_for_writers(fault_writers, timeout);
   }
   void flush(std::chrono::milliseconds timeout) {
@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
   hil::plant::PlantConfig config;
   std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv, profiles;
   double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 3e-8, atol_fraction = 3e-9;
-  int truth_readers = 0, fault_writers = 0;
+  int sensor_readers = 1, truth_readers = 0, fault_writers = 0;
   bool json = false, gust = false, legacy_cvodes = false;
   hil::plant::GustOptions gust_options;
   std::string gust_direction = "x";
@@ -128,9 +128,12 @@ int main(int argc, char** argv) {
                  "wait at most this for the peers to match before tick 0 (lockstep: exit 2 after; real time: start "
                  "anyway; 0 in real time: do not wait)")
       ->capture_default_str();
-  app.add_option("--wait-truth-readers", truth_readers, "lockstep: also wait for this many plant/truth readers")
-      ->capture_default_str();
-  app.add_option("--wait-fault-writers", fault_writers, "lockstep: also wait for this many system/fault writers")
+  app.add_option("--wait-sensor-readers", sensor_readers,
+                 "wait for this many plant/sensors readers (the estimator, hil-recorder)")
+      ->check(CLI::Range(1, 64))->capture_default_str();
+  app.add_option("--wait-truth-readers", truth_readers, "also wait for this many plant/truth readers")
+      ->check(CLI::Range(0, 64))->capture_default_str();
+  app.add_option("--wait-fault-writers", fault_writers, "also wait for this many system/fault writers")
       ->capture_default_str();
   app.add_option("--limit-tolerance", config.limit_tolerance, "accept |f| <= u_max (1 + this)")->capture_default_str();
   app.add_option("--rtol", rtol, "relative tolerance (CVODES, ARKODE)")->capture_default_str();
@@ -172,6 +175,7 @@ int main(int argc, char** argv) {
   config.mode = mode == "lockstep" ? hil::plant::TimeMode::kLockstep : hil::plant::TimeMode::kRealTime;
   config.actuators = actuators == "ideal" ? hil::plant::ActuatorSource::kIdeal : hil::plant::ActuatorSource::kCan;
   config.lockstep_timeout_s = lockstep_timeout_ms * 1e-3;
+  config.first_tick_timeout_s = startup_timeout_s;
   config.resend_interval_s = resend_ms * 1e-3;
 
   try {
@@ -224,10 +228,11 @@ int main(int argc, char** argv) {
     const bool lockstep = config.mode == hil::plant::TimeMode::kLockstep;
     if (lockstep || startup_timeout_s > 0) {
       const char* mode_name = lockstep ? "lockstep" : "real time";
-      spdlog::info("{}: waiting up to {} s for the peers (plant/sensors reader, {} writer{})", mode_name,
-                   startup_timeout_s, actuators == "ideal" ? "mpc/command" : "actuators/state",
-                   truth_readers > 0 ? ", plant/truth readers" : "");
-      if (!io.wait_ready(truth_readers, fault_writers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
+      spdlog::info("{}: waiting up to {} s for the peers ({} plant/sensors reader(s), {} plant/truth reader(s), "
+                   "{} system/fault writer(s), a {} writer)",
+                   mode_name, startup_timeout_s, sensor_readers, truth_readers, fault_writers,
+                   actuators == "ideal" ? "mpc/command" : "actuators/state");
+      if (!io.wait_ready(sensor_readers, truth_readers, fault_writers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
         hil::msg::HealthEvent e;
         e.source("plant_sim");
         e.severity(lockstep ? hil::msg::SEVERITY_FATAL : hil::msg::SEVERITY_WARNING);

@@ -5,6 +5,8 @@
 // event on system/health (HealthEvent::actuators) leaves the problem too and comes back on an INFO event naming
 // it, while a warning changes nothing and an unknown name is reported (7009); after a stall only the newest of
 // the queued states is answered (7010), and a rejected state stamped far ahead does not hide the next valid one.
+// At start-up with --wait-command-readers it holds its first command until that many mpc/command readers
+// matched, and when they do not come it warns (7011, naming the counts) and goes on.
 #include <gtest/gtest.h>
 
 #include <csignal>
@@ -189,6 +191,43 @@ TEST_F(MpcProcess, AfterAStallOnlyTheNewestStateIsAnsweredAndABadStampHidesNothi
   EXPECT_TRUE(saw_health(7001)) << mpc_->output();
   const auto next = command_for_tick(15);
   ASSERT_TRUE(next) << "the valid state after a bad one far ahead was ignored\n" << mpc_->output();
+}
+
+TEST(MpcStartup, WaitsForItsCommandReadersThenWarnsAndGoesOn) {
+  const int domain = hil::test::unique_domain_id();
+  const std::string building = hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml";
+  const auto model = hil::model::load_model(building);
+  hil::dds::ParticipantOptions po;
+  po.domain_id = domain;
+  hil::dds::Participant participant("mpc_startup_test", po);
+  hil::dds::Writer<hil::msg::PlantTruth> truth(participant, hil::dds::topics::kTruth);
+  hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);  // 1 of 2
+  hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
+  hil::test::ChildProcess mpc({hil::test::bin_dir() + "/mpc", "--building", building, "--state-source", "truth",
+                               "--control-rate-hz", "100", "--horizon-s", "0.5", "--solve-budget-ms", "1000",
+                               "--idle-exit-s", "20", "--wait-command-readers", "2", "--startup-timeout-s", "2"},
+                              std::map<std::string, std::string>{{"HIL_DOMAIN_ID", std::to_string(domain)}});
+  ASSERT_TRUE(truth.wait_for_readers(1, 120000ms)) << mpc.output();
+  hil::msg::PlantTruth t;
+  t.stamp_ns(10'000'000ull);
+  t.seq(1);
+  t.x(std::vector<double>(model.x0.data(), model.x0.data() + model.x0.size()));
+  ASSERT_TRUE(truth.write(t));
+  // The warning comes first: the mpc answers nothing before it.
+  hil::msg::HealthEvent e;
+  bool warned = false;
+  for (auto deadline = std::chrono::steady_clock::now() + 60s; !warned && std::chrono::steady_clock::now() < deadline;)
+    warned = health.take(e, 100ms) && e.source() == "mpc" && e.code() == 7011;
+  ASSERT_TRUE(warned) << mpc.output();
+  EXPECT_EQ(e.severity(), hil::msg::SEVERITY_WARNING);
+  EXPECT_NE(e.text().find("1 of 2 expected mpc/command readers"), std::string::npos) << e.text();
+  // Then it goes on: the state published while it waited is answered.
+  hil::msg::ActuatorCommand c;
+  bool answered = false;
+  for (auto deadline = std::chrono::steady_clock::now() + 30s; !answered && std::chrono::steady_clock::now() < deadline;)
+    answered = commands.take(c, 200ms) && c.stamp_ns() == t.stamp_ns();
+  EXPECT_TRUE(answered) << mpc.output();
+  EXPECT_NE(mpc.output().find("waiting up to 2.0 s for 2 mpc/command reader(s)"), std::string::npos) << mpc.output();
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 #include <deque>
 #include <fstream>
 #include <limits>
+#include <thread>
 
 #include "plant_sim/force_input.hpp"
 #include "plant_sim/integrator.hpp"
@@ -44,6 +45,9 @@ class ScriptedIo final : public hil::plant::PlantIo {
   std::vector<hil::msg::HealthEvent> health;
   std::deque<ForceInput> queue;
   std::deque<hil::msg::FaultCommand> faults;
+  // The answer of tick 0 comes only after the plant has waited this long for it (peers still starting).
+  std::chrono::nanoseconds first_answer_delay{0};
+  std::chrono::nanoseconds waited_for_first{0};
   void publish_sensors(const hil::msg::SensorFrame& f) override {
     frames.push_back(f);
     if (f.stamp_ns() % period_ns == 0 && script)
@@ -51,8 +55,14 @@ class ScriptedIo final : public hil::plant::PlantIo {
   }
   void publish_truth(const hil::msg::PlantTruth& x) override { truths.push_back(x); }
   void publish_health(const hil::msg::HealthEvent& e) override { health.push_back(e); }
-  bool next_force_input(ForceInput& in, std::chrono::nanoseconds) override {
+  bool next_force_input(ForceInput& in, std::chrono::nanoseconds timeout) override {
     if (queue.empty()) return false;
+    if (truths.size() <= 1 && waited_for_first < first_answer_delay) {  // still at tick 0
+      const auto wait = std::min(timeout, first_answer_delay - waited_for_first);
+      std::this_thread::sleep_for(wait);
+      waited_for_first += wait;
+      return false;
+    }
     in = queue.front();
     queue.pop_front();
     return true;
@@ -166,6 +176,27 @@ TEST(PlantLoop, LockstepProtocolIgnoresDuplicatesAndTimesOutWithoutDeadlock) {
     EXPECT_EQ(f.stamp_ns(), f.seq() * loop.sensor_period_ns());
   }
   EXPECT_EQ(by_seq.size(), loop.n_ticks() * loop.frames_per_tick() + 1);
+}
+
+// Tick 0's answer includes the peers' start-up: it may take up to first_tick_timeout_s (plant_sim: its
+// --startup-timeout-s) without a lockstep timeout; without that allowance the same delay is one.
+TEST(PlantLoop, TickZeroWaitsForThePeersStartUp) {
+  const auto model = t::chain_model(4, 2);
+  for (const double first_tick_timeout_s : {0.0, 2.0}) {
+    auto config = fast_config();  // lockstep timeout 0.05 s
+    config.first_tick_timeout_s = first_tick_timeout_s;
+    hil::plant::PlantIntegrator integrator(model);
+    auto sensors = hil::plant::SensorModel::from_model(model, 7);
+    hil::plant::PlantLoop loop(model, integrator, sensors, config);
+    ScriptedIo io;
+    io.period_ns = loop.control_period_ns();
+    io.first_answer_delay = std::chrono::milliseconds(200);
+    io.script = [&](uint64_t stamp) -> std::vector<ForceInput> { return {input(stamp, {10.0, 20.0})}; };
+    const auto s = loop.run(io);
+    EXPECT_EQ(s.lockstep_timeouts, first_tick_timeout_s > 0 ? 0u : 1u) << first_tick_timeout_s;
+    EXPECT_EQ(io.count(hil::plant::kHealthLockstepTimeout), first_tick_timeout_s > 0 ? 0 : 1);
+    EXPECT_EQ(s.forces_accepted, first_tick_timeout_s > 0 ? loop.n_ticks() : loop.n_ticks() - 1);
+  }
 }
 
 TEST(PlantLoop, AnExpiredCommandGoesToZeroForcesWithEventsAndFreshOnesApplyAgain) {
