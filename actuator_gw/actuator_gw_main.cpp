@@ -11,7 +11,8 @@
 // --cylinders ideal: no CAN at all; every valid command is echoed as the state the cylinders reach
 //   (clamped to force_max_N), stale commands hold the last force. The same topics, so swapping simulated,
 //   ideal and real cylinders is configuration only.
-// Publishes ActuatorState on actuators/state and HealthEvent (source "actuator_gw") on system/health.
+// Publishes ActuatorState on actuators/state and HealthEvent (source "actuator_gw") on system/health, the
+// cylinder events (HealthEvent::actuators) also on actuators/health.
 // Runs until SIGINT/SIGTERM (or --duration-s); with --json prints one JSON line of counters at the end.
 #include <signal.h>
 #include <time.h>
@@ -53,10 +54,12 @@ constexpr std::chrono::milliseconds kWriterPoll{100};  // lockstep start-up: re-
 
 // Publishes health events from its own thread: a reliable KEEP_ALL writer may block in write(), and the
 // CAN loop must never wait for DDS. At most kMaxQueued events wait; beyond that they are counted and dropped.
+// Every event goes to system/health; one that names cylinders (HealthEvent::actuators) also goes to
+// actuators/health, the channel the mpc acts on.
 class HealthPublisher final {
  public:
-  explicit HealthPublisher(hil::dds::Writer<hil::msg::HealthEvent>& writer)
-      : writer_(writer), thread_([this] { run(); }) {}
+  HealthPublisher(hil::dds::Writer<hil::msg::HealthEvent>& writer, hil::dds::Writer<hil::msg::HealthEvent>& cylinders)
+      : writer_(writer), cylinders_(cylinders), thread_([this] { run(); }) {}
   ~HealthPublisher() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -103,6 +106,7 @@ class HealthPublisher final {
         writing_ = true;
         lock.unlock();
         writer_.write(e);
+        if (!e.actuators().empty()) cylinders_.write(e);
         lock.lock();
         writing_ = false;
       }
@@ -110,6 +114,7 @@ class HealthPublisher final {
     }
   }
   hil::dds::Writer<hil::msg::HealthEvent>& writer_;
+  hil::dds::Writer<hil::msg::HealthEvent>& cylinders_;
   std::mutex mutex_;
   std::condition_variable cv_;
   std::deque<hil::msg::HealthEvent> queue_;
@@ -217,7 +222,8 @@ int main(int argc, char** argv) {
     }
     hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
     hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
-    HealthPublisher health_publisher(health_writer);
+    hil::dds::Writer<hil::msg::HealthEvent> cylinder_health_writer(participant, hil::dds::topics::kActuatorHealth);
+    HealthPublisher health_publisher(health_writer, cylinder_health_writer);
     Publisher out{state_writer, health_publisher};
     // DDS Security: a participant that fails authentication never reaches the bus; say so on system/health.
     hil::dds::RejectionWatch rejections;
@@ -347,6 +353,7 @@ int main(int argc, char** argv) {
     if (health_publisher.dropped() > 0)
       spdlog::warn("{} health events dropped (queue full: system/health writer blocked)", health_publisher.dropped());
     health_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
+    cylinder_health_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
     state_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
     return 0;
   } catch (const std::exception& e) {

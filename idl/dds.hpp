@@ -51,6 +51,10 @@ inline constexpr std::string_view kCommand = "mpc/command";
 inline constexpr std::string_view kActuatorState = "actuators/state";
 inline constexpr std::string_view kMpcDiagnostics = "mpc/diagnostics";
 inline constexpr std::string_view kHealth = "system/health";
+// The cylinder-health events of actuator_gw (HealthEvent with `actuators` set), also on system/health: the
+// one channel the mpc takes cylinders out of the problem on. Under DDS Security only actuator_gw may publish
+// it, so no other identity can switch cylinders off (system/health is open to every process).
+inline constexpr std::string_view kActuatorHealth = "actuators/health";
 inline constexpr std::string_view kFault = "system/fault";
 }  // namespace topics
 

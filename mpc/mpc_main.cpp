@@ -143,9 +143,11 @@ int main(int argc, char** argv) {
                             std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
                             kHealthMpcReadersMissing);
 
-    hil::dds::Reader<hil::msg::HealthEvent> r_health(participant, hil::dds::topics::kHealth);
-    // An actuator is in the problem when actuators/state reports it healthy and no health event has reported
-    // it faulty since (HealthEvent::actuators: ERROR or FATAL takes it out, INFO brings it back).
+    // Cylinder health from actuator_gw (actuators/health: under DDS Security only actuator_gw may publish
+    // it; system/health, which every process may publish, takes no cylinder out).
+    hil::dds::Reader<hil::msg::HealthEvent> r_cylinder_health(participant, hil::dds::topics::kActuatorHealth);
+    // An actuator is in the problem when actuators/state reports it healthy and no actuators/health event has
+    // reported it faulty since (HealthEvent::actuators: ERROR or FATAL takes it out, INFO brings it back).
     std::vector<bool> status_ok(static_cast<size_t>(m), true), reported_faulty(static_cast<size_t>(m), false);
     std::vector<bool> healthy(static_cast<size_t>(m), true);
     std::vector<std::string> why_out(static_cast<size_t>(m));
@@ -187,7 +189,7 @@ int main(int argc, char** argv) {
         health_input = true;
       }
       hil::msg::HealthEvent he;
-      while (r_health.take(he)) {
+      while (r_cylinder_health.take(he)) {
         if (he.source() == health.source() || he.actuators().empty()) continue;
         const bool faulty = he.severity() >= hil::msg::SEVERITY_ERROR;
         if (!faulty && he.severity() != hil::msg::SEVERITY_INFO) continue;  // a warning changes nothing

@@ -62,6 +62,8 @@ class VcanHil : public ::testing::Test {
     participant_ = std::make_unique<hil::dds::Participant>("vcan_hil_test");
     commands_ = std::make_unique<hil::dds::Writer<hil::msg::ActuatorCommand>>(*participant_, hil::dds::topics::kCommand);
     health_ = std::make_unique<hil::dds::Reader<hil::msg::HealthEvent>>(*participant_, hil::dds::topics::kHealth);
+    cylinder_health_ =
+        std::make_unique<hil::dds::Reader<hil::msg::HealthEvent>>(*participant_, hil::dds::topics::kActuatorHealth);
     states_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorState>>(*participant_, hil::dds::topics::kActuatorState);
     faults_ = std::make_unique<hil::dds::Writer<hil::msg::FaultCommand>>(*participant_, hil::dds::topics::kFault);
     ASSERT_TRUE(commands_->wait_for_readers(1, 30s)) << gw_->output();
@@ -110,6 +112,7 @@ class VcanHil : public ::testing::Test {
       }
       hil::msg::HealthEvent e;
       while (health_->take(e)) events_.push_back(e);
+      while (cylinder_health_->take(e)) cylinder_events_.push_back(e);
       hil::msg::ActuatorState s;
       while (states_->take(s)) last_state_ = s, ++state_count_;
       std::this_thread::sleep_for(1ms);
@@ -143,6 +146,11 @@ class VcanHil : public ::testing::Test {
       if (e.code() == code && e.source() == source) ++n;
     return n;
   }
+  bool heartbeat_lost_on_actuator_health() const {
+    for (const auto& e : cylinder_events_)
+      if (e.code() == hil::can::health::kHeartbeatLost && e.actuators() == std::vector<std::string>{"C3"}) return true;
+    return false;
+  }
   std::string all_events() const {
     std::ostringstream s;
     for (const auto& e : events_) s << e.source() << " [" << e.code() << "] " << e.text() << "\n";
@@ -162,6 +170,7 @@ class VcanHil : public ::testing::Test {
   std::unique_ptr<hil::dds::Participant> participant_;
   std::unique_ptr<hil::dds::Writer<hil::msg::ActuatorCommand>> commands_;
   std::unique_ptr<hil::dds::Reader<hil::msg::HealthEvent>> health_;
+  std::unique_ptr<hil::dds::Reader<hil::msg::HealthEvent>> cylinder_health_;  // actuators/health
   std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorState>> states_;
   std::unique_ptr<hil::dds::Writer<hil::msg::FaultCommand>> faults_;
   std::unique_ptr<ChildProcess> dump_, sim_, gw_;
@@ -172,6 +181,7 @@ class VcanHil : public ::testing::Test {
   const std::chrono::steady_clock::time_point start_ = std::chrono::steady_clock::now();
   uint64_t seq_ = 0;
   std::vector<hil::msg::HealthEvent> events_;
+  std::vector<hil::msg::HealthEvent> cylinder_events_;
   hil::msg::ActuatorState last_state_;
   int state_count_ = 0;
 };
@@ -317,7 +327,7 @@ TEST_F(VcanHil, InjectedCylinderFaultsReachSystemHealth) {
   run_until([&] {
     return count(hil::can::health::kFaultInjected, "cylinder_sim") >= 2 && count(hil::can::health::kNodeFault) >= 1 &&
            count(hil::can::health::kEmergency) >= 1 && count(hil::can::health::kHeartbeatLost) >= 1 &&
-           last_state_.status().size() == 3 && (last_state_.status()[2] & hil::can::kStatusNodeLost) &&
+           heartbeat_lost_on_actuator_health() && last_state_.status().size() == 3 && (last_state_.status()[2] & hil::can::kStatusNodeLost) &&
            (last_state_.status()[1] & 0x07) == static_cast<uint8_t>(hil::can::DeviceState::kFaultDisabled);
   }, true);
   EXPECT_GE(count(hil::can::health::kFaultInjected, "cylinder_sim"), 2) << all_events();
@@ -327,6 +337,13 @@ TEST_F(VcanHil, InjectedCylinderFaultsReachSystemHealth) {
   EXPECT_EQ(last_state_.status()[1] & 0x07, static_cast<uint8_t>(hil::can::DeviceState::kFaultDisabled));
   EXPECT_TRUE(last_state_.status()[2] & hil::can::kStatusNodeLost);
   EXPECT_EQ(last_state_.status()[0] & 0x07, static_cast<uint8_t>(hil::can::DeviceState::kActive));
+  // The cylinder events (those naming cylinders) are on actuators/health too, the channel the mpc acts on;
+  // nothing else is (no bus load, no frame reports).
+  EXPECT_TRUE(heartbeat_lost_on_actuator_health()) << all_events();
+  for (const auto& e : cylinder_events_) {
+    EXPECT_EQ(e.source(), "actuator_gw");
+    EXPECT_FALSE(e.actuators().empty()) << "[" << e.code() << "] " << e.text();
+  }
 }
 
 }  // namespace

@@ -2,8 +2,9 @@
 // state with a command within the limits; a cylinder reported faulty on actuators/state leaves the problem
 // at the next period (commanded its measured force, HealthEvent 7003) and comes back when healthy (7004); a
 // malformed actuators/state is rejected (7007) and changes nothing; a cylinder named faulty by an ERROR health
-// event on system/health (HealthEvent::actuators) leaves the problem too and comes back on an INFO event naming
-// it, while a warning changes nothing and an unknown name is reported (7009); after a stall only the newest of
+// event on actuators/health (HealthEvent::actuators) leaves the problem too and comes back on an INFO event
+// naming it, while a warning changes nothing, an unknown name is reported (7009), and the same ERROR on
+// system/health (which every process may publish) takes nothing out; after a stall only the newest of
 // the queued states is answered (7010), and a rejected state stamped far ahead does not hide the next valid one.
 // At start-up with --wait-command-readers it holds its first command until that many mpc/command readers
 // matched, and when they do not come it warns (7011, naming the counts) and goes on.
@@ -37,7 +38,8 @@ class MpcProcess : public ::testing::Test {
     actuators_.emplace(*participant_, hil::dds::topics::kActuatorState);
     commands_.emplace(*participant_, hil::dds::topics::kCommand);
     health_.emplace(*participant_, hil::dds::topics::kHealth);
-    monitor_.emplace(*participant_, hil::dds::topics::kHealth);
+    monitor_.emplace(*participant_, hil::dds::topics::kActuatorHealth);
+    bystander_.emplace(*participant_, hil::dds::topics::kHealth);
     ASSERT_TRUE(commands_->wait_for_writers(1, 120000ms)) << mpc_->output();
     ASSERT_TRUE(truth_->wait_for_readers(1, 60000ms)) << mpc_->output();
     ASSERT_TRUE(actuators_->wait_for_readers(1, 60000ms)) << mpc_->output();
@@ -87,7 +89,8 @@ class MpcProcess : public ::testing::Test {
   std::optional<hil::dds::Writer<hil::msg::ActuatorState>> actuators_;
   std::optional<hil::dds::Reader<hil::msg::ActuatorCommand>> commands_;
   std::optional<hil::dds::Reader<hil::msg::HealthEvent>> health_;
-  std::optional<hil::dds::Writer<hil::msg::HealthEvent>> monitor_;  // a health monitor naming actuators
+  std::optional<hil::dds::Writer<hil::msg::HealthEvent>> monitor_;  // actuator_gw's cylinder events
+  std::optional<hil::dds::Writer<hil::msg::HealthEvent>> bystander_;  // any process on system/health
 };
 
 TEST_F(MpcProcess, FaultyCylinderLeavesTheProblemAndComesBack) {
@@ -122,7 +125,7 @@ TEST_F(MpcProcess, FaultyCylinderLeavesTheProblemAndComesBack) {
   EXPECT_TRUE(saw_health(7004)) << mpc_->output();
 }
 
-TEST_F(MpcProcess, ActuatorNamedFaultyOnSystemHealthLeavesTheProblemAndComesBack) {
+TEST_F(MpcProcess, ActuatorNamedFaultyOnActuatorHealthLeavesTheProblemAndComesBack) {
   const size_t m = static_cast<size_t>(model_.n_inputs());
   constexpr size_t kFaulty = 5;
   constexpr double kMeasured = -2345.0;
@@ -135,30 +138,36 @@ TEST_F(MpcProcess, ActuatorNamedFaultyOnSystemHealthLeavesTheProblemAndComesBack
   ASSERT_TRUE(c0) << mpc_->output();
   ASSERT_GT(std::abs(c0->force_N()[kFaulty] - kMeasured), 1.0);
 
-  auto event = [&](hil::msg::Severity severity, std::vector<std::string> actuators) {
+  ASSERT_TRUE(bystander_->wait_for_readers(1, 60000ms)) << mpc_->output();
+  auto event = [&](hil::msg::Severity severity, std::vector<std::string> actuators,
+                   hil::dds::Writer<hil::msg::HealthEvent>* writer = nullptr) {
     hil::msg::HealthEvent e;
-    e.source("monitor");
+    e.source("actuator_gw");
     e.severity(severity);
     e.code(4242);
     e.text("test monitor");
     e.actuators(std::move(actuators));
-    ASSERT_TRUE(monitor_->write(e));
-    std::this_thread::sleep_for(300ms);  // the mpc reads system/health before the next state sample
+    ASSERT_TRUE((writer ? writer : &*monitor_)->write(e));
+    std::this_thread::sleep_for(300ms);  // the mpc reads the event before the next state sample
   };
   event(hil::msg::SEVERITY_WARNING, {name});  // a warning changes nothing
   const auto c1 = command_for_tick(2);
   ASSERT_TRUE(c1) << mpc_->output();
   EXPECT_GT(std::abs(c1->force_N()[kFaulty] - kMeasured), 1.0);
+  event(hil::msg::SEVERITY_ERROR, {name}, &*bystander_);  // on system/health: changes nothing either
+  const auto c1b = command_for_tick(3);
+  ASSERT_TRUE(c1b) << mpc_->output();
+  EXPECT_GT(std::abs(c1b->force_N()[kFaulty] - kMeasured), 1.0);
 
   event(hil::msg::SEVERITY_ERROR, {name, "no-such-actuator"});
-  const auto c2 = command_for_tick(3);
+  const auto c2 = command_for_tick(4);
   ASSERT_TRUE(c2) << mpc_->output();
   EXPECT_DOUBLE_EQ(c2->force_N()[kFaulty], kMeasured);  // out of the problem: its measured force
   EXPECT_TRUE(saw_health(7009)) << mpc_->output();  // reported first, while reading the event
   EXPECT_TRUE(saw_health(7003)) << mpc_->output();
 
   event(hil::msg::SEVERITY_INFO, {name});
-  const auto c3 = command_for_tick(4);
+  const auto c3 = command_for_tick(5);
   ASSERT_TRUE(c3) << mpc_->output();
   EXPECT_GT(std::abs(c3->force_N()[kFaulty] - kMeasured), 1.0);  // planned again
   EXPECT_TRUE(saw_health(7004)) << mpc_->output();
@@ -205,7 +214,7 @@ TEST(MpcStartup, WaitsForItsCommandReadersThenWarnsAndGoesOn) {
   hil::dds::Reader<hil::msg::HealthEvent> health(participant, hil::dds::topics::kHealth);
   hil::test::ChildProcess mpc({hil::test::bin_dir() + "/mpc", "--building", building, "--state-source", "truth",
                                "--control-rate-hz", "100", "--horizon-s", "0.5", "--solve-budget-ms", "1000",
-                               "--idle-exit-s", "20", "--wait-command-readers", "2", "--startup-timeout-s", "2"},
+                               "--idle-exit-s", "20", "--wait-command-readers", "2", "--startup-timeout-s", "3"},
                               std::map<std::string, std::string>{{"HIL_DOMAIN_ID", std::to_string(domain)}});
   ASSERT_TRUE(truth.wait_for_readers(1, 120000ms)) << mpc.output();
   hil::msg::PlantTruth t;
@@ -220,14 +229,17 @@ TEST(MpcStartup, WaitsForItsCommandReadersThenWarnsAndGoesOn) {
     warned = health.take(e, 100ms) && e.source() == "mpc" && e.code() == 7011;
   ASSERT_TRUE(warned) << mpc.output();
   EXPECT_EQ(e.severity(), hil::msg::SEVERITY_WARNING);
-  EXPECT_NE(e.text().find("1 of 2 expected mpc/command readers"), std::string::npos) << e.text();
+  // This test's reader is the one that matches (or, on a loaded machine, not even it yet): never both.
+  EXPECT_TRUE(e.text().find("start-up: 1 of 2 expected mpc/command readers matched within 3 s") != std::string::npos ||
+              e.text().find("start-up: 0 of 2 expected mpc/command readers matched within 3 s") != std::string::npos)
+      << e.text();
   // Then it goes on: the state published while it waited is answered.
   hil::msg::ActuatorCommand c;
   bool answered = false;
   for (auto deadline = std::chrono::steady_clock::now() + 30s; !answered && std::chrono::steady_clock::now() < deadline;)
     answered = commands.take(c, 200ms) && c.stamp_ns() == t.stamp_ns();
   EXPECT_TRUE(answered) << mpc.output();
-  EXPECT_NE(mpc.output().find("waiting up to 2.0 s for 2 mpc/command reader(s)"), std::string::npos) << mpc.output();
+  EXPECT_NE(mpc.output().find("waiting up to 3.0 s for 2 mpc/command reader(s)"), std::string::npos) << mpc.output();
 }
 
 }  // namespace

@@ -125,6 +125,13 @@ TEST_F(DdsSecurity, PermissionsAllowOnlyTheOwnTopicsInProcess) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("may not publish 'mpc/command'"), std::string::npos) << e.what();
   }
+  // Nor actuators/health, the cylinder events the mpc acts on: only actuator_gw may publish them.
+  try {
+    hil::dds::Writer<hil::msg::HealthEvent> w(rogue, hil::dds::topics::kActuatorHealth);
+    FAIL() << "sec_rogue_writer could create a writer of actuators/health";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("may not publish 'actuators/health'"), std::string::npos) << e.what();
+  }
   // What it is allowed: publish system/health, subscribe everything.
   EXPECT_NO_THROW(hil::dds::Writer<hil::msg::HealthEvent>(rogue, hil::dds::topics::kHealth));
   EXPECT_NO_THROW(hil::dds::Reader<hil::msg::ActuatorCommand>(rogue, hil::dds::topics::kCommand));
