@@ -263,7 +263,7 @@ class HealthReporter final {
 // (discovery between two participants can lag by seconds on a loaded machine). `count` 0 does not wait.
 // On timeout it reports `code` as a WARNING naming the topic and the counts, and returns false: the process
 // goes on, and a reader that matches later still gets the writer's transient-local history.
-//   hil::dds::await_readers(w_cmd, wait_command_readers, 10s, health, kHealthMpcReadersMissing);
+//   hil::dds::await_readers(w_cmd, wait_command_readers, 30s, health, kHealthMpcReadersMissing);
 bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, int count,
                         std::chrono::milliseconds timeout, HealthReporter& health, uint32_t code);
 template <class T>

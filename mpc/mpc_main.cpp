@@ -139,13 +139,14 @@ int main(int argc, char** argv) {
       spdlog::info("mpc: {}", s.str());
       health.report(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
     }
-    hil::dds::await_readers(w_cmd, wait_command_readers,
-                            std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
-                            kHealthMpcReadersMissing);
 
     // Cylinder health from actuator_gw (actuators/health: under DDS Security only actuator_gw may publish
     // it; system/health, which every process may publish, takes no cylinder out).
     hil::dds::Reader<hil::msg::HealthEvent> r_cylinder_health(participant, hil::dds::topics::kActuatorHealth);
+    hil::dds::await_readers(w_cmd, wait_command_readers,
+                            std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
+                            kHealthMpcReadersMissing);
+
     // An actuator is in the problem when actuators/state reports it healthy and no actuators/health event has
     // reported it faulty since (HealthEvent::actuators: ERROR or FATAL takes it out, INFO brings it back).
     std::vector<bool> status_ok(static_cast<size_t>(m), true), reported_faulty(static_cast<size_t>(m), false);
