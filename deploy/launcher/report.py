@@ -60,6 +60,9 @@ def energy_account(data: dict) -> dict:
     }
 
 
+# Simulation times are multiples of the control period, and their differences carry rounding (0.15 - 0.1 is
+# 0.05000000000000002): a delay equal to its bound passes, by this much.
+TIME_TOLERANCE_S = 1e-9
 HOST_STAMP_MIN_S = 1e6  # a stamp beyond this is the host's CLOCK_REALTIME (actuator_gw, cylinder_sim), not sim time
 
 
@@ -115,7 +118,7 @@ def after_fault(e: dict, fe: dict, sim_end_s: float) -> bool:
     if host_stamped(e, sim_end_s) and "epoch_s" in fe:
         return e["t_s"] >= fe["epoch_s"]
     # Simulation-stamped: stamped at or after the fault's simulation time, or received after the fault.
-    return e["t_s"] >= fe["sim_s"] - 1e-9 or e["wall_s"] >= fe["wall_s"] - 0.05
+    return e["t_s"] >= fe["sim_s"] - TIME_TOLERANCE_S or e["wall_s"] >= fe["wall_s"] - 0.05
 
 
 def wall_delay(e: dict, fe: dict, sim_end_s: float) -> float:
@@ -219,7 +222,7 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 t = _col(tab, "t_s")
                 until = _num(a.get("until_s", 0.0), sc)
                 contiguous = seq.size > 0 and np.array_equal(np.sort(seq), np.arange(seq.size))
-                reaches = t.size > 0 and t.max() >= until - 1e-9
+                reaches = t.size > 0 and t.max() >= until - TIME_TOLERANCE_S
                 ok = bool(contiguous and reaches)
                 detail = (f"{seq.size} samples on {a['topic']}, seq contiguous: {bool(contiguous)}, "
                           f"last t = {t.max() if t.size else float('nan'):.3f} s (until {until:.3f} s)")
@@ -240,9 +243,9 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                         # Host-clock stamps (actuator_gw, cylinder_sim): the simulation time the plant had
                         # reached when the recorder received the event.
                         delay_sim = sim_time_of(first, clock, sim_end) - fe["sim_s"]
-                        bound = a.get("within_s", math.inf)
+                        bound = _num(a.get("within_s", math.inf), sc)
                         measure = delay_sim if a.get("clock", "sim") == "sim" else delay_wall
-                        ok = measure <= bound
+                        ok = measure <= bound + TIME_TOLERANCE_S
                         detail = (f"{first['source']} code {first['code']} after {measure * 1e3:.1f} ms "
                                   f"({a.get('clock', 'sim')} time; bound {bound * 1e3:.0f} ms): {first['text'][:80]}")
                     else:
@@ -337,7 +340,7 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
         return bool(good.all()), (f"{which} at the end (t = {t[last]:.3f} s): "
                                   + ("all " + describe_status(int(v[0])) if good.all() else
                                      f"{len(bad)} not {want_state or ''}{'+' + flag if flag else ''}, e.g. {bad[0]}"))
-    after = [i for i in order if t[i] >= fe["sim_s"] - 1e-9]
+    after = [i for i in order if t[i] >= fe["sim_s"] - TIME_TOLERANCE_S]
     first = next((i for i in after if holds(i)), None)
     bound = _num(a.get("within_s", math.inf), sc)
     label = f"{which} {want_state or ''}{'+' + flag if flag else ''}".strip()
@@ -345,7 +348,7 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
         last = describe_status(int(st[order[-1], cols[0]]))
         return False, f"{label}: never after the fault (sim {fe['sim_s']:.3f} s); last: {last}"
     delay = t[first] - fe["sim_s"]
-    ok = delay <= bound + 1e-9
+    ok = delay <= bound + TIME_TOLERANCE_S
     detail = f"{label} at t = {t[first]:.3f} s, {delay * 1e3:.0f} ms after the fault (bound {bound * 1e3:.0f} ms)"
     if a.get("stays", False):
         left = next((i for i in after if t[i] >= t[first] and not holds(i)), None)
@@ -400,9 +403,9 @@ def fault_reactions(sc, data: dict, result: dict) -> list[str]:
         dev_txt, dev_d = ("-", "-")
         if st is not None and st.size:
             order = np.argsort(at_t, kind="stable")
-            before = [i for i in order if at_t[i] < s0 - 1e-9]
+            before = [i for i in order if at_t[i] < s0 - TIME_TOLERANCE_S]
             ref = st[before[-1]] if before else st[order[0]]
-            chg = next((i for i in order if at_t[i] >= s0 - 1e-9 and not np.array_equal(st[i], ref)), None)
+            chg = next((i for i in order if at_t[i] >= s0 - TIME_TOLERANCE_S and not np.array_equal(st[i], ref)), None)
             if chg is not None:
                 dev_txt = status_changes(ref, st[chg], names)
                 dev_d = delays(None, at_t[chg] - s0)
@@ -437,7 +440,7 @@ def estimation_error_series(data: dict) -> tuple[np.ndarray, np.ndarray]:
 
 def estimation_error(data: dict, after_s: float = 0.0):
     ts, err = estimation_error_series(data)
-    keep = ts >= after_s - 1e-9
+    keep = ts >= after_s - TIME_TOLERANCE_S
     if not keep.any():
         return None
     return float(np.sqrt(np.mean(err[keep] ** 2)))

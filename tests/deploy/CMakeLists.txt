@@ -2,3 +2,7 @@ hil_add_test(recorder_test SOURCES recorder_test.cpp DEPS hil_record hil_dds LAB
 add_dependencies(recorder_test hil-recorder)
 hil_add_test(launcher_test SOURCES launcher_test.cpp LABELS deploy TIMEOUT 600)
 add_dependencies(launcher_test hil-recorder mpc plant_sim estimator)
+# The report's assertion logic (deploy/launcher/report.py) as a library, no processes; Debian's python3
+# (python3-numpy), as deploy/hil-launch uses.
+add_test(NAME report_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report_test.py)
+set_tests_properties(report_test PROPERTIES LABELS "deploy" TIMEOUT 60)
