@@ -30,6 +30,7 @@
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "idl/dds.hpp"
+#include "idl/reader_wait_cli.hpp"
 #include "idl/realtime.hpp"
 #include "idl/sample_checks.hpp"
 #include "model/model_identity.hpp"
@@ -99,14 +100,9 @@ int main(int argc, char** argv) {
                  "latest one (0: never wait; real time)");
   app.add_option("--max-duration-s", max_duration_s, "stop after this much simulation time (0: run until signalled)");
   app.add_flag("--list-topics", list_topics, "print the topics read and written, then exit");
-  int wait_estimate_readers = 0;
-  double startup_timeout_s = 30.0;
-  app.add_option("--wait-estimate-readers", wait_estimate_readers,
-                 "before the first estimate, wait for this many estimator/state readers (the mpc, hil-recorder; 0: no "
-                 "wait)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--startup-timeout-s", startup_timeout_s, "how long --wait-estimate-readers waits, then warns (6009)")
-      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
+  hil::dds::ReaderWait reader_wait{.health_code = kHealthReadersMissing};
+  hil::dds::add_reader_wait_options(app, reader_wait, "--wait-estimate-readers", "estimator/state",
+                                    "the mpc, hil-recorder");
   int rt_priority = 0;
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
@@ -155,9 +151,7 @@ int main(int argc, char** argv) {
         << input_source;
       health.report(0, hil::msg::SEVERITY_INFO, kHealthStarted, s.str());
     }
-    hil::dds::await_readers(out, wait_estimate_readers,
-                            std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
-                            kHealthReadersMissing);
+    hil::dds::await_readers(out, reader_wait, health);
 
     hil::estimator::ForceHistory measured, commanded;
     hil::msg::SensorFrame frame;

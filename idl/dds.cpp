@@ -284,12 +284,13 @@ void HealthReporter::report(uint64_t stamp_ns, hil::msg::Severity severity, uint
   }
 }
 
-bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, int count,
-                        std::chrono::milliseconds timeout, HealthReporter& health, uint32_t code) {
+bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, const ReaderWait& wait,
+                        HealthReporter& health) {
+  const int count = wait.count;
   if (count <= 0) return true;
   const auto t0 = std::chrono::steady_clock::now();
-  spdlog::info("{}: waiting up to {:.1f} s for {} {} reader(s)", health.source(), 1e-3 * static_cast<double>(timeout.count()),
-               count, topic);
+  spdlog::info("{}: waiting up to {:.1f} s for {} {} reader(s)", health.source(), wait.timeout_s, count, topic);
+  const auto timeout = std::chrono::milliseconds(static_cast<int64_t>(wait.timeout_s * 1e3));
   if (detail::wait_until([&] { return matched() >= count; }, timeout)) {
     spdlog::info("{}: {} reader(s) of {} matched after {:.3f} s", health.source(), matched(), topic,
                  std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
@@ -297,9 +298,8 @@ bool await_readers_impl(const std::string& topic, const std::function<int()>& ma
   }
   std::ostringstream s;
   s << "start-up: " << matched() << " of " << count << " expected " << topic << " readers matched within "
-    << 1e-3 * static_cast<double>(timeout.count()) << " s; publishing anyway (a reader that matches later gets "
-    << "the writer's history only)";
-  health.report(0, hil::msg::SEVERITY_WARNING, code, s.str());
+    << wait.timeout_s << " s; publishing anyway (a reader that matches later gets the writer's history only)";
+  health.report(0, hil::msg::SEVERITY_WARNING, wait.health_code, s.str());
   return false;
 }
 

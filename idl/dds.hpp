@@ -258,18 +258,25 @@ class HealthReporter final {
   Writer<hil::msg::HealthEvent> writer_;
 };
 
-// Start-up of a process whose output others consume and hil-recorder records: waits up to `timeout` until
-// `writer` has `count` matched readers, so that no consumer and not the record misses the first samples
-// (discovery between two participants can lag by seconds on a loaded machine). `count` 0 does not wait.
-// On timeout it reports `code` as a WARNING naming the topic and the counts, and returns false: the process
-// goes on, and a reader that matches later still gets the writer's transient-local history.
-//   hil::dds::await_readers(w_cmd, wait_command_readers, 30s, health, kHealthMpcReadersMissing);
-bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, int count,
-                        std::chrono::milliseconds timeout, HealthReporter& health, uint32_t code);
+// Start-up of a process whose output others consume and hil-recorder records: await_readers waits up to
+// `timeout_s` until `writer` has `count` matched readers, so that no consumer and not the record misses the
+// first samples (discovery between two participants can lag by seconds on a loaded machine). `count` 0 does
+// not wait. On timeout it reports `health_code` as a WARNING naming the topic and the counts, and returns
+// false: the process goes on, and a reader that matches later still gets the writer's transient-local
+// history. The mains fill it from the command line with idl/reader_wait_cli.hpp.
+//   hil::dds::ReaderWait wait{.health_code = kHealthMpcReadersMissing};
+//   hil::dds::add_reader_wait_options(app, wait, "--wait-command-readers", ...);
+//   hil::dds::await_readers(w_cmd, wait, health);
+struct ReaderWait {
+  int count = 0;
+  double timeout_s = 30.0;
+  uint32_t health_code = 0;
+};
+bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, const ReaderWait& wait,
+                        HealthReporter& health);
 template <class T>
-bool await_readers(const Writer<T>& writer, int count, std::chrono::milliseconds timeout, HealthReporter& health,
-                   uint32_t code) {
-  return await_readers_impl(writer.topic_name(), [&] { return writer.matched(); }, count, timeout, health, code);
+bool await_readers(const Writer<T>& writer, const ReaderWait& wait, HealthReporter& health) {
+  return await_readers_impl(writer.topic_name(), [&] { return writer.matched(); }, wait, health);
 }
 
 // Health codes of the DDS layer itself (README "DDS Security"), reported by any process.

@@ -26,6 +26,7 @@
 #include <spdlog/spdlog.h>
 
 #include "idl/dds.hpp"
+#include "idl/reader_wait_cli.hpp"
 #include "idl/realtime.hpp"
 #include "idl/sample_checks.hpp"
 #include "model/model_identity.hpp"
@@ -69,8 +70,7 @@ int main(int argc, char** argv) {
   std::string building = "deploy/buildings/paper-6storey.toml";
   std::string cost = "ph", weight = "hamiltonian", state_source = "estimator", profiles;
   double mu = 1e-6, control_rate_hz = 100.0, horizon_s = 0.5, budget_ms = 5.0, duration_s = 0.0, idle_exit_s = 0.0;
-  double startup_timeout_s = 30.0;
-  int wait_command_readers = 0;
+  hil::dds::ReaderWait reader_wait{.health_code = kHealthMpcReadersMissing};
   bool json = false;
   app.add_option("--building", building, "building file (TOML)")->check(CLI::ExistingFile);
   app.add_option("--cost", cost, "ph: supplied energy u^T y (the paper's); lq: mu |u|^2")
@@ -88,12 +88,8 @@ int main(int argc, char** argv) {
   app.add_option("--idle-exit-s", idle_exit_s, "exit when no state arrived for this wall time (0: never)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
-  app.add_option("--wait-command-readers", wait_command_readers,
-                 "before the first command, wait for this many mpc/command readers (plant_sim or actuator_gw, the "
-                 "estimator, hil-recorder; 0: no wait)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
-  app.add_option("--startup-timeout-s", startup_timeout_s, "how long --wait-command-readers waits, then warns (7011)")
-      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
+  hil::dds::add_reader_wait_options(app, reader_wait, "--wait-command-readers", "mpc/command",
+                                    "plant_sim or actuator_gw, the estimator, hil-recorder");
   app.add_flag("--json", json, "print a JSON summary as the last line");
   int rt_priority = 0;
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
@@ -143,9 +139,7 @@ int main(int argc, char** argv) {
     // Cylinder health from actuator_gw (actuators/health: under DDS Security only actuator_gw may publish
     // it; system/health, which every process may publish, takes no cylinder out).
     hil::dds::Reader<hil::msg::HealthEvent> r_cylinder_health(participant, hil::dds::topics::kActuatorHealth);
-    hil::dds::await_readers(w_cmd, wait_command_readers,
-                            std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)), health,
-                            kHealthMpcReadersMissing);
+    hil::dds::await_readers(w_cmd, reader_wait, health);
 
     // An actuator is in the problem when actuators/state reports it healthy and no actuators/health event has
     // reported it faulty since (HealthEvent::actuators: ERROR or FATAL takes it out, INFO brings it back).

@@ -60,8 +60,8 @@ def energy_account(data: dict) -> dict:
     }
 
 
-# Simulation times are multiples of the control period, and their differences carry rounding (0.15 - 0.1 is
-# 0.05000000000000002): a delay equal to its bound passes, by this much.
+# Simulation times are multiples of the control period, and their differences carry rounding (stamps are
+# nanoseconds: 150000000e-9 - 100000000e-9 is 0.05000000000000002): a delay equal to its bound passes, by this.
 TIME_TOLERANCE_S = 1e-9
 HOST_STAMP_MIN_S = 1e6  # a stamp beyond this is the host's CLOCK_REALTIME (actuator_gw, cylinder_sim), not sim time
 

@@ -1,8 +1,9 @@
 #!/usr/bin/python3
 """Unit tests of the launcher's report (deploy/launcher/report.py) without processes: how its timing
 assertions read simulation times. Simulation times are multiples of the control period and their
-differences carry rounding (stamps in ns: 150000000e-9 - 100000000e-9 = 0.05000000000000002): a reaction exactly at its bound passes (a
-CI run failed cylinder-silent with "813 after 50.0 ms; bound 50 ms"), one control period later does not."""
+differences carry rounding (stamps in ns: 150000000e-9 - 100000000e-9 = 0.05000000000000002): a reaction
+exactly at its bound passes (a clean-machine run failed cylinder-silent with "813 after 50.0 ms; bound
+50 ms"), one control period later does not."""
 import sys
 import types
 import unittest

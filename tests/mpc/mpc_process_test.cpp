@@ -222,7 +222,7 @@ TEST(MpcStartup, WaitsForItsCommandReadersThenWarnsAndGoesOn) {
   t.seq(1);
   t.x(std::vector<double>(model.x0.data(), model.x0.data() + model.x0.size()));
   ASSERT_TRUE(truth.write(t));
-  // The warning comes first: the mpc answers nothing before it.
+  // The mpc waits the whole timeout (only this test's reader is there), then warns.
   hil::msg::HealthEvent e;
   bool warned = false;
   for (auto deadline = std::chrono::steady_clock::now() + 60s; !warned && std::chrono::steady_clock::now() < deadline;)
