@@ -132,8 +132,11 @@ void PlantLoop::poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& s) {
     } else if (applied) {
       ++s.faults_applied;
       std::ostringstream os;
-      os << "fault applied at t = " << to_s(now_ns) << " s: " << cmd.kind() << " on " << cmd.target()
-         << " for " << (cmd.duration_s() > 0 ? std::to_string(cmd.duration_s()) + " s" : "ever");
+      const double begin_s = std::max(to_s(now_ns), to_s(cmd.stamp_ns()));
+      os << "fault applied at t = " << to_s(now_ns) << " s: " << cmd.kind() << " on " << cmd.target();
+      if (begin_s > to_s(now_ns)) os << " from t = " << begin_s << " s";
+      if (cmd.kind() != "clear")
+        os << " for " << (cmd.duration_s() > 0 ? std::to_string(cmd.duration_s()) + " s" : "ever");
       health(io, now_ns, hil::msg::SEVERITY_INFO, kHealthFaultApplied, os.str());
     }
   }

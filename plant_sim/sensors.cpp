@@ -78,14 +78,24 @@ std::optional<std::string> SensorModel::apply(const hil::msg::FaultCommand& comm
   const auto& p = command.parameters();
   for (double v : p)
     if (!std::isfinite(v)) return "fault '" + command.kind() + "': parameters must be finite";
+  const double stamp_s = static_cast<double>(command.stamp_ns()) / 1e9;  // rounded as the frames' times (to_s)
   if (command.kind() == "clear") {
-    for (int i : sensors) faults_[i].clear();
+    if (!p.empty()) return "fault 'clear' takes no parameters, got " + std::to_string(p.size());
+    for (int i : sensors) {
+      auto& list = faults_[i];
+      if (stamp_s <= now_s) {
+        list.clear();
+        continue;
+      }
+      // Scheduled: at stamp_s every fault on the sensor ends (one that would begin later is dropped).
+      std::erase_if(list, [&](const SensorFault& f) { return f.begin_s >= stamp_s; });
+      for (auto& f : list) f.end_s = std::min(f.end_s, stamp_s);
+    }
     if (applied) *applied = true;
     return std::nullopt;
   }
 
   SensorFault fault;
-  const double stamp_s = static_cast<double>(command.stamp_ns()) * 1e-9;
   fault.begin_s = std::max(stamp_s, now_s);
   if (command.duration_s() > 0.0) fault.end_s = fault.begin_s + command.duration_s();
   const std::string& kind = command.kind();

@@ -14,7 +14,8 @@
 //              sensor_spike   parameters [amplitude, probability]  reading += +-amplitude (random sign) with
 //                                                               that probability per sample
 //              sensor_stuck   parameters []                     reading frozen at its value when the fault began
-//              clear          parameters []                     removes every fault on the target
+//              clear          parameters []                     removes every fault on the target (a stamp in the
+//                                                               future: every fault on it ends then)
 //   stamp_ns   simulation time the fault begins (a stamp in the past means: now);
 //   duration_s the fault ends at begin + duration_s; <= 0 means until cleared.
 // apply() validates a command and returns an error text for a bad one (unknown kind or sensor, wrong

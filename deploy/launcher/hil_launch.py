@@ -58,6 +58,15 @@ PROCESS_FAULTS = {"kill", "sigstop", "restart"}
 #                     end): nftables `numgen random` in the namespace, else (no ip family in nf_tables, as in
 #                     the user-mode guest) netem behind a u32 filter on the namespace's veth
 LAUNCHER_FAULTS = {"can_down", "can_error_frames", "can_flood", "command_loss"}
+
+
+def scheduled(f) -> bool:
+    """A FaultCommand for plant_sim, which begins a fault at the command's stamp (simulation time): the launcher
+    sends it once discovery is done, stamped at_s, so that it begins at at_s exactly, however late the launcher
+    sees the simulation reach at_s (a lockstep run is then the same in every run). Other processes apply a
+    FaultCommand on arrival: theirs go out when the recorder has seen plant/truth reach at_s."""
+    return (f.kind not in PROCESS_FAULTS and f.kind not in LAUNCHER_FAULTS
+            and (f.target == "plant_sim" or f.target.startswith("plant_sim:")))
 CAN_ERR_FLAG = 0x20000000
 CAN_ERR_MASK = 0x1FFFFFFF
 ASSERT_KINDS = {
@@ -645,6 +654,12 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         events.append({"wall_s": time.monotonic() - t_start, "sim_s": 0.0, "what": "all discovered"})
 
         pending = sorted(sc.faults, key=lambda f: f.at_s)
+        for f in pending:
+            if scheduled(f):  # the system/fault writer is transient-local: a reader that matches later gets it
+                params = " ".join(repr(p) for p in f.parameters)
+                answer = recorder.ask(f"fault_at {f.at_s!r} {f.target} {f.kind} {f.duration_s!r} {params}".strip())
+                if "error" in answer:
+                    raise RuntimeError(f"fault {f.name}: the recorder refused it: {answer['error']}")
         clock = next(p for p in procs.values() if p.spec.role == "clock")
         last_progress = 0.0
         while True:
@@ -945,11 +960,14 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         ctx.later(f.duration_s, f"end of fault {f.name}: packet loss of {f.target} removed", undo)
         what += f": {loss:g} % of its outgoing user data dropped ({how})" + (
             f" for {f.duration_s} s" if f.duration_s > 0 else "")
+    elif scheduled(f):  # sent at the start, stamped at_s: it began at at_s (the event is logged when seen)
+        sim_t = f.at_s
+        what += f" (sent ahead, stamped t = {f.at_s:g} s)"
     else:  # a FaultCommand on system/fault, for the process named target
-        params = " ".join(str(p) for p in f.parameters)
-        recorder.ask(f"fault {f.target} {f.kind} {f.duration_s} {params}".strip())
+        params = " ".join(repr(p) for p in f.parameters)
+        recorder.ask(f"fault {f.target} {f.kind} {f.duration_s!r} {params}".strip())
     events.append({"wall_s": wall, "sim_s": sim_t, "what": what, "fault": f.name, "kind": f.kind,
-                   "target": f.target, "epoch_s": epoch_s})
+                   "target": f.target, "epoch_s": epoch_s, "scheduled": scheduled(f)})
 
 
 def main(argv=None) -> int:

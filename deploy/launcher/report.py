@@ -117,8 +117,11 @@ def after_fault(e: dict, fe: dict, sim_end_s: float) -> bool:
     injection time (exact); the others by reception time (the recorder's, on the launcher's clock)."""
     if host_stamped(e, sim_end_s) and "epoch_s" in fe:
         return e["t_s"] >= fe["epoch_s"]
-    # Simulation-stamped: stamped at or after the fault's simulation time, or received after the fault.
-    return e["t_s"] >= fe["sim_s"] - TIME_TOLERANCE_S or e["wall_s"] >= fe["wall_s"] - 0.05
+    # Simulation-stamped: stamped at or after the fault's simulation time, or received after the fault (a
+    # process's stamp may lag the plant's); a fault sent ahead and stamped (plant_sim's) began at sim_s exactly.
+    if e["t_s"] >= fe["sim_s"] - TIME_TOLERANCE_S:
+        return True
+    return not fe.get("scheduled") and e["wall_s"] >= fe["wall_s"] - 0.05
 
 
 def wall_delay(e: dict, fe: dict, sim_end_s: float) -> float:

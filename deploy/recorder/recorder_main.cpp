@@ -1,7 +1,11 @@
 // hil-recorder: subscribes to every topic of the testbench and writes them to one MAT file (v5) at the end;
 // also the launcher's bridge into DDS. Control protocol on stdin, one command per line:
 //   status                              -> one JSON line on stdout: matched writers and rows per topic, sim time
-//   fault TARGET KIND DURATION_S [P...] -> publishes a FaultCommand on system/fault
+//   fault TARGET KIND DURATION_S [P...] -> publishes a FaultCommand on system/fault, stamped with the last
+//                                          simulation time seen on plant/truth (a target applies it on arrival)
+//   fault_at T_S TARGET KIND DURATION_S [P...]
+//                                       -> the same, stamped T_S (simulation time, s): a target that honours
+//                                          stamps (plant_sim) begins the fault at T_S exactly
 //   health SOURCE SEVERITY CODE TEXT... -> publishes a HealthEvent on system/health (SEVERITY 0..3)
 //   stop                                -> writes the MAT file, prints {"written": PATH}, exits 0
 // SIGINT/SIGTERM and end of stdin also write the file and exit. A progress line goes to stderr every
@@ -11,6 +15,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -246,16 +251,22 @@ int main(int argc, char** argv) {
         if (cmd == "status") {
           drain();
           std::cout << status_json() << std::endl;
-        } else if (cmd == "fault") {
+        } else if (cmd == "fault" || cmd == "fault_at") {
           hil::msg::FaultCommand f;
           std::string target, kind;
           double duration = 0;
+          double at_s = static_cast<double>(last_stamp_ns) * 1e-9;
+          if (cmd == "fault_at") line >> at_s;
           line >> target >> kind >> duration;
-          if (!line) { std::cout << "{\"error\":\"fault: expected TARGET KIND DURATION_S [P...]\"}" << std::endl; continue; }
+          if (!line || !std::isfinite(at_s) || at_s < 0 || at_s > 1e9) {
+            std::cout << "{\"error\":\"" << cmd << ": expected " << (cmd == "fault_at" ? "T_S (>= 0) " : "")
+                      << "TARGET KIND DURATION_S [P...]\"}" << std::endl;
+            continue;
+          }
           std::vector<double> params;
           double v;
           while (line >> v) params.push_back(v);
-          f.stamp_ns(last_stamp_ns);
+          f.stamp_ns(cmd == "fault_at" ? static_cast<uint64_t>(std::llround(at_s * 1e9)) : last_stamp_ns);
           f.target(target);
           f.kind(kind);
           f.duration_s(duration);

@@ -40,6 +40,17 @@ TEST(Recorder, RecordsEveryTruthSampleAndBridgesFaults) {
   EXPECT_EQ(f.kind(), "freeze");
   EXPECT_DOUBLE_EQ(f.duration_s(), 0.2);
   EXPECT_EQ(f.parameters(), (std::vector<double>{1, 2}));
+  EXPECT_EQ(f.stamp_ns(), (kRows - 1) * 10'000'000ull);  // "now": the last plant/truth stamp
+  // A malformed scheduled fault is refused and publishes nothing; a valid one carries its own start time.
+  ASSERT_TRUE(rec.write_stdin("fault_at -1 plant_sim:* sensor_dropout 0.05 1\n"));
+  ASSERT_TRUE(rec.write_stdin("fault_at 0.75 plant_sim:* sensor_dropout 0.05 1\n"));
+  ASSERT_TRUE(faults.take(f, 10s));
+  EXPECT_EQ(f.target(), "plant_sim:*");
+  EXPECT_EQ(f.kind(), "sensor_dropout");
+  EXPECT_EQ(f.stamp_ns(), 750'000'000ull);
+  EXPECT_DOUBLE_EQ(f.duration_s(), 0.05);
+  EXPECT_EQ(f.parameters(), (std::vector<double>{1}));
+  EXPECT_FALSE(faults.take(f, 500ms));
   ASSERT_TRUE(rec.write_stdin("stop\n"));
   ASSERT_EQ(rec.wait(20s), 0) << rec.output();
 
@@ -53,7 +64,9 @@ TEST(Recorder, RecordsEveryTruthSampleAndBridgesFaults) {
   EXPECT_TRUE(std::isnan(x[3 * rows + 7]));
   EXPECT_EQ(x[3 * rows + 8], 4.0);
   auto fault_t = hil::record::read_mat_field(mat, "system_fault", "duration_s", &rows, &cols);
-  EXPECT_EQ(rows, 1u);
+  EXPECT_EQ(rows, 2u);
+  EXPECT_NE(rec.output().find("fault_at: expected T_S (>= 0) TARGET KIND DURATION_S"), std::string::npos)
+      << rec.output();
   std::filesystem::remove(mat);
 }
 

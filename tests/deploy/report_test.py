@@ -61,6 +61,25 @@ class HealthEventAfterFault(unittest.TestCase):
         self.assertTrue(c["passed"], c["detail"])
 
 
+class ScheduledFault(unittest.TestCase):
+    """A plant_sim fault sent ahead and stamped began at its at_s exactly: an event stamped before it is not
+    its detection, even when the recorder received it after the launcher logged the fault."""
+
+    def events(self, scheduled):
+        fe = {"fault": "silent", "sim_s": 0.3, "wall_s": 10.45, "scheduled": scheduled}
+        early = {"t_s": 0.29, "wall_s": 10.5, "source": "estimator", "severity": 1, "code": 6006, "text": ""}
+        return fe, early
+
+    def test_an_event_before_the_stamp_is_not_after_a_scheduled_fault(self):
+        fe, early = self.events(True)
+        self.assertFalse(report.after_fault(early, fe, 1.0))
+        self.assertTrue(report.after_fault(dict(early, t_s=0.3), fe, 1.0))
+
+    def test_an_unscheduled_fault_also_counts_what_was_received_after_it(self):
+        fe, early = self.events(False)
+        self.assertTrue(report.after_fault(early, fe, 1.0))
+
+
 class RecordComplete(unittest.TestCase):
     def test_a_record_ending_at_the_duration_up_to_rounding_is_complete(self):
         t = np.arange(0, 31) * 10_000_000 * NS  # 0.3 s at 100 Hz, up to rounding

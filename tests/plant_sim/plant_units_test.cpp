@@ -340,6 +340,38 @@ TEST(Sensors, FaultsBiasDropoutSpikeStuckAndClear) {
   EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_melt", {}), 0.0));
   EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_spike", {1.0, 2.0}), 0.0));
   EXPECT_TRUE(s.apply(fault("plant_sim:a", "sensor_bias", {kNaN}), 0.0));
+  EXPECT_TRUE(s.apply(fault("plant_sim:a", "clear", {1.0}), 0.0));
+}
+
+// A launcher sends faults ahead, stamped with their start: the result must not depend on when they arrive.
+TEST(Sensors, ScheduledFaultsAndClearTakeEffectAtTheirStamp) {
+  hil::plant::SensorModel s({"a", "b"}, Eigen::Vector2d::Zero(), 1);
+  const Eigen::Vector2d clean(1.0, 2.0);
+  std::vector<double> v;
+  std::vector<bool> ok;
+  EXPECT_FALSE(s.apply(fault("plant_sim:a", "sensor_bias", {0.5}, 0.0, 0.1), 0.0));      // from 0.1 s, until cleared
+  EXPECT_FALSE(s.apply(fault("plant_sim:*", "sensor_dropout", {}, 0.05, 0.3), 0.0));    // 0.3 .. 0.35 s
+  EXPECT_FALSE(s.apply(fault("plant_sim", "clear", {}, 0.0, 0.2), 0.0));                // at 0.2 s
+  s.sample(0.05, clean, v, ok);
+  EXPECT_EQ(v[0], 1.0);
+  s.sample(0.15, clean, v, ok);
+  EXPECT_EQ(v[0], 1.5);
+  s.sample(0.2, clean, v, ok);  // the clear ends the bias at its stamp ...
+  EXPECT_EQ(v[0], 1.0);
+  s.sample(0.3, clean, v, ok);  // ... and drops the dropout that would have begun after it
+  EXPECT_TRUE(ok[0] && ok[1]);
+  // A fault stamped at a frame's time (ns, as plant_loop stamps frames: 300000000 ns is 0.3 s, not
+  // 300000000 * 1e-9 = 0.30000000000000004) covers that frame.
+  EXPECT_FALSE(s.apply(fault("plant_sim:a", "sensor_dropout", {}, 0.01, 0.3), 0.0));
+  s.sample(300'000'000 / 1e9, clean, v, ok);
+  EXPECT_FALSE(ok[0]);
+  EXPECT_FALSE(s.apply(fault("plant_sim:b", "sensor_dropout", {}, 0.05, 0.4), 0.32));
+  s.sample(0.39, clean, v, ok);
+  EXPECT_TRUE(ok[1]);
+  s.sample(0.4, clean, v, ok);
+  EXPECT_FALSE(ok[1]);
+  s.sample(0.45, clean, v, ok);
+  EXPECT_TRUE(ok[1]);
 }
 
 TEST(Loads, WindCsvIsInterpolatedAndItsWorkEntersTheEnergyAccount) {
