@@ -67,6 +67,8 @@ def scheduled(f) -> bool:
     FaultCommand on arrival: theirs go out when the recorder has seen plant/truth reach at_s."""
     return (f.kind not in PROCESS_FAULTS and f.kind not in LAUNCHER_FAULTS
             and (f.target == "plant_sim" or f.target.startswith("plant_sim:")))
+
+
 CAN_ERR_FLAG = 0x20000000
 CAN_ERR_MASK = 0x1FFFFFFF
 ASSERT_KINDS = {
