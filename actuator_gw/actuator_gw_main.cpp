@@ -131,18 +131,10 @@ struct Publisher {
   uint64_t state_count = 0;
 
   void event(const hil::can::HealthReport& r) {
-    switch (r.severity) {
-      case hil::can::HealthSeverity::kInfo: spdlog::info("[{}] {}", r.code, r.text); break;
-      case hil::can::HealthSeverity::kWarning: spdlog::warn("[{}] {}", r.code, r.text); break;
-      default: spdlog::error("[{}] {}", r.code, r.text); break;
-    }
-    hil::msg::HealthEvent e;
-    e.stamp_ns(static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()));
-    e.source("actuator_gw");
-    e.severity(static_cast<hil::msg::Severity>(r.severity));
-    e.code(r.code);
-    e.text(r.text);
-    e.actuators(r.actuators);
+    hil::msg::HealthEvent e = hil::dds::health_event(
+        static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()), "actuator_gw",
+        static_cast<hil::msg::Severity>(r.severity), r.code, r.text, r.actuators);
+    hil::dds::log_health(e);
     health.post(std::move(e));
     ++health_count;
   }

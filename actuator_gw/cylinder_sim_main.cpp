@@ -112,15 +112,11 @@ int main(int argc, char** argv) {
       health = std::make_unique<hil::dds::Writer<hil::msg::HealthEvent>>(*participant, hil::dds::topics::kHealth);
     }
     auto publish = [&](hil::can::HealthSeverity sev, uint32_t code, const std::string& text) {
-      if (sev == hil::can::HealthSeverity::kInfo) spdlog::info("{}", text); else spdlog::warn("{}", text);
-      if (!health) return;
-      hil::msg::HealthEvent e;
-      e.stamp_ns(static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()));
-      e.source("cylinder_sim");
-      e.severity(static_cast<hil::msg::Severity>(sev));
-      e.code(code);
-      e.text(text);
-      health->write(e);
+      const hil::msg::HealthEvent e = hil::dds::health_event(
+          static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()), "cylinder_sim",
+          static_cast<hil::msg::Severity>(sev), code, text);
+      hil::dds::log_health(e);
+      if (health) health->write(e);
     };
     auto send_all = [&](std::size_t iface, const std::vector<hil::can::CanFrame>& frames) {
       if (frames.empty()) return;

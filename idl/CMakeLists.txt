@@ -17,9 +17,12 @@ add_library(hil_idl_types ${HIL_GEN_SOURCES})
 target_include_directories(hil_idl_types PUBLIC ${CMAKE_BINARY_DIR})
 target_link_libraries(hil_idl_types PUBLIC fastcdr fastrtps)
 
+# A HealthEvent and its log line (idl/health.hpp).
+hil_add_library(hil_health SOURCES health.cpp DEPS hil_idl_types spdlog::spdlog)
+
 hil_add_library(hil_dds
   SOURCES dds.cpp
-  DEPS hil_idl_types fastrtps fastcdr spdlog::spdlog Threads::Threads)
+  DEPS hil_idl_types hil_health fastrtps fastcdr spdlog::spdlog Threads::Threads)
 
 # SCHED_FIFO and mlockall for the loop's processes (--rt-priority).
 hil_add_library(hil_realtime SOURCES realtime.cpp DEPS spdlog::spdlog)

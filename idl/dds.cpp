@@ -269,19 +269,9 @@ HealthReporter::HealthReporter(Participant& participant, std::string source)
 
 void HealthReporter::report(uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code, const std::string& text,
                             const std::vector<std::string>& actuators) {
-  hil::msg::HealthEvent e;
-  e.stamp_ns(stamp_ns);
-  e.source(source_);
-  e.severity(severity);
-  e.code(code);
-  e.text(text);
-  e.actuators(actuators);
+  const hil::msg::HealthEvent e = health_event(stamp_ns, source_, severity, code, text, actuators);
   writer_.write(e);
-  switch (severity) {
-    case hil::msg::SEVERITY_INFO: spdlog::info("{}: [{}] {}", source_, code, text); break;
-    case hil::msg::SEVERITY_WARNING: spdlog::warn("{}: [{}] {}", source_, code, text); break;
-    default: spdlog::error("{}: [{}] {}", source_, code, text); break;
-  }
+  log_health(e);
 }
 
 bool await_readers_impl(const std::string& topic, const std::function<int()>& matched, const ReaderWait& wait,

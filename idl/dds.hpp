@@ -36,6 +36,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include "idl/health.hpp"
 #include "idl/hil_typesPubSubTypes.h"
 #include "idl/safe_type.hpp"
 

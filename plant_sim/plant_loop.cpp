@@ -1,5 +1,6 @@
 #include "plant_sim/plant_loop.hpp"
 
+#include "idl/health.hpp"
 #include "idl/sample_checks.hpp"
 
 #include <time.h>
@@ -110,15 +111,9 @@ hil::msg::PlantTruth PlantLoop::truth(uint64_t stamp_ns, uint64_t seq, double la
 
 void PlantLoop::health(PlantIo& io, uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code,
                        const std::string& text) {
-  hil::msg::HealthEvent e;
-  e.stamp_ns(stamp_ns);
-  e.source(kSource);
-  e.severity(severity);
-  e.code(code);
-  e.text(text);
+  const hil::msg::HealthEvent e = hil::dds::health_event(stamp_ns, kSource, severity, code, text);
   io.publish_health(e);
-  if (severity == hil::msg::SEVERITY_INFO) spdlog::info("health {}: {}", code, text);
-  else spdlog::warn("health {}: {}", code, text);
+  hil::dds::log_health(e);
 }
 
 void PlantLoop::poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& s) {

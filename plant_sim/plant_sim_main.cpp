@@ -233,13 +233,12 @@ int main(int argc, char** argv) {
                    mode_name, startup_timeout_s, sensor_readers, truth_readers, fault_writers,
                    actuators == "ideal" ? "mpc/command" : "actuators/state");
       if (!io.wait_ready(sensor_readers, truth_readers, fault_writers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
-        hil::msg::HealthEvent e;
-        e.source("plant_sim");
-        e.severity(lockstep ? hil::msg::SEVERITY_FATAL : hil::msg::SEVERITY_WARNING);
-        e.code(hil::plant::kHealthStartupTimeout);
-        e.text(fmt::format("{} start-up: the peers did not match within {:g} s; start the estimator/mpc (or "
-                           "actuator_gw) on the same DDS domain{}",
-                           mode_name, startup_timeout_s, lockstep ? "" : "; the real-time clock starts without them"));
+        const hil::msg::HealthEvent e = hil::dds::health_event(
+            0, "plant_sim", lockstep ? hil::msg::SEVERITY_FATAL : hil::msg::SEVERITY_WARNING,
+            hil::plant::kHealthStartupTimeout,
+            fmt::format("{} start-up: the peers did not match within {:g} s; start the estimator/mpc (or "
+                        "actuator_gw) on the same DDS domain{}",
+                        mode_name, startup_timeout_s, lockstep ? "" : "; the real-time clock starts without them"));
         io.publish_health(e);
         if (lockstep) {
           spdlog::error("{}", e.text());
