@@ -128,8 +128,10 @@ void PlantLoop::poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& s) {
       ++s.faults_applied;
       std::ostringstream os;
       const double begin_s = std::max(to_s(now_ns), to_s(cmd.stamp_ns()));
-      os << "fault applied at t = " << to_s(now_ns) << " s: " << cmd.kind() << " on " << cmd.target();
-      if (begin_s > to_s(now_ns)) os << " from t = " << begin_s << " s";
+      const bool later = begin_s > to_s(now_ns);
+      os << (later ? "fault scheduled" : "fault applied") << " at t = " << to_s(now_ns) << " s: " << cmd.kind()
+         << " on " << cmd.target();
+      if (later) os << " from t = " << begin_s << " s";
       if (cmd.kind() != "clear")
         os << " for " << (cmd.duration_s() > 0 ? std::to_string(cmd.duration_s()) + " s" : "ever");
       health(io, now_ns, hil::msg::SEVERITY_INFO, kHealthFaultApplied, os.str());
