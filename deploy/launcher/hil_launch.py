@@ -587,6 +587,10 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "logs"
     log_dir.mkdir(exist_ok=True)
+    # A run's logs are its own: an earlier run into the same DIR leaves none behind (its record and report are
+    # overwritten too). Within the run a restarted process appends to its log.
+    for old in log_dir.glob("*.log"):
+        old.unlink()
     env = dict(os.environ)
     domain = sc.domain_id if sc.domain_id is not None else (os.getpid() % 200) + 20
     env["HIL_DOMAIN_ID"] = str(domain)

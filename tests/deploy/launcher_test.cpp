@@ -21,6 +21,9 @@ std::string read(const fs::path& p) { std::ifstream f(p); std::stringstream s; s
 TEST(Launcher, ClosedLoopScenarioPassesAndReports) {
   const fs::path out = fs::temp_directory_path() / ("hil_launch_ok_" + std::to_string(::getpid()));
   fs::remove_all(out);
+  fs::create_directories(out / "logs");  // an earlier run into the same directory: its logs must not stay
+  std::ofstream(out / "logs/plant_sim.log") << "--- start: an earlier run\n";
+  std::ofstream(out / "logs/rogue.log") << "--- start: an earlier run\n";
   hil::test::ChildProcess run({launcher(), scenario("ideal-truth.toml"), "--out", out.string(), "--set", "duration_s=0.3"});
   ASSERT_EQ(run.wait(300s), 0) << run.output();
   const std::string output = run.output();
@@ -32,6 +35,10 @@ TEST(Launcher, ClosedLoopScenarioPassesAndReports) {
   EXPECT_TRUE(fs::exists(out / "record.mat"));
   EXPECT_TRUE(fs::exists(out / "report.html"));
   EXPECT_TRUE(fs::exists(out / "plots/energy.png"));
+  const std::string plant_log = read(out / "logs/plant_sim.log");
+  EXPECT_EQ(plant_log.find("an earlier run"), std::string::npos) << plant_log;
+  EXPECT_NE(plant_log.find("--- start: "), std::string::npos) << plant_log;
+  EXPECT_FALSE(fs::exists(out / "logs/rogue.log"));
   fs::remove_all(out);
 }
 
