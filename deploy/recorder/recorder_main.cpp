@@ -255,10 +255,15 @@ int main(int argc, char** argv) {
           hil::msg::FaultCommand f;
           std::string target, kind;
           double duration = 0;
-          double at_s = static_cast<double>(last_stamp_ns) * 1e-9;
-          if (cmd == "fault_at") line >> at_s;
+          uint64_t stamp_ns = last_stamp_ns;  // "fault": now; "fault_at": its own start
+          bool ok = true;
+          if (cmd == "fault_at") {
+            double at_s = -1;
+            ok = static_cast<bool>(line >> at_s) && std::isfinite(at_s) && at_s >= 0 && at_s <= 1e9;
+            if (ok) stamp_ns = hil::dds::s_to_stamp(at_s);
+          }
           line >> target >> kind >> duration;
-          if (!line || !std::isfinite(at_s) || at_s < 0 || at_s > 1e9) {
+          if (!ok || !line) {
             std::cout << "{\"error\":\"" << cmd << ": expected " << (cmd == "fault_at" ? "T_S (>= 0) " : "")
                       << "TARGET KIND DURATION_S [P...]\"}" << std::endl;
             continue;
@@ -266,7 +271,7 @@ int main(int argc, char** argv) {
           std::vector<double> params;
           double v;
           while (line >> v) params.push_back(v);
-          f.stamp_ns(cmd == "fault_at" ? static_cast<uint64_t>(std::llround(at_s * 1e9)) : last_stamp_ns);
+          f.stamp_ns(stamp_ns);
           f.target(target);
           f.kind(kind);
           f.duration_s(duration);
