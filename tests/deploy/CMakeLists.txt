@@ -6,3 +6,6 @@ add_dependencies(launcher_test hil-recorder mpc plant_sim estimator)
 # (python3-numpy), as deploy/hil-launch uses.
 add_test(NAME report_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report_test.py)
 set_tests_properties(report_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# The launcher's guest-host agent (deploy/launcher/guest_agent.py) and its file protocol, run on this host.
+add_test(NAME guest_agent_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/guest_agent_test.py)
+set_tests_properties(guest_agent_test PROPERTIES LABELS "deploy" TIMEOUT 60)
