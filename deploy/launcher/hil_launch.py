@@ -34,6 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import report as report_mod  # noqa: E402
+from guest_host import GuestHost, GuestProcess, uml_available  # noqa: E402
 
 
 class ScenarioError(Exception):
@@ -290,8 +291,12 @@ def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
     moved: dict[str, str] = {}
     for h, spec in hosts.items():
         for k in spec:
-            if k not in ("address", "can_interfaces"):
-                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address, can_interfaces)")
+            if k not in ("address", "can_interfaces", "kind"):
+                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address, can_interfaces, kind)")
+        kind = spec.get("kind", "netns")
+        if not isinstance(kind, str) or (kind not in HOST_KINDS and not (kind.startswith("{") and kind.endswith("}"))):
+            raise ScenarioError(f"{where}: [host.{h}].kind: {kind!r} is not one of {', '.join(HOST_KINDS)} "
+                                f"(or a {{variable}} that names one)")
         ifaces = spec.get("can_interfaces", [])
         if not isinstance(ifaces, list) or not all(isinstance(i, str) for i in ifaces):
             raise ScenarioError(f"{where}: [host.{h}].can_interfaces: expected a list of interface names")
@@ -317,6 +322,30 @@ def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
     if len(nets) > 1:
         raise ScenarioError(f"{where}: [host.*] addresses must share one network (one bridge joins them), got "
                             f"{', '.join(str(n) for n in sorted(nets))}")
+
+
+HOST_KINDS = ("netns", "uml")
+
+
+def resolve_host_kinds(sc: Scenario, variables: dict):
+    """[host.NAME].kind after the variables (kind = "{rig_kind}" lets --set rig_kind=netns run the same
+    scenario with the rig as a namespace where the kernel has vcan): sets spec["kind"] to netns or uml."""
+    for h, spec in sc.hosts.items():
+        kind = expand(str(spec.get("kind", "netns")), variables)
+        if kind not in HOST_KINDS:
+            raise ScenarioError(f"{sc.path}: [host.{h}].kind: '{kind}' is not one of {', '.join(HOST_KINDS)}")
+        spec["kind"] = kind
+    for f in sc.faults:
+        if f.kind == "command_loss":
+            host = next(p.host for p in sc.processes if p.name == f.target)
+            if sc.hosts[host]["kind"] == "uml":
+                raise ScenarioError(f"{sc.path}: fault {f.name}: command_loss in a guest host ([host.{host}] kind = "
+                                    f"\"uml\") is not supported; give {f.target} a host of kind \"netns\"")
+
+
+def guest_interfaces(sc: Scenario) -> set[str]:
+    """The CAN interfaces that live inside a guest host (they do not exist on this host)."""
+    return {i for spec in sc.hosts.values() if spec.get("kind") == "uml" for i in spec.get("can_interfaces", [])}
 
 
 def resolve_variables(variables: dict) -> dict:
@@ -363,6 +392,9 @@ class Supervised:
     def poll(self) -> int | None:
         return None if self.proc is None else self.proc.poll()
 
+    def host_pid(self) -> int | None:
+        return None if self.proc is None else self.proc.pid
+
     def signal(self, sig):
         if self.proc and self.proc.poll() is None:
             try:
@@ -385,9 +417,10 @@ class Supervised:
 class Recorder:
     """hil-recorder as a child: JSON lines on its stdout answer the commands on its stdin."""
 
-    def __init__(self, bin_dir: Path, out: Path, env: dict, log_dir: Path):
+    def __init__(self, bin_dir: Path, out: Path, env: dict, log_dir: Path, netns: str | None = None):
         self.log = open(log_dir / "recorder.log", "wb")
-        self.proc = subprocess.Popen([str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"],
+        prefix = ["ip", "netns", "exec", netns] if netns else []
+        self.proc = subprocess.Popen(prefix + [str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, env=env,
                                      text=True, bufsize=1, start_new_session=True)
 
@@ -465,8 +498,8 @@ class MemorySampler:
             return
         self.next_sample = now + self.period_s
         for name, sp in procs.items():
-            if sp.proc is not None and sp.proc.poll() is None:
-                kb = rss_kB(sp.proc.pid)
+            if sp.host_pid() is not None and sp.poll() is None:
+                kb = rss_kB(sp.host_pid())
                 if kb is not None:
                     self.series.setdefault(name, []).append([round(wall_s, 3), kb])
 
@@ -509,27 +542,42 @@ def bridge_address(sc: Scenario) -> str:
 
 
 def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
-    """Each [host.NAME] becomes a network namespace (its own host) with a veth pair; the host ends of all pairs
-    join one bridge that has an address in the same network, so the namespaces reach each other and this
-    host's processes (the recorder among them) over UDP, multicast discovery included. Returns the
-    namespace of each host; on an error what was made is removed again and RuntimeError says what failed."""
+    """The scenario's network, all inside network namespaces the launcher creates (no address is set outside
+    them): the launcher's own namespace PREFIX-lan holds a bridge with an address in the [host.*] network, and
+    this host's processes (local ones and the recorder) run there. Each [host.NAME] of kind "netns" becomes a
+    namespace of its own joined to the bridge by a veth pair; each of kind "uml" gets a tap device on the
+    bridge, which its user-mode guest takes as vec0 (guest_host.py). UDP between all of them, multicast
+    discovery included. CAN interfaces of netns hosts move into their namespace; the scenario's other CAN
+    interfaces on this host move into the launcher's. Returns the namespace of each host ("local": the
+    launcher's; "tap:NAME": the tap of a guest host; "can:IFACE": where IFACE is); on an error what was made is
+    removed again and RuntimeError says what failed."""
     netns: dict[str, str] = {}
-    br = f"{prefix}br"
+    lan, br = f"{prefix}-lan", f"{prefix}br"
     try:
-        _ip("ip", "link", "add", br, "type", "bridge")
-        netns[""] = br  # marks the bridge for teardown_hosts
-        _ip("ip", "link", "set", br, "type", "bridge", "forward_delay", "0", "mcast_snooping", "0")
-        _ip("ip", "addr", "add", bridge_address(sc), "dev", br)
-        _ip("ip", "link", "set", br, "up", "multicast", "on")
+        _ip("ip", "netns", "add", lan)
+        netns["local"] = lan
+        _ip("ip", "link", "set", "lo", "up", netns=lan)
+        _ip("ip", "link", "add", br, "type", "bridge", netns=lan)
+        _ip("ip", "link", "set", br, "type", "bridge", "forward_delay", "0", "mcast_snooping", "0", netns=lan)
+        _ip("ip", "addr", "add", bridge_address(sc), "dev", br, netns=lan)
+        _ip("ip", "link", "set", br, "up", "multicast", "on", netns=lan)
+        _ip("ip", "route", "add", "224.0.0.0/4", "dev", br, netns=lan)
         for i, (h, spec) in enumerate(sc.hosts.items()):
+            if spec.get("kind", "netns") == "uml":
+                tap = f"{prefix}t{i}"
+                _ip("ip", "tuntap", "add", "dev", tap, "mode", "tap", netns=lan)
+                _ip("ip", "link", "set", tap, "master", br, netns=lan)
+                _ip("ip", "link", "set", tap, "up", netns=lan)
+                netns["tap:" + h] = tap
+                continue
             ns = f"{prefix}-{h}"
             a, b = f"{prefix}v{i}a", f"{prefix}v{i}b"
             _ip("ip", "netns", "add", ns)
             netns[h] = ns
-            _ip("ip", "link", "add", a, "type", "veth", "peer", "name", b)
-            _ip("ip", "link", "set", b, "netns", ns)
-            _ip("ip", "link", "set", a, "master", br)
-            _ip("ip", "link", "set", a, "up")
+            _ip("ip", "link", "add", a, "type", "veth", "peer", "name", b, netns=lan)
+            _ip("ip", "link", "set", b, "netns", ns, netns=lan)
+            _ip("ip", "link", "set", a, "master", br, netns=lan)
+            _ip("ip", "link", "set", a, "up", netns=lan)
             _ip("ip", "addr", "add", spec["address"], "dev", b, netns=ns)
             _ip("ip", "link", "set", b, "up", "multicast", "on", netns=ns)
             _ip("ip", "link", "set", "lo", "up", netns=ns)
@@ -538,6 +586,11 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
                 _ip("ip", "link", "set", can, "netns", ns)
                 netns.setdefault("can:" + can, ns)
                 _ip("ip", "link", "set", can, "up", netns=ns)
+        for can in sc.can_interfaces:  # the rest of this host's buses go with its processes
+            if "can:" + can not in netns and can not in guest_interfaces(sc) and Path(f"/sys/class/net/{can}").exists():
+                _ip("ip", "link", "set", can, "netns", lan)
+                netns["can:" + can] = lan
+                _ip("ip", "link", "set", can, "up", netns=lan)
     except (RuntimeError, OSError) as e:
         teardown_hosts(netns)
         raise RuntimeError(f"[host.*] namespaces: {e}")
@@ -561,11 +614,9 @@ def teardown_hosts(netns: dict[str, str]):
             subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", can, "netns", str(os.getpid())],
                            check=False, stderr=subprocess.DEVNULL)
             subprocess.run(["ip", "link", "set", can, "up"], check=False, stderr=subprocess.DEVNULL)
-    for h, ns in netns.items():
-        if h and not h.startswith("can:"):
+    for h, ns in netns.items():  # deleting a namespace deletes what it holds: veth pairs, taps, the bridge
+        if not h.startswith(("can:", "tap:")):
             subprocess.run(["ip", "netns", "delete", ns], check=False, stderr=subprocess.DEVNULL)
-    if "" in netns:  # deleting a namespace deletes its veth pair; the bridge goes last
-        subprocess.run(["ip", "link", "delete", netns[""]], check=False, stderr=subprocess.DEVNULL)
 
 
 _TTY = sys.stderr.isatty()
@@ -621,13 +672,27 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     recorder_offset_s = 0.0
 
     record = out / "record.mat"
-    recorder = Recorder(bin_dir, record, env, log_dir)
-    procs: dict[str, Supervised] = {}
+    recorder = Recorder(bin_dir, record, env, log_dir, netns.get("local"))
+    guests: dict[str, GuestHost] = {}
+    procs: dict[str, Supervised | GuestProcess] = {}
     sim_t = 0.0
     energy = 0.0
     interrupted = False
     launch_error = ""
     try:
+        # Guest hosts boot first (a few seconds); their agents then start their processes like any other.
+        for i, (h, spec) in enumerate(sc.hosts.items()):
+            if spec["kind"] != "uml":
+                continue
+            g = GuestHost(h, spec["address"], spec.get("can_interfaces", []), netns["local"], netns["tap:" + h],
+                          out / f".guest-{h}", log_dir, env, sc.timeout_s)
+            guests[h] = g
+            boot_s = g.boot()
+            for iface in g.can_interfaces:
+                faults.guest_prefix[iface] = g.exec_prefix()
+            events.append({"wall_s": time.monotonic() - t_start, "sim_s": 0.0,
+                           "what": f"guest host {h} booted ({boot_s:.1f} s; {spec['address']}, "
+                                   f"{', '.join(g.can_interfaces) or 'no CAN'})"})
         # The recorder stamps what it receives with its own wall clock (from its start): the offset to the
         # launcher's puts health events and faults on one time axis in the report.
         # Ask first, then read the launcher's clock: the answer waits for the recorder's start-up (its clock
@@ -637,7 +702,10 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         for spec in sc.processes:
             exe = spec.exe if "/" in spec.exe else str(bin_dir / spec.exe)
             argv = [expand(exe, variables)] + [expand(a, variables) for a in spec.args]
-            procs[spec.name] = Supervised(spec, argv, env, log_dir, netns.get(spec.host))
+            if spec.host in guests:
+                procs[spec.name] = GuestProcess(spec, argv, env, log_dir, guests[spec.host])
+            else:
+                procs[spec.name] = Supervised(spec, argv, env, log_dir, netns.get(spec.host, netns.get("local")))
         for sp in procs.values():
             if sp.spec.start_delay_s:
                 time.sleep(sp.spec.start_delay_s)
@@ -690,7 +758,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                         events.append({"wall_s": now, "sim_s": sim_t,
                                        "what": f"restart {sp.spec.name} (exit {rc}, restart {sp.restarts})"})
                         sp.start()
-            shm.sample([sp.proc.pid for sp in procs.values() if sp.proc is not None])
+            shm.sample([sp.host_pid() for sp in procs.values() if sp.host_pid() is not None])
             memory.sample(procs, now)
             if clock.poll() is not None:
                 events.append({"wall_s": now, "sim_s": sim_t, "what": f"{clock.spec.name} exited {clock.poll()}"})
@@ -716,12 +784,14 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             sys.stderr.write("\n")
         faults.undo_all(events, time.monotonic() - t_start, sim_t)
         time.sleep(0.3)  # let the last samples reach the recorder
-        shm.sample([sp.proc.pid for sp in procs.values() if sp.proc is not None], force=True)
+        shm.sample([sp.host_pid() for sp in procs.values() if sp.host_pid() is not None], force=True)
         for sp in reversed(list(procs.values())):
             sp.stop()
             rc = sp.poll()
             sp.exit_codes.append(rc)
         recorded = recorder.stop()
+        for g in guests.values():
+            g.shutdown()
         teardown_hosts(netns)
     leftover = shm.leftovers()
     wall = time.monotonic() - t_start
@@ -753,9 +823,12 @@ class FaultContext:
     def __init__(self, sc: Scenario, netns: dict, log_dir: Path, t_start: float):
         self.sc, self.netns, self.log_dir, self.t_start = sc, netns, log_dir, t_start
         self.undo: list[tuple[float, str, object]] = []  # (monotonic deadline, what, action)
+        self.guest_prefix: dict[str, list[str]] = {}  # CAN interface -> prefix that runs a command in its guest
 
     def in_can_ns(self, iface: str) -> list[str]:
-        """Command prefix that runs in the namespace holding CAN interface iface ([] on this host)."""
+        """Command prefix that runs where CAN interface iface is: its namespace or its guest ([] on this host)."""
+        if iface in self.guest_prefix:
+            return self.guest_prefix[iface]
         ns = self.netns.get("can:" + iface)
         return ["ip", "netns", "exec", ns] if ns else []
 
@@ -997,7 +1070,22 @@ def main(argv=None) -> int:
             exe = expand(exe, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
             if not os.access(exe, os.X_OK):
                 raise ScenarioError(f"{sc.path}: process '{p.name}': executable '{exe}' not found (built?)")
-        missing = [i for i in sc.can_interfaces if not Path(f"/sys/class/net/{i}").exists()]
+        resolve_host_kinds(sc, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
+        in_guest = guest_interfaces(sc)
+        if in_guest:
+            why = uml_available()
+            if why:
+                raise ScenarioError(f"{sc.path}: [host.*] kind = \"uml\": {why}")
+            if os.environ.get("HIL_LAUNCH_IN_VCAN_RUN") == "1":
+                raise ScenarioError(f"{sc.path}: a guest host ([host.*] kind = \"uml\") cannot boot inside "
+                                    f"deploy/vcan-run's guest; run hil-launch on the host")
+            if str(args.out.resolve()).startswith("/tmp/"):
+                raise ScenarioError(f"--out {args.out}: a guest host writes its logs there, and the guest's /tmp "
+                                    f"is its own: choose an output directory outside /tmp")
+        missing = [i for i in sc.can_interfaces if i not in in_guest and not Path(f"/sys/class/net/{i}").exists()]
+        if missing and in_guest:
+            raise ScenarioError(f"{sc.path}: CAN interface(s) {', '.join(missing)} neither on this host nor in a "
+                                f"guest host's can_interfaces")
         if missing:
             if os.environ.get("HIL_LAUNCH_IN_VCAN_RUN") == "1":
                 raise ScenarioError(f"{sc.path}: CAN interface(s) {', '.join(missing)} missing inside deploy/vcan-run")

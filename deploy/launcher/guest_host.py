@@ -1,0 +1,147 @@
+"""A scenario host that is a user-mode-linux guest ([host.NAME] kind = "uml"): the rig PC of a test stand.
+
+The guest (deploy/vcan-run in guest mode) owns the host's CAN interfaces (vcan, created inside it) and is
+linked to the launcher's network by a tap device on the launcher's bridge (inside the launcher's own network
+namespace, so no address is set outside namespaces the launcher creates). Its processes are started,
+signalled and watched through deploy/launcher/guest_agent.py, which runs inside the guest and shares a
+control directory with the launcher on the common root file system. The guest's console and the agent's
+own log go to logs/guest-NAME.log; each process logs to logs/PROCESS.log as on any host.
+
+Why: in the user-mode guest every system call traps into the host (about 0.1 ms), so the estimator and the
+mpc cannot keep 100 Hz there; the CAN side alone can. docs/rig-guest.md has the picture and the figures.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from guest_agent import GuestJob
+
+ROOT = Path(__file__).resolve().parents[2]
+AGENT = Path(__file__).resolve().parent / "guest_agent.py"
+BOOT_TIMEOUT_S = 90.0
+
+
+def uml_available() -> str | None:
+    """Why a guest host cannot be booted here, or None when it can."""
+    if not any(Path(b).is_file() and os.access(b, os.X_OK) for b in ("/usr/bin/linux", "/usr/bin/linux.uml")):
+        return "user-mode-linux is not installed (deploy/hil setup installs it)"
+    if os.geteuid() != 0:
+        return "a guest host needs root (network namespace, tap device)"
+    return None
+
+
+class GuestHost:
+    """One booted guest: boot() waits until its agent is ready; shutdown() ends its jobs and powers it off."""
+
+    def __init__(self, name: str, address: str, can_interfaces: list[str], lan_ns: str, tap: str, ctrl: Path,
+                 log_dir: Path, env: dict, timeout_s: float):
+        self.name, self.address, self.can_interfaces = name, address, can_interfaces
+        self.lan_ns, self.tap, self.ctrl, self.log_dir, self.env = lan_ns, tap, ctrl, log_dir, env
+        self.timeout_s = timeout_s
+        self.log_path = log_dir / f"guest-{name}.log"
+        self.proc: subprocess.Popen | None = None
+        self._alive = threading.Event()
+        self._toucher: threading.Thread | None = None
+
+    def _touch_alive(self):
+        while not self._alive.wait(1.0):
+            try:
+                (self.ctrl / "alive").touch()
+            except OSError:
+                pass
+
+    def boot(self):
+        if self.ctrl.exists():
+            shutil.rmtree(self.ctrl)
+        (self.ctrl / "jobs").mkdir(parents=True)
+        (self.ctrl / "alive").touch()
+        self._toucher = threading.Thread(target=self._touch_alive, daemon=True)
+        self._toucher.start()
+        env = dict(self.env, VCAN_RUN_MODE="uml", VCAN_RUN_TAP=self.tap, VCAN_RUN_ADDRESS=self.address,
+                   VCAN_RUN_INTERFACES=" ".join(self.can_interfaces) or "vcan0",
+                   VCAN_RUN_TIMEOUT_S=str(int(self.timeout_s + 300)))
+        argv = ["ip", "netns", "exec", self.lan_ns, str(ROOT / "deploy" / "vcan-run"), sys.executable, str(AGENT),
+                "serve", str(self.ctrl)]
+        log = open(self.log_path, "ab")
+        log.write(f"--- boot: {' '.join(argv)}\n".encode())
+        log.flush()
+        self.proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
+                                     start_new_session=True)
+        log.close()
+        t0 = time.monotonic()
+        while not (self.ctrl / "ready").exists():
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"guest host '{self.name}' ended during boot (exit {self.proc.returncode}; "
+                                   f"see {self.log_path})")
+            if time.monotonic() - t0 > BOOT_TIMEOUT_S:
+                raise RuntimeError(f"guest host '{self.name}': no agent after {BOOT_TIMEOUT_S:.0f} s "
+                                   f"(see {self.log_path})")
+            time.sleep(0.05)
+        return time.monotonic() - t0
+
+    def exec_prefix(self) -> list[str]:
+        """Command prefix that runs a command inside the guest and waits for it (launcher faults)."""
+        return [sys.executable, str(AGENT), "exec", str(self.ctrl), "--"]
+
+    def shutdown(self, grace_s: float = 20.0):
+        self._alive.set()
+        if self.proc is None:
+            return
+        try:
+            (self.ctrl / "stop").touch()
+        except OSError:
+            pass
+        try:
+            self.proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait(10)
+        shutil.rmtree(self.ctrl, ignore_errors=True)
+
+
+class GuestProcess:
+    """A scenario process inside a guest host, with the interface of hil_launch.Supervised."""
+
+    def __init__(self, spec, argv: list[str], env: dict, log_dir: Path, host: GuestHost):
+        self.spec, self.argv, self.env, self.host = spec, argv, env, host
+        self.netns = None
+        self.log_path = log_dir / f"{spec.name}.log"
+        self.restarts = 0
+        self.exit_codes: list[int] = []
+        self.job: GuestJob | None = None
+        self.stopped_until: float | None = None
+
+    @property
+    def proc(self):  # started or not (Supervised.proc is its Popen)
+        return self.job
+
+    def host_pid(self) -> int | None:
+        return None  # its pid is the guest's, not this host's
+
+    def start(self):
+        with open(self.log_path, "ab") as log:
+            log.write(f"\n--- start in guest host '{self.host.name}': {' '.join(self.argv)}\n".encode())
+        self.job = GuestJob(self.host.ctrl, self.spec.name, self.argv, self.env, os.getcwd(), self.log_path)
+
+    def poll(self) -> int | None:
+        return None if self.job is None else self.job.poll()
+
+    def signal(self, sig):
+        if self.job is not None:
+            self.job.signal(sig)
+
+    def stop(self, grace_s=3.0):
+        if self.job is None or self.job.poll() is not None:
+            return
+        self.signal(signal.SIGCONT)
+        self.signal(signal.SIGTERM)
+        if self.job.wait(grace_s + 1.0) is None:  # + the agent's polling and the guest's slow system calls
+            self.signal(signal.SIGKILL)
+            self.job.wait(5)
