@@ -4,7 +4,8 @@
 //   - ideal actuators (deploy/scenarios/ideal-truth.toml: plant_sim applies mpc/command), natively;
 //   - the 28 cylinders over CAN (deploy/scenarios/can-truth.toml: mpc/command -> actuator_gw --lockstep ->
 //     RPDO1 + SYNC on vcan0 -> cylinder_sim (force lag, rate limit, saturation) -> TPDO1 -> actuators/state
-//     -> plant_sim --actuators can), through deploy/vcan-run (native vcan or user-mode-linux).
+//     -> plant_sim --actuators can), actuator_gw and cylinder_sim in the scenario's rig host (a user-mode-linux
+//     guest that owns vcan0, docs/rig-guest.md), the rest natively.
 // From both records: the CAN run withdraws within 10 % of the ideal run, no command and no cylinder force
 // outside the limits, the CAN run's record is complete (plant/truth and actuators/state, seq 0..100), and the
 // forces the plant applied really came over the bus (integer newtons, lagging the commands).
@@ -76,7 +77,7 @@ fs::path out_dir(const std::string& tag) {
 
 Run launch(const std::string& scenario, const fs::path& out, bool over_vcan) {
   std::vector<std::string> argv;
-  if (over_vcan) argv.push_back(hil::test::source_dir() + "/deploy/vcan-run");
+  // hil-launch places the CAN side itself: in the scenario's rig host (a user-mode guest here, docs/rig-guest.md).
   argv.push_back(hil::test::bin_dir() + "/hil-launch");
   argv.push_back(hil::test::source_dir() + "/deploy/scenarios/" + scenario);
   argv.push_back("--out");

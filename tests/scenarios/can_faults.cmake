@@ -10,3 +10,7 @@ hil_add_scenario_test(command_loss deploy/scenarios/faults/command-loss.toml VCA
 # The default scenario (can-estimator.toml) across two hosts: controller and rig in network namespaces of their
 # own (veth + bridge, DDS over UDP), vcan0 moved into the rig's; the same assertions (issue 9).
 hil_add_scenario_test(two_hosts deploy/scenarios/two-hosts.toml VCAN TIMEOUT 900)
+# The closed loop over CAN in real time (deploy/scenarios/can-realtime.toml): the rig (actuator_gw periodic,
+# cylinder_sim, vcan0) in a user-mode guest host of its own, plant_sim --mode realtime and the mpc on this
+# host; one guest boot, alone on the machine (docs/rig-guest.md).
+hil_add_scenario_test(can_realtime deploy/scenarios/can-realtime.toml VCAN REALTIME TIMEOUT 300)
