@@ -4,16 +4,18 @@
 #   hil_cylinder       cylinder force dynamics and the simulated CANopen node (pure)
 #   hil_can_config     which cylinders sit where (cylinder file or building file)
 #   hil_gateway        the gateway's logic: commands -> RPDO/SYNC, TPDO -> state, watchdogs, health (pure)
+#   hil_can_loop       what the processes' loops share: per-interface frame batches, absolute tick deadlines (pure)
 hil_add_library(hil_can_codec SOURCES can_codec.cpp device_state_machine.cpp)
 hil_add_library(hil_can_transport SOURCES socketcan_transport.cpp DEPS hil_can_codec)
 hil_add_library(hil_cylinder SOURCES cylinder_dynamics.cpp cylinder_node.cpp DEPS hil_can_codec)
 hil_add_library(hil_can_config SOURCES can_config.cpp DEPS hil_cylinder hil_model tomlplusplus::tomlplusplus)
 hil_add_library(hil_gateway SOURCES gateway.cpp DEPS hil_can_codec hil_can_config)
+hil_add_library(hil_can_loop SOURCES frame_batch.cpp tick_schedule.cpp)
 
 hil_add_executable(actuator_gw SOURCES actuator_gw_main.cpp
-  DEPS hil_gateway hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_gateway hil_can_loop hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
 hil_add_executable(cylinder_sim SOURCES cylinder_sim_main.cpp
-  DEPS hil_cylinder hil_can_config hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_cylinder hil_can_config hil_can_loop hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
 
 hil_add_bench(bench_gateway SOURCES bench_gateway.cpp
   DEPS hil_can_config hil_can_transport hil_dds CLI11::CLI11)

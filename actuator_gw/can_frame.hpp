@@ -5,6 +5,7 @@
 // that they can be tested and fuzzed without SocketCAN; the transport (actuator_gw/socketcan_transport.hpp)
 // converts to and from the kernel's struct can_frame. Only classic CAN (up to 8 data bytes) is used.
 #include <array>
+#include <cstddef>
 #include <cstdint>
 
 namespace hil::can {
@@ -21,6 +22,12 @@ struct CanFrame {
   std::array<uint8_t, kMaxDataBytes> data{};
 
   bool operator==(const CanFrame& other) const = default;
+};
+
+// A frame to send on one of a process's interfaces (index into its transport's interface list).
+struct OutgoingFrame {
+  std::size_t interface_index = 0;
+  CanFrame frame;
 };
 
 // Nominal number of bits a frame occupies on the wire including worst-case bit stuffing (used for bus load):

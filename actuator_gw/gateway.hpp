@@ -97,11 +97,6 @@ struct StateSample {
   bool complete = false;  // every cylinder answered this SYNC
 };
 
-struct OutgoingFrame {
-  std::size_t interface_index = 0;
-  CanFrame frame;
-};
-
 class Gateway final {
  public:
   Gateway(CanConfig config, GatewayOptions options);
@@ -115,6 +110,12 @@ class Gateway final {
   std::vector<OutgoingFrame> on_frame(const ReceivedFrame& frame, int64_t now_ns);
   std::vector<OutgoingFrame> on_link(std::size_t interface_index, bool up, int64_t now_ns);
   void on_transport_error(const TransportError& error, int64_t now_ns);
+  // Frames the transport did not take (error says why); totals are the interface's counters so far.
+  // Reported as kTxDropped (WARNING), at most once per health_repeat_s per interface.
+  void on_tx_dropped(const TransportError& error, std::size_t dropped, const TxStats& totals, int64_t now_ns);
+  // The periodic loop lost whole control periods (TickSchedule::advance); kPeriodsMissed (WARNING),
+  // at most once per health_repeat_s.
+  void on_missed_periods(uint64_t missed, uint64_t missed_total, int64_t late_ns, int64_t now_ns);
   std::vector<OutgoingFrame> tick(int64_t now_ns);
 
   // The state after the last SYNC, once all cylinders answered or the next tick came; empty otherwise.
