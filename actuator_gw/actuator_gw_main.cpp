@@ -14,6 +14,7 @@
 // Publishes ActuatorState on actuators/state and HealthEvent (source "actuator_gw") on system/health, the
 // cylinder events (HealthEvent::actuators) also on actuators/health.
 // Runs until SIGINT/SIGTERM (or --duration-s); with --json prints one JSON line of counters at the end.
+#include <errno.h>
 #include <signal.h>
 #include <time.h>
 
@@ -32,9 +33,11 @@
 #include <optional>
 
 #include "actuator_gw/can_config.hpp"
+#include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/gateway.hpp"
 #include "actuator_gw/health_codes.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
+#include "actuator_gw/tick_schedule.hpp"
 #include "idl/dds.hpp"
 
 namespace {
@@ -150,6 +153,18 @@ struct Publisher {
   }
 };
 
+// The tx queue an interface needs: its largest burst of one iteration (one RPDO1 per cylinder and the SYNC,
+// or NMT start for every node), twice over, and at least 64 frames.
+int min_txqueuelen(const hil::can::CanConfig& config, const std::vector<std::string>& interfaces) {
+  int most = 0;
+  for (const auto& name : interfaces) {
+    int n = 0;
+    for (const auto& c : config.cylinders) n += c.interface == name ? 1 : 0;
+    most = std::max(most, n + 1);
+  }
+  return std::max(64, 2 * most);
+}
+
 hil::can::CommandSample to_sample(const hil::msg::ActuatorCommand& c) {
   hil::can::CommandSample s;
   s.stamp_ns = c.stamp_ns();
@@ -256,52 +271,69 @@ int main(int argc, char** argv) {
       }
     } else {
       hil::can::Gateway gw(config, options);
-      hil::can::SocketCanTransport bus(gw.interfaces());
-      // Frames go out per interface in their order, one sendmmsg per interface.
-      std::vector<std::vector<hil::can::CanFrame>> batch(bus.size());
-      auto send = [&](const std::vector<hil::can::OutgoingFrame>& frames, int64_t now) {
-        for (auto& b : batch) b.clear();
-        for (const auto& o : frames) batch[o.interface_index].push_back(o.frame);
-        for (std::size_t i = 0; i < batch.size(); ++i) {
-          if (batch[i].empty()) continue;
+      hil::can::SocketCanTransport::Options transport_options;
+      transport_options.min_txqueuelen = min_txqueuelen(config, gw.interfaces());
+      hil::can::SocketCanTransport bus(gw.interfaces(), transport_options);
+      for (const auto& w : bus.take_warnings())
+        out.event({hil::can::HealthSeverity::kWarning, hil::can::health::kTxQueueShort, w.text});
+      // Every frame of one loop iteration (reactions to received frames, commands, link checks, the tick) goes
+      // into one batch and out with one sendmmsg per interface, in order, at the end of the iteration.
+      hil::can::FrameBatch batch(bus.size());
+      auto send_batch = [&](int64_t now) {
+        batch.flush([&](std::size_t i, const std::vector<hil::can::CanFrame>& frames) {
           hil::can::TransportError err;
-          const std::size_t sent = bus.send_batch(i, batch[i], &err);
+          const std::size_t sent = bus.send_batch(i, frames, &err);
           frames_sent += sent;
-          if (sent < batch[i].size()) {
-            frames_dropped += batch[i].size() - sent;
-            gw.on_transport_error(err, now);
+          if (sent < frames.size()) {
+            frames_dropped += frames.size() - sent;
+            // A full queue or socket buffer is counted and reported (818); any other failure as before (815).
+            if (err.errno_value == ENOBUFS || err.errno_value == EAGAIN || err.errno_value == EWOULDBLOCK)
+              gw.on_tx_dropped(err, frames.size() - sent, bus.tx_stats(i), now);
+            else
+              gw.on_transport_error(err, now);
           }
-        }
+          return sent;
+        });
       };
       auto flush = [&]() {
         report_rejections();
         for (const auto& h : gw.take_health()) out.event(h);
+        for (const auto& w : bus.take_warnings())
+          out.event({hil::can::HealthSeverity::kWarning, hil::can::health::kTxQueueShort, w.text});
         if (auto s = gw.take_state()) out.publish(*s);
       };
-      send(gw.start(monotonic_ns()), monotonic_ns());
+      int64_t now = monotonic_ns();
+      batch.add(gw.start(now));
+      send_batch(now);
       flush();
-      int64_t next_tick = monotonic_ns() + period_ns;
+      // Ticks on absolute deadlines (tick_schedule.hpp): a late tick is late, the grid stays; only whole lost
+      // periods are skipped and counted (health 823, rate-limited; "periods_missed" in --json).
+      now = monotonic_ns();
+      hil::can::TickSchedule ticks(now + period_ns, period_ns);
+      const int64_t realtime_minus_monotonic = hil::can::SocketCanTransport::realtime_now_ns() - monotonic_ns();
+      const int64_t grid_realtime_ns = ticks.deadline() + realtime_minus_monotonic;
       int64_t last_link_check = 0;
+      int64_t late_sum_ns = 0;
       std::vector<bool> link_was_up(bus.size(), true);
       uint64_t commands_dropped = 0;
       std::vector<hil::can::TransportError> errors;
       while (!g_stop) {
-        int64_t now = monotonic_ns();
         if (t_end > 0 && now >= t_end) break;
         errors.clear();
-        const int64_t wait = std::clamp<int64_t>(next_tick - now, 0, kMaxWaitNs);
-        for (const auto& rf : bus.receive(wait, &errors)) {
-          ++frames_received;
-          send(gw.on_frame(rf, monotonic_ns()), monotonic_ns());
-        }
-        for (const auto& e : errors) gw.on_transport_error(e, monotonic_ns());
+        const auto received = bus.receive(ticks.wait_ns(now, kMaxWaitNs), &errors);
+        // One clock read per iteration (a system call costs ~100 us in the user-mode guest): the reactions to
+        // the frames, the commands and the tick of this iteration all use it.
+        now = monotonic_ns();
+        frames_received += received.size();
+        for (const auto& rf : received) batch.add(gw.on_frame(rf, now));
+        for (const auto& e : errors) gw.on_transport_error(e, now);
         hil::msg::ActuatorCommand cmd;
         while (commands.take(cmd)) {
           ++commands_taken;
-          send(gw.on_command(to_sample(cmd), monotonic_ns()), monotonic_ns());
+          batch.add(gw.on_command(to_sample(cmd), now));
         }
-        now = monotonic_ns();
-        if (now >= next_tick) {
+        const bool tick = ticks.due(now);
+        if (tick) {
           // Link state is polled every kLinkCheckNs (system calls are expensive in user-mode-linux); a send to a
           // downed interface fails at once anyway and is reported.
           if (now - last_link_check >= kLinkCheckNs) {
@@ -312,7 +344,7 @@ int main(int argc, char** argv) {
               const bool up = bus.link_up(i);
               recovered = recovered || (up && !link_was_up[i]);
               link_was_up[i] = up;
-              send(gw.on_link(i, up, now), now);
+              batch.add(gw.on_link(i, up, now));
             }
             // Samples already queued when a bus comes back were made before the recovery: drop them.
             if (recovered) {
@@ -320,24 +352,49 @@ int main(int argc, char** argv) {
               while (commands.take(stale)) ++commands_dropped;
             }
           }
-          send(gw.tick(now), now);
-          next_tick += period_ns;
-          if (next_tick < now) next_tick = now + period_ns;  // overrun: skip, do not burst
+          batch.add(gw.tick(now));
+          const uint64_t missed = ticks.advance(now);
+          late_sum_ns += ticks.last_late_ns();
+          // Lockstep: tick() runs only the watchdogs (the SYNCs follow the commands), so a lost period is no event.
+          if (missed > 0 && !lockstep) gw.on_missed_periods(missed, ticks.missed(), ticks.last_late_ns(), now);
         }
+        const bool sent_any = !batch.empty();
+        send_batch(now);
         flush();
+        // After sending and publishing, the clock has moved on: read it again so that the wait ends at the
+        // deadline, not later (only when this iteration did work; an idle wake-up costs one read).
+        if (sent_any || tick || !received.empty()) now = monotonic_ns();
       }
       for (std::size_t i = 0; i < bus.size(); ++i)
         spdlog::info("bus_load {} {:.2f} %", bus.interface_name(i), gw.bus_load_percent(i));
       if (json) {
+        std::string tx;
+        for (std::size_t i = 0; i < bus.size(); ++i) {
+          const auto& t = bus.tx_stats(i);
+          char buf[512];
+          std::snprintf(buf, sizeof buf,
+                        "%s{\"interface\": \"%s\", \"sent\": %llu, \"dropped_enobufs\": %llu, \"dropped_eagain\": %llu, "
+                        "\"dropped_other\": %llu, \"txqueuelen\": %d, \"txqueuelen_at_open\": %d}",
+                        i == 0 ? "" : ", ", bus.interface_name(i).c_str(), static_cast<unsigned long long>(t.sent),
+                        static_cast<unsigned long long>(t.dropped_enobufs), static_cast<unsigned long long>(t.dropped_eagain),
+                        static_cast<unsigned long long>(t.dropped_other), bus.tx_queue(i).txqueuelen,
+                        bus.tx_queue(i).txqueuelen_at_open);
+          tx += buf;
+        }
         std::printf("{\"commands\": %llu, \"frames_sent\": %llu, \"frames_dropped\": %llu, \"frames_received\": %llu, "
                     "\"frames_rejected\": %llu, \"commands_dropped_at_recovery\": %llu, \"syncs\": %llu, \"states\": %llu, \"health_events\": %llu, "
-                    "\"bus_load_percent\": %.3f}\n",
+                    "\"bus_load_percent\": %.3f, \"ticks\": %llu, \"periods_missed\": %llu, \"tick_late_mean_us\": %.1f, "
+                    "\"tick_late_max_us\": %.1f, \"period_ns\": %lld, \"tick_grid_realtime_ns\": %lld, \"tx\": [%s]}\n",
                     static_cast<unsigned long long>(commands_taken), static_cast<unsigned long long>(frames_sent),
                     static_cast<unsigned long long>(frames_dropped), static_cast<unsigned long long>(frames_received),
                     static_cast<unsigned long long>(gw.rejected_frames()),
                     static_cast<unsigned long long>(commands_dropped),
                     static_cast<unsigned long long>(gw.sync_count()), static_cast<unsigned long long>(out.state_count),
-                    static_cast<unsigned long long>(out.health_count), gw.bus_load_percent(0));
+                    static_cast<unsigned long long>(out.health_count), gw.bus_load_percent(0),
+                    static_cast<unsigned long long>(ticks.ticks()), static_cast<unsigned long long>(ticks.missed()),
+                    ticks.ticks() > 0 ? 1e-3 * static_cast<double>(late_sum_ns) / static_cast<double>(ticks.ticks()) : 0.0,
+                    1e-3 * static_cast<double>(ticks.max_late_ns()), static_cast<long long>(period_ns),
+                    static_cast<long long>(grid_realtime_ns), tx.c_str());
         std::fflush(stdout);
       }
     }

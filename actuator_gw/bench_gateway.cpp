@@ -12,7 +12,11 @@
 //     when this one is on the bus, at most at the control rate): latency_median_us, latency_p99_us
 //   periodic (SYNC every control period; includes waiting for the next tick, up to one period):
 //     periodic_latency_median_us, periodic_latency_p99_us, and bus_load_percent on the first interface:
-//     bits of every frame seen (nominal size with worst-case stuffing, can_frame.hpp) / (bit rate x time).
+//     bits of every frame seen (nominal size with worst-case stuffing, can_frame.hpp) / (bit rate x time);
+//     periodic_sync_rate_hz = (SYNCs - 1) / (last SYNC - first SYNC) on the bus; with actuator_gw's tick grid
+//     (its --json: tick_grid_realtime_ns, period_ns) every SYNC has its deadline, giving
+//     periodic_sync_late_* (deadline -> SYNC on the bus) and periodic_gateway_latency_* (command -> its SYNC
+//     on the bus without the wait for the tick: SYNC - max(command written, deadline)).
 // Prints one JSON object as its last line.
 #include <unistd.h>
 
@@ -43,6 +47,10 @@ using namespace std::chrono_literals;
 
 struct PhaseResult {
   std::vector<double> latency_us;
+  std::vector<double> gateway_latency_us;  // periodic: SYNC on the bus - max(command written, its tick's deadline)
+  std::vector<double> sync_late_us;        // periodic: SYNC on the bus - its tick's deadline
+  double sync_rate_hz = NAN;               // (SYNCs - 1) / (last SYNC - first SYNC), kernel rx times
+  std::string gateway_json;                // actuator_gw's --json line
   double bus_load_percent = 0.0;
   std::size_t frames = 0;
   std::size_t syncs = 0;
@@ -78,6 +86,31 @@ double percentile(std::vector<double> v, double p) {
   const std::size_t i = static_cast<std::size_t>(pos);
   const double frac = pos - static_cast<double>(i);
   return i + 1 < v.size() ? v[i] * (1.0 - frac) + v[i + 1] * frac : v[i];
+}
+
+// The integer after "key": in a JSON line (actuator_gw's --json), if there.
+std::optional<long long> json_integer(const std::string& line, const std::string& key) {
+  const auto at = line.find("\"" + key + "\": ");
+  if (at == std::string::npos) return std::nullopt;
+  try {
+    return std::stoll(line.substr(at + key.size() + 4));
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+// The last line of a process's output that starts with '{'.
+std::string last_json_line(const std::string& output) {
+  std::string found;
+  std::size_t start = 0;
+  while (start < output.size()) {
+    const std::size_t end = output.find('\n', start);
+    const std::string line = output.substr(start, end == std::string::npos ? std::string::npos : end - start);
+    if (!line.empty() && line[0] == '{') found = line;
+    if (end == std::string::npos) break;
+    start = end + 1;
+  }
+  return found;
 }
 
 std::string self_dir() {
@@ -133,6 +166,8 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
   std::optional<int32_t> open_setpoint;
   uint64_t bits = 0;
   int64_t first_rx = 0, last_rx = 0;
+  int64_t first_sync_rx = 0, last_sync_rx = 0;
+  std::vector<int64_t> sync_rx;                      // every SYNC's kernel rx time
   uint64_t stamp = 0;
 
   auto handle = [&](const hil::can::ReceivedFrame& rf) {
@@ -147,6 +182,9 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
       if (sent_ns.count(p->force_setpoint_N) && !closed_ns.count(p->force_setpoint_N)) open_setpoint = p->force_setpoint_N;
     } else if (std::holds_alternative<hil::can::Sync>(*d.message)) {
       ++result.syncs;
+      if (first_sync_rx == 0) first_sync_rx = rf.rx_stamp_ns;
+      last_sync_rx = rf.rx_stamp_ns;
+      sync_rx.push_back(rf.rx_stamp_ns);
       if (open_setpoint) closed_ns[*open_setpoint] = rf.rx_stamp_ns;
       open_setpoint.reset();
     }
@@ -178,9 +216,11 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
       if (std::chrono::steady_clock::now() > next) next = std::chrono::steady_clock::now();
       continue;
     }
-    while (std::chrono::steady_clock::now() < next) {
-      const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(next - std::chrono::steady_clock::now());
-      for (const auto& rf : bus.receive(std::max<int64_t>(0, left.count()))) handle(rf);
+    // One clock read per wake-up: system calls are what the user-mode guest is slow at, and this bench runs on
+    // the same CPU as the gateway it measures.
+    for (auto t = std::chrono::steady_clock::now(); t < next; t = std::chrono::steady_clock::now()) {
+      const auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(next - t);
+      for (const auto& rf : bus.receive(left.count())) handle(rf);
     }
   }
   const auto drain_end = std::chrono::steady_clock::now() + 200ms;
@@ -193,12 +233,35 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
     if (it != sent_ns.end() && t_bus >= it->second) result.latency_us.push_back(1e-3 * static_cast<double>(t_bus - it->second));
   }
   result.seconds = 1e-9 * static_cast<double>(last_rx - first_rx);
+  // The rate between the first and the last SYNC seen (N SYNCs span N - 1 periods; counting the frames
+  // before the first and after the last SYNC, as the bus load does, would bias it by a few tenths of a %).
+  if (result.syncs > 1 && last_sync_rx > first_sync_rx)
+    result.sync_rate_hz = static_cast<double>(result.syncs - 1) / (1e-9 * static_cast<double>(last_sync_rx - first_sync_rx));
   if (last_rx > first_rx)
     result.bus_load_percent = 100.0 * static_cast<double>(bits) / (config.bitrate_bps * 1e-9 * static_cast<double>(last_rx - first_rx));
   gw.signal(SIGTERM);
   sim.signal(SIGTERM);
   gw.wait(5s);
   sim.wait(5s);
+  // Periodic: actuator_gw's --json gives its tick grid (CLOCK_REALTIME of the first deadline and the period),
+  // so every SYNC on the bus has a deadline: the latest grid point at or before it. (An actuator_gw without
+  // these keys, as before the absolute deadlines, gives no such figures.)
+  result.gateway_json = last_json_line(gw.output());
+  const auto grid = json_integer(result.gateway_json, "tick_grid_realtime_ns");
+  const auto grid_period = json_integer(result.gateway_json, "period_ns");
+  if (!lockstep && grid && grid_period && *grid_period > 0) {
+    const int64_t g0 = static_cast<int64_t>(*grid), gp = static_cast<int64_t>(*grid_period);
+    auto deadline_of = [&](int64_t t) -> int64_t {
+      const int64_t k = (t - g0) / gp;
+      return g0 + (t >= g0 ? k : k - 1) * gp;
+    };
+    for (const int64_t t : sync_rx) result.sync_late_us.push_back(1e-3 * static_cast<double>(t - deadline_of(t)));
+    for (const auto& [setpoint, t_bus] : closed_ns) {
+      const auto it = sent_ns.find(setpoint);
+      if (setpoint - kBaseForce_N < warmup || it == sent_ns.end() || t_bus < it->second) continue;
+      result.gateway_latency_us.push_back(1e-3 * static_cast<double>(t_bus - std::max<int64_t>(it->second, deadline_of(t_bus))));
+    }
+  }
   if (std::getenv("BENCH_GATEWAY_VERBOSE") || result.latency_us.empty()) {
     const std::string log = gw.output();
     std::fprintf(stderr, "no sample reached the bus; actuator_gw said:\n%s\n",
@@ -231,7 +294,9 @@ int main(int argc, char** argv) {
                 "\"lockstep_samples_measured\": %zu, \"periodic_samples_measured\": %zu, "
                 "\"latency_median_us\": %s, \"latency_p99_us\": %s, \"periodic_latency_median_us\": %s, "
                 "\"periodic_latency_p99_us\": %s, \"bus_load_percent\": %s, \"bus_load_nominal_percent\": %s, "
-                "\"periodic_sync_rate_hz\": %s, \"bitrate_bps\": %.0f}\n",
+                "\"periodic_sync_rate_hz\": %s, \"periodic_gateway_latency_median_us\": %s, "
+                "\"periodic_gateway_latency_p99_us\": %s, \"periodic_sync_late_median_us\": %s, "
+                "\"periodic_sync_late_p99_us\": %s, \"bitrate_bps\": %.0f}\n",
                 config.cylinders.size(), config.interfaces().size(), period_s, samples, lock.latency_us.size(),
                 periodic.latency_us.size(), json_number(percentile(lock.latency_us, 0.5)).c_str(),
                 json_number(percentile(lock.latency_us, 0.99)).c_str(),
@@ -239,8 +304,13 @@ int main(int argc, char** argv) {
                 json_number(percentile(periodic.latency_us, 0.99)).c_str(),
                 json_number(periodic.bus_load_percent, 2).c_str(),
                 json_number(nominal_bus_load_percent(config, period_s), 2).c_str(),
-                json_number(periodic.seconds > 0 ? static_cast<double>(periodic.syncs) / periodic.seconds : NAN).c_str(),
-                config.bitrate_bps);
+                json_number(periodic.sync_rate_hz, 2).c_str(),
+                json_number(percentile(periodic.gateway_latency_us, 0.5)).c_str(),
+                json_number(percentile(periodic.gateway_latency_us, 0.99)).c_str(),
+                json_number(percentile(periodic.sync_late_us, 0.5)).c_str(),
+                json_number(percentile(periodic.sync_late_us, 0.99)).c_str(), config.bitrate_bps);
+    std::fprintf(stderr, "actuator_gw (lockstep): %s\nactuator_gw (periodic): %s\n", lock.gateway_json.c_str(),
+                 periodic.gateway_json.c_str());
     return lock.latency_us.empty() ? 1 : 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_gateway: %s\n", e.what());

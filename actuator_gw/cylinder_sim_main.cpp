@@ -26,6 +26,7 @@
 
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/cylinder_node.hpp"
+#include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/health_codes.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
 #include "idl/dds.hpp"
@@ -47,7 +48,10 @@ struct SimNode {
   std::map<hil::can::CylinderFault, double> clear_at_s;  // pending automatic clears
 };
 
-constexpr int64_t kPollNs = 1'000'000;  // 1 ms: heartbeat resolution and fault-command latency
+// Longest wait for frames: the heartbeat resolution and the fault-command latency. Answers to frames do not
+// wait for it (the wait ends when a frame arrives); 5 ms rather than 1 ms because an idle wake-up costs two
+// system calls, ~0.2 ms in the user-mode guest, which the gateway on the same CPU needs.
+constexpr int64_t kPollNs = 5'000'000;
 
 }  // namespace
 
@@ -118,13 +122,28 @@ int main(int argc, char** argv) {
       hil::dds::log_health(e);
       if (health) health->write(e);
     };
-    auto send_all = [&](std::size_t iface, const std::vector<hil::can::CanFrame>& frames) {
-      if (frames.empty()) return;
-      hil::can::TransportError err;
-      if (bus.send_batch(iface, frames, &err) < frames.size()) spdlog::warn("{}", err.text);
+    // Every frame of one loop iteration (answers to received frames, heartbeats, fault frames) goes into one
+    // batch and out with one sendmmsg per interface, in order, at the end of the iteration.
+    hil::can::FrameBatch batch(bus.size());
+    auto send_all = [&](std::size_t iface, const std::vector<hil::can::CanFrame>& frames) { batch.add(iface, frames); };
+    std::vector<hil::can::TxStats> tx_reported(bus.size());
+    double last_tx_report_s = -1e9;
+    auto send_batch = [&](double now_s) {
+      batch.flush([&](std::size_t i, const std::vector<hil::can::CanFrame>& frames) {
+        hil::can::TransportError err;
+        const std::size_t sent = bus.send_batch(i, frames, &err);
+        if (sent < frames.size() && now_s - last_tx_report_s >= 1.0) {  // at most one warning per second
+          last_tx_report_s = now_s;
+          const auto& t = bus.tx_stats(i);
+          spdlog::warn("{} (totals: {} ENOBUFS, {} EAGAIN, {} other dropped, {} sent)", err.text, t.dropped_enobufs,
+                       t.dropped_eagain, t.dropped_other, t.sent);
+        }
+        return sent;
+      });
     };
 
     for (auto& n : nodes) send_all(n.interface_index, n.node->power_on(now0));
+    send_batch(now0);
     publish(hil::can::HealthSeverity::kInfo, hil::can::health::kStarted,
             "cylinder_sim started: " + std::to_string(nodes.size()) + " cylinders on " + std::to_string(bus.size()) +
                 " interface(s)");
@@ -171,25 +190,21 @@ int main(int argc, char** argv) {
 
     const double t_end = duration_s > 0.0 ? monotonic_s() + duration_s : 0.0;
     std::vector<hil::can::TransportError> errors;
+    double now = monotonic_s();
     while (!g_stop) {
-      const double now = monotonic_s();
       if (t_end > 0.0 && now >= t_end) break;
       errors.clear();
-      std::vector<std::vector<hil::can::CanFrame>> answers(bus.size());
-      for (const auto& rf : bus.receive(kPollNs, &errors)) {
-        for (auto& n : nodes) {
-          if (n.interface_index != rf.interface_index) continue;
-          for (const auto& f : n.node->receive(rf.frame)) answers[n.interface_index].push_back(f);
-        }
-      }
-      for (std::size_t i = 0; i < answers.size(); ++i) send_all(i, answers[i]);
+      const auto received = bus.receive(kPollNs, &errors);
+      now = monotonic_s();  // one clock read per iteration (a system call costs ~100 us in the user-mode guest)
+      for (const auto& rf : received)
+        for (auto& n : nodes)
+          if (n.interface_index == rf.interface_index) send_all(n.interface_index, n.node->receive(rf.frame));
       for (const auto& e : errors) spdlog::warn("{}", e.text);
       if (!errors.empty()) bus.maintain();
-      const double t = monotonic_s();
       for (auto& n : nodes) {
-        send_all(n.interface_index, n.node->poll(t));
+        send_all(n.interface_index, n.node->poll(now));
         for (auto it = n.clear_at_s.begin(); it != n.clear_at_s.end();) {
-          if (t >= it->second) {
+          if (now >= it->second) {
             send_all(n.interface_index, n.node->set_fault(it->first, false));
             publish(hil::can::HealthSeverity::kInfo, hil::can::health::kFaultCleared,
                     n.node->config().name + ": fault duration over, cleared");
@@ -203,6 +218,7 @@ int main(int argc, char** argv) {
         hil::msg::FaultCommand cmd;
         while (faults->take(cmd)) apply_fault(cmd);
       }
+      send_batch(now);
     }
     if (health) health->wait_for_acknowledgments(std::chrono::milliseconds(500));
     spdlog::info("cylinder_sim: stopped");

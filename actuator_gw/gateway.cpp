@@ -467,6 +467,26 @@ void Gateway::on_transport_error(const TransportError& error, int64_t now_ns) {
          error.text, now_ns);
 }
 
+void Gateway::on_tx_dropped(const TransportError& error, std::size_t dropped, const TxStats& totals,
+                            int64_t now_ns) {
+  if (dropped == 0) return;
+  const std::string name = error.interface_index < ifaces_.size() ? ifaces_[error.interface_index].name : "?";
+  report(HealthSeverity::kWarning, health::kTxDropped, name + "/tx",
+         name + ": " + std::to_string(dropped) + " frames dropped at send (" + error.text + "); totals: " +
+             std::to_string(totals.dropped_enobufs) + " ENOBUFS (tx queue full), " +
+             std::to_string(totals.dropped_eagain) + " EAGAIN (socket buffer full), " +
+             std::to_string(totals.dropped_other) + " other, " + std::to_string(totals.sent) + " sent",
+         now_ns);
+}
+
+void Gateway::on_missed_periods(uint64_t missed, uint64_t missed_total, int64_t late_ns, int64_t now_ns) {
+  if (missed == 0) return;
+  report(HealthSeverity::kWarning, health::kPeriodsMissed, "periods",
+         "periodic loop " + std::to_string(late_ns / 1000) + " us late: " + std::to_string(missed) +
+             " control period(s) skipped (" + std::to_string(missed_total) + " in total); no SYNC for them",
+         now_ns);
+}
+
 std::optional<StateSample> Gateway::take_state() {
   std::optional<StateSample> s;
   s.swap(ready_);

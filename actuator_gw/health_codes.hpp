@@ -28,9 +28,12 @@ inline constexpr uint32_t kNodeFault = 814;         // ERROR: a node reports FAU
 inline constexpr uint32_t kTransportError = 815;    // ERROR: send or receive failed
 inline constexpr uint32_t kNodeBoot = 816;          // WARNING: boot-up heartbeat (node restarted); NMT start sent
 inline constexpr uint32_t kStarted = 817;           // INFO: gateway / simulator started
+inline constexpr uint32_t kTxDropped = 818;         // WARNING: frames dropped at send (ENOBUFS: tx queue full, or other), with counts
+inline constexpr uint32_t kTxQueueShort = 819;      // WARNING: an interface's txqueuelen is below a period's burst x 2 and could not be raised
 inline constexpr uint32_t kFaultInjected = 820;     // WARNING (cylinder_sim): fault injected via system/fault
 inline constexpr uint32_t kFaultCleared = 821;      // INFO (cylinder_sim)
 inline constexpr uint32_t kFaultCommandRejected = 822;  // WARNING: unknown fault kind or target
+inline constexpr uint32_t kPeriodsMissed = 823;     // WARNING: the periodic loop lost whole control periods (skipped, counted)
 }  // namespace health
 
 struct HealthReport {

@@ -42,8 +42,11 @@ CanFrame from_kernel(const struct can_frame& k) {
   return f;
 }
 
-int interface_index(const std::string& name) {
-  return static_cast<int>(::if_nametoindex(name.c_str()));
+struct ifreq make_ifreq(const std::string& name) {
+  struct ifreq ifr;
+  std::memset(&ifr, 0, sizeof ifr);
+  std::strncpy(ifr.ifr_name, name.c_str(), IFNAMSIZ - 1);
+  return ifr;
 }
 
 }  // namespace
@@ -59,21 +62,83 @@ SocketCanTransport::SocketCanTransport(std::vector<std::string> interfaces)
 
 SocketCanTransport::SocketCanTransport(std::vector<std::string> interfaces, Options options) : options_(options) {
   if (interfaces.empty()) throw std::invalid_argument("SocketCanTransport: no CAN interface given");
+  ctl_fd_ = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);  // -1 is handled: a socket per ioctl then
   for (auto& name : interfaces) {
     if (name.empty() || name.size() >= IFNAMSIZ)
       throw std::invalid_argument("SocketCanTransport: invalid interface name '" + name + "'");
-    interfaces_.push_back(Interface{name, -1, 0});
+    Interface iface;
+    iface.name = name;
+    interfaces_.push_back(std::move(iface));
   }
   try {
     for (auto& iface : interfaces_) open(iface);
   } catch (...) {
     for (auto& iface : interfaces_) close(iface);
+    if (ctl_fd_ >= 0) ::close(ctl_fd_);
     throw;
   }
 }
 
 SocketCanTransport::~SocketCanTransport() {
   for (auto& iface : interfaces_) close(iface);
+  if (ctl_fd_ >= 0) ::close(ctl_fd_);
+}
+
+bool SocketCanTransport::ifreq_ioctl(unsigned long request, void* ifr) const {
+  if (ctl_fd_ >= 0) return ::ioctl(ctl_fd_, request, ifr) == 0;
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return false;
+  const bool ok = ::ioctl(fd, request, ifr) == 0;
+  const int e = errno;
+  ::close(fd);
+  errno = e;
+  return ok;
+}
+
+int SocketCanTransport::ifindex_of(const std::string& name) const {
+  struct ifreq ifr = make_ifreq(name);
+  if (!ifreq_ioctl(SIOCGIFINDEX, &ifr)) return 0;
+  return ifr.ifr_ifindex;
+}
+
+std::vector<TransportError> SocketCanTransport::take_warnings() {
+  std::vector<TransportError> w;
+  w.swap(warnings_);
+  return w;
+}
+
+void SocketCanTransport::check_tx_queue(std::size_t index) {
+  Interface& iface = interfaces_[index];
+  struct ifreq ifr = make_ifreq(iface.name);
+  iface.txq = TxQueueInfo{};
+  if (!ifreq_ioctl(SIOCGIFTXQLEN, &ifr)) return;
+  iface.txq.txqueuelen_at_open = iface.txq.txqueuelen = ifr.ifr_qlen;
+  const int want = options_.min_txqueuelen;
+  if (want <= 0 || ifr.ifr_qlen >= want) return;
+  struct ifreq set = make_ifreq(iface.name);
+  set.ifr_qlen = want;
+  if (ifreq_ioctl(SIOCSIFTXQLEN, &set)) {
+    iface.txq.txqueuelen = want;
+    iface.txq.raised = true;
+    return;
+  }
+  const int e = errno;
+  iface.txq.too_short = true;
+  warnings_.push_back({index, e,
+                       "CAN interface " + iface.name + ": txqueuelen " + std::to_string(ifr.ifr_qlen) +
+                           " is too short (a control period's burst x 2 needs " + std::to_string(want) +
+                           ") and could not be raised: " + errno_text(e) +
+                           "; frames beyond the queue are dropped (ENOBUFS). Fix: ip link set " + iface.name +
+                           " txqueuelen " + std::to_string(want) + " (needs CAP_NET_ADMIN)"});
+}
+
+void SocketCanTransport::count_drop(Interface& iface, int e, std::size_t frames) {
+  if (frames == 0) return;
+  if (e == ENOBUFS) iface.tx.dropped_enobufs += frames;
+  else if (e == EAGAIN || e == EWOULDBLOCK) iface.tx.dropped_eagain += frames;
+  else iface.tx.dropped_other += frames;
+  ++iface.tx.failed_calls;
+  iface.tx.last_errno = e;
 }
 
 void SocketCanTransport::close(Interface& iface) {
@@ -90,7 +155,7 @@ void SocketCanTransport::open(Interface& iface) {
                              (e == EAFNOSUPPORT ? "; this kernel has no SocketCAN, run the command under deploy/vcan-run"
                                                 : ""));
   }
-  const int ifindex = interface_index(iface.name);
+  const int ifindex = ifindex_of(iface.name);
   if (ifindex == 0) {
     ::close(fd);
     throw std::runtime_error("CAN interface " + iface.name +
@@ -125,6 +190,7 @@ void SocketCanTransport::open(Interface& iface) {
   }
   iface.fd = fd;
   iface.ifindex = ifindex;
+  check_tx_queue(static_cast<std::size_t>(&iface - interfaces_.data()));
 }
 
 std::optional<std::size_t> SocketCanTransport::index_of(const std::string& name) const {
@@ -136,13 +202,18 @@ std::optional<std::size_t> SocketCanTransport::index_of(const std::string& name)
 bool SocketCanTransport::send(std::size_t index, const CanFrame& frame, TransportError* error) {
   Interface& iface = interfaces_.at(index);
   if (iface.fd < 0) {
+    count_drop(iface, ENODEV, 1);
     if (error) *error = {index, ENODEV, "CAN interface " + iface.name + " is not open (it vanished); frame dropped"};
     return false;
   }
   const struct can_frame k = to_kernel(frame);
-  const ssize_t n = ::write(iface.fd, &k, sizeof k);
-  if (n == static_cast<ssize_t>(sizeof k)) return true;
+  const ssize_t n = ::send(iface.fd, &k, sizeof k, MSG_DONTWAIT);
+  if (n == static_cast<ssize_t>(sizeof k)) {
+    ++iface.tx.sent;
+    return true;
+  }
   const int e = n < 0 ? errno : EIO;
+  count_drop(iface, e, 1);
   if (error) *error = {index, e, "CAN interface " + iface.name + ": send failed: " + errno_text(e) + "; frame dropped"};
   return false;
 }
@@ -218,6 +289,7 @@ std::size_t SocketCanTransport::send_batch(std::size_t index, const std::vector<
   Interface& iface = interfaces_.at(index);
   if (frames.empty()) return 0;
   if (iface.fd < 0) {
+    count_drop(iface, ENODEV, frames.size());
     if (error) *error = {index, ENODEV, "CAN interface " + iface.name + " is not open (it vanished); frames dropped"};
     return 0;
   }
@@ -231,32 +303,39 @@ std::size_t SocketCanTransport::send_batch(std::size_t index, const std::vector<
     msgs[i].msg_hdr.msg_iov = &iov[i];
     msgs[i].msg_hdr.msg_iovlen = 1;
   }
-  const int n = ::sendmmsg(iface.fd, msgs.data(), static_cast<unsigned>(msgs.size()), 0);
-  if (n == static_cast<int>(frames.size())) return frames.size();
-  const int e = n < 0 ? errno : ENOBUFS;
+  const std::size_t total = frames.size();
+  int n = ::sendmmsg(iface.fd, msgs.data(), static_cast<unsigned>(total), MSG_DONTWAIT);
+  std::size_t sent = n < 0 ? 0 : static_cast<std::size_t>(n);
+  int e = n < 0 ? errno : 0;
+  if (n >= 0 && sent < total) {
+    // sendmmsg() stopped early without an errno (the error of the message that failed is lost): offer the
+    // rest once more now; that either sends it or says why not.
+    const int m = ::sendmmsg(iface.fd, msgs.data() + sent, static_cast<unsigned>(total - sent), MSG_DONTWAIT);
+    if (m < 0) e = errno;
+    else {
+      sent += static_cast<std::size_t>(m);
+      if (sent < total) e = ENOBUFS;  // stopped early twice: taken to be the full tx queue
+    }
+  }
+  iface.tx.sent += sent;
+  if (sent == total) return total;
+  count_drop(iface, e, total - sent);
   if (error)
-    *error = {index, e, "CAN interface " + iface.name + ": sent " + std::to_string(n < 0 ? 0 : n) + " of " +
-                            std::to_string(frames.size()) + " frames: " + errno_text(e) + "; the rest dropped"};
-  return n < 0 ? 0 : static_cast<std::size_t>(n);
+    *error = {index, e, "CAN interface " + iface.name + ": sent " + std::to_string(sent) + " of " +
+                            std::to_string(total) + " frames: " + errno_text(e) + "; the rest dropped"};
+  return sent;
 }
 
 bool SocketCanTransport::link_up(std::size_t index) const {
-  const Interface& iface = interfaces_.at(index);
-  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
-  if (fd < 0) return false;
-  struct ifreq ifr;
-  std::memset(&ifr, 0, sizeof ifr);
-  std::strncpy(ifr.ifr_name, iface.name.c_str(), IFNAMSIZ - 1);
-  const bool ok = ::ioctl(fd, SIOCGIFFLAGS, &ifr) == 0 && (ifr.ifr_flags & IFF_UP);
-  ::close(fd);
-  return ok;
+  struct ifreq ifr = make_ifreq(interfaces_.at(index).name);
+  return ifreq_ioctl(SIOCGIFFLAGS, &ifr) && (ifr.ifr_flags & IFF_UP);
 }
 
 std::vector<std::size_t> SocketCanTransport::maintain() {
   std::vector<std::size_t> reopened;
   for (std::size_t i = 0; i < interfaces_.size(); ++i) {
     Interface& iface = interfaces_[i];
-    const int now_index = interface_index(iface.name);
+    const int now_index = ifindex_of(iface.name);
     if (iface.fd >= 0 && now_index == iface.ifindex) continue;
     if (now_index == 0) {
       close(iface);

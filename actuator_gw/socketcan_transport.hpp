@@ -9,6 +9,11 @@
 //   - SO_TIMESTAMPNS gives every received frame the kernel's receive time (CLOCK_REALTIME, ns);
 //   - own frames are not looped back to this socket (the kernel's default; other sockets on the same
 //     interface, such as candump or cylinder_sim, do see them).
+// Sending never blocks (non-blocking sockets, MSG_DONTWAIT): a frame the kernel does not take now is dropped
+// and counted per interface (tx_stats(): ENOBUFS = the interface's tx queue is full, EAGAIN = the socket's
+// send buffer is full, other errors such as ENETDOWN). A period's burst must fit the tx queue, so at open the
+// transport reads txqueuelen (SIOCGIFTXQLEN) and, when it is below Options::min_txqueuelen, raises it
+// (SIOCSIFTXQLEN, needs CAP_NET_ADMIN); if that fails, take_warnings() says so with the command that fixes it.
 // Interface state: link_up() reads IFF_UP with SIOCGIFFLAGS. When an interface goes away or down, a send
 // fails (ENETDOWN, ENODEV) and receive() reports the error once; maintain() reopens a socket whose interface
 // was deleted and re-created. Nothing is queued inside the transport: a frame that cannot be sent now is
@@ -37,11 +42,32 @@ struct TransportError {
   std::string text;
 };
 
+// Send counters of one interface since the transport was made (frames, not calls).
+struct TxStats {
+  uint64_t sent = 0;
+  uint64_t dropped_enobufs = 0;  // tx queue full (ENOBUFS)
+  uint64_t dropped_eagain = 0;   // socket send buffer full (EAGAIN / EWOULDBLOCK)
+  uint64_t dropped_other = 0;    // any other send failure (ENETDOWN, ENODEV, interface not open, ...)
+  uint64_t failed_calls = 0;     // send calls that dropped at least one frame
+  int last_errno = 0;
+  uint64_t dropped() const { return dropped_enobufs + dropped_eagain + dropped_other; }
+};
+
+// The tx queue of one interface as found and left at open (-1: unknown, the ioctl failed).
+struct TxQueueInfo {
+  int txqueuelen_at_open = -1;
+  int txqueuelen = -1;
+  bool raised = false;  // SIOCSIFTXQLEN raised it to Options::min_txqueuelen
+  bool too_short = false;  // below min_txqueuelen and could not be raised
+};
+
 class SocketCanTransport final {
  public:
   struct Options {
     bool error_frames = true;
     bool receive_own_frames = false;
+    // At open, an interface whose txqueuelen is below this is raised to it (0: leave it alone).
+    int min_txqueuelen = 0;
   };
 
   // Opens one socket per interface name. Throws std::runtime_error naming the interface and saying what to
@@ -61,8 +87,10 @@ class SocketCanTransport final {
   // full). The frame is then dropped, never retried.
   bool send(std::size_t interface_index, const CanFrame& frame, TransportError* error = nullptr);
 
-  // Sends frames in order with one system call (sendmmsg); returns how many were sent. On a failure the
-  // rest is dropped (never retried) and `error` says why.
+  // Sends frames in order with one system call (sendmmsg, MSG_DONTWAIT); returns how many were sent. When
+  // the kernel takes only part of them, the rest is offered once more at once (the same call learns why it
+  // stopped); what it still refuses is dropped (never kept for later), counted in tx_stats() and `error`
+  // says why.
   std::size_t send_batch(std::size_t interface_index, const std::vector<CanFrame>& frames,
                          TransportError* error = nullptr);
 
@@ -75,6 +103,12 @@ class SocketCanTransport final {
   // Reopens sockets whose interface was deleted and re-created (new ifindex); returns the indices reopened.
   std::vector<std::size_t> maintain();
 
+  const TxStats& tx_stats(std::size_t interface_index) const { return interfaces_.at(interface_index).tx; }
+  const TxQueueInfo& tx_queue(std::size_t interface_index) const { return interfaces_.at(interface_index).txq; }
+  // Warnings about the interfaces' set-up since the last call (a tx queue too short that could not be
+  // raised, with the command that fixes it); made at open and when maintain() reopens a socket.
+  std::vector<TransportError> take_warnings();
+
   // CLOCK_REALTIME now in ns, the clock of rx_stamp_ns.
   static int64_t realtime_now_ns();
 
@@ -83,12 +117,20 @@ class SocketCanTransport final {
     std::string name;
     int fd = -1;
     int ifindex = 0;
+    TxStats tx;
+    TxQueueInfo txq;
   };
   void open(Interface& iface);
   void close(Interface& iface);
+  void check_tx_queue(std::size_t index);
+  void count_drop(Interface& iface, int errno_value, std::size_t frames);
+  bool ifreq_ioctl(unsigned long request, void* ifr) const;  // on the control socket
+  int ifindex_of(const std::string& name) const;             // 0 when the interface does not exist
 
   std::vector<Interface> interfaces_;
   Options options_;
+  int ctl_fd_ = -1;  // AF_INET datagram socket kept open for the interface ioctls (a socket per call costs 3 system calls)
+  std::vector<TransportError> warnings_;
 };
 
 }  // namespace hil::can

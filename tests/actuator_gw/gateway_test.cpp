@@ -335,5 +335,36 @@ TEST(Gateway, LockstepWaitsForLateAnswersByDefault) {
   EXPECT_FALSE(b.gw.take_state());
 }
 
+// Send drops (ENOBUFS) and lost control periods are WARNINGs with their counts, at most once per
+// health_repeat_s per subject; the suppressed ones are counted in the next one.
+TEST(Gateway, ReportsTxDropsAndMissedPeriodsRateLimited) {
+  Gateway gw(two_buses(), GatewayOptions{});
+  gw.take_health();
+  TxStats totals;
+  totals.sent = 100;
+  totals.dropped_enobufs = 3;
+  const TransportError err{1, 105, "CAN interface vcan1: sent 7 of 10 frames: No buffer space available"};
+  gw.on_tx_dropped(err, 3, totals, 0);
+  gw.on_tx_dropped(err, 2, totals, 500'000'000);  // within a second: suppressed
+  gw.on_tx_dropped(err, 0, totals, 600'000'000);  // nothing dropped: nothing to say
+  gw.on_missed_periods(2, 2, 25'000'000, 0);
+  gw.on_missed_periods(0, 2, 1'000'000, 100'000'000);
+  auto h = gw.take_health();
+  ASSERT_EQ(h.size(), 2u);
+  EXPECT_EQ(h[0].code, health::kTxDropped);
+  EXPECT_EQ(h[0].severity, HealthSeverity::kWarning);
+  EXPECT_NE(h[0].text.find("vcan1"), std::string::npos);
+  EXPECT_NE(h[0].text.find("3 ENOBUFS"), std::string::npos);
+  EXPECT_EQ(h[1].code, health::kPeriodsMissed);
+  EXPECT_NE(h[1].text.find("2 control period(s) skipped"), std::string::npos);
+
+  totals.dropped_enobufs = 9;
+  gw.on_tx_dropped(err, 4, totals, 1'100'000'000);
+  h = gw.take_health();
+  ASSERT_EQ(h.size(), 1u);
+  EXPECT_NE(h[0].text.find("9 ENOBUFS"), std::string::npos);
+  EXPECT_NE(h[0].text.find("1 similar events suppressed"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace hil::can
