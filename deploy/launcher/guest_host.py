@@ -41,8 +41,9 @@ class GuestHost:
     """One booted guest: boot() waits until its agent is ready; shutdown() ends its jobs and powers it off."""
 
     def __init__(self, name: str, address: str, can_interfaces: list[str], lan_ns: str, tap: str, ctrl: Path,
-                 log_dir: Path, env: dict, timeout_s: float):
+                 log_dir: Path, env: dict, timeout_s: float, rt_priority: int = 0):
         self.name, self.address, self.can_interfaces = name, address, can_interfaces
+        self.rt_priority = rt_priority
         self.lan_ns, self.tap, self.ctrl, self.log_dir, self.env = lan_ns, tap, ctrl, log_dir, env
         self.timeout_s = timeout_s
         self.log_path = log_dir / f"guest-{name}.log"
@@ -67,8 +68,11 @@ class GuestHost:
         env = dict(self.env, VCAN_RUN_MODE="uml", VCAN_RUN_TAP=self.tap, VCAN_RUN_ADDRESS=self.address,
                    VCAN_RUN_INTERFACES=" ".join(self.can_interfaces) or "vcan0",
                    VCAN_RUN_TIMEOUT_S=str(int(self.timeout_s + 300)))
-        argv = ["ip", "netns", "exec", self.lan_ns, str(ROOT / "deploy" / "vcan-run"), sys.executable, str(AGENT),
-                "serve", str(self.ctrl)]
+        # rt_priority: the whole guest (its kernel and every process in it are host threads) under SCHED_FIFO,
+        # as a rig PC has its CPU to itself; 0 leaves it under the normal scheduler.
+        chrt = ["chrt", "-f", str(self.rt_priority)] if self.rt_priority > 0 else []
+        argv = ["ip", "netns", "exec", self.lan_ns] + chrt + [str(ROOT / "deploy" / "vcan-run"), sys.executable,
+                                                             str(AGENT), "serve", str(self.ctrl)]
         log = open(self.log_path, "ab")
         log.write(f"--- boot: {' '.join(argv)}\n".encode())
         log.flush()

@@ -291,8 +291,13 @@ def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
     moved: dict[str, str] = {}
     for h, spec in hosts.items():
         for k in spec:
-            if k not in ("address", "can_interfaces", "kind"):
-                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address, can_interfaces, kind)")
+            if k not in ("address", "can_interfaces", "kind", "rt_priority"):
+                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address, can_interfaces, kind, "
+                                    f"rt_priority)")
+        prio = spec.get("rt_priority", 0)
+        if not isinstance(prio, int) or isinstance(prio, bool) or not 0 <= prio <= 99:
+            raise ScenarioError(f"{where}: [host.{h}].rt_priority: expected an integer in 0..99 (SCHED_FIFO of a "
+                                f"guest host; 0: normal scheduling), got {prio!r}")
         kind = spec.get("kind", "netns")
         if not isinstance(kind, str) or (kind not in HOST_KINDS and not (kind.startswith("{") and kind.endswith("}"))):
             raise ScenarioError(f"{where}: [host.{h}].kind: {kind!r} is not one of {', '.join(HOST_KINDS)} "
@@ -685,7 +690,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             if spec["kind"] != "uml":
                 continue
             g = GuestHost(h, spec["address"], spec.get("can_interfaces", []), netns["local"], netns["tap:" + h],
-                          out / f".guest-{h}", log_dir, env, sc.timeout_s)
+                          out / f".guest-{h}", log_dir, env, sc.timeout_s, spec.get("rt_priority", 0))
             guests[h] = g
             boot_s = g.boot()
             for iface in g.can_interfaces:
