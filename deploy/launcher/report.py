@@ -2,7 +2,9 @@
 
 Input: the record written by hil-recorder (MAT v5, one struct per topic: plant_truth, plant_sensors,
 estimator_state, mpc_command, actuators_state, mpc_diagnostics, system_health, system_fault, model_info)
-and the launcher's run summary. Output: DIR/report.md, DIR/report.html, DIR/plots/*.png|svg,
+and the launcher's run summary (run.json: logs, exit codes, events; the bench_timer summaries and plant_sim's final
+summary are read from the logs); of a real-time CAN run also OUT/rpdo.csv (actuator_gw: when each command's first
+RPDO batch went onto the bus; see end_to_end_latency). Output: DIR/report.md, DIR/report.html, DIR/plots/*.png|svg,
 DIR/assertions.json. write_report() returns (all assertions passed, path of report.md).
 """
 from __future__ import annotations
@@ -172,7 +174,9 @@ def _num(value, sc) -> float:
     return float(value)
 
 
-def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
+def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) -> list[dict]:
+    """Each [[assert]] of the scenario on the record: [{"kind", "name", "passed", "detail"}]. out: the run's
+    directory (OUT/rpdo.csv of end_to_end_latency_below_ms; default: see run_dir)."""
     checks = []
     offset = float(result.get("recorder_wall_offset_s", 0.0))
     events = health_events(data, offset, result.get("epoch_offset_s"))
@@ -261,6 +265,29 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
                 ok = not bad
                 detail = f"{len(bad)} events of severity >= {a.get('min_severity', 2)}" + (
                     f"; first: {bad[0]['source']}: {bad[0]['text'][:80]}" if bad else "")
+            elif kind == "health_events_at_most":
+                # Like no_health_event (min_severity default 0 here), narrowed by code and text_contains.
+                min_sev = int(a.get("min_severity", 0))
+                code = a.get("code")
+                sel = [e for e in events if e["severity"] >= min_sev
+                       and (a.get("source") is None or e["source"] == a["source"])
+                       and (code is None or e["code"] == int(code))
+                       and (a.get("text_contains") is None or a["text_contains"] in e["text"])]
+                bound = int(_num(a.get("at_most", 0), sc))
+                ok = len(sel) <= bound
+                what = ", ".join(x for x in (f"severity >= {min_sev}",
+                                             f"source {a['source']}" if a.get("source") is not None else "",
+                                             f"code {code}" if code is not None else "",
+                                             f"text containing '{a['text_contains']}'" if a.get("text_contains") else "")
+                                 if x)
+                detail = f"{len(sel)} events ({what}; bound {bound})" + (
+                    f"; first: {sel[0]['source']} #{sel[0]['code']}: {sel[0]['text'][:80]}" if sel else "")
+            elif kind == "tpdo_missing_at_most":
+                ok, detail = _tpdo_missing(a, sc, data)
+            elif kind == "deadline_misses_within_floor":
+                ok, detail = _deadline_misses_within_floor(a, sc, data, result)
+            elif kind == "end_to_end_latency_below_ms":
+                ok, detail = _end_to_end_latency_below(a, sc, data, result, run_dir(sc, result, out))
             elif kind == "process_exit":
                 codes = result["exit_codes"].get(a["process"], [])
                 ok = bool(codes) and codes[-1] == a.get("code", 0)
@@ -292,6 +319,91 @@ def evaluate(sc, data: dict, result: dict, acct: dict) -> list[dict]:
             ok, detail = False, f"cannot evaluate: missing {e}"
         checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail})
     return checks
+
+
+def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
+    """actuators/state status entries (sample, cylinder) with t_s >= after_s flagged no_feedback (no TPDO
+    answered that SYNC): their fraction at most `fraction` and/or their count at most `count`."""
+    if "fraction" not in a and "count" not in a:
+        return False, "give 'fraction' or 'count' (the bound on cylinder-periods without TPDO)"
+    tab = data.get("actuators_state", {})
+    t, st = _col(tab, "t_s"), np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float)
+    if st.ndim != 2 or st.size == 0:
+        return False, "no actuators/state samples"
+    after = _num(a.get("after_s", 0.0), sc)
+    keep = t >= after - TIME_TOLERANCE_S
+    st = np.nan_to_num(st[keep], nan=0).astype(int)
+    if st.size == 0:
+        return False, f"no actuators/state samples at or after t = {after:g} s"
+    flagged = (st & STATUS_FLAGS["no_feedback"]) != 0
+    n, m = int(flagged.sum()), int(flagged.size)
+    frac = n / m
+    per_cyl = flagged.sum(axis=0)
+    worst = int(np.argmax(per_cyl))
+    names = actuator_names(sc)
+    wname = (names[worst] if worst < len(names) else f"#{worst}") if n else "none"
+    ok = True
+    bounds = []
+    if "fraction" in a:
+        fb = _num(a["fraction"], sc)
+        ok &= frac <= fb
+        bounds.append(f"fraction {100 * fb:.2f} %")
+    if "count" in a:
+        cb = _num(a["count"], sc)
+        ok &= n <= cb
+        bounds.append(f"count {cb:g}")
+    return bool(ok), (f"{n} of {m} cylinder-periods without TPDO ({100 * frac:.2f} %), worst cylinder {wname} "
+                      f"{int(per_cyl[worst])} (t >= {after:g} s, {st.shape[0]} samples; bound {', '.join(bounds)})")
+
+
+def _deadline_misses_within_floor(a: dict, sc, data: dict, result: dict) -> tuple[bool, str]:
+    """Plant ticks later than one control period (as the Timing table counts them) at most the machine floor's
+    over_deadline (the bench_timer process `process` of the same run) + per_10000_ticks per 10 000 ticks,
+    rounded up."""
+    name = a["process"]
+    floor = machine_floor(result).get(name)
+    if floor is None or "over_deadline" not in floor:
+        log = (result.get("logs") or {}).get(name)
+        return False, (f"no bench_timer summary of process '{name}' "
+                       + (f"in its log {log}" if log else "(no such process in the run)"))
+    misses, ticks, period = plant_deadline_misses(data)
+    if not ticks:
+        return False, "no plant/truth lateness samples"
+    if not period:
+        return False, "no model/info control_period_s recorded"
+    per = _num(a.get("per_10000_ticks", 1), sc)
+    slack = math.ceil(per * ticks / 10000 - 1e-12)
+    allowed = int(floor["over_deadline"]) + slack
+    ok = misses <= allowed
+    note = ""
+    if abs(float(floor.get("deadline_ms", 1e3 * period)) - 1e3 * period) > 1e-9:
+        note = f"; note: the floor's deadline is {floor['deadline_ms']:g} ms, the control period {1e3 * period:g} ms"
+    return ok, (f"{misses} of {ticks} plant ticks later than one control period ({1e3 * period:g} ms); allowed "
+                f"{allowed} = floor {name} {floor['over_deadline']} of {floor.get('wakeups', '?')} wake-ups later than "
+                f"{floor.get('deadline_ms', '?')} ms + {slack} ({per:g} per 10 000 ticks, rounded up){note}")
+
+
+def _end_to_end_latency_below(a: dict, sc, data: dict, result: dict, out: Path | None) -> tuple[bool, str]:
+    """p99 and/or max of the end-to-end latency (end_to_end_latency) below the bounds `p99`, `max` (ms)."""
+    if "p99" not in a and "max" not in a:
+        return False, "give 'p99' and/or 'max' (ms)"
+    lat = end_to_end_latency(out, result)
+    e2e = lat["latency_s"]
+    if not e2e.size:
+        return False, f"no end-to-end latency: {lat['missing']}"
+    p99, mx = 1e3 * float(np.percentile(e2e, 99)), 1e3 * float(e2e.max())
+    ok = True
+    bounds = []
+    if "p99" in a:
+        ok &= p99 < _num(a["p99"], sc)
+        bounds.append(f"p99 < {_num(a['p99'], sc):g} ms")
+    if "max" in a:
+        ok &= mx < _num(a["max"], sc)
+        bounds.append(f"max < {_num(a['max'], sc):g} ms")
+    period = control_period_s(data)
+    over = f", {int(np.sum(e2e > period))} later than {1e3 * period:g} ms" if period else ""
+    return bool(ok), (f"{e2e.size} command samples: median {1e3 * float(np.median(e2e)):.3f} ms, p99 {p99:.3f} ms, "
+                      f"max {mx:.3f} ms{over} (bound {', '.join(bounds)})")
 
 
 def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: float) -> tuple[bool, str]:
@@ -476,7 +588,7 @@ def bus_load_series(data: dict) -> dict[str, tuple[list[float], list[float]]]:
     return out
 
 
-def plots(data: dict, out: Path) -> list[str]:
+def plots(data: dict, out: Path, result: dict | None = None) -> list[str]:
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -557,6 +669,16 @@ def plots(data: dict, out: Path) -> list[str]:
         ax.semilogy(ts, np.maximum(err, 1e-12))
         ax.set_xlabel("t [s]"); ax.set_ylabel("RMS displacement error [m]"); ax.grid(alpha=.3, which="both")
         save(fig, "estimation_error")
+    lat = end_to_end_latency(out, result) if result is not None else {"latency_s": np.zeros(0)}
+    if lat["latency_s"].size:  # a real-time CAN run: actuator_gw's rpdo.csv and plant_sim's t0_realtime_ns
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        ax.plot(lat["stamp_s"], lat["latency_s"] * 1e3, ".", ms=3, label="sensor frame stamp -> RPDO on the bus")
+        period = control_period_s(data)
+        if period:
+            ax.axhline(period * 1e3, color="C3", lw=1, label="one control period")
+        ax.set_xlabel("stamp of the command (simulation time) [s]"); ax.set_ylabel("end-to-end latency [ms]")
+        ax.legend(loc="upper right"); ax.grid(alpha=.3)
+        save(fig, "end_to_end_latency")
     return made
 
 
@@ -579,20 +701,133 @@ def machine_floor(result: dict) -> dict:
     return floors
 
 
-def timing_and_memory(data: dict, result: dict) -> list[str]:
-    """Markdown: deadline misses and latencies (plant lateness, MPC and estimator solve times; medians and
-    p99) and each process's memory over the run (VmRSS at start and end, growth per minute over the second
-    half, where a leak shows). The soak benchmark (deploy/scenarios/soak-realtime.toml) reads these."""
+def control_period_s(data: dict) -> float | None:
+    """model/info control_period_s of the record (None when no model/info was recorded)."""
+    if "model_info" not in data:
+        return None
+    cp = np.asarray(data["model_info"].get("control_period_s", np.zeros(0))).reshape(-1)
+    return float(cp[0]) if cp.size else None
+
+
+def plant_deadline_misses(data: dict) -> tuple[int, int, float | None]:
+    """(plant ticks later than one control period, plant ticks, control period s): plant/truth lateness_s
+    against model/info control_period_s (no period recorded: no miss counted)."""
+    tr = data.get("plant_truth")
+    late = _col(tr, "lateness_s") if tr else np.zeros(0)
+    period = control_period_s(data)
+    return (int(np.sum(late > period)) if period and late.size else 0), int(late.size), period
+
+
+PLANT_SUMMARY_MARKER = "plant_sim finished: "
+
+
+def plant_summary(result: dict) -> dict | None:
+    """plant_sim's final summary: the JSON object after "plant_sim finished: " on the last such line of its log
+    (result["logs"]["plant_sim"]); None when there is no log or no such line."""
+    log = (result.get("logs") or {}).get("plant_sim")
+    if not log:
+        return None
+    try:
+        lines = Path(log).read_text(errors="replace").splitlines()
+    except OSError:
+        return None
+    for line in reversed(lines):
+        i = line.find(PLANT_SUMMARY_MARKER)
+        if i < 0:
+            continue
+        try:
+            obj, _ = json.JSONDecoder().raw_decode(line[i + len(PLANT_SUMMARY_MARKER):].lstrip())
+        except json.JSONDecodeError:
+            continue
+        if isinstance(obj, dict):
+            return obj
+    return None
+
+
+def run_dir(sc, result: dict, out: Path | None = None) -> Path | None:
+    """The run's output directory: out if given, else the scenario's {out} variable, else the parent of the
+    logs directory."""
+    if out is not None:
+        return Path(out)
+    v = (getattr(sc, "resolved_variables", None) or {}).get("out") if sc is not None else None
+    if v:
+        return Path(v)
+    logs = list((result.get("logs") or {}).values())
+    return Path(logs[0]).parent.parent if logs else None
+
+
+def end_to_end_latency(out: Path | None, result: dict) -> dict:
+    """End-to-end latency of each command sample, sensor frame stamp -> RPDO on the bus, on the wall clock:
+    sent_realtime_ns (OUT/rpdo.csv, written by actuator_gw: the CLOCK_REALTIME just after the first RPDO batch
+    carrying the command went onto the bus) - (t0_realtime_ns + stamp_ns), where t0_realtime_ns (plant_sim's
+    final summary) is the CLOCK_REALTIME of simulation time 0 in real-time mode and stamp_ns the command's
+    stamp (simulation ns of the sensor frame / plant state it was computed from).
+    Returns {"stamp_s", "latency_s" (arrays, in rpdo.csv order), "unsent" (rows with sent_realtime_ns <= 0,
+    left out), "missing" ("" when the data is there, else what is missing), "csv" (its path)}. Integer ns
+    throughout: CLOCK_REALTIME ns do not fit a double's 53 bits."""
+    res = {"stamp_s": np.zeros(0), "latency_s": np.zeros(0), "unsent": 0, "missing": "", "csv": None}
+    if out is None:
+        res["missing"] = "no run directory (for rpdo.csv)"
+        return res
+    path = Path(out) / "rpdo.csv"
+    res["csv"] = str(path)
+    try:
+        lines = path.read_text(errors="replace").splitlines()
+    except OSError:
+        res["missing"] = f"no {path} (actuator_gw's RPDO send times)"
+        return res
+    rows = [ln.strip() for ln in lines if ln.strip()]
+    if not rows:
+        res["missing"] = f"{path} is empty"
+        return res
+    header = [h.strip() for h in rows[0].split(",")]
+    try:
+        i_stamp, i_sent = header.index("stamp_ns"), header.index("sent_realtime_ns")
+    except ValueError:
+        res["missing"] = f"{path}: header {rows[0]!r} has no stamp_ns and sent_realtime_ns"
+        return res
+    stamps, sent = [], []
+    for ln in rows[1:]:
+        cells = ln.split(",")
+        try:
+            st, se = int(cells[i_stamp]), int(cells[i_sent])
+        except (IndexError, ValueError):
+            continue
+        if se <= 0:
+            res["unsent"] += 1
+            continue
+        stamps.append(st)
+        sent.append(se)
+    if not stamps:
+        res["missing"] = f"{path} has no command sample with a send time"
+        return res
+    summary = plant_summary(result)
+    if summary is None:
+        res["missing"] = "no 'plant_sim finished: {...}' summary in plant_sim's log"
+        return res
+    t0 = summary.get("t0_realtime_ns")
+    if not t0 or int(t0) <= 0:
+        res["missing"] = ("t0_realtime_ns is 0 in plant_sim's summary (not real time)" if t0 is not None
+                          else "no t0_realtime_ns in plant_sim's summary (lockstep, or an older plant_sim)")
+        return res
+    st_ns = np.asarray(stamps, dtype=np.int64)
+    res["stamp_s"] = st_ns * 1e-9
+    res["latency_s"] = (np.asarray(sent, dtype=np.int64) - (np.int64(int(t0)) + st_ns)) * 1e-9
+    return res
+
+
+def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list[str]:
+    """Markdown: deadline misses and latencies (plant lateness, MPC and estimator solve times, the end-to-end
+    latency sensor frame -> RPDO on the bus of a real-time CAN run; medians and p99) and each process's memory
+    over the run (VmRSS at start and end, growth per minute over the second half, where a leak shows). The
+    soak benchmark (deploy/scenarios/soak-realtime.toml) reads these."""
     md = []
-    period = None
-    if "model_info" in data:
-        cp = np.asarray(data["model_info"].get("control_period_s", np.zeros(0))).reshape(-1)
-        period = float(cp[0]) if cp.size else None
+    period = control_period_s(data)
     rows = []
     tr = data.get("plant_truth")
     late = _col(tr, "lateness_s") if tr else np.zeros(0)
     if late.size:
-        misses = int(np.sum(late > period)) if period else 0
+        misses, _, _ = plant_deadline_misses(data)
         rows.append(f"| plant tick lateness | {1e3 * np.median(late):.3f} ms | {1e3 * np.percentile(late, 99):.3f} ms | "
                     f"{1e3 * late.max():.3f} ms | {misses} of {late.size} ticks later than one control period"
                     f"{f' ({1e3 * period:g} ms)' if period else ''} |")
@@ -603,6 +838,14 @@ def timing_and_memory(data: dict, result: dict) -> list[str]:
             over = int(np.sum(us > 1e6 * period)) if period else 0
             rows.append(f"| {label} | {np.median(us) / 1e3:.3f} ms | {np.percentile(us, 99) / 1e3:.3f} ms | "
                         f"{us.max() / 1e3:.3f} ms | {over} of {us.size} above one control period |")
+    lat = end_to_end_latency(out, result)
+    e2e = lat["latency_s"]
+    if e2e.size:
+        over = int(np.sum(e2e > period)) if period else 0
+        unsent = f"; {lat['unsent']} never sent" if lat["unsent"] else ""
+        rows.append(f"| end-to-end: sensor frame stamp -> RPDO on the bus (wall clock) | {1e3 * np.median(e2e):.3f} ms | "
+                    f"{1e3 * np.percentile(e2e, 99):.3f} ms | {1e3 * e2e.max():.3f} ms | {over} of {e2e.size} command "
+                    f"samples later than one control period{f' ({1e3 * period:g} ms)' if period else ''}{unsent} |")
     for name, floor in machine_floor(result).items():
         rows.append(f"| machine floor: {name} (bench_timer, empty loop at {floor['rate_hz']:g} Hz, same run) | "
                     f"{floor['median_ms']:.3f} ms | {floor['p99_ms']:.3f} ms | {floor['max_ms']:.3f} ms | "
@@ -628,7 +871,7 @@ def timing_and_memory(data: dict, result: dict) -> list[str]:
 def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool, str]:
     data = _load(record)
     acct = energy_account(data)
-    checks = evaluate(sc, data, result, acct)
+    checks = evaluate(sc, data, result, acct, out)
     if not result.get("recorded"):
         checks.append({"kind": "record", "name": "record written", "passed": False, "detail": "hil-recorder failed"})
     if result.get("launch_error"):
@@ -636,7 +879,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     if result.get("leftover_shm"):
         checks.append({"kind": "cleanup", "name": "no shared memory left", "passed": False,
                        "detail": ", ".join(result["leftover_shm"])})
-    images = plots(data, out)
+    images = plots(data, out, result)
     (out / "assertions.json").write_text(json.dumps(checks, indent=2))
     passed = all(c["passed"] for c in checks)
     md = [f"# Scenario report: {sc.name}", "", sc.description, "",
@@ -657,7 +900,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     md += ["## Assertions", "", "| assertion | result | detail |", "|---|---|---|"]
     for c in checks:
         md.append(f"| {c['name']} | {'pass' if c['passed'] else '**FAIL**'} | {c['detail']} |")
-    md += [""] + fault_reactions(sc, data, result) + timing_and_memory(data, result)
+    md += [""] + fault_reactions(sc, data, result) + timing_and_memory(data, result, out)
     md += ["## Timeline (launcher events and health events of severity warning or above)", "",
            "| wall [s] | sim [s] | event |", "|---|---|---|"]
     timeline = [(e["wall_s"], e["sim_s"], e["what"]) for e in result["events"]]

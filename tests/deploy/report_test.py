@@ -3,8 +3,13 @@
 assertions read simulation times. Simulation times are multiples of the control period and their
 differences carry rounding (stamps in ns: 150000000e-9 - 100000000e-9 = 0.05000000000000002): a reaction
 exactly at its bound passes (a clean-machine run failed cylinder-silent with "813 after 50.0 ms; bound
-50 ms"), one control period later does not."""
+50 ms"), one control period later does not. Also the assertions of a real-time CAN run (tpdo_missing_at_most,
+deadline_misses_within_floor, health_events_at_most, end_to_end_latency_below_ms) and the end-to-end latency
+loader (OUT/rpdo.csv and plant_sim's final summary), each on small synthetic data."""
+import importlib.util
+import json
 import sys
+import tempfile
 import types
 import unittest
 from pathlib import Path
@@ -30,10 +35,10 @@ def health_record(events):
 NS = 1e-9  # the record's t_s is stamp_ns * 1e-9
 
 
-def run(asserts, data, fault_sim_s=100_000_000 * NS):
+def run(asserts, data, fault_sim_s=100_000_000 * NS, **result_extra):
     result = {"events": [{"fault": "silent", "sim_s": fault_sim_s, "wall_s": 10.0 + fault_sim_s}],
-              "sim_s": 1.0, "recorder_wall_offset_s": 0.0}
-    return report.evaluate(scenario(asserts), data, result, {})
+              "sim_s": 1.0, "recorder_wall_offset_s": 0.0, **result_extra}
+    return report.evaluate(scenario(asserts), data, result, {}, out=result_extra.get("out"))
 
 
 class HealthEventAfterFault(unittest.TestCase):
@@ -90,6 +95,187 @@ class RecordComplete(unittest.TestCase):
         data["plant_truth"]["seq"] = np.delete(np.arange(t.size), 7)  # a gap
         data["plant_truth"]["t_s"] = np.delete(t, 7)
         self.assertFalse(run([a], data)[0]["passed"])
+
+
+class TpdoMissingAtMost(unittest.TestCase):
+    """actuators/state status bit 0x80 (no_feedback): no TPDO answered that SYNC."""
+
+    def data(self):
+        t = np.arange(20) * 0.01
+        st = np.full((20, 4), 1)  # ACTIVE
+        st[0:5, :] |= report.STATUS_FLAGS["no_feedback"]  # start-up: before after_s = 0.05
+        st[10, 2] |= report.STATUS_FLAGS["no_feedback"]
+        st[12, 2] |= report.STATUS_FLAGS["no_feedback"]
+        st[15, 1] |= report.STATUS_FLAGS["no_feedback"] | report.STATUS_FLAGS["node_lost"]
+        return {"actuators_state": {"t_s": t, "status": st.astype(float)}}
+
+    def test_within_the_fraction_after_start_up_passes(self):
+        c = run([{"kind": "tpdo_missing_at_most", "fraction": 0.05, "after_s": 0.05}], self.data())[0]
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("3 of 60 cylinder-periods without TPDO (5.00 %), worst cylinder #2 2", c["detail"])
+
+    def test_start_up_counted_fails(self):
+        c = run([{"kind": "tpdo_missing_at_most", "fraction": 0.05}], self.data())[0]
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("23 of 80", c["detail"])
+
+    def test_a_count_bound_and_after_s_from_a_variable(self):
+        sc = scenario([{"kind": "tpdo_missing_at_most", "count": 2, "after_s": "{t}"}])
+        sc.resolved_variables = {"t": "0.05"}
+        result = {"events": [], "sim_s": 1.0}
+        c = report.evaluate(sc, self.data(), result, {})[0]
+        self.assertFalse(c["passed"], c["detail"])  # 3 > 2
+        sc.asserts[0]["count"] = 3
+        self.assertTrue(report.evaluate(sc, self.data(), result, {})[0]["passed"])
+
+    def test_no_bound_given_fails(self):
+        c = run([{"kind": "tpdo_missing_at_most"}], self.data())[0]
+        self.assertFalse(c["passed"])
+        self.assertIn("fraction", c["detail"])
+
+
+class DeadlineMissesWithinFloor(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.addCleanup(self.tmp.cleanup)
+        self.log = Path(self.tmp.name) / "timer_floor.log"
+        self.log.write_text('bench_timer: SCHED_FIFO 50\n{"bench":"timer","rt_priority":50,"rt_ok":true,"rate_hz":100,'
+                            '"wakeups":500,"median_ms":0.05,"p99_ms":0.2,"max_ms":12.0,"deadline_ms":10,'
+                            '"over_deadline":2}\n')
+
+    def check(self, misses, ticks=201, **extra):
+        late = np.full(ticks, 0.001)
+        late[:misses] = 0.0125
+        data = {"plant_truth": {"t_s": np.arange(ticks) * 0.01, "lateness_s": late},
+                "model_info": {"control_period_s": np.array([[0.01]])}}
+        a = {"kind": "deadline_misses_within_floor", "process": "timer_floor", **extra}
+        return run([a], data, logs={"timer_floor": str(self.log)})[0]
+
+    def test_floor_plus_one_per_10000_ticks_rounded_up_passes(self):
+        c = self.check(3)  # floor 2 + ceil(201 / 10000) = 3
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("3 of 201 plant ticks", c["detail"])
+        self.assertIn("allowed 3", c["detail"])
+
+    def test_one_more_fails(self):
+        c = self.check(4)
+        self.assertFalse(c["passed"], c["detail"])
+
+    def test_per_10000_ticks(self):
+        self.assertTrue(self.check(5, ticks=20_000, per_10000_ticks=1.5)["passed"])  # 2 + ceil(3.0)
+        self.assertFalse(self.check(6, ticks=20_000, per_10000_ticks=1.5)["passed"])
+
+    def test_no_floor_summary_fails_clearly(self):
+        self.log.write_text("bench_timer: killed\n")
+        c = self.check(0)
+        self.assertFalse(c["passed"])
+        self.assertIn("no bench_timer summary of process 'timer_floor'", c["detail"])
+
+
+class HealthEventsAtMost(unittest.TestCase):
+    def data(self, texts):
+        n = len(texts)
+        return {"system_health": {
+            "t_s": 1.7e9 + np.arange(n, dtype=float), "wall_s": 10.0 + np.arange(n, dtype=float),
+            "severity": np.full(n, 2), "code": np.full(n, 803), "source": ["actuator_gw"] * n, "text": texts}}
+
+    A = {"kind": "health_events_at_most", "source": "actuator_gw", "code": 803, "text_contains": "went stale"}
+
+    def test_the_start_up_event_is_not_a_stale_command(self):
+        c = run([self.A], self.data(["no mpc/command received yet; every cylinder to HOLD"]))[0]
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("0 events", c["detail"])
+
+    def test_a_stale_command_fails(self):
+        c = run([self.A], self.data(["no mpc/command received yet; every cylinder to HOLD",
+                                     "mpc/command seq 70 went stale (past valid_until_ns 860000000)"]))[0]
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("1 events", c["detail"])
+        self.assertIn("seq 70 went stale", c["detail"])
+
+    def test_at_most_and_code(self):
+        two = self.data(["seq 1 went stale", "seq 2 went stale"])
+        self.assertTrue(run([dict(self.A, at_most=2)], two)[0]["passed"])
+        self.assertTrue(run([dict(self.A, code=813)], two)[0]["passed"])  # no 813 at all
+
+
+class EndToEndLatency(unittest.TestCase):
+    """OUT/rpdo.csv (actuator_gw) and t0_realtime_ns of plant_sim's final summary."""
+    T0 = 1_797_490_181_000_000_017  # CLOCK_REALTIME ns: beyond a double's 53 bits
+
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.addCleanup(self.tmp.cleanup)
+        self.out = Path(self.tmp.name)
+        (self.out / "logs").mkdir()
+        self.log = self.out / "logs" / "plant_sim.log"
+        self.result = {"events": [], "sim_s": 1.0, "logs": {"plant_sim": str(self.log)}, "out": self.out}
+
+    def write(self, latencies_ns, t0=T0, unsent=0):
+        rows = ["stamp_ns,seq,sent_realtime_ns"]
+        rows += [f"{k * 10_000_000},{k},{self.T0 + k * 10_000_000 + lat}" for k, lat in enumerate(latencies_ns)]
+        rows += [f"{(len(latencies_ns) + k) * 10_000_000},{len(latencies_ns) + k},0" for k in range(unsent)]
+        (self.out / "rpdo.csv").write_text("\n".join(rows) + "\n")
+        summary = {"ticks": 101, "simulated_s": 1} | ({} if t0 is None else {"t0_realtime_ns": t0})
+        self.log.write_text("[info] plant_sim: [5000] plant_sim started: ...\n"
+                            f"[info] plant_sim: [5007] plant_sim finished: {json.dumps(summary)}\n"
+                            "[info] done: 1.000 s simulated\n")
+
+    def test_loader(self):
+        self.write([1_000_001, 2_500_000, 12_000_000], unsent=2)
+        lat = report.end_to_end_latency(self.out, self.result)
+        self.assertEqual(lat["missing"], "")
+        np.testing.assert_allclose(lat["latency_s"], [1.000001e-3, 2.5e-3, 12e-3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(lat["stamp_s"], [0.0, 0.01, 0.02])
+        self.assertEqual(lat["unsent"], 2)
+
+    def test_what_is_missing(self):
+        self.assertIn("rpdo.csv", report.end_to_end_latency(self.out, self.result)["missing"])
+        self.write([1_000_000], t0=0)
+        self.assertIn("t0_realtime_ns is 0", report.end_to_end_latency(self.out, self.result)["missing"])
+        self.write([1_000_000], t0=None)
+        self.assertIn("no t0_realtime_ns", report.end_to_end_latency(self.out, self.result)["missing"])
+        self.log.write_text("no summary\n")
+        self.assertIn("summary", report.end_to_end_latency(self.out, self.result)["missing"])
+
+    def check(self, **bounds):
+        data = {"model_info": {"control_period_s": np.array([[0.01]])}}
+        return report.evaluate(scenario([{"kind": "end_to_end_latency_below_ms", **bounds}]), data, self.result, {},
+                               out=self.out)[0]
+
+    def test_assertion_passes_and_fails(self):
+        self.write([3_000_000] * 99 + [25_000_000])  # one late sample: p99 3.22 ms (numpy's interpolation)
+        c = self.check(p99=20)
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("100 command samples", c["detail"])
+        self.assertIn("p99 3.220 ms", c["detail"])
+        self.assertIn("1 later than 10 ms", c["detail"])
+        self.assertFalse(self.check(p99=20, max=20)["passed"])
+        self.assertTrue(self.check(p99=20, max=30)["passed"])
+        self.write([3_000_000] * 97 + [25_000_000] * 3)  # three: p99 25 ms
+        self.assertFalse(self.check(p99=20)["passed"])
+
+    def test_assertion_fails_saying_what_is_missing(self):
+        c = self.check(p99=20)
+        self.assertFalse(c["passed"])
+        self.assertIn("no end-to-end latency: no ", c["detail"])
+        self.assertIn("rpdo.csv", c["detail"])
+
+    def test_timing_table_row(self):
+        self.write([3_000_000] * 9 + [11_000_000])
+        data = {"model_info": {"control_period_s": np.array([[0.01]])}}
+        md = "\n".join(report.timing_and_memory(data, self.result, self.out))
+        self.assertIn("| end-to-end: sensor frame stamp -> RPDO on the bus (wall clock) | 3.000 ms |", md)
+        self.assertIn("1 of 10 command samples later than one control period (10 ms)", md)
+        self.write([3_000_000], t0=0)  # lockstep: no row
+        self.assertNotIn("end-to-end", "\n".join(report.timing_and_memory(data, self.result, self.out)))
+
+    def test_plot(self):
+        if importlib.util.find_spec("matplotlib") is None:
+            self.skipTest("no matplotlib")
+        self.write([3_000_000] * 10)
+        self.assertIn("plots/end_to_end_latency.png", report.plots({}, self.out, self.result))
+        self.assertTrue((self.out / "plots" / "end_to_end_latency.svg").exists())
 
 
 if __name__ == "__main__":
