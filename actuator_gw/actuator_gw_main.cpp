@@ -30,6 +30,8 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <cerrno>
+#include <cstring>
 #include <optional>
 
 #include "actuator_gw/can_config.hpp"
@@ -51,7 +53,7 @@ int64_t monotonic_ns() {
   return static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
 }
 
-constexpr int64_t kMaxWaitNs = 1'000'000;     // wake at least every 1 ms to take commands
+constexpr int64_t kMaxWaitNs = 50'000'000;    // longest wait between ticks; commands wake the loop (eventfd)
 constexpr int64_t kLinkCheckNs = 50'000'000;  // poll IFF_UP every 50 ms
 constexpr std::chrono::milliseconds kWriterPoll{100};  // lockstep start-up: re-check for a command writer
 
@@ -202,6 +204,10 @@ int main(int argc, char** argv) {
   app.add_option("--bus-load-report-s", options.bus_load_report_s, "bus load health event period");
   app.add_option("--duration-s", duration_s, "exit after this many seconds (0: run until a signal)");
   app.add_flag("--json", json, "print counters as one JSON line at exit");
+  std::string rpdo_log;
+  app.add_option("--rpdo-log", rpdo_log,
+                 "write FILE (CSV stamp_ns,seq,sent_realtime_ns) at exit: per command, when the first RPDO set "
+                 "carrying it went onto the bus (CLOCK_REALTIME; the report's end-to-end latency)");
   CLI11_PARSE(app, argc, argv);
 
   ::signal(SIGINT, on_signal);
@@ -274,7 +280,16 @@ int main(int argc, char** argv) {
       hil::can::SocketCanTransport::Options transport_options;
       transport_options.min_txqueuelen = min_txqueuelen(config, gw.interfaces());
       hil::can::SocketCanTransport bus(gw.interfaces(), transport_options);
-      for (const auto& w : bus.take_warnings())
+      // A command wakes the loop at once (an eventfd set by Fast DDS) instead of a wake-up every millisecond:
+      // in the user-mode guest each idle wake-up costs system calls of about 0.1 ms.
+      bus.add_wake_fd(commands.data_available_fd());
+      struct OnBus {
+        uint64_t stamp_ns, seq;
+        int64_t sent_realtime_ns;
+      };
+      std::vector<OnBus> on_bus;
+      if (!rpdo_log.empty()) on_bus.reserve(1 << 16);
+      std::optional<hil::can::Gateway::Carried> last_carried;      for (const auto& w : bus.take_warnings())
         out.event({hil::can::HealthSeverity::kWarning, hil::can::health::kTxQueueShort, w.text});
       // Every frame of one loop iteration (reactions to received frames, commands, link checks, the tick) goes
       // into one batch and out with one sendmmsg per interface, in order, at the end of the iteration.
@@ -360,6 +375,13 @@ int main(int argc, char** argv) {
         }
         const bool sent_any = !batch.empty();
         send_batch(now);
+        if (sent_any && !rpdo_log.empty()) {
+          const auto carried = gw.carried_command();
+          if (carried && carried != last_carried) {
+            on_bus.push_back({carried->stamp_ns, carried->seq, hil::can::SocketCanTransport::realtime_now_ns()});
+            last_carried = carried;
+          }
+        }
         flush();
         // After sending and publishing, the clock has moved on: read it again so that the wait ends at the
         // deadline, not later (only when this iteration did work; an idle wake-up costs one read).
@@ -367,6 +389,19 @@ int main(int argc, char** argv) {
       }
       for (std::size_t i = 0; i < bus.size(); ++i)
         spdlog::info("bus_load {} {:.2f} %", bus.interface_name(i), gw.bus_load_percent(i));
+      if (!rpdo_log.empty()) {
+        std::FILE* f = std::fopen(rpdo_log.c_str(), "w");
+        if (!f) {
+          spdlog::error("--rpdo-log {}: cannot write: {}", rpdo_log, std::strerror(errno));
+        } else {
+          std::fprintf(f, "stamp_ns,seq,sent_realtime_ns\n");
+          for (const auto& r : on_bus)
+            std::fprintf(f, "%llu,%llu,%lld\n", static_cast<unsigned long long>(r.stamp_ns),
+                         static_cast<unsigned long long>(r.seq), static_cast<long long>(r.sent_realtime_ns));
+          std::fclose(f);
+          spdlog::info("--rpdo-log {}: {} commands", rpdo_log, on_bus.size());
+        }
+      }
       if (json) {
         std::string tx;
         for (std::size_t i = 0; i < bus.size(); ++i) {

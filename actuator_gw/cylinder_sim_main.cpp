@@ -48,10 +48,11 @@ struct SimNode {
   std::map<hil::can::CylinderFault, double> clear_at_s;  // pending automatic clears
 };
 
-// Longest wait for frames: the heartbeat resolution and the fault-command latency. Answers to frames do not
-// wait for it (the wait ends when a frame arrives); 5 ms rather than 1 ms because an idle wake-up costs two
-// system calls, ~0.2 ms in the user-mode guest, which the gateway on the same CPU needs.
-constexpr int64_t kPollNs = 5'000'000;
+// Longest wait for frames: the heartbeat resolution (heartbeats every 100 ms, consumer timeout 350 ms or more).
+// Answers to frames and fault commands do not wait for it (a frame or a FaultCommand, through the reader's
+// eventfd, ends the wait); 20 ms because an idle wake-up costs two system calls, ~0.2 ms in the user-mode
+// guest, which the gateway on the same CPU needs.
+constexpr int64_t kPollNs = 20'000'000;
 
 }  // namespace
 
@@ -113,6 +114,7 @@ int main(int argc, char** argv) {
     if (!no_dds) {
       participant = std::make_unique<hil::dds::Participant>("cylinder_sim");
       faults = std::make_unique<hil::dds::Reader<hil::msg::FaultCommand>>(*participant, hil::dds::topics::kFault);
+      bus.add_wake_fd(faults->data_available_fd());
       health = std::make_unique<hil::dds::Writer<hil::msg::HealthEvent>>(*participant, hil::dds::topics::kHealth);
     }
     auto publish = [&](hil::can::HealthSeverity sev, uint32_t code, const std::string& text) {

@@ -232,6 +232,7 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
     p.control.hold = hold;
     p.control.counter = command_counter_;
     if (!hold) {
+      carried_ = {command_.stamp_ns, command_.seq};
       const std::size_t index = static_cast<std::size_t>(&c - cylinders_.data());
       // force_to_wire saturates at the wire range; the clamp above already keeps it within force_max_N.
       p.force_setpoint_N = std::clamp(force_to_wire(command_.force_N[index]), -c.force_limit_N, c.force_limit_N);

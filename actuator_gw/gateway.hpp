@@ -126,6 +126,14 @@ class Gateway final {
   bool command_valid() const { return command_valid_; }
   bool holding(std::size_t cylinder) const { return cylinders_.at(cylinder).holding; }
   uint64_t sync_count() const { return sync_index_; }
+  // (stamp_ns, seq) of the newest command whose setpoints an RPDO set carried (for the end-to-end latency:
+  // the caller notes when that set went onto the bus); nullopt before the first.
+  struct Carried {
+    uint64_t stamp_ns = 0;
+    uint64_t seq = 0;
+    bool operator==(const Carried&) const = default;
+  };
+  std::optional<Carried> carried_command() const { return carried_; }
   uint64_t rejected_frames() const { return rejected_frames_; }
 
  private:
@@ -197,6 +205,7 @@ class Gateway final {
   };
   std::vector<Repeat> repeats_;
   uint64_t rejected_frames_ = 0;
+  std::optional<Carried> carried_;
   CylinderList restored_heartbeat_, restored_tpdo_, booted_;  // aggregated into one event per tick
 };
 

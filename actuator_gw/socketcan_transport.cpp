@@ -227,6 +227,11 @@ std::vector<ReceivedFrame> SocketCanTransport::receive(int64_t timeout_ns, std::
     fds.push_back({interfaces_[i].fd, POLLIN, 0});
     owners.push_back(i);
   }
+  constexpr std::size_t kWake = static_cast<std::size_t>(-1);
+  for (const int fd : wake_fds_) {
+    fds.push_back({fd, POLLIN, 0});
+    owners.push_back(kWake);
+  }
   if (fds.empty()) {
     if (timeout_ns > 0) {
       struct timespec ts{static_cast<time_t>(timeout_ns / 1000000000LL), static_cast<long>(timeout_ns % 1000000000LL)};
@@ -240,6 +245,11 @@ std::vector<ReceivedFrame> SocketCanTransport::receive(int64_t timeout_ns, std::
   for (std::size_t p = 0; p < fds.size(); ++p) {
     if (!(fds[p].revents & (POLLIN | POLLERR | POLLHUP))) continue;
     const std::size_t index = owners[p];
+    if (index == kWake) {  // an eventfd: clear it; the caller takes what woke it
+      uint64_t count = 0;
+      [[maybe_unused]] const ssize_t n = ::read(fds[p].fd, &count, sizeof count);
+      continue;
+    }
     // recvmmsg: up to kBatch frames per system call (system calls are expensive in user-mode-linux).
     constexpr unsigned kBatch = 64;
     struct can_frame k[kBatch];

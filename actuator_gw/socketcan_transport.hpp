@@ -97,6 +97,10 @@ class SocketCanTransport final {
   // Waits up to timeout_ns (0: do not wait) for frames on any interface and returns all that are ready.
   // Socket errors (for example ENETDOWN after the interface went down) go to *errors.
   std::vector<ReceivedFrame> receive(int64_t timeout_ns, std::vector<TransportError>* errors = nullptr);
+  // An extra descriptor receive() waits on beside the sockets (an eventfd such as
+  // hil::dds::Reader::data_available_fd()): when it is readable, receive() reads it (clearing it) and returns,
+  // so that a loop wakes for a DDS sample without polling. Not owned.
+  void add_wake_fd(int fd) { wake_fds_.push_back(fd); }
 
   // IFF_UP of the interface (false when it does not exist).
   bool link_up(std::size_t interface_index) const;
@@ -113,6 +117,7 @@ class SocketCanTransport final {
   static int64_t realtime_now_ns();
 
  private:
+  std::vector<int> wake_fds_;
   struct Interface {
     std::string name;
     int fd = -1;

@@ -1,10 +1,13 @@
 #include "idl/dds.hpp"
 
+#include <sys/eventfd.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <atomic>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <map>
 #include <mutex>
@@ -291,6 +294,19 @@ bool await_readers_impl(const std::string& topic, const std::function<int()>& ma
     << wait.timeout_s << " s; publishing anyway (a reader that matches later gets the writer's history only)";
   health.report(0, hil::msg::SEVERITY_WARNING, wait.health_code, s.str());
   return false;
+}
+
+DataAvailableSignal::DataAvailableSignal() : fd_(::eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC)) {
+  if (fd_ < 0) throw std::runtime_error(std::string("DataAvailableSignal: eventfd failed: ") + std::strerror(errno));
+}
+
+DataAvailableSignal::~DataAvailableSignal() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void DataAvailableSignal::on_data_available(eprosima::fastdds::dds::DataReader*) {
+  const uint64_t one = 1;
+  [[maybe_unused]] const ssize_t n = ::write(fd_, &one, sizeof one);  // EAGAIN only at a counter near 2^64
 }
 
 }  // namespace hil::dds

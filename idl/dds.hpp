@@ -31,6 +31,7 @@
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
@@ -184,6 +185,23 @@ class Writer final {
   eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
 };
 
+// A file descriptor (an eventfd) that becomes readable when a reader has new data, so that a loop waiting on
+// other descriptors (CAN sockets in ppoll) wakes for a sample at once instead of polling the reader. Set by
+// Fast DDS's on_data_available (a Fast DDS thread); read it (8 bytes) to clear. Readiness is a hint: take()
+// all samples after every wake-up, and expect a spurious one now and then.
+class DataAvailableSignal final : public eprosima::fastdds::dds::DataReaderListener {
+ public:
+  DataAvailableSignal();  // throws std::runtime_error when eventfd() fails
+  ~DataAvailableSignal() override;
+  DataAvailableSignal(const DataAvailableSignal&) = delete;
+  DataAvailableSignal& operator=(const DataAvailableSignal&) = delete;
+  int fd() const { return fd_; }
+  void on_data_available(eprosima::fastdds::dds::DataReader* reader) override;
+
+ private:
+  int fd_ = -1;
+};
+
 template <class T>
 class Reader final {
  public:
@@ -221,9 +239,20 @@ class Reader final {
   bool wait_for_writers(int count, std::chrono::milliseconds timeout) const;
   const std::string& topic_name() const { return topic_name_; }
 
+  // The descriptor that becomes readable when this reader has new data (DataAvailableSignal); made on the
+  // first call. Samples that arrived before are not signalled: take() once after asking for it.
+  int data_available_fd() {
+    if (!signal_) {
+      signal_ = std::make_unique<DataAvailableSignal>();
+      reader_->set_listener(signal_.get(), eprosima::fastdds::dds::StatusMask::data_available());
+    }
+    return signal_->fd();
+  }
+
  private:
   Participant& participant_;
   std::string topic_name_;
+  std::unique_ptr<DataAvailableSignal> signal_;  // outlives reader_: the destructor deletes reader_ first
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
 };
 

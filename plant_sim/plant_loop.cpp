@@ -27,7 +27,11 @@ int64_t monotonic_ns() {
 double to_s(uint64_t ns) { return static_cast<double>(ns) / kNsPerS; }
 }  // namespace
 
-MonotonicPacer::MonotonicPacer() : epoch_ns_(monotonic_ns()) {}
+MonotonicPacer::MonotonicPacer() : epoch_ns_(monotonic_ns()) {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  epoch_realtime_ns_ = static_cast<int64_t>(ts.tv_sec) * 1000000000LL + ts.tv_nsec;
+}
 
 double MonotonicPacer::sleep_until(uint64_t offset_ns) const {
   const int64_t deadline = epoch_ns_ + static_cast<int64_t>(offset_ns);
@@ -54,7 +58,8 @@ std::string PlantSummary::to_json() const {
      << ",\"simulated_s\":" << simulated_s << ",\"wall_s\":" << wall_s << ",\"real_time_factor\":" << real_time_factor
      << ",\"initial_J\":" << initial_J << ",\"final_J\":" << final_J << ",\"supplied_J\":" << supplied_J
      << ",\"dissipated_J\":" << dissipated_J << ",\"external_J\":" << external_J
-     << ",\"energy_residual_J\":" << energy_residual_J << ",\"integrator_steps\":" << integrator.steps
+     << ",\"energy_residual_J\":" << energy_residual_J << ",\"t0_realtime_ns\":" << t0_realtime_ns
+     << ",\"integrator_steps\":" << integrator.steps
      << ",\"integrator_rhs\":" << integrator.rhs_evaluations
      << ",\"integrator_setups\":" << integrator.linear_solver_setups << ",\"integrator_restarts\":" << integrator.restarts
      << "}";
@@ -178,6 +183,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   }
 
   MonotonicPacer pacer;
+  if (!lockstep) s.t0_realtime_ns = pacer.epoch_realtime_ns();
   Eigen::VectorXd forces = Eigen::VectorXd::Zero(model_.n_inputs());
   // The command in effect: its stamp and valid_until (0 = no expiry), and whether it has expired.
   uint64_t in_effect_stamp_ns = 0, in_effect_until_ns = 0;

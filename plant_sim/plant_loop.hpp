@@ -98,6 +98,9 @@ struct PlantSummary {
   double real_time_factor = 0.0;
   double initial_J = 0.0, final_J = 0.0, supplied_J = 0.0, dissipated_J = 0.0, external_J = 0.0;
   double energy_residual_J = 0.0;
+  // Real time: CLOCK_REALTIME (ns) of simulation time 0, so that other hosts' wall-clock stamps can be put on
+  // the simulation's axis (the report's end-to-end latency); 0 in lockstep.
+  int64_t t0_realtime_ns = 0;
   IntegratorStats integrator;
   std::string to_json() const;
 };
@@ -143,9 +146,12 @@ class MonotonicPacer final {
   // Sleeps until epoch + offset_ns (absolute, TIMER_ABSTIME); returns the lateness in s (>= 0) on waking.
   double sleep_until(uint64_t offset_ns) const;
   double elapsed_s() const;
+  // CLOCK_REALTIME (ns) of the epoch, read beside it.
+  int64_t epoch_realtime_ns() const { return epoch_realtime_ns_; }
 
  private:
   int64_t epoch_ns_ = 0;
+  int64_t epoch_realtime_ns_ = 0;
 };
 
 }  // namespace hil::plant

@@ -29,7 +29,11 @@ import sys
 import time
 from pathlib import Path
 
-POLL_S = 0.02          # the guest's system calls cost about 0.1 ms each: a few stat()s every 20 ms is cheap
+# The guest's system calls cost about 0.1 ms each, and its one CPU is the rig's: the agent looks at the
+# control directory every POLL_S (a start or a signal waits up to that long) and at `alive` every ALIVE_POLL_S.
+# (At 20 ms the agent took 12 % of the guest's CPU in a real-time run.)
+POLL_S = 0.1
+ALIVE_POLL_S = 2.0
 ALIVE_TIMEOUT_S = 20.0
 STOP_GRACE_S = 3.0
 
@@ -47,6 +51,7 @@ class Agent:
         self.running: dict[str, subprocess.Popen] = {}
         self.alive_mtime = None
         self.alive_changed = time.monotonic()
+        self.alive_checked = 0.0
 
     def log(self, text: str):
         print(f"guest_agent: {text}", file=sys.stderr, flush=True)
@@ -96,6 +101,10 @@ class Agent:
                 write_atomic(self.jobs_dir / f"{job}.exit", str(rc))
 
     def launcher_alive(self) -> bool:
+        now = time.monotonic()
+        if now - self.alive_checked < ALIVE_POLL_S:
+            return True
+        self.alive_checked = now
         try:
             m = (self.ctrl / "alive").stat().st_mtime_ns
         except FileNotFoundError:
@@ -141,7 +150,7 @@ class Agent:
                 elif ".signal." in entry and not entry.endswith(".tmp"):
                     self.deliver(self.jobs_dir / entry)
             self.reap()
-            time.sleep(POLL_S)
+            time.sleep(POLL_S if self.running else 0.02)  # start-up: quick; then the rig's CPU comes first
         self.stop_all()
         return 0
 
@@ -182,7 +191,7 @@ class GuestJob:
             rc = self.poll()
             if rc is not None:
                 return rc
-            time.sleep(POLL_S)
+            time.sleep(0.02)
         return self.poll()
 
 

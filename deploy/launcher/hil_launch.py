@@ -76,6 +76,7 @@ ASSERT_KINDS = {
     "final_energy_fraction_below", "withdrawn_at_least_J", "withdrawn_fraction_of_at_least", "forces_within_limits",
     "energy_balance_closes", "record_complete", "health_event_after_fault", "no_health_event", "process_exit",
     "energy_decreasing", "estimation_error_below_m", "device_state_within", "bus_load_percent",
+    "tpdo_missing_at_most", "deadline_misses_within_floor", "health_events_at_most", "end_to_end_latency_below_ms",
 }
 
 
@@ -223,6 +224,9 @@ def load_scenario(path: Path) -> Scenario:
             raise ScenarioError(f"{wa}.kind: unknown assertion '{kind}' (known: {', '.join(sorted(ASSERT_KINDS))})")
         if kind in ("health_event_after_fault", "device_state_within") and a.get("fault") not in [f.name for f in faults]:
             raise ScenarioError(f"{wa}.fault: '{a.get('fault')}' names no fault of the scenario")
+        if not isinstance(a.get("goal", False), bool):
+            raise ScenarioError(f"{wa}.goal: expected true or false (true: a target that is reported but does not "
+                                f"fail the run), got {a['goal']!r}")
         asserts.append(dict(a))
     references = _get(doc, "reference", dict, where, {})
     security = _get(sc, "security", bool, w, False)
@@ -814,9 +818,13 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     checks = json.loads((out / "assertions.json").read_text())
     for c in checks:
         if not c["passed"]:
-            print(f"hil-launch: FAIL {c['name']}: {c['detail']}", file=sys.stderr)
+            print(f"hil-launch: {'goal not met' if c.get('goal') else 'FAIL'} {c['name']}: {c['detail']}",
+                  file=sys.stderr)
+    strict = [c for c in checks if not c.get("goal")]
+    goals = [c for c in checks if c.get("goal")]
     print(f"hil-launch: {sc.name}: {'PASS' if ok else 'FAIL'} "
-          f"({sum(c['passed'] for c in checks)}/{len(checks)} assertions)", file=sys.stderr)
+          f"({sum(c['passed'] for c in strict)}/{len(strict)} assertions"
+          + (f", goals met {sum(c['passed'] for c in goals)}/{len(goals)}" if goals else "") + ")", file=sys.stderr)
     print(report_path)
     return 0 if ok and not interrupted else 1
 

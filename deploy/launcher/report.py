@@ -317,7 +317,10 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
                           f"(bound {_num(a['value'], sc)} m)") if err is not None else "no estimate"
         except (KeyError, IndexError, ZeroDivisionError) as e:
             ok, detail = False, f"cannot evaluate: missing {e}"
-        checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail})
+        # goal = true: a target the loop does not meet yet (an open issue's); evaluated and reported ("goal met" /
+        # "goal not met"), but it does not fail the run.
+        checks.append({"kind": kind, "name": a.get("name", kind), "passed": bool(ok), "detail": detail,
+                       "goal": bool(a.get("goal", False))})
     return checks
 
 
@@ -881,9 +884,13 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
                        "detail": ", ".join(result["leftover_shm"])})
     images = plots(data, out, result)
     (out / "assertions.json").write_text(json.dumps(checks, indent=2))
-    passed = all(c["passed"] for c in checks)
+    passed = all(c["passed"] for c in checks if not c.get("goal"))
+    strict = [c for c in checks if not c.get("goal")]
+    goals = [c for c in checks if c.get("goal")]
+    goal_text = f", goals met {sum(c['passed'] for c in goals)}/{len(goals)}" if goals else ""
     md = [f"# Scenario report: {sc.name}", "", sc.description, "",
-          f"Result: **{'PASS' if passed else 'FAIL'}** ({sum(c['passed'] for c in checks)}/{len(checks)} assertions); "
+          f"Result: **{'PASS' if passed else 'FAIL'}** ({sum(c['passed'] for c in strict)}/{len(strict)} assertions"
+          f"{goal_text}); "
           f"simulated {result['sim_s']:.3f} s in {result['wall_s']:.1f} s wall; DDS domain {result['domain_id']}.", ""]
     md += ["## Energy", ""]
     if acct:
@@ -899,7 +906,9 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
         md += ["No plant/truth samples were recorded.", ""]
     md += ["## Assertions", "", "| assertion | result | detail |", "|---|---|---|"]
     for c in checks:
-        md.append(f"| {c['name']} | {'pass' if c['passed'] else '**FAIL**'} | {c['detail']} |")
+        result_text = ('goal met' if c['passed'] else '*goal not met*') if c.get('goal') else (
+            'pass' if c['passed'] else '**FAIL**')
+        md.append(f"| {c['name']} | {result_text} | {c['detail']} |")
     md += [""] + fault_reactions(sc, data, result) + timing_and_memory(data, result, out)
     md += ["## Timeline (launcher events and health events of severity warning or above)", "",
            "| wall [s] | sim [s] | event |", "|---|---|---|"]

@@ -278,5 +278,22 @@ class EndToEndLatency(unittest.TestCase):
         self.assertTrue((self.out / "plots" / "end_to_end_latency.svg").exists())
 
 
+class Goal(unittest.TestCase):
+    """goal = true: evaluated and reported, but a goal not met does not fail the run."""
+
+    def test_a_goal_not_met_is_marked_and_does_not_fail_the_run(self):
+        a = {"kind": "health_events_at_most", "name": "no stale command", "source": "plant_sim", "code": 5001,
+             "at_most": 0, "goal": True}
+        c = run([a], health_record([(0.2, "plant_sim", 5001)]))[0]
+        self.assertFalse(c["passed"])
+        self.assertTrue(c["goal"])
+
+    def test_an_assertion_without_goal_is_strict(self):
+        a = {"kind": "health_events_at_most", "source": "plant_sim", "code": 5001, "at_most": 0}
+        c = run([a], health_record([(0.2, "plant_sim", 5001)]))[0]
+        self.assertFalse(c["passed"])
+        self.assertFalse(c["goal"])
+
+
 if __name__ == "__main__":
     unittest.main()
