@@ -118,6 +118,7 @@ class Scenario:
     references: dict
     security: bool = False
     can_interfaces: list[str] = field(default_factory=list)
+    best_effort_topics: list[str] = field(default_factory=list)
 
 
 def _get(table: dict, key: str, kind, where: str, default=None, required=False):
@@ -230,6 +231,9 @@ def load_scenario(path: Path) -> Scenario:
         asserts.append(dict(a))
     references = _get(doc, "reference", dict, where, {})
     security = _get(sc, "security", bool, w, False)
+    best_effort = _get(sc, "dds_best_effort", list, w, [])
+    if not all(isinstance(t, str) and t for t in best_effort):
+        raise ScenarioError(f"{w}.dds_best_effort: expected a list of topic names, e.g. [\"mpc/command\"]")
     can_interfaces = _get(sc, "can_interfaces", list, w, [])
     if not all(isinstance(i, str) and i and "/" not in i for i in can_interfaces):
         raise ScenarioError(f"{w}.can_interfaces: expected a list of interface names, e.g. [\"vcan0\"]")
@@ -238,7 +242,7 @@ def load_scenario(path: Path) -> Scenario:
             check_launcher_fault(f, f"{where}: fault[{i}] ({f.name})", can_interfaces, processes)
     _check_hosts(hosts, where, can_interfaces)
     return Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
-                    hosts, references, security, can_interfaces)
+                    hosts, references, security, can_interfaces, best_effort)
 
 
 def check_launcher_fault(f: FaultSpec, wf: str, can_interfaces: list[str], processes: list[ProcessSpec]):
@@ -355,6 +359,36 @@ def resolve_host_kinds(sc: Scenario, variables: dict):
 def guest_interfaces(sc: Scenario) -> set[str]:
     """The CAN interfaces that live inside a guest host (they do not exist on this host)."""
     return {i for spec in sc.hosts.values() if spec.get("kind") == "uml" for i in spec.get("can_interfaces", [])}
+
+
+def best_effort_profiles(source: Path, topics: list[str], target: Path) -> Path:
+    """deploy/dds/profiles.xml with the writer and reader profiles of `topics` made BEST_EFFORT and VOLATILE
+    ([scenario] dds_best_effort: a real-time loop, where a late sample is only late and the acknowledgements of
+    reliable delivery cost the user-mode guest's one CPU), written to `target`; every process of the run uses it.
+    ScenarioError when a topic has no profile there."""
+    import xml.etree.ElementTree as ET
+    ns = "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"
+    ET.register_namespace("", ns)
+    tree = ET.parse(source)
+    found = {t: 0 for t in topics}
+    for kind in ("data_writer", "data_reader"):
+        for el in tree.getroot().iter(f"{{{ns}}}{kind}"):
+            topic = el.get("profile_name")
+            if topic not in found:
+                continue
+            found[topic] += 1
+            qos = el.find(f"{{{ns}}}qos")
+            for tag, value in (("reliability", "BEST_EFFORT"), ("durability", "VOLATILE")):
+                node = qos.find(f"{{{ns}}}{tag}/{{{ns}}}kind")
+                if node is None:
+                    raise ScenarioError(f"{source}: profile {kind} '{topic}' has no <{tag}><kind>")
+                node.text = value
+    missing = [t for t, n in found.items() if n < 2]
+    if missing:
+        raise ScenarioError(f"[scenario] dds_best_effort: no data_writer and data_reader profile for "
+                            f"{', '.join(missing)} in {source}")
+    tree.write(target, xml_declaration=True, encoding="UTF-8")
+    return target
 
 
 def resolve_variables(variables: dict) -> dict:
@@ -655,6 +689,13 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     domain = sc.domain_id if sc.domain_id is not None else (os.getpid() % 200) + 20
     env["HIL_DOMAIN_ID"] = str(domain)
     env["HIL_DDS_PROFILES"] = str(ROOT / "deploy/dds/profiles.xml")
+    if sc.best_effort_topics:
+        try:
+            env["HIL_DDS_PROFILES"] = str(best_effort_profiles(ROOT / "deploy/dds/profiles.xml", sc.best_effort_topics,
+                                                               out / "dds-profiles.xml"))
+        except ScenarioError as e:
+            print(f"hil-launch: {e}", file=sys.stderr)
+            return 2
     # UDP only: no shared-memory segment can outlive a killed process, and namespaces need UDP anyway.
     env["HIL_DDS_PARTICIPANT_PROFILE"] = "hil_participant_udp"
     if sc.security:
