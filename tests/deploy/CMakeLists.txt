@@ -9,3 +9,6 @@ set_tests_properties(report_test PROPERTIES LABELS "deploy" TIMEOUT 60)
 # The launcher's guest-host agent (deploy/launcher/guest_agent.py) and its file protocol, run on this host.
 add_test(NAME guest_agent_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/guest_agent_test.py)
 set_tests_properties(guest_agent_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# The launcher's scenario logic for hosts ([host.*] kind, rt_priority) and dds_best_effort, without processes.
+add_test(NAME scenario_hosts_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scenario_hosts_test.py)
+set_tests_properties(scenario_hosts_test PROPERTIES LABELS "deploy" TIMEOUT 60)

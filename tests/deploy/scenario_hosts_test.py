@@ -1,0 +1,111 @@
+#!/usr/bin/python3
+"""scenario_hosts_test: the launcher's scenario logic for hosts and QoS, without processes
+(deploy/launcher/hil_launch.py): [host.*] kind (netns | uml | a {variable}), rt_priority, command_loss refused
+in a guest host, which CAN interfaces live in a guest, and dds_best_effort's profiles copy."""
+import sys
+import tempfile
+import unittest
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT / "deploy" / "launcher"))
+import hil_launch as hl  # noqa: E402
+
+NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+
+
+def write(text: str) -> Path:
+    f = tempfile.NamedTemporaryFile("w", suffix=".toml", delete=False)
+    f.write(text)
+    f.close()
+    return Path(f.name)
+
+
+SCENARIO = """
+[scenario]
+name = "t"
+can_interfaces = ["vcan0"]
+{extra}
+[host.rig]
+kind = "{kind}"
+address = "10.204.0.2/24"
+can_interfaces = ["vcan0"]
+{host_extra}
+[variables]
+rig_kind = "uml"
+
+[[process]]
+name = "gw"
+exe = "actuator_gw"
+host = "rig"
+
+[[process]]
+name = "plant"
+exe = "plant_sim"
+role = "clock"
+{faults}
+"""
+
+
+def scenario(kind="{rig_kind}", extra="", host_extra="", faults=""):
+    return hl.load_scenario(write(SCENARIO.format(kind=kind, extra=extra, host_extra=host_extra, faults=faults)))
+
+
+class HostKinds(unittest.TestCase):
+    def test_a_variable_names_the_kind_and_set_overrides_it(self):
+        sc = scenario()
+        hl.resolve_host_kinds(sc, hl.resolve_variables(sc.variables))
+        self.assertEqual(sc.hosts["rig"]["kind"], "uml")
+        self.assertEqual(hl.guest_interfaces(sc), {"vcan0"})
+        sc = scenario()
+        hl.resolve_host_kinds(sc, hl.resolve_variables(dict(sc.variables, rig_kind="netns")))
+        self.assertEqual(sc.hosts["rig"]["kind"], "netns")
+        self.assertEqual(hl.guest_interfaces(sc), set())
+
+    def test_an_unknown_kind_is_refused(self):
+        with self.assertRaisesRegex(hl.ScenarioError, r"\[host.rig\].kind: 'vm' is not one of netns, uml"):
+            scenario(kind="vm")
+        sc = scenario()
+        with self.assertRaisesRegex(hl.ScenarioError, r"'docker' is not one of netns, uml"):
+            hl.resolve_host_kinds(sc, hl.resolve_variables(dict(sc.variables, rig_kind="docker")))
+
+    def test_rt_priority_must_be_a_priority(self):
+        with self.assertRaisesRegex(hl.ScenarioError, r"rt_priority: expected an integer in 0..99"):
+            scenario(host_extra="rt_priority = 120")
+        self.assertEqual(scenario(host_extra="rt_priority = 40").hosts["rig"]["rt_priority"], 40)
+
+    def test_command_loss_in_a_guest_host_is_refused(self):
+        sc = scenario(faults='[[fault]]\nat_s = 0.1\nkind = "command_loss"\ntarget = "gw"\n')
+        with self.assertRaisesRegex(hl.ScenarioError, r"command_loss in a guest host"):
+            hl.resolve_host_kinds(sc, hl.resolve_variables(sc.variables))
+
+
+class BestEffortProfiles(unittest.TestCase):
+    def kinds(self, path: Path, topic: str) -> set:
+        out = set()
+        for el in ET.parse(path).getroot().iter():
+            if el.get("profile_name") == topic:
+                qos = el.find(f"{NS}qos")
+                out.add((qos.find(f"{NS}reliability/{NS}kind").text, qos.find(f"{NS}durability/{NS}kind").text))
+        return out
+
+    def test_only_the_named_topics_change(self):
+        with tempfile.TemporaryDirectory() as d:
+            out = hl.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/command"], Path(d) / "p.xml")
+            self.assertEqual(self.kinds(out, "mpc/command"), {("BEST_EFFORT", "VOLATILE")})
+            self.assertEqual(self.kinds(out, "plant/truth"), self.kinds(ROOT / "deploy/dds/profiles.xml", "plant/truth"))
+
+    def test_a_topic_without_profiles_is_an_error(self):
+        with tempfile.TemporaryDirectory() as d:
+            with self.assertRaisesRegex(hl.ScenarioError, r"no data_writer and data_reader profile for mpc/comand"):
+                hl.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/comand"], Path(d) / "p.xml")
+
+    def test_the_scenario_key_is_checked(self):
+        with self.assertRaisesRegex(hl.ScenarioError, r"dds_best_effort: expected list, got str"):
+            scenario(extra='dds_best_effort = "mpc/command"')
+        self.assertEqual(scenario(extra='dds_best_effort = ["mpc/command"]').best_effort_topics, ["mpc/command"])
+
+
+if __name__ == "__main__":
+    unittest.main(verbosity=2)
