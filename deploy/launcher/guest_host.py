@@ -71,7 +71,7 @@ class GuestHost:
         # rt_priority: the whole guest (its kernel and every process in it are host threads) under SCHED_FIFO,
         # as a rig PC has its CPU to itself; 0 leaves it under the normal scheduler.
         chrt = ["chrt", "-f", str(self.rt_priority)] if self.rt_priority > 0 else []
-        argv = ["ip", "netns", "exec", self.lan_ns] + chrt + [str(ROOT / "deploy" / "vcan-run"), sys.executable,
+        argv = ["nsenter", f"--net=/run/netns/{self.lan_ns}"] + chrt + [str(ROOT / "deploy" / "vcan-run"), sys.executable,
                                                              str(AGENT), "serve", str(self.ctrl)]
         log = open(self.log_path, "ab")
         log.write(f"--- boot: {' '.join(argv)}\n".encode())

@@ -424,7 +424,7 @@ class Supervised:
         self.stopped_until: float | None = None
 
     def start(self):
-        argv = self.argv if self.netns is None else ["ip", "netns", "exec", self.netns] + self.argv
+        argv = in_netns(self.netns) + self.argv
         log = open(self.log_path, "ab")
         log.write(f"\n--- start: {shlex.join(argv)}\n".encode())
         log.flush()
@@ -462,7 +462,7 @@ class Recorder:
 
     def __init__(self, bin_dir: Path, out: Path, env: dict, log_dir: Path, netns: str | None = None):
         self.log = open(log_dir / "recorder.log", "wb")
-        prefix = ["ip", "netns", "exec", netns] if netns else []
+        prefix = in_netns(netns)
         self.proc = subprocess.Popen(prefix + [str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, env=env,
                                      text=True, bufsize=1, start_new_session=True)
@@ -568,8 +568,15 @@ class ShmTracker:
         return sorted((self.used & shm_segments()) - self.before - living)
 
 
+def in_netns(ns: str | None) -> list[str]:
+    """Command prefix that runs a command in network namespace ns (none: []). nsenter enters only the network
+    namespace; `ip netns exec` also makes a mount namespace (mount --make-rslave /), which fails where / is no
+    mount point (a chroot, such as a clean-machine check)."""
+    return ["nsenter", f"--net=/run/netns/{ns}"] if ns else []
+
+
 def _ip(*args, netns: str | None = None):
-    argv = (["ip", "netns", "exec", netns] if netns else []) + list(args)
+    argv = in_netns(netns) + list(args)
     r = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if r.returncode != 0:
         raise RuntimeError(f"network set-up: '{shlex.join(argv)}' failed: {r.stdout.strip()}")
@@ -642,7 +649,7 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
 
 def host_device(netns: str) -> str:
     """The veth end inside a namespace made by setup_hosts (the namespace's only interface besides lo)."""
-    r = subprocess.run(["ip", "netns", "exec", netns, "ip", "-o", "link", "show"], stdout=subprocess.PIPE, text=True)
+    r = subprocess.run(in_netns(netns) + ["ip", "-o", "link", "show"], stdout=subprocess.PIPE, text=True)
     for line in r.stdout.splitlines():
         name = line.split(":")[1].strip().split("@")[0]
         if name != "lo":
@@ -654,7 +661,7 @@ def teardown_hosts(netns: dict[str, str]):
     for h, ns in netns.items():  # CAN interfaces back to this host's namespace first (a netns takes vcan with it)
         if h.startswith("can:"):
             can = h[4:]
-            subprocess.run(["ip", "netns", "exec", ns, "ip", "link", "set", can, "netns", str(os.getpid())],
+            subprocess.run(in_netns(ns) + ["ip", "link", "set", can, "netns", str(os.getpid())],
                            check=False, stderr=subprocess.DEVNULL)
             subprocess.run(["ip", "link", "set", can, "up"], check=False, stderr=subprocess.DEVNULL)
     for h, ns in netns.items():  # deleting a namespace deletes what it holds: veth pairs, taps, the bridge
@@ -884,7 +891,7 @@ class FaultContext:
         if iface in self.guest_prefix:
             return self.guest_prefix[iface]
         ns = self.netns.get("can:" + iface)
-        return ["ip", "netns", "exec", ns] if ns else []
+        return in_netns(ns)
 
     def later(self, duration_s: float, what: str, action):
         self.undo.append((time.monotonic() + duration_s if duration_s > 0 else math.inf, what, action))
@@ -997,19 +1004,19 @@ def _command_loss(ns: str, loss: float) -> tuple[str, object]:
     drop_below = int(round(loss * mod / 100))
     rule = (f"table ip {table} {{\n chain out {{\n  type filter hook output priority 0; policy accept;\n"
             f"  udp dport & 1 == 1 numgen random mod {mod} < {drop_below} counter drop\n }}\n}}\n")
-    r = subprocess.run(["ip", "netns", "exec", ns, "nft", "-f", "-"], input=rule, text=True,
+    r = subprocess.run(in_netns(ns) + ["nft", "-f", "-"], input=rule, text=True,
                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     if r.returncode == 0:
         def undo_nft() -> str:
-            listing = subprocess.run(["ip", "netns", "exec", ns, "nft", "list", "table", "ip", table],
+            listing = subprocess.run(in_netns(ns) + ["nft", "list", "table", "ip", table],
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True).stdout
-            _cmd(["ip", "netns", "exec", ns, "nft", "delete", "table", "ip", table])
+            _cmd(in_netns(ns) + ["nft", "delete", "table", "ip", table])
             words = listing.split()
             dropped = words[words.index("packets") + 1] if "packets" in words else "?"
             return f" ({dropped} packets dropped)"
         return f"nftables numgen random mod {mod} < {drop_below} on udp dport & 1 == 1", undo_nft
     dev = host_device(ns)
-    tc = ["ip", "netns", "exec", ns, "tc"]
+    tc = in_netns(ns) + ["tc"]
     _cmd(tc + ["qdisc", "add", "dev", dev, "root", "handle", "1:", "prio", "bands", "3", "priomap"] + ["1"] * 16)
     _cmd(tc + ["qdisc", "add", "dev", dev, "parent", "1:3", "handle", "30:", "netem", "loss", f"{loss:g}%"])
     _cmd(tc + ["filter", "add", "dev", dev, "parent", "1:", "protocol", "ip", "prio", "1", "u32", "match", "ip",
