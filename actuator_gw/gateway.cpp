@@ -347,8 +347,10 @@ std::vector<OutgoingFrame> Gateway::on_frame(const ReceivedFrame& rf, int64_t no
   count_bits(iface, rf.frame);
   if (rf.frame.error) {
     const BusErrorReport r = classify_error_frame(rf.frame);
-    report(r.bus_off ? HealthSeverity::kError : HealthSeverity::kWarning, health::kBusError, name + "/buserror",
-           name + ": " + r.text, now_ns);
+    // Rate-limited per interface AND error class: a controller problem right after a bus-off is news, not a
+    // repeat (a scenario's second fault was merged into the first one's suppressed count).
+    report(r.bus_off ? HealthSeverity::kError : HealthSeverity::kWarning, health::kBusError,
+           name + "/buserror/" + r.text, name + ": " + r.text, now_ns);
     return {};
   }
   const DecodeResult d = decode(rf.frame);

@@ -366,5 +366,31 @@ TEST(Gateway, ReportsTxDropsAndMissedPeriodsRateLimited) {
   EXPECT_NE(h[0].text.find("1 similar events suppressed"), std::string::npos);
 }
 
+// Bus errors are rate-limited per interface and error class: a controller problem within the repeat window of a
+// bus-off is reported at once; a second bus-off in that window is suppressed and counted.
+TEST(Gateway, BusErrorsOfAnotherClassAreNotSuppressedAsRepeats) {
+  Gateway gw(two_buses(), GatewayOptions{});
+  gw.take_health();
+  auto error_frame = [](uint32_t cls, uint8_t controller) {
+    ReceivedFrame rf;
+    rf.interface_index = 0;
+    rf.frame.error = true;
+    rf.frame.id = cls;
+    rf.frame.dlc = 8;
+    rf.frame.data[1] = controller;
+    return rf;
+  };
+  gw.on_frame(error_frame(0x40, 0), 0);                    // CAN_ERR_BUSOFF
+  gw.on_frame(error_frame(0x40, 0), 100'000'000);          // the same again within a second: suppressed
+  gw.on_frame(error_frame(0x04 | 0x08, 0x10), 200'000'000);  // CAN_ERR_CRTL (rx passive) | CAN_ERR_PROT
+  const auto h = gw.take_health();
+  ASSERT_EQ(h.size(), 2u);
+  EXPECT_EQ(h[0].code, health::kBusError);
+  EXPECT_NE(h[0].text.find("bus-off"), std::string::npos);
+  EXPECT_EQ(h[1].code, health::kBusError);
+  EXPECT_EQ(h[1].text.find("bus-off"), std::string::npos) << h[1].text;
+  EXPECT_NE(h[1].text.find("controller"), std::string::npos) << h[1].text;
+}
+
 }  // namespace
 }  // namespace hil::can
