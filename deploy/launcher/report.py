@@ -133,7 +133,11 @@ def wall_delay(e: dict, fe: dict, sim_end_s: float) -> float:
 
 
 def sim_time_of(e: dict, clock: SimClock, sim_end_s: float) -> float:
-    return clock.at(e.get("received_wall_s", e["wall_s"])) if host_stamped(e, sim_end_s) else e["t_s"]
+    """Simulation time of an event: its stamp, or for a host-stamped one (actuator_gw, cylinder_sim) the
+    simulation time the recorder had seen when the event was raised (its own stamp on the launcher's clock,
+    exact), not when the recorder received it: that added the event's DDS delivery, which in a loaded
+    user-mode guest took up to 0.3 s of a lockstep loop running natively (can-error-frames' 810)."""
+    return clock.at(e["wall_s"]) if host_stamped(e, sim_end_s) else e["t_s"]
 
 
 DEVICE_STATES = {"NOT_READY": 0, "ACTIVE": 1, "HOLD": 2, "FAULT_HOLD": 3, "FAULT_DISABLED": 4}
