@@ -1,5 +1,5 @@
 // Building file parser (TOML, toml++) and FEM assembly. The format is documented in the README section
-// "Building model (model/)"; the element matrices follow /work/shared/model/paper-6storey.md (ph_fem).
+// "Building model (model/)"; the element matrices follow docs/paper-6storey.md (ph_fem).
 #include "model/building.hpp"
 
 #include <algorithm>
