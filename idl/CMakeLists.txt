@@ -29,3 +29,22 @@ hil_add_library(hil_realtime SOURCES realtime.cpp DEPS spdlog::spdlog)
 
 # Validation of received samples (pure functions on the generated types; fuzzed in tests/fuzz).
 hil_add_library(hil_sample_checks SOURCES sample_checks.cpp DEPS hil_idl_types)
+
+# The start-up and end of every process (idl/process_startup.hpp): signals, SCHED_FIFO, participant, health
+# reporter, reader waits, the model/info check, the summary event.
+hil_add_library(hil_process_startup SOURCES process_startup.cpp
+  DEPS hil_dds hil_realtime hil_sample_checks CLI11::CLI11 spdlog::spdlog)
+
+# The registry of health codes, exit codes and fault kinds (idl/registry.hpp), and hil-registry, which writes
+# it as JSON into build/share/hil/registry.json (for the launcher and the report) at every build.
+hil_add_library(hil_registry SOURCES registry_text.cpp DEPS nlohmann_json::nlohmann_json)
+hil_add_executable(hil-registry SOURCES registry_main.cpp DEPS hil_registry CLI11::CLI11)
+set(HIL_REGISTRY_JSON ${CMAKE_BINARY_DIR}/share/hil/registry.json)
+add_custom_command(
+  OUTPUT ${HIL_REGISTRY_JSON}
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/share/hil
+  COMMAND hil-registry --json --out ${HIL_REGISTRY_JSON}
+  DEPENDS hil-registry
+  COMMENT "hil-registry: writing share/hil/registry.json"
+  VERBATIM)
+add_custom_target(hil_registry_json ALL DEPENDS ${HIL_REGISTRY_JSON})

@@ -1,0 +1,83 @@
+#include "idl/process_startup.hpp"
+
+#include <csignal>
+#include <cstdio>
+#include <exception>
+#include <utility>
+
+#include <spdlog/spdlog.h>
+
+#include "idl/sample_checks.hpp"
+
+namespace hil::dds {
+
+namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void on_stop_signal(int) { g_stop = 1; }
+}  // namespace
+
+void install_stop_signals() {
+  std::signal(SIGINT, on_stop_signal);
+  std::signal(SIGTERM, on_stop_signal);
+}
+
+bool stop_requested() { return g_stop != 0; }
+
+Process::Process(std::string name, const ProcessOptions& options) : name_(std::move(name)) {
+  install_stop_signals();
+  hil::rt::enter_realtime_logged(options.rt_priority);
+  ParticipantOptions popt;
+  popt.profiles_file = options.profiles_file;
+  participant_ = std::make_unique<Participant>(name_, popt);
+  health_ = std::make_unique<HealthReporter>(*participant_, name_);
+}
+
+void Process::report_started(uint32_t code, const std::string& text) {
+  health_->report(0, hil::msg::SEVERITY_INFO, code, text);
+}
+
+int Process::stop_on_model_mismatch(uint32_t code, const std::string& why, int exit_code) {
+  health_->report(0, hil::msg::SEVERITY_FATAL, code, why + "; " + name_ + " stops");
+  health_->flush(std::chrono::seconds(2));
+  return exit_code;
+}
+
+void Process::finish(uint64_t stamp_ns, uint32_t code, const std::string& summary_json, bool print_json) {
+  health_->report(stamp_ns, hil::msg::SEVERITY_INFO, code, summary_json);
+  health_->flush(std::chrono::seconds(2));
+  if (print_json) {
+    std::printf("%s\n", summary_json.c_str());
+    std::fflush(stdout);
+  }
+}
+
+ModelInfoWatch::ModelInfoWatch(Process& process, ModelExpectation expected)
+    : name_(process.name()), expected_(std::move(expected)), reader_(process.participant(), topics::kModelInfo) {}
+
+std::optional<std::string> ModelInfoWatch::poll() {
+  if (checked_) return std::nullopt;
+  hil::msg::ModelInfo info;
+  if (!reader_.take(info)) return std::nullopt;
+  checked_ = true;
+  if (auto why = check_model_info_matches(info, expected_.matrix_hash, expected_.n_state, expected_.n_actuators,
+                                          expected_.n_sensors))
+    return why;
+  spdlog::info("{}: model/info matches this model (matrix hash {})", name_, expected_.matrix_hash);
+  return std::nullopt;
+}
+
+int run_process(const std::string& name, const std::function<int()>& body) {
+  try {
+    return body();
+  } catch (const std::exception& e) {
+    spdlog::error("{}: {}", name, e.what());
+    return 1;
+  }
+}
+
+void print_topics(const std::vector<std::string_view>& subscribes, const std::vector<std::string_view>& publishes) {
+  for (const auto t : subscribes) std::printf("subscribes %.*s\n", static_cast<int>(t.size()), t.data());
+  for (const auto t : publishes) std::printf("publishes %.*s\n", static_cast<int>(t.size()), t.data());
+}
+
+}  // namespace hil::dds
