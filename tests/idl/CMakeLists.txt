@@ -5,3 +5,4 @@ hil_add_test(dds_layer_test SOURCES dds_layer_test.cpp DEPS hil_dds LABELS dds T
 hil_add_test(sample_checks_test SOURCES sample_checks_test.cpp DEPS hil_sample_checks LABELS dds UNIT)
 target_compile_definitions(sample_checks_test PRIVATE HIL_SOURCE_DIR_FOR_TESTS="${CMAKE_SOURCE_DIR}")
 hil_add_test(realtime_test SOURCES realtime_test.cpp DEPS hil_realtime LABELS realtime UNIT)
+hil_add_test(registry_test SOURCES registry_test.cpp DEPS hil_registry CLI11::CLI11 LABELS registry UNIT)
