@@ -1,6 +1,6 @@
 # plant_sim: the SUNDIALS plant simulator (library hil_plant_sim) + the plant_sim process + bench_plant.
 hil_add_library(hil_plant_sim
-  SOURCES integrator.cpp fast_kernels.cpp loads.cpp sensors.cpp force_input.cpp plant_loop.cpp model_identity.cpp
+  SOURCES integrator.cpp integrator_cvodes.cpp integrator_arkode.cpp integrator_modal.cpp fast_kernels.cpp loads.cpp sensors.cpp force_input.cpp plant_loop.cpp model_identity.cpp
   DEPS hil_model hil_idl_types hil_sample_checks hil_health Eigen3::Eigen spdlog::spdlog
        SUNDIALS::cvodes_shared SUNDIALS::arkode_shared SUNDIALS::nvecserial_shared
        SUNDIALS::sunmatrixdense_shared SUNDIALS::sunlinsoldense_shared

@@ -45,6 +45,11 @@
 
 namespace hil::plant {
 
+namespace detail {
+struct PlantCore;
+class IntegrationMethod;
+}  // namespace detail
+
 enum class Coordinates { kAuto, kPhysical, kModal };
 const char* coordinates_name(Coordinates c);
 
@@ -97,6 +102,9 @@ struct IntegratorStats {
   long jacobian_evaluations = 0;
 };
 
+// The facade: validates every call and owns the plant's equations in the chosen coordinates and ONE integration
+// method, made by Method (plant_sim/integrator_method.hpp: the interface; integrator_cvodes.cpp,
+// integrator_arkode.cpp, integrator_modal.cpp: one implementation each).
 class PlantIntegrator final {
  public:
   PlantIntegrator(const model::PhModel& model, IntegratorOptions options = {},
@@ -113,72 +121,34 @@ class PlantIntegrator final {
   // A promise that the forces stay as they are until t_s (the next control tick): advance_to() may then step
   // past intermediate output times and interpolate (IntegratorOptions::interpolate_outputs). A set_forces()
   // with other forces before t_s is still handled correctly (a restart from the interpolated state).
-  void hold_forces_until(double t_s) { horizon_s_ = t_s; }
+  void hold_forces_until(double t_s);
   // Integrates to t_s >= time_s().
   void advance_to(double t_s);
 
-  double time_s() const { return t_s_; }
-  Coordinates coordinates() const { return coordinates_; }
+  double time_s() const;
+  Coordinates coordinates() const;
   Method method() const { return options_.method; }
-  const Eigen::VectorXd& forces_N() const { return u_; }
+  const Eigen::VectorXd& forces_N() const;
   // The state x = (p, q) in the model's coordinates (O(n^2) in modal coordinates: call at the control rate).
   Eigen::VectorXd state() const;
   // Outputs C x for a fixed matrix C (n_rows x n_state) via a map prepared once by prepare_output().
   int prepare_output(const Eigen::MatrixXd& C);
   Eigen::VectorXd output(int handle) const;
   double hamiltonian_J() const;
-  double supplied_J() const { return quad_[0]; }
-  double dissipated_J() const { return quad_[1]; }
-  double external_J() const { return quad_[2]; }
-  double initial_hamiltonian_J() const { return h0_J_; }
+  double supplied_J() const;
+  double dissipated_J() const;
+  double external_J() const;
+  double initial_hamiltonian_J() const;
   // H + dissipated - supplied - external - H(x(t0)): zero up to the integration error.
   double energy_residual_J() const;
   IntegratorStats stats() const;
-  const std::vector<double>& natural_frequencies_rad_s() const { return omega_; }
-
-  // Callbacks for CVODES (public for the C trampolines; not part of the API).
-  struct Impl;
+  const std::vector<double>& natural_frequencies_rad_s() const;
 
  private:
-  // work_ = the external loads' forcing at t (Ge_ times the load signals).
-  void load_forcing(double t) const;
-  void rhs(double t, const double* z, double* zdot) const;
-  void quadrature_rhs(double t, const double* z, double* qdot) const;
-  void restart();
-  void restart_arkode();
-  void advance_exact(double t_s);
-  void advance_arkode(double t_s);
-
-  model::PhModel model_;
   IntegratorOptions options_;
-  std::vector<std::shared_ptr<const ExternalLoad>> loads_;
-  Coordinates coordinates_ = Coordinates::kPhysical;
-  int n_ = 0, n_dof_ = 0, m_ = 0, n_signals_ = 0;
-
-  // x = T z, z = T_inv x.
-  Eigen::MatrixXd T_, T_inv_;
-  Eigen::MatrixXd Phi_, MPhi_;  // modal: q = Phi eta, p = M Phi v (state() uses these two n_dof blocks of T)
-  // Modal: per mode damping c_i and w_i^2; forcing maps onto the modal velocities.
-  Eigen::VectorXd c_, w2_;
-  std::vector<double> omega_;
-  Eigen::MatrixXd Gu_, Ge_;  // modal: n_dof x m / n_dof x n_signals (Phi^T F_u, Phi^T P); physical: same on p
-  // Physical: M^-1, D M^-1, K, M^-1 D M^-1.
-  Eigen::MatrixXd Minv_, DMinv_, K_, Sdiss_;
+  std::unique_ptr<detail::PlantCore> core_;
+  std::unique_ptr<detail::IntegrationMethod> method_;
   std::vector<Eigen::MatrixXd> output_maps_;
-  // kModalExact: per-mode 3x3 propagators for the last step lengths used (key: step in ns).
-  std::vector<std::pair<int64_t, std::vector<Eigen::Matrix3d>>> exact_cache_;
-  long exact_steps_ = 0;
-
-  Eigen::VectorXd u_, z_;
-  mutable Eigen::VectorXd s_, work_, work2_;
-  double quad_[3] = {0, 0, 0};
-  double t_s_ = 0.0, h0_J_ = 0.0;
-  bool needs_restart_ = true;
-  double horizon_s_ = 0.0;
-  long restarts_ = 0;
-  IntegratorStats accumulated_;
-  IntegratorStats arkode_base_;  // ARKODE's counters at the last reset()  // counters of CVODES before its last ReInit (which zeroes them)
-  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace hil::plant
