@@ -1,4 +1,4 @@
-# actuator_gw: the CAN side of the testbench (README, "CAN protocol, actuator gateway and cylinder simulator").
+# actuator_gw: the CAN side of the testbench (docs/actuator_gw.md, docs/can-protocol.md).
 #   hil_can_codec      protocol frames, encoding/decoding, device state machine (pure, no sockets)
 #   hil_can_transport  SocketCAN raw sockets (kernel API only)
 #   hil_cylinder       cylinder force dynamics and the simulated CANopen node (pure)

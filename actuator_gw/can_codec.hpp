@@ -1,9 +1,9 @@
 #pragma once
 // The CAN protocol between actuator_gw and the hydraulic cylinders: encoding and decoding, no sockets.
 //
-// A documented subset of CANopen (CiA 301) with CiA 408-style (fluid power) device states; the README section
-// "CAN protocol, actuator gateway and cylinder simulator" is the reference for COB-IDs, byte layouts, units
-// and timing. All multi-byte fields are little-endian (CANopen byte order). Node ids are 1..127.
+// A documented subset of CANopen (CiA 301) with CiA 408-style (fluid power) device states; docs/can-protocol.md,
+// "The protocol" is the reference for COB-IDs, byte layouts and units, docs/actuator_gw.md, "Timing" for the
+// timing. All multi-byte fields are little-endian (CANopen byte order). Node ids are 1..127.
 //
 //   COB-ID        frame       DLC  layout
 //   0x000         NMT          2   [0] command specifier, [1] node id (0 = all nodes)

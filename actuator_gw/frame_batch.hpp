@@ -1,6 +1,6 @@
 #pragma once
 // The frames one loop iteration produces, collected per interface in the order they were added, so that a
-// process sends them with one sendmmsg() per interface per iteration (README, actuator_gw, "Timing").
+// process sends them with one sendmmsg() per interface per iteration (docs/actuator_gw.md, "Timing").
 //
 // In the user-mode-linux guest every system call costs about 100 us, so a write per frame (or a sendmmsg per
 // reaction) eats the control period; actuator_gw and cylinder_sim add every frame of an iteration (reactions

@@ -1,5 +1,5 @@
 #pragma once
-// Control-period deadlines on an absolute grid (README, actuator_gw, "Timing").
+// Control-period deadlines on an absolute grid (docs/actuator_gw.md, "Timing").
 //
 // Deadline k is first + k * period (CLOCK_MONOTONIC nanoseconds, given by the caller; the helper reads no
 // clock). The caller makes the tick when now >= deadline() and then calls advance(now):

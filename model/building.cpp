@@ -1,5 +1,5 @@
-// Building file parser (TOML, toml++) and FEM assembly. The format is documented in the README section
-// "Building model (model/)"; the element matrices follow docs/paper-6storey.md (ph_fem).
+// Building file parser (TOML, toml++) and FEM assembly. The format is documented in
+// docs/building-format.md, "Building file format (TOML)"; the element matrices follow docs/paper-6storey.md (ph_fem).
 #include "model/building.hpp"
 
 #include <algorithm>
@@ -55,7 +55,7 @@ class Reader {
     const toml::node* n = parent.get(key);
     const std::string path = join(parent_key, key);
     if (n == nullptr) {
-      if (required) fail(path, &parent, "missing table [" + path + "]; add it (see the README's building format)");
+      if (required) fail(path, &parent, "missing table [" + path + "]; add it (see docs/building-format.md, \"Building file format (TOML)\")");
       return nullptr;
     }
     if (!n->is_table()) fail(path, n, "must be a table");
@@ -67,7 +67,7 @@ class Reader {
     const toml::node* n = parent.get(key);
     const std::string path = join(parent_key, key);
     if (n == nullptr) {
-      if (required) fail(path, &parent, "missing array '" + path + "'; add it (see the README's building format)");
+      if (required) fail(path, &parent, "missing array '" + path + "'; add it (see docs/building-format.md, \"Building file format (TOML)\")");
       return nullptr;
     }
     if (!n->is_array()) fail(path, n, "must be an array");
@@ -681,7 +681,7 @@ PhModel assemble_model(const Building& b) {
       if (b.initial.q_m.size() != n)
         throw BuildingError(b.source_path, "initial_condition.q_m", b.initial.line,
                             "has " + std::to_string(b.initial.q_m.size()) + " entries but the model has " +
-                                std::to_string(n) + " DOFs (see the README for the DOF order)");
+                                std::to_string(n) + " DOFs (see docs/building-format.md, \"The model\", for the DOF order)");
       model.x0.head(n) = M * b.initial.qdot_m_s;
       model.x0.tail(n) = b.initial.q_m;
       break;

@@ -4,8 +4,8 @@
 //
 //   hil::model::PhModel model = hil::model::load_model("deploy/buildings/paper-6storey.toml");
 //
-// is all most callers need. The file format is documented, with a full example, in the README section
-// "Building model (model/)"; deploy/buildings/paper-6storey.toml is the paper's tower.
+// is all most callers need. The file format is documented, with a full example, in docs/building-format.md,
+// "Building file format (TOML)"; deploy/buildings/paper-6storey.toml is the paper's tower.
 //
 // What assembly produces (n = number of free DOFs, m = actuators, s = sensors):
 //   M, K      n x n consistent mass and stiffness of all elements (beam = 3D Euler-Bernoulli frame element
@@ -39,7 +39,7 @@
 
 namespace hil::model {
 
-// A problem in a building file (or in a model file imported by model/mat_import.hpp).
+// A problem in a building file (or in a model file imported by model/mat_io.hpp).
 class BuildingError : public std::runtime_error {
  public:
   // line = 0 when the position is unknown.

@@ -1,6 +1,6 @@
 #pragma once
 // Element matrices of the building model, in global axes, as ph_fem builds them
-// (docs/paper-6storey.md, "Element matrices"):
+// (docs/paper-6storey.md, "Element matrices as ph_fem builds them"):
 //
 //   beam: the 3D Euler-Bernoulli frame element, 12 x 12 over (node a: ux uy uz rx ry rz, node b: ...):
 //         axial EA/L, St. Venant torsion G It/L, bending about both local axes with Hermite cubics;

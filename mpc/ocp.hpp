@@ -2,7 +2,7 @@
 // The paper's optimal control problems on the implicit midpoint grid, condensed over the inputs and
 // written in the modal basis of the (Rayleigh-damped) structure.
 //
-// Problem (paper, eq. (lqrocp) and (phocp), discretised as in README "Optimal control"):
+// Problem (paper, eq. (lqrocp) and (phocp), discretised as in docs/mpc.md, "The problem solved, exactly"):
 //   N steps of h, inputs u_k held over [t_k, t_k+1), x_{k+1} = x_k + h (A x_{k+1/2} + B u_k),
 //   x_{k+1/2} = (x_k + x_{k+1}) / 2, box |u_i| <= u_max_i, and one of the costs
 //     quadratic:        J = h sum_k ( x_{k+1/2}^T W x_{k+1/2} + mu |u_k|^2 )

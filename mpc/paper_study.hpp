@@ -106,7 +106,7 @@ StateWeight top_storey_element_weight(const hil::model::Building& building, cons
 
 PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight, const PaperStudyOptions& options = {});
 
-// The paper's table rows (from its Tables 1 and 2, /work/shared/model/paper-6storey.md), same case keys.
+// The paper's table rows (from its Tables 1 and 2, docs/paper-6storey.md, "The paper's tables"), same case keys.
 struct PaperRow {
   const char* key;
   double withdrawn_J, dissipated_J, remaining_J, initial_J;

@@ -43,7 +43,7 @@ WindCsvLoad::WindCsvLoad(const model::PhModel& model, const std::string& path) :
   if (!in) throw std::runtime_error("wind CSV '" + path + "': cannot open the file; check --wind-csv");
   auto fail = [&](int line, const std::string& what) {
     throw std::runtime_error("wind CSV '" + path + "', line " + std::to_string(line) + ": " + what +
-                             " (format: README, 'Plant simulator', wind CSV)");
+                             " (format: docs/plant_sim.md, \"Wind CSV\")");
   };
   if (model.dofs.size() != static_cast<size_t>(model.n_dof()))
     throw std::runtime_error("wind CSV '" + path + "': the model has no DOF labels, so nodal loads cannot be placed");

@@ -10,9 +10,9 @@
 // evaluates the n_signals scalars inside the right-hand side. The power the load supplies is
 // f_ext^T q' = s^T P^T q', integrated by the integrator as a quadrature (PlantTruth::external_J).
 //
-// Wind CSV format (README, "Plant simulator"): a header line `time_s,<node>:<component>,...` where <node>
+// Wind CSV format (docs/plant_sim.md, "Wind CSV"): a header line `time_s,<node>:<component>,...` where <node>
 // is the 1-based node number of the building (model.nodes[node-1]; the numbering of the paper tower,
-// model/paper-6storey.md) and <component> one of ux, uy, uz (force, N) or rx, ry, rz (moment, N m); then
+// docs/paper-6storey.md) and <component> one of ux, uy, uz (force, N) or rx, ry, rz (moment, N m); then
 // one row per sample with strictly increasing time_s. Between samples the load is interpolated linearly,
 // before the first sample it is the first row, after the last the last row. '#' starts a comment line.
 //

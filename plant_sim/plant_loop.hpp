@@ -1,5 +1,5 @@
 #pragma once
-// PlantLoop: the plant simulator's clock and protocol (DESIGN.md, "Time"), independent of DDS. The process
+// PlantLoop: the plant simulator's clock and protocol (docs/architecture.md, "Time model"), independent of DDS. The process
 // (plant_sim_main.cpp) plugs DDS in through PlantIo; the benchmark and the tests plug in callbacks.
 //
 // Ticks and stamps. Control tick k is at t_k = k Tc (Tc = 1 / control rate, in integer nanoseconds); sensor

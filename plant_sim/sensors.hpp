@@ -5,7 +5,7 @@
 // commands give bit-identical frames (plant_sim/random.hpp; faults draw from their own stream, so
 // injecting one does not change the noise of the other sensors).
 //
-// Faults arrive as hil::msg::FaultCommand on system/fault (README, "Plant simulator", fault kinds):
+// Faults arrive as hil::msg::FaultCommand on system/fault (docs/plant_sim.md, "Fault kinds"):
 //   target     "plant_sim" or "plant_sim:*" (every sensor), "plant_sim:<sensor name>", or "plant_sim:#<i>"
 //              (0-based sensor index); commands whose target does not start with "plant_sim" are not for us.
 //   kind       sensor_bias    parameters [bias]                 reading += bias (sensor's SI unit)

@@ -41,7 +41,7 @@ void check_common(const PaperStudy& study) {
     EXPECT_LT(m[k].energy.remaining_J, m["uncontrolled"].energy.remaining_J) << study.weight_key << "/" << k;
 }
 
-// The readings of the top-storey weight (README "The top-storey weight: readings tried") are what they say.
+// The readings of the top-storey weight (docs/mpc.md, "The top-storey weight: readings tried") are what they say.
 TEST(PaperStudy, TopStoreyWeightReadings) {
   const char* src = std::getenv("HIL_SOURCE_DIR");
   const auto building = hil::model::parse_building_file(std::string(src ? src : ".") + "/deploy/buildings/paper-6storey.toml");

@@ -1,6 +1,6 @@
 // The paper's Theorem 3.6 (control on singular arcs of the pH OCP) checked on the computed solutions.
 //
-// The theorem, re-derived (README "Singular arcs"): with mu = Q x + lambda the costate of the least-squares
+// The theorem, re-derived (docs/mpc.md, "Singular arcs"): with mu = Q x + lambda the costate of the least-squares
 // form J = H(x_T) + int x^T P x, P = W + QRQ (mu' = -2 P x - A^T mu, mu(T) = Q x(T)), the switching
 // function is s = B^T mu. On an arc where s_I = 0, differentiating twice along the dynamics gives
 //   B_I^T P B_I u_I = B_I^T [ (A^T P - P A) x + 1/2 (A^T)^2 mu - P B_A u_A ],
@@ -14,7 +14,7 @@
 // costate equation. On a discrete arc B_I^T psi_k = 0; but the discrete first derivative
 // sigma_k = B_I^T (-2 P x_{k+1/2} - A^T psi_k) is only constrained in pairs (sigma_k + sigma_{k+1} = 0), so
 // it is an alternating constant, and the inputs carry an odd-even (period 2h) oscillation that the formula
-// does not see: the raw u_k miss the formula by tens of per cent of u_max (what the README recorded before).
+// does not see: the raw u_k miss the formula by tens of per cent of u_max (what the documentation recorded before).
 // Differencing twice exactly, the [1 2 1]/4-filtered inputs satisfy the theorem's formula at the equally
 // filtered midpoint state and costate exactly (a discrete identity, to the solver's accuracy), and the
 // [1 3 3 1]/8-filtered inputs at a grid point agree with the formula at (x_k, mu_k) to O(h^2).

@@ -98,7 +98,7 @@ TEST(Turnpike, PhCostWithInvertibleWeightHasABoundedStateIntegral) {
   }
   // In the middle of the long horizons the state the cost sees (the midpoint state) is at the turnpike
   // x = 0, and the closer the longer the horizon. (The grid states x_k are not: the optimum keeps an
-  // odd-even oscillation x_k ~ (-1)^k xi, xi in im B, whose midpoints vanish, see the README "Turnpike".)
+  // odd-even oscillation x_k ~ (-1)^k xi, xi in im B, whose midpoints vanish, see docs/mpc.md, "Turnpike".)
   for (size_t i = 1; i < runs.size(); ++i) {
     EXPECT_LT(runs[i].mid_energy_J, runs[i - 1].mid_energy_J) << "T = " << runs[i].T_s;
     if (runs[i].T_s >= 4.0) {

@@ -325,7 +325,7 @@ TEST(Integrator, ForceChangeInsideAHoldIsStillExact) {
 }  // namespace
 
 namespace {
-// plant_sim/fast_kernels: the compiled vector operations equal SUNDIALS' serial ones, and the block-diagonal
+// plant_sim/fast_kernels.hpp: the compiled vector operations equal SUNDIALS' serial ones, and the block-diagonal
 // solver solves its matrices exactly and refuses any other.
 TEST(FastKernels, VectorOperationsMatchTheSerialOnes) {
   SUNContext ctx = nullptr;

@@ -1,5 +1,5 @@
 # DDS-side fault scenarios: hil_add_scenario_test(...) lines (see CMakeLists.txt). Native (no CAN), lockstep,
-# seeded; each run is about 20-30 s of wall time (README, "Fault scenarios: sensors, processes and topics").
+# seeded; each run is about 20-30 s of wall time (docs/launcher.md, "Fault scenarios: sensors, processes and topics").
 hil_add_scenario_test(sensor_spikes deploy/scenarios/faults/sensor-spikes.toml TIMEOUT 600)
 hil_add_scenario_test(sensor_dropout deploy/scenarios/faults/sensor-dropout.toml TIMEOUT 600)
 hil_add_scenario_test(estimator_restart deploy/scenarios/faults/estimator-restart.toml TIMEOUT 600)

@@ -1,6 +1,6 @@
-// DDS Security with real processes (README "DDS Security"): the PKI is made by deploy/security/make-pki into
+// DDS Security with real processes (docs/security.md): the PKI is made by deploy/security/make-pki into
 // a temporary directory; this test process holds the secure reader (participant "sec_actuator_reader", the
-// role of actuator_gw) and tests/security/sec_peer processes try to write mpc/command:
+// role of actuator_gw) and sec_peer processes (tests/security/sec_peer.cpp) try to write mpc/command:
 //   - an authorised writer (sec_mpc_writer, permissions of mpc) reaches the reader;
 //   - a writer without security (no certificate) never does, though it runs on the same domain, and the
 //     reader counts it as a failed authentication (Participant::rejected_participants);

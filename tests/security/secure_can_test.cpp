@@ -1,5 +1,5 @@
-// DDS Security down to the bus (README "DDS Security"): the real actuator_gw and cylinder_sim, secure, on a
-// real vcan; tests/security/sec_peer processes try to command the cylinders; candump records every frame.
+// DDS Security down to the bus (docs/security.md): the real actuator_gw and cylinder_sim, secure, on a
+// real vcan; sec_peer processes (tests/security/sec_peer.cpp) try to command the cylinders; candump records every frame.
 //
 //   1. a writer without security (no certificate) publishes mpc/command with a marker force: the gateway
 //      rejects the participant in the handshake and reports it (system/health 9002, source actuator_gw);
