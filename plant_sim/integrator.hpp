@@ -28,7 +28,7 @@
 // one, the requested time): CVodeSetStopTime. Output times inside the horizon are interpolated (CV_NORMAL)
 // when interpolate_outputs is set (the default), else CVODES stops at each of them (the old configuration).
 // The defaults (rtol 3e-8, atol fraction 3e-9) close the tower's energy account to about 4e-8 of H0 with
-// forces changing every 10 ms, 5e-7 with forces changing every 1 ms (README, plant_sim; bound 1e-6).
+// forces changing every 10 ms, 5e-7 with forces changing every 1 ms (docs/plant_sim.md, "Where the time went (profile) and what changed"; bound 1e-6).
 //
 // Lifecycle: construct (validates the model, factorises once), reset(x0) (optional; the model's x0 is the
 // default), then any sequence of set_forces() and advance_to(t) with non-decreasing t. Not copyable.
