@@ -34,6 +34,7 @@
 #include <cstring>
 #include <optional>
 
+#include "idl/cli_parse.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/gateway.hpp"
@@ -208,12 +209,18 @@ int main(int argc, char** argv) {
   app.add_option("--rpdo-log", rpdo_log,
                  "write FILE (CSV stamp_ns,seq,sent_realtime_ns) at exit: per command, when the first RPDO set "
                  "carrying it went onto the bus (CLOCK_REALTIME; the report's end-to-end latency)");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   ::signal(SIGINT, on_signal);
   ::signal(SIGTERM, on_signal);
+  hil::can::CanConfig config;
   try {
-    const hil::can::CanConfig config = hil::can::load_can_config(config_path);
+    config = hil::can::load_can_config(config_path);
+  } catch (const std::exception& e) {  // a bad configuration file: what and where, nothing started
+    spdlog::error("{}", e.what());
+    return hil::exit_code::kUsage;
+  }
+  try {
     options.control_period_s =
         period_s.value_or(config.control_period_s.value_or(hil::can::CanConfig::kDefaultControlPeriod_s));
     options.heartbeat_timeout_s = heartbeat_timeout_s > 0.0

@@ -24,6 +24,7 @@
 #include <memory>
 #include <optional>
 
+#include "idl/cli_parse.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/cylinder_node.hpp"
 #include "actuator_gw/frame_batch.hpp"
@@ -74,12 +75,18 @@ int main(int argc, char** argv) {
   app.add_option("--rpdo-timeout-syncs", rpdo_timeout_syncs, "node-side watchdog, SYNCs without RPDO (0: off)");
   app.add_option("--duration-s", duration_s, "exit after this many seconds (0: run until a signal)");
   app.add_flag("--no-dds", no_dds, "no DDS (no fault commands, no health events)");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   ::signal(SIGINT, on_signal);
   ::signal(SIGTERM, on_signal);
+  hil::can::CanConfig config;
   try {
-    const hil::can::CanConfig config = hil::can::load_can_config(config_path);
+    config = hil::can::load_can_config(config_path);
+  } catch (const std::exception& e) {  // a bad configuration file: what and where, nothing started
+    spdlog::error("{}", e.what());
+    return hil::exit_code::kUsage;
+  }
+  try {
     std::vector<std::string> interfaces;
     for (const auto& i : config.interfaces())
       if (only_interfaces.empty() || std::find(only_interfaces.begin(), only_interfaces.end(), i) != only_interfaces.end())

@@ -10,6 +10,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "estimator/simulation.hpp"
@@ -41,7 +42,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-passes", mo.max_iterations, "MHE reweighting passes per solve");
   bool skip_dense = false;
   app.add_flag("--skip-dense", skip_dense, "measure only the default (sparse) linear solver");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   const auto model = hil::model::load_model(building);
   const auto em = hil::estimator::make_estimation_model(model, eo);

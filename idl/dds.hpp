@@ -37,6 +37,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include "idl/registry.hpp"
 #include "idl/health.hpp"
 #include "idl/hil_typesPubSubTypes.h"
 #include "idl/safe_type.hpp"
@@ -309,9 +310,9 @@ bool await_readers(const Writer<T>& writer, const ReaderWait& wait, HealthReport
   return await_readers_impl(writer.topic_name(), [&] { return writer.matched(); }, wait, health);
 }
 
-// Health codes of the DDS layer itself (README "DDS Security"), reported by any process.
-inline constexpr uint32_t kHealthWriterDenied = 9001;          // ERROR: the permissions refuse this writer
-inline constexpr uint32_t kHealthParticipantRejected = 9002;  // ERROR: a remote participant failed authentication
+// Health codes of the DDS layer itself (docs/security.md), reported by any process: the registry's
+// (idl/registry.hpp): kHealthWriterDenied (9001), kHealthParticipantRejected (9002).
+using namespace hil::codes::dds;
 
 // Turns Participant::rejected_participants() into health events: poll() returns the text of one event when
 // remote participants were rejected since the last call (security on only), else nothing. Call it from the

@@ -15,6 +15,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "model/building.hpp"
 #include "model/mat_io.hpp"
 #include "model/reduction.hpp"
@@ -145,15 +146,18 @@ int main(int argc, char** argv) {
   CLI::App* exp = app.add_subcommand("export", "write the assembled model as a MAT file (M, K, D, F_u, J, R, Q, B, C, x0, u_max)");
   exp->add_option("BUILDING", path, "building file (.toml) or MAT model (.mat)")->required();
   exp->add_option("OUT", out, "output MAT file")->required();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {
     if (info->parsed()) return run_info(path, json, modes, max_f_hz, static_correction);
     const PhModel m = load(path).model;
     hil::model::save_mat_model(m, out);
     std::cout << "wrote " << out << " (" << m.n_state() << " states, " << m.n_inputs() << " inputs)\n";
     return 0;
+  } catch (const hil::model::BuildingError& e) {
+    std::cerr << "hil-model: " << e.what() << "\n";
+    return hil::exit_code::kUsage;
   } catch (const std::exception& e) {
     std::cerr << "hil-model: " << e.what() << "\n";
-    return 1;
+    return hil::exit_code::kFailure;
   }
 }

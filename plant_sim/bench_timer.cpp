@@ -15,6 +15,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "idl/realtime.hpp"
 #include "plant_sim/plant_loop.hpp"
 
@@ -34,7 +35,7 @@ int main(int argc, char** argv) {
   app.add_option("--deadline-ms", deadline_ms, "count the wake-ups later than this")->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   std::signal(SIGTERM, on_signal);
   std::signal(SIGINT, on_signal);
   const auto rt = hil::rt::enter_realtime(rt_priority);

@@ -15,23 +15,13 @@
 
 #include <Eigen/Dense>
 
+#include "idl/registry.hpp"
+
 namespace hil::plant {
 
-// HealthEvent codes published by plant_sim on system/health (source "plant_sim").
-enum HealthCode : uint32_t {
-  kHealthStarted = 5000,           // info: model, mode, rates
-  kHealthForceRejected = 5001,     // error: a force vector failed the check above; previous forces kept
-  kHealthLockstepTimeout = 5002,   // warning: no force input for a lockstep tick within the timeout
-  kHealthFaultRejected = 5003,     // warning: an invalid FaultCommand addressed to plant_sim
-  kHealthFaultApplied = 5004,      // info: a FaultCommand was applied
-  kHealthLate = 5005,              // warning: real time: a tick published later than the lateness limit
-  kHealthStartupTimeout = 5006,    // the peers never matched before tick 0: fatal in lockstep, a warning in real time
-  kHealthFinished = 5007,          // info: the run ended; text carries the summary
-  kHealthIntegratorFailed = 5008,  // fatal: SUNDIALS failed
-  kHealthCommandExpired = 5009,    // error: the command in effect passed its valid_until with no newer valid
-                                   //        one; forces are zero (the passive safe state) until a fresh one
-  kHealthCommandResumed = 5010,    // info: a fresh command after an expiry; its forces are applied again
-};
+// HealthEvent codes published by plant_sim on system/health (source "plant_sim"): the registry's
+// (idl/registry.hpp, docs/registry.md).
+using namespace hil::codes::plant_sim;
 
 // One force input, whichever topic it came from.
 struct ForceInput {

@@ -6,7 +6,8 @@
 //   out: model/info (ModelInfo, transient local), plant/sensors (SensorFrame), plant/truth (PlantTruth),
 //        system/health (HealthEvent)
 // Logs go to stderr; with --json the last line of stdout is the run's summary as one JSON object.
-// Exit codes: 0 done, 1 bad arguments or files, 2 peers never matched (lockstep start-up), 3 integrator failed.
+// Exit codes (idl/registry.hpp): 0 done, 1 failure, 2 bad arguments or building file, 5 peers never matched
+// (lockstep start-up), 4 integrator failed.
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -16,6 +17,7 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
 #include "idl/realtime.hpp"
 #include "model/building.hpp"
@@ -125,7 +127,7 @@ int main(int argc, char** argv) {
   app.add_option("--resend-ms", resend_ms, "lockstep: re-publish the tick's frame (same seq) this often while waiting")
       ->capture_default_str();
   app.add_option("--startup-timeout-s", startup_timeout_s,
-                 "wait at most this for the peers to match before tick 0 (lockstep: exit 2 after; real time: start "
+                 "wait at most this for the peers to match before tick 0 (lockstep: exit 5 after; real time: start "
                  "anyway; 0 in real time: do not wait)")
       ->capture_default_str();
   app.add_option("--wait-sensor-readers", sensor_readers,
@@ -168,7 +170,7 @@ int main(int argc, char** argv) {
   app.add_flag("--json", json, "print the run summary as one JSON object on the last line of stdout");
   int rt_priority = 0;
   app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   config.late_warning_s = late_warning_ms * 1e-3;
 
   config.seed = seed;
@@ -243,7 +245,7 @@ int main(int argc, char** argv) {
         if (lockstep) {
           spdlog::error("{}", e.text());
           io.flush(1s);
-          return 2;
+          return hil::exit_code::kPeersMissing;
         }
         spdlog::warn("{}", e.text());
       }
@@ -254,7 +256,7 @@ int main(int argc, char** argv) {
     } catch (const std::runtime_error& e) {
       spdlog::error("{}", e.what());
       io.flush(1s);
-      return 3;
+      return hil::exit_code::kIntegratorFailed;
     }
     io.flush(5s);
     spdlog::info("done: {:.3f} s simulated in {:.3f} s wall (x{:.1f}), H {:.6g} J -> {:.6g} J, supplied {:.6g} J, "
@@ -265,9 +267,12 @@ int main(int argc, char** argv) {
                  summary.forces_rejected, summary.lockstep_timeouts, summary.max_lateness_s * 1e3);
     if (json) std::printf("%s\n", summary.to_json().c_str());
     std::fflush(stdout);
-    return 0;
+    return hil::exit_code::kOk;
+  } catch (const hil::model::BuildingError& e) {
+    spdlog::error("{}", e.what());
+    return hil::exit_code::kUsage;
   } catch (const std::exception& e) {
     spdlog::error("{}", e.what());
-    return 1;
+    return hil::exit_code::kFailure;
   }
 }

@@ -27,6 +27,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include "idl/cli_parse.hpp"
 #include "deploy/recorder/record_table.hpp"
 #include "idl/dds.hpp"
 
@@ -65,7 +66,7 @@ int main(int argc, char** argv) {
   app.add_option("--progress-period-s", progress_period_s, "wall seconds between progress lines (0: none)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   ::signal(SIGINT, on_signal);
   ::signal(SIGTERM, on_signal);
   ::signal(SIGPIPE, SIG_IGN);

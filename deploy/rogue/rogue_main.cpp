@@ -5,7 +5,7 @@
 // --count consecutive control ticks, each stamped with its tick: exactly where a lockstep plant (or the mpc,
 // or the estimator) takes the real sample of the tick, so each bad sample competes with the real one and
 // must be rejected by its reader's check (idl/sample_checks.hpp) with a health event, never used. It logs every sample it sent, with units,
-// and exits 0 (1 bad arguments, 2 model/info never came, or it was stopped or timed out before the whole burst).
+// and exits 0 (2 bad arguments, 5 model/info never came, or it was stopped or timed out before the whole burst).
 //
 // Winning the race in lockstep: plant_sim takes the FIRST command stamped with its tick, the mpc answers the
 // first estimate of a tick, and both drop a sample of another tick without checking it. Measured: a bad
@@ -58,6 +58,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include "idl/registry.hpp"
 #include "idl/dds.hpp"
 #include "idl/sample_checks.hpp"
 
@@ -67,8 +68,8 @@ void on_signal(int) { g_stop = 1; }
 
 constexpr uint64_t kRogueSeqBase = 1000000000ULL;  // seq of the rogue's samples: kRogueSeqBase + i
 constexpr auto kPoll = std::chrono::milliseconds(50);
-constexpr int kExitArguments = 1;
-constexpr int kExitNoPlant = 2;
+constexpr int kExitArguments = hil::exit_code::kUsage;       // idl/registry.hpp
+constexpr int kExitNoPlant = hil::exit_code::kPeersMissing;
 
 enum class Kind { kNan, kWrongLength, kOutOfRange };
 const char* kind_name(Kind k) {
@@ -207,7 +208,7 @@ int main(int argc, char** argv) {
   app.add_option("--count", count, "bad samples in the burst, one per control tick")->check(CLI::PositiveNumber);
   app.add_option("--range-factor", range_factor, "out-of-range mpc/command: force_N[0] = this x its limit")
       ->check(CLI::Range(1.0 + 1e-9, 1e12));
-  app.add_option("--timeout-s", timeout_s, "give up (exit 2) when the plant has not reached --at-s after this wall time")
+  app.add_option("--timeout-s", timeout_s, "give up (exit 5) when the plant has not reached --at-s after this wall time")
       ->check(CLI::PositiveNumber);
   app.add_option("--on-fault", on_fault,
                  "start only after a FaultCommand with this target arrived on system/fault (and t >= --at-s)");

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <regex>
 
+#include "idl/registry.hpp"
 #include "model/building.hpp"
 #include "model/mat_io.hpp"
 #include "tests/model/test_paths.hpp"
@@ -81,7 +82,7 @@ TEST(HilModelCli, BadFileNamesKeyAndLine) {
   }
   const RunResult r = run({"info", path});
   std::remove(path.c_str());
-  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.code, hil::exit_code::kUsage);  // idl/registry.hpp
   EXPECT_NE(r.output.find(path + ":2"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("material[0].E_Pa"), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("must be positive"), std::string::npos) << r.output;

@@ -13,6 +13,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
 
 int main(int argc, char** argv) {
@@ -28,7 +29,7 @@ int main(int argc, char** argv) {
   app.add_option("--bad-tick", bad_tick, "send an invalid force vector (--bad-kind) at this tick instead");
   app.add_option("--bad-kind", bad_kind, "nan | length | limit")->check(CLI::IsMember({"nan", "length", "limit"}));
   app.add_option("--timeout-s", timeout_s, "give up after this long");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   hil::dds::Participant participant("instant_responder");
   hil::dds::Reader<hil::msg::ModelInfo> info_reader(participant, hil::dds::topics::kModelInfo);

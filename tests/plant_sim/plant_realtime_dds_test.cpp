@@ -174,7 +174,7 @@ TEST(PlantRealtimeDds, PacesOnTheWallClockAndPublishesLateness) {
 }
 
 // Without peers, a real-time plant waits --startup-timeout-s for them, then starts its clock anyway with a
-// 5006 warning and runs to the end (the uncontrolled structure); lockstep would exit 2 instead.
+// 5006 warning and runs to the end (the uncontrolled structure); lockstep would exit 5 (peers_missing) instead.
 TEST(PlantRealtimeDds, StartsWithoutPeersAfterTheStartupTimeoutWithAWarning) {
   const int domain = hil::test::unique_domain_id();
   const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
