@@ -38,8 +38,8 @@
 #include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
+#include "idl/child_process.hpp"
 #include "idl/dds.hpp"
-#include "tests/support/child_process.hpp"
 
 namespace {
 
@@ -125,11 +125,11 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
   const std::string bin = self_dir();
   const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
   // Children before the DDS participant: fork() of a large process is slow in user-mode-linux.
-  hil::test::ChildProcess sim({bin + "/cylinder_sim", "--config", config_path, "--no-dds"}, env);
+  hil::proc::ChildProcess sim({bin + "/cylinder_sim", "--config", config_path, "--no-dds"}, env);
   std::vector<std::string> gw_args = {bin + "/actuator_gw", "--config", config_path, "--period-s",
                                       std::to_string(period_s), "--heartbeat-timeout-s", "5", "--json"};
   if (lockstep) gw_args.push_back("--lockstep");
-  hil::test::ChildProcess gw(gw_args, env);
+  hil::proc::ChildProcess gw(gw_args, env);
 
   const std::vector<std::string> interfaces = config.interfaces();
   hil::can::SocketCanTransport bus(interfaces);
