@@ -1,14 +1,22 @@
 hil_add_test(recorder_test SOURCES recorder_test.cpp DEPS hil_record hil_dds LABELS deploy TIMEOUT 120)
 add_dependencies(recorder_test hil-recorder)
 hil_add_test(launcher_test SOURCES launcher_test.cpp LABELS deploy TIMEOUT 600)
-add_dependencies(launcher_test hil-recorder mpc plant_sim estimator)
-# The report's assertion logic (deploy/launcher/report.py) as a library, no processes; Debian's python3
+add_dependencies(launcher_test hil-recorder mpc plant_sim estimator hil_registry_json)
+# The report's assertion logic (deploy/launcher/hil/report.py) as a library, no processes; Debian's python3
 # (python3-numpy), as deploy/hil-launch uses.
 add_test(NAME report_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/report_test.py)
 set_tests_properties(report_test PROPERTIES LABELS "deploy" TIMEOUT 60)
-# The launcher's guest-host agent (deploy/launcher/guest_agent.py) and its file protocol, run on this host.
+# The launcher's guest-host agent (deploy/launcher/hil/guest_agent.py) and its file protocol, run on this host.
 add_test(NAME guest_agent_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/guest_agent_test.py)
 set_tests_properties(guest_agent_test PROPERTIES LABELS "deploy" TIMEOUT 60)
 # The launcher's scenario logic for hosts ([host.*] kind, rt_priority) and dds_best_effort, without processes.
 add_test(NAME scenario_hosts_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scenario_hosts_test.py)
 set_tests_properties(scenario_hosts_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# The launcher's modules one by one (deploy/launcher/hil/), without the testbench's processes: the scenario
+# checks (registry: tests/deploy/registry_fixture.json), the [host.*] network (fake ip), supervision and fault
+# injection (fake ip, nft, tc, cansend).
+foreach(t launcher_scenario_test launcher_hosts_test launcher_supervise_test launcher_faults_test)
+  add_test(NAME ${t} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py)
+  set_tests_properties(${t} PROPERTIES LABELS "deploy" TIMEOUT 120
+                       ENVIRONMENT "HIL_REGISTRY=${CMAKE_BINARY_DIR}/share/hil/registry.json")
+endforeach()

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""guest_agent_test: the protocol between the launcher and deploy/launcher/guest_agent.py, without a guest.
+"""guest_agent_test: the protocol between the launcher and deploy/launcher/hil/guest_agent.py, without a guest.
 
 The agent only reads and writes files of its control directory, so it runs here on the host as it would in
 the user-mode guest: jobs start with their environment and log, signals reach their process group, exit
@@ -17,10 +17,10 @@ from pathlib import Path
 
 LAUNCHER = Path(__file__).resolve().parents[2] / "deploy" / "launcher"
 sys.path.insert(0, str(LAUNCHER))
-import guest_agent  # noqa: E402
-from guest_agent import GuestJob  # noqa: E402
+from hil import guest_agent  # noqa: E402
+from hil.guest_agent import GuestJob  # noqa: E402
 
-AGENT = LAUNCHER / "guest_agent.py"
+AGENT = LAUNCHER / "hil" / "guest_agent.py"
 
 
 class AgentTest(unittest.TestCase):

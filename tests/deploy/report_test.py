@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Unit tests of the launcher's report (deploy/launcher/report.py) without processes: how its timing
+"""Unit tests of the launcher's report (deploy/launcher/hil/report.py) without processes: how its timing
 assertions read simulation times. Simulation times are multiples of the control period and their
 differences carry rounding (stamps in ns: 150000000e-9 - 100000000e-9 = 0.05000000000000002): a reaction
 exactly at its bound passes (a clean-machine run failed cylinder-silent with "813 after 50.0 ms; bound
@@ -17,11 +17,15 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "deploy" / "launcher"))
-import report  # noqa: E402
+from hil import report  # noqa: E402
+from hil.registry import Registry  # noqa: E402
+
+# The report takes the codes it interprets from the registry by name; the fixture has the registry's schema.
+REGISTRY = Registry.load(Path(__file__).resolve().parent / "registry_fixture.json")
 
 
 def scenario(asserts):
-    return types.SimpleNamespace(asserts=asserts, resolved_variables={}, references={})
+    return types.SimpleNamespace(asserts=asserts, resolved_variables={}, references={}, registry=REGISTRY)
 
 
 def health_record(events):

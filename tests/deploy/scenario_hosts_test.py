@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """scenario_hosts_test: the launcher's scenario logic for hosts and QoS, without processes
-(deploy/launcher/hil_launch.py): [host.*] kind (netns | uml | a {variable}), rt_priority, command_loss refused
+(deploy/launcher/hil/scenario.py, hil/dds_qos.py): [host.*] kind (netns | uml | a {variable}), rt_priority, command_loss refused
 in a guest host, which CAN interfaces live in a guest, and dds_best_effort's profiles copy."""
 import sys
 import tempfile
@@ -10,7 +10,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "deploy" / "launcher"))
-import hil_launch as hl  # noqa: E402
+from hil import dds_qos  # noqa: E402
+from hil import scenario as hl  # noqa: E402
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
 
@@ -92,14 +93,14 @@ class BestEffortProfiles(unittest.TestCase):
 
     def test_only_the_named_topics_change(self):
         with tempfile.TemporaryDirectory() as d:
-            out = hl.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/command"], Path(d) / "p.xml")
+            out = dds_qos.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/command"], Path(d) / "p.xml")
             self.assertEqual(self.kinds(out, "mpc/command"), {("BEST_EFFORT", "VOLATILE")})
             self.assertEqual(self.kinds(out, "plant/truth"), self.kinds(ROOT / "deploy/dds/profiles.xml", "plant/truth"))
 
     def test_a_topic_without_profiles_is_an_error(self):
         with tempfile.TemporaryDirectory() as d:
             with self.assertRaisesRegex(hl.ScenarioError, r"no data_writer and data_reader profile for mpc/comand"):
-                hl.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/comand"], Path(d) / "p.xml")
+                dds_qos.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/comand"], Path(d) / "p.xml")
 
     def test_the_scenario_key_is_checked(self):
         with self.assertRaisesRegex(hl.ScenarioError, r"dds_best_effort: expected list, got str"):

@@ -1,9 +1,11 @@
 #!/usr/bin/python3
-"""Fuzz the scenario parser of hil-launch (deploy/launcher/hil_launch.py: load_scenario).
+"""Fuzz the scenario parser of hil-launch (deploy/launcher/hil/scenario.py: load_scenario with the registry).
 
 Property: any input either loads or is rejected with a ScenarioError whose message names the file; never
 another exception. Inputs: the shipped scenarios and seeded mutations of them (byte flips, deletions,
-duplicated lines, swapped values, type changes), a bounded number of iterations (argument 1, default 3000).
+duplicated lines, swapped values, type changes, codes by name), a bounded number of iterations (argument 1,
+default 3000). The registry the codes and fault kinds are checked against: argument 2, default the build's
+(build/share/hil/registry.json) when it exists, else the test fixture tests/deploy/registry_fixture.json.
 """
 import random
 import sys
@@ -12,7 +14,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "deploy/launcher"))
-import hil_launch  # noqa: E402
+from hil.registry import Registry  # noqa: E402
+from hil.scenario import ScenarioError, load_scenario  # noqa: E402
 
 
 def mutate(text: str, rng: random.Random) -> str:
@@ -36,7 +39,9 @@ def mutate(text: str, rng: random.Random) -> str:
         lines[i], lines[j] = lines[j], lines[i]
     elif op == 5:
         lines.append(rng.choice(["[[fault]]", "[[assert]]", "kind = \"nope\"", "[unknown]", "[[process]]",
-                                 "role = \"clock\"", "target = \"ghost\"", "at_s = -1", "host = \"mars\""]))
+                                 "role = \"clock\"", "target = \"ghost\"", "at_s = -1", "host = \"mars\"",
+                                 "code = \"actuator_gw.link_down\"", "code = \"nope.nothing\"", "code = 99999",
+                                 "code = -9", "code = \"ok\"", "code = 1.5", "source = \"mpc\""]))
     elif op == 6 and text:
         i = rng.randrange(len(text))
         return text[:i]
@@ -45,6 +50,10 @@ def mutate(text: str, rng: random.Random) -> str:
 
 def main() -> int:
     iterations = int(sys.argv[1]) if len(sys.argv) > 1 else 3000
+    built = ROOT / "build/share/hil/registry.json"
+    registry_file = Path(sys.argv[2]) if len(sys.argv) > 2 else (
+        built if built.exists() else ROOT / "tests/deploy/registry_fixture.json")
+    registry = Registry.load(registry_file)
     rng = random.Random(20261213)
     seeds = [p.read_text() for p in sorted((ROOT / "deploy/scenarios").glob("*.toml"))]
     if not seeds:
@@ -59,9 +68,9 @@ def main() -> int:
                 text = mutate(text, rng)
             path.write_text(text, errors="surrogateescape")
             try:
-                hil_launch.load_scenario(path)
+                load_scenario(path, registry)
                 loaded += 1
-            except hil_launch.ScenarioError as e:
+            except ScenarioError as e:
                 if str(path) not in str(e):
                     print(f"iteration {it}: error does not name the file: {e}", file=sys.stderr)
                     return 1
@@ -69,7 +78,8 @@ def main() -> int:
             except Exception as e:  # the property: nothing else escapes
                 print(f"iteration {it}: {type(e).__name__}: {e}\n--- input ---\n{text}", file=sys.stderr)
                 return 1
-    print(f"{iterations} scenario inputs: {loaded} loaded, {rejected} rejected with a ScenarioError; 0 other errors")
+    print(f"{iterations} scenario inputs: {loaded} loaded, {rejected} rejected with a ScenarioError; 0 other errors "
+          f"(registry {registry_file})")
     return 0
 
 

@@ -3,7 +3,7 @@
 The guest (deploy/vcan-run in guest mode) owns the host's CAN interfaces (vcan, created inside it) and is
 linked to the launcher's network by a tap device on the launcher's bridge (inside the launcher's own network
 namespace, so no address is set outside namespaces the launcher creates). Its processes are started,
-signalled and watched through deploy/launcher/guest_agent.py, which runs inside the guest and shares a
+signalled and watched through deploy/launcher/hil/guest_agent.py, which runs inside the guest and shares a
 control directory with the launcher on the common root file system. The guest's console and the agent's
 own log go to logs/guest-NAME.log; each process logs to logs/PROCESS.log as on any host.
 
@@ -21,9 +21,9 @@ import threading
 import time
 from pathlib import Path
 
-from guest_agent import GuestJob
+from . import ROOT
+from .guest_agent import GuestJob
 
-ROOT = Path(__file__).resolve().parents[2]
 AGENT = Path(__file__).resolve().parent / "guest_agent.py"
 BOOT_TIMEOUT_S = 90.0
 
@@ -111,7 +111,7 @@ class GuestHost:
 
 
 class GuestProcess:
-    """A scenario process inside a guest host, with the interface of hil_launch.Supervised."""
+    """A scenario process inside a guest host, with the interface of supervise.Supervised."""
 
     def __init__(self, spec, argv: list[str], env: dict, log_dir: Path, host: GuestHost):
         self.spec, self.argv, self.env, self.host = spec, argv, env, host

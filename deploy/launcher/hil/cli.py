@@ -1,0 +1,89 @@
+"""hil-launch SCENARIO.toml --out DIR: run one scenario of the testbench end to end.
+
+Starts the recorder (hil-recorder, also the launcher's bridge into DDS), then the scenario's processes in
+order (each on this host or in a network namespace), waits until the topics the scenario names have
+writers, runs until the process with role "clock" exits (or the wall-clock timeout), injects the faults on
+schedule, restarts processes by their policy, stops everything (SIGTERM, then SIGKILL), writes the record
+(DIR/record.mat, MAT v5: Matlab load() and scipy.io.loadmat read it), evaluates the scenario's
+assertions on the record and writes the report (DIR/report.md and DIR/report.html with plots).
+Exit status: 0 when every assertion passed, 1 when one failed, 2 for a bad scenario or command line,
+before anything starts.
+The last line printed is the report's path.
+
+The scenario format: docs/scenario-format.md; deploy/scenarios/ holds the shipped ones. The modules of the
+launcher: hil/__init__.py.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from . import LAUNCHER, ROOT
+from .guest_host import uml_available
+from .run import run
+from .scenario import ScenarioError, apply_overrides, expand, guest_interfaces, load_scenario, resolve_host_kinds
+from .scenario import resolve_variables
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="hil-launch", description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", type=Path, help="scenario file (TOML)")
+    ap.add_argument("--out", type=Path, required=True, help="output directory (record, logs, report)")
+    ap.add_argument("--bin", type=Path, default=Path(os.environ.get("HIL_BIN_DIR", ROOT / "build/bin")),
+                    help="directory of the executables (default build/bin)")
+    ap.add_argument("--set", action="append", default=[], metavar="VAR=VALUE",
+                    help="override a [variables] entry of the scenario")
+    args = ap.parse_args(argv)
+    try:
+        sc = load_scenario(args.scenario)
+        apply_overrides(sc, args.set)
+        for p in sc.processes:
+            exe = p.exe if "/" in p.exe else str(args.bin / p.exe)
+            exe = expand(exe, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
+            if not os.access(exe, os.X_OK):
+                raise ScenarioError(f"{sc.path}: process '{p.name}': executable '{exe}' not found (built?)")
+        resolve_host_kinds(sc, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
+        in_guest = guest_interfaces(sc)
+        if in_guest:
+            why = uml_available()
+            if why:
+                raise ScenarioError(f"{sc.path}: [host.*] kind = \"uml\": {why}")
+            if os.environ.get("HIL_LAUNCH_IN_VCAN_RUN") == "1":
+                raise ScenarioError(f"{sc.path}: a guest host ([host.*] kind = \"uml\") cannot boot inside "
+                                    f"deploy/vcan-run's guest; run hil-launch on the host")
+            if str(args.out.resolve()).startswith("/tmp/"):
+                raise ScenarioError(f"--out {args.out}: a guest host writes its logs there, and the guest's /tmp "
+                                    f"is its own: choose an output directory outside /tmp")
+        missing = [i for i in sc.can_interfaces if i not in in_guest and not Path(f"/sys/class/net/{i}").exists()]
+        if missing and in_guest:
+            raise ScenarioError(f"{sc.path}: CAN interface(s) {', '.join(missing)} neither on this host nor in a "
+                                f"guest host's can_interfaces")
+        if missing:
+            if os.environ.get("HIL_LAUNCH_IN_VCAN_RUN") == "1":
+                raise ScenarioError(f"{sc.path}: CAN interface(s) {', '.join(missing)} missing inside deploy/vcan-run")
+            if str(args.out.resolve()).startswith("/tmp/"):
+                raise ScenarioError(f"--out {args.out}: this scenario runs inside deploy/vcan-run (no "
+                                    f"{', '.join(missing)} here), whose /tmp is the guest's own: choose an "
+                                    f"output directory outside /tmp")
+    except ScenarioError as e:
+        print(f"hil-launch: {e}", file=sys.stderr)
+        return 2
+    if missing:
+        # No vcan here: run this very launcher inside deploy/vcan-run (native vcan or a user-mode-linux guest
+        # that sees this filesystem), with absolute paths, and pass its exit status on.
+        print(f"hil-launch: {', '.join(missing)} not on this host: running {sc.name} inside deploy/vcan-run",
+              file=sys.stderr)
+        inner = [sys.executable, str(LAUNCHER), str(args.scenario.resolve()),
+                 "--out", str(args.out.resolve()), "--bin", str(args.bin.resolve())]
+        for s in args.set:
+            inner += ["--set", s]
+        env = dict(os.environ, HIL_LAUNCH_IN_VCAN_RUN="1", VCAN_RUN_INTERFACES=" ".join(sc.can_interfaces))
+        return subprocess.call([str(ROOT / "deploy" / "vcan-run")] + inner, env=env)
+    return run(sc, args.out.resolve(), args.bin.resolve())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

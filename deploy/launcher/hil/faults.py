@@ -1,0 +1,255 @@
+"""Fault injection of a run (the schedule itself is run.py's): process faults (kill, sigstop, restart), the
+launcher's own faults on the CAN interfaces and the network (can_down, can_error_frames, can_flood,
+command_loss; their parameters are checked by scenario.check_launcher_fault), and FaultCommands on
+system/fault for the processes (fault kinds of the registry). A fault with a duration registers the action
+that ends it (FaultContext.later), run when due or at the end of the run.
+"""
+from __future__ import annotations
+
+import math
+import random
+import shlex
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+from .hosts import host_device, in_netns
+from .scenario import CAN_ERR_FLAG, FaultSpec, Scenario, scheduled
+from .supervise import Recorder
+
+
+class FaultContext:
+    """What the launcher's own faults need: the scenario, the namespaces, and the actions that end a fault
+    after its duration (link up again, flood stopped, loss removed), run when due or at the end of the run."""
+
+    def __init__(self, sc: Scenario, netns: dict, log_dir: Path, t_start: float):
+        self.sc, self.netns, self.log_dir, self.t_start = sc, netns, log_dir, t_start
+        self.undo: list[tuple[float, str, object]] = []  # (monotonic deadline, what, action)
+        self.guest_prefix: dict[str, list[str]] = {}  # CAN interface -> prefix that runs a command in its guest
+
+    def in_can_ns(self, iface: str) -> list[str]:
+        """Command prefix that runs where CAN interface iface is: its namespace or its guest ([] on this host)."""
+        if iface in self.guest_prefix:
+            return self.guest_prefix[iface]
+        ns = self.netns.get("can:" + iface)
+        return in_netns(ns)
+
+    def later(self, duration_s: float, what: str, action):
+        self.undo.append((time.monotonic() + duration_s if duration_s > 0 else math.inf, what, action))
+
+    def poll(self, events: list, wall: float, sim_t: float):
+        now = time.monotonic()
+        for item in [u for u in self.undo if u[0] <= now]:
+            self.undo.remove(item)
+            self._run(item, events, wall, sim_t)
+
+    def undo_all(self, events: list, wall: float, sim_t: float):
+        for item in list(self.undo):
+            self.undo.remove(item)
+            self._run(item, events, wall, sim_t)
+
+    @staticmethod
+    def _run(item, events, wall, sim_t):
+        _, what, action = item
+        try:
+            extra = action()
+            events.append({"wall_s": wall, "sim_s": sim_t, "what": what + (extra if isinstance(extra, str) else "")})
+        except (RuntimeError, OSError) as e:
+            events.append({"wall_s": wall, "sim_s": sim_t, "what": f"{what} FAILED: {e}"})
+            print(f"hil-launch: {what} failed: {e}", file=sys.stderr)
+
+
+def _cmd(argv: list[str]):
+    r = subprocess.run(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"'{shlex.join(argv)}' failed (exit {r.returncode}): {r.stdout.strip()}")
+
+
+def _stop_process(p: subprocess.Popen):
+    if p.poll() is None:
+        p.terminate()
+        try:
+            p.wait(3)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(5)
+
+
+def _error_frame_socket(iface: str) -> socket.socket:
+    s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+    s.bind((iface,))
+    return s
+
+
+def _error_frame(can_id: int) -> bytes:
+    # struct can_frame: can_id (with CAN_ERR_FLAG: an error frame, as `cansend IFACE 20000040#...` sends), dlc 8
+    return struct.pack("=IB3x8s", can_id, 8, bytes(8))
+
+
+def _send_error_frames(sock: socket.socket, can_id: int, count: int, spread_s: float):
+    """Frames 2..count (the first went out at the injection), spread evenly over spread_s."""
+    try:
+        for _ in range(1, count):
+            if spread_s > 0:
+                time.sleep(spread_s / (count - 1))
+            sock.send(_error_frame(can_id))
+    except OSError as e:
+        print(f"hil-launch: error frames: {e}", file=sys.stderr)
+    finally:
+        sock.close()
+
+
+class Flood:
+    """Garbage frames from a raw CAN socket in a thread (no process start-up: the first frame goes out at once):
+    random 11-bit ids, DLC 0..8 and data from a seeded generator, one every gap_ms (below 0.05 ms: as fast as
+    the socket takes them; ENOBUFS waits briefly), until stop() or duration_s."""
+
+    def __init__(self, iface: str, gap_ms: float, seed: int, duration_s: float):
+        self.rng = random.Random(seed)
+        self.sock = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        self.sock.bind((iface,))
+        self.gap_s, self.end = gap_ms / 1e3, time.monotonic() + duration_s
+        self.sent = self.refused = 0
+        self.running = True
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        while self.running and time.monotonic() < self.end:
+            dlc = self.rng.randrange(9)
+            frame = struct.pack("=IB3x8s", self.rng.randrange(0x800), dlc,
+                                bytes(self.rng.randrange(256) for _ in range(dlc)).ljust(8, b"\0"))
+            try:
+                self.sock.send(frame)
+                self.sent += 1
+            except OSError:
+                self.refused += 1
+                time.sleep(0.001)
+            if self.gap_s >= 5e-5:
+                time.sleep(self.gap_s)
+
+    def stop(self) -> str:
+        self.running = False
+        self.thread.join(5)
+        self.sock.close()
+        return f" ({self.sent} frames sent, {self.refused} refused by the socket)"
+
+
+def _command_loss(ns: str, loss: float) -> tuple[str, object]:
+    """Drop loss % of the namespace's outgoing RTPS user traffic (UDP to odd ports: user unicast 7400+250d+11+2p
+    and user multicast 7400+250d+1; discovery/metatraffic ports are even). nftables where the kernel's nf_tables
+    has the ip family, else netem (prio qdisc, u32 filter on the UDP destination port's lowest bit)."""
+    table = "hil_loss"
+    mod = 1000
+    drop_below = int(round(loss * mod / 100))
+    rule = (f"table ip {table} {{\n chain out {{\n  type filter hook output priority 0; policy accept;\n"
+            f"  udp dport & 1 == 1 numgen random mod {mod} < {drop_below} counter drop\n }}\n}}\n")
+    r = subprocess.run(in_netns(ns) + ["nft", "-f", "-"], input=rule, text=True,
+                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    if r.returncode == 0:
+        def undo_nft() -> str:
+            listing = subprocess.run(in_netns(ns) + ["nft", "list", "table", "ip", table],
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True).stdout
+            _cmd(in_netns(ns) + ["nft", "delete", "table", "ip", table])
+            words = listing.split()
+            dropped = words[words.index("packets") + 1] if "packets" in words else "?"
+            return f" ({dropped} packets dropped)"
+        return f"nftables numgen random mod {mod} < {drop_below} on udp dport & 1 == 1", undo_nft
+    dev = host_device(ns)
+    tc = in_netns(ns) + ["tc"]
+    _cmd(tc + ["qdisc", "add", "dev", dev, "root", "handle", "1:", "prio", "bands", "3", "priomap"] + ["1"] * 16)
+    _cmd(tc + ["qdisc", "add", "dev", dev, "parent", "1:3", "handle", "30:", "netem", "loss", f"{loss:g}%"])
+    _cmd(tc + ["filter", "add", "dev", dev, "parent", "1:", "protocol", "ip", "prio", "1", "u32", "match", "ip",
+               "protocol", "17", "0xff", "match", "u16", "0x0001", "0x0001", "at", "22", "flowid", "1:3"])
+    def undo_tc() -> str:
+        stats = subprocess.run(tc + ["-s", "qdisc", "show", "dev", dev], stdout=subprocess.PIPE,
+                               stderr=subprocess.STDOUT, text=True).stdout
+        _cmd(tc + ["qdisc", "del", "dev", dev, "root"])
+        # "qdisc netem 30: ... Sent B bytes P pkt (dropped D, ...": what reached the netem band and was dropped
+        netem = stats[stats.find("qdisc netem"):].split()
+        try:
+            sent, dropped = netem[netem.index("pkt") - 1], netem[netem.index("(dropped") + 1].rstrip(",")
+            return f" (netem: {dropped} of {int(sent) + int(dropped)} user-data packets dropped)"
+        except (ValueError, IndexError):
+            return ""
+    return f"netem loss {loss:g}% on {dev} for udp dport & 1 == 1 (nftables refused: {r.stdout.strip()[:60]})", undo_tc
+
+
+def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: float, sim_t: float,
+           ctx: FaultContext | None = None):
+    what = f"fault {f.name}: {f.kind} {f.target}"
+    # Host clock (CLOCK_REALTIME) of the injection, taken before the action (so a delay measured from it
+    # includes the action's own start-up, e.g. the ip command, which is slow in the guest): actuator_gw and
+    # cylinder_sim stamp their health events with it, so detection delays need no recorder reception time
+    # (which includes the DDS delivery to the recorder).
+    epoch_s = time.time()
+    if f.kind == "kill":
+        procs[f.target].signal(signal.SIGKILL)
+    elif f.kind == "sigstop":
+        sp = procs[f.target]
+        sp.signal(signal.SIGSTOP)
+        sp.stopped_until = time.monotonic() + f.duration_s
+        what += f" for {f.duration_s} s"
+    elif f.kind == "restart":
+        procs[f.target].signal(signal.SIGTERM)
+    elif f.kind == "can_down":
+        _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "down"])
+        ctx.later(f.duration_s, f"end of fault {f.name}: ip link set {f.target} up",
+                  lambda: _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "up"]))
+        what += f" for {f.duration_s} s"
+    elif f.kind == "can_error_frames":
+        cls = int(f.parameters[0]) if f.parameters else 0x40
+        n = int(f.parameters[1]) if len(f.parameters) > 1 else 1
+        can_id = CAN_ERR_FLAG | cls
+        if ctx.in_can_ns(f.target):  # the interface is in a [host.*] namespace: cansend there
+            for _ in range(n):
+                _cmd(ctx.in_can_ns(f.target) + ["cansend", f.target, f"{can_id:08X}#0000000000000000"])
+            n = 1
+            sock = None
+        else:
+            sock = _error_frame_socket(f.target)
+            epoch_s = time.time()  # just before the first frame (the gateway may see it before send() returns)
+            sock.send(_error_frame(can_id))
+        if sock is None:
+            pass
+        elif n > 1 and f.duration_s > 0:
+            threading.Thread(target=_send_error_frames, args=(sock, can_id, n, f.duration_s), daemon=True).start()
+        else:
+            _send_error_frames(sock, can_id, n, 0.0)
+        what += f": {n} error frame(s) 0x{can_id:08X}" + (f" over {f.duration_s} s" if f.duration_s > 0 else "")
+    elif f.kind == "can_flood":
+        gap = f.parameters[0] if f.parameters else 1.0
+        seed = int(f.parameters[1]) if len(f.parameters) > 1 else 1
+        if ctx.in_can_ns(f.target):  # in a [host.*] namespace: cangen there
+            log = open(ctx.log_dir / f"fault-{f.name}.log", "ab")
+            p = subprocess.Popen(ctx.in_can_ns(f.target) + ["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r",
+                                                            "-D", "r", "-i"],
+                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            log.close()
+            ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))
+            what += f": cangen -g {gap:g} -I r -L r -D r for {f.duration_s} s"
+        else:
+            flood = Flood(f.target, gap, seed, f.duration_s)
+            ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", flood.stop)
+            what += (f": random 11-bit ids, lengths and data (seed {seed}) every {gap:g} ms for {f.duration_s} s, "
+                     f"from a raw CAN socket")
+    elif f.kind == "command_loss":
+        loss = f.parameters[0] if f.parameters else 10.0
+        ns = ctx.netns[procs[f.target].spec.host]
+        how, undo = _command_loss(ns, loss)
+        ctx.later(f.duration_s, f"end of fault {f.name}: packet loss of {f.target} removed", undo)
+        what += f": {loss:g} % of its outgoing user data dropped ({how})" + (
+            f" for {f.duration_s} s" if f.duration_s > 0 else "")
+    elif scheduled(f):  # sent at the start, stamped at_s: it began at at_s (the event is logged when seen)
+        sim_t = f.at_s
+        what += f" (sent ahead, stamped t = {f.at_s:g} s)"
+    else:  # a FaultCommand on system/fault, for the process named target
+        params = " ".join(repr(p) for p in f.parameters)
+        recorder.ask(f"fault {f.target} {f.kind} {f.duration_s!r} {params}".strip())
+    events.append({"wall_s": wall, "sim_s": sim_t, "what": what, "fault": f.name, "kind": f.kind,
+                   "target": f.target, "epoch_s": epoch_s, "scheduled": scheduled(f)})
