@@ -5,3 +5,4 @@ hil_add_test(force_history_test SOURCES force_history_test.cpp DEPS hil_estimato
 hil_add_test(estimator_process_test SOURCES estimator_process_test.cpp DEPS hil_estimator hil_dds LABELS estimator
   TIMEOUT 300)
 add_dependencies(estimator_process_test estimator)
+hil_add_test(estimator_loop_test SOURCES estimator_loop_test.cpp DEPS hil_estimator_loop LABELS estimator UNIT)
