@@ -512,6 +512,41 @@ double total_mass_kg(const Building& b) {
   return m;
 }
 
+ElementSubsetMatrices assemble_element_subset(const Building& building, const PhModel& model,
+                                              const std::function<bool(const Element&)>& include) {
+  const int n = model.n_dof();
+  ElementSubsetMatrices out;
+  out.M = Eigen::MatrixXd::Zero(n, n);
+  out.K = Eigen::MatrixXd::Zero(n, n);
+  for (const Element& e : building.elements) {
+    if (!include(e)) continue;
+    const Eigen::Vector3d& xa = building.nodes[static_cast<std::size_t>(e.node_a)];
+    const Eigen::Vector3d& xb = building.nodes[static_cast<std::size_t>(e.node_b)];
+    const Material& mat = building.materials[static_cast<std::size_t>(e.material)];
+    const Section& sec = building.sections[static_cast<std::size_t>(e.section)];
+    fem::ElementMatrices em;
+    std::vector<int> map;
+    const int per_node = e.type == ElementType::kBeam ? 6 : 3;
+    if (e.type == ElementType::kBeam)
+      em = fem::beam_global(xa, xb, e.orientation, mat.E_Pa, mat.G_Pa, mat.density_kg_m3, sec.A_m2, sec.Iy_m4,
+                            sec.Iz_m4, sec.It_m4);
+    else
+      em = fem::link_global(xa, xb, mat.E_Pa, mat.density_kg_m3, sec.A_m2);
+    for (int nd : {e.node_a, e.node_b})
+      for (int c = 0; c < per_node; ++c) map.push_back(dof_index(model, nd, c));
+    for (std::size_t i = 0; i < map.size(); ++i) {
+      if (map[i] < 0) continue;
+      for (std::size_t j = 0; j < map.size(); ++j) {
+        if (map[j] < 0) continue;
+        out.M(map[i], map[j]) += em.M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+        out.K(map[i], map[j]) += em.K(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
+      }
+    }
+    ++out.elements;
+  }
+  return out;
+}
+
 PhModel assemble_model(const Building& b) {
   const int n_nodes = static_cast<int>(b.nodes.size());
   // Which components exist at each node: translations where any element attaches, rotations where a beam does.

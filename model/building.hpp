@@ -28,6 +28,7 @@
 // `element[12].nodes`), the line where the file gives one, what is wrong and what to do.
 
 #include <array>
+#include <functional>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -193,6 +194,17 @@ Eigen::VectorXd nodal_load_vector(const PhModel& model, const std::vector<NodalL
 
 // The static-deflection state x = (0, K^-1 f). Throws BuildingError if K is singular.
 Eigen::VectorXd static_deflection_state(const PhModel& model, const Eigen::VectorXd& f_N);
+
+// The mass and stiffness of a subset of the building's elements (those include(element) accepts), from the same
+// element matrices as assemble_model() and mapped onto the model's free DOFs by dof_index() (components on
+// fixed DOFs dropped); n_dof x n_dof, summed in element order, not symmetrised. model must carry the
+// building's DOF labels (assemble_model(building)). mpc/paper_study.cpp weighs the top storey's elements so.
+struct ElementSubsetMatrices {
+  Eigen::MatrixXd M, K;
+  int elements = 0;  // how many elements were included
+};
+ElementSubsetMatrices assemble_element_subset(const Building& building, const PhModel& model,
+                                              const std::function<bool(const Element&)>& include);
 
 // Total structural mass in kg (sum of rho A L over all elements, supports included).
 double total_mass_kg(const Building& building);

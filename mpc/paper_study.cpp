@@ -7,7 +7,6 @@
 #include <stdexcept>
 
 #include "model/building.hpp"
-#include "model/fem_elements.hpp"
 
 namespace hil::mpc {
 
@@ -115,38 +114,14 @@ StateWeight top_storey_element_weight(const hil::model::Building& building, cons
       z_below = *it;
       break;
     }
-  const int n = model.n_dof();
-  Eigen::MatrixXd Mt = Eigen::MatrixXd::Zero(n, n), Kt = Eigen::MatrixXd::Zero(n, n);
-  int used = 0;
-  for (const auto& e : building.elements) {
+  const auto top = hil::model::assemble_element_subset(building, model, [&](const hil::model::Element& e) {
     const Eigen::Vector3d& xa = building.nodes[static_cast<std::size_t>(e.node_a)];
     const Eigen::Vector3d& xb = building.nodes[static_cast<std::size_t>(e.node_b)];
-    if (std::min(xa.z(), xb.z()) < z_below - kLevelTol_m) continue;
-    const auto& mat = building.materials[static_cast<std::size_t>(e.material)];
-    const auto& sec = building.sections[static_cast<std::size_t>(e.section)];
-    hil::model::fem::ElementMatrices em;
-    std::vector<int> map;
-    const int per_node = e.type == hil::model::ElementType::kBeam ? 6 : 3;
-    if (e.type == hil::model::ElementType::kBeam)
-      em = hil::model::fem::beam_global(xa, xb, e.orientation, mat.E_Pa, mat.G_Pa, mat.density_kg_m3, sec.A_m2,
-                                        sec.Iy_m4, sec.Iz_m4, sec.It_m4);
-    else
-      em = hil::model::fem::link_global(xa, xb, mat.E_Pa, mat.density_kg_m3, sec.A_m2);
-    for (int nd : {e.node_a, e.node_b})
-      for (int c = 0; c < per_node; ++c) map.push_back(hil::model::dof_index(model, nd, c));
-    for (std::size_t i = 0; i < map.size(); ++i) {
-      if (map[i] < 0) continue;
-      for (std::size_t j = 0; j < map.size(); ++j) {
-        if (map[j] < 0) continue;
-        Mt(map[i], map[j]) += em.M(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
-        Kt(map[i], map[j]) += em.K(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(j));
-      }
-    }
-    ++used;
-  }
-  if (used == 0) throw std::invalid_argument("top_storey_element_weight: no element lies in the top storey");
+    return !(std::min(xa.z(), xb.z()) < z_below - kLevelTol_m);  // both nodes in the top storey
+  });
+  if (top.elements == 0) throw std::invalid_argument("top_storey_element_weight: no element lies in the top storey");
   const Eigen::MatrixXd Minv = model.M.inverse();
-  return StateWeight::state_blocks(scale * Minv * Mt * Minv, scale * Kt);
+  return StateWeight::state_blocks(scale * Minv * top.M * Minv, scale * top.K);
 }
 
 PaperStudy run_paper_study(const hil::model::PhModel& model, PaperWeight weight, const PaperStudyOptions& options) {

@@ -1,6 +1,7 @@
 // The building file parser and the FEM assembly, on the paper's tower and on small hand-checkable cases.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -179,6 +180,31 @@ TEST(PaperTower, TopLevelDofsAreTheRoof) {
 // The discrete energy balance of the implicit midpoint rule (issue 3) on the paper tower:
 //   H(x_{k+1}) - H(x_k) = h (u_k^T y_{k+1/2} - |R^1/2 Q x_{k+1/2}|^2)
 // over 300 steps with random admissible inputs |u| <= u_max, to relative 1e-12.
+// assemble_element_subset: every element gives the model's own M and K (as assemble_model sums them), none
+// gives zero, and a subset is the part of the structure it names (the roof's elements carry part of the mass).
+TEST(PaperTower, ElementSubsetAssemblesLikeTheModel) {
+  const Building b = parse_building_file(hil::test::paper_building());
+  const PhModel& m = paper();
+  const auto all = assemble_element_subset(b, m, [](const Element&) { return true; });
+  EXPECT_EQ(all.elements, 76);
+  EXPECT_LE((all.M - m.M).norm(), 1e-12 * m.M.norm());
+  EXPECT_LE((all.K - m.K).norm(), 1e-12 * m.K.norm());
+  const auto none = assemble_element_subset(b, m, [](const Element&) { return false; });
+  EXPECT_EQ(none.elements, 0);
+  EXPECT_EQ(none.M.rows(), m.n_dof());
+  EXPECT_DOUBLE_EQ(none.K.norm(), 0.0);
+  double z_top = 0.0;
+  for (const auto& x : b.nodes) z_top = std::max(z_top, x.z());
+  const auto roof = assemble_element_subset(b, m, [&](const Element& e) {
+    return b.nodes[static_cast<std::size_t>(e.node_a)].z() > z_top - 1e-6 &&
+           b.nodes[static_cast<std::size_t>(e.node_b)].z() > z_top - 1e-6;
+  });
+  EXPECT_GT(roof.elements, 0);
+  EXPECT_LT(roof.elements, 76);
+  EXPECT_GT(roof.M.trace(), 0.0);
+  EXPECT_LT(roof.M.trace(), m.M.trace());
+}
+
 TEST(PaperTower, MidpointDiscreteEnergyBalance) {
   const PhModel& m = paper();
   constexpr int kSteps = 300;
