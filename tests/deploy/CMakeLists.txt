@@ -12,10 +12,11 @@ set_tests_properties(guest_agent_test PROPERTIES LABELS "deploy" TIMEOUT 60)
 # The launcher's scenario logic for hosts ([host.*] kind, rt_priority) and dds_best_effort, without processes.
 add_test(NAME scenario_hosts_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scenario_hosts_test.py)
 set_tests_properties(scenario_hosts_test PROPERTIES LABELS "deploy" TIMEOUT 60)
-# The launcher's modules one by one (deploy/launcher/hil/), without the testbench's processes: the scenario
-# checks (registry: tests/deploy/registry_fixture.json), the [host.*] network (fake ip), supervision and fault
-# injection (fake ip, nft, tc, cansend).
-foreach(t launcher_scenario_test launcher_hosts_test launcher_supervise_test launcher_faults_test)
+# The launcher's modules one by one (deploy/launcher/hil/), without the testbench's processes: the registry's
+# reader (on a fixture and on the build's registry.json), the scenario checks, the [host.*] network (fake ip),
+# supervision, fault injection (fake ip, nft, tc, cansend) and one run with its command line (fake recorder).
+foreach(t launcher_registry_test launcher_scenario_test launcher_hosts_test launcher_supervise_test
+          launcher_faults_test launcher_run_test)
   add_test(NAME ${t} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py)
   set_tests_properties(${t} PROPERTIES LABELS "deploy" TIMEOUT 120
                        ENVIRONMENT "HIL_REGISTRY=${CMAKE_BINARY_DIR}/share/hil/registry.json")

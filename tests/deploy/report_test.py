@@ -5,7 +5,9 @@ differences carry rounding (stamps in ns: 150000000e-9 - 100000000e-9 = 0.050000
 exactly at its bound passes (a clean-machine run failed cylinder-silent with "813 after 50.0 ms; bound
 50 ms"), one control period later does not. Also the assertions of a real-time CAN run (tpdo_missing_at_most,
 deadline_misses_within_floor, health_events_at_most, end_to_end_latency_below_ms) and the end-to-end latency
-loader (OUT/rpdo.csv and plant_sim's final summary), each on small synthetic data."""
+loader (OUT/rpdo.csv and plant_sim's final summary), each on small synthetic data; and the health codes the
+report interprets (bus load, acknowledgements of an injected fault), taken from the registry by name."""
+import dataclasses
 import importlib.util
 import json
 import sys
@@ -18,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "deploy" / "launcher"))
 from hil import report  # noqa: E402
-from hil.registry import Registry  # noqa: E402
+from hil.registry import Registry, RegistryError  # noqa: E402
 
 # The report takes the codes it interprets from the registry by name; the fixture has the registry's schema.
 REGISTRY = Registry.load(Path(__file__).resolve().parent / "registry_fixture.json")
@@ -68,6 +70,53 @@ class HealthEventAfterFault(unittest.TestCase):
         result = {"events": [{"fault": "silent", "sim_s": 100_000_000 * NS, "wall_s": 10.1}], "sim_s": 1.0}
         c = report.evaluate(sc, health_record([(150_000_000 * NS, "plant_sim", 5001)]), result, {})[0]
         self.assertTrue(c["passed"], c["detail"])
+
+
+def renumbered(name: str, code: int) -> Registry:
+    """The fixture with health code `name` moved to number `code`: what the report counts follows the registry."""
+    return Registry([dataclasses.replace(h, code=code) if h.name == name else h for h in REGISTRY.health_codes],
+                    REGISTRY.exit_codes, REGISTRY.fault_kinds)
+
+
+class CodesFromTheRegistry(unittest.TestCase):
+    """The codes the report interprets (the bus load, the acknowledgements of an injected fault) are the
+    registry's, by name: renumber one in the registry and the report follows."""
+
+    def events(self):
+        rows = [(0.1, "actuator_gw", 800, 0, "bus_load vcan0 12.5 % (window 1 s)"),
+                (0.2, "actuator_gw", 900, 0, "bus_load vcan0 40.0 % (window 1 s)"),
+                (0.31, "cylinder_sim", 820, 1, "fault stuck injected on A05"),
+                (0.35, "actuator_gw", 814, 2, "A05 reports FAULT_HOLD")]
+        return {"system_health": {
+            "t_s": np.array([r[0] for r in rows]), "wall_s": np.array([10.0 + r[0] for r in rows]),
+            "severity": np.array([r[3] for r in rows]), "code": np.array([r[2] for r in rows]),
+            "source": [r[1] for r in rows], "text": [r[4] for r in rows]}}
+
+    def test_bus_load(self):
+        a = {"kind": "bus_load_percent", "at_most": 50}
+        result = {"events": [], "sim_s": 1.0, "recorder_wall_offset_s": 0.0}
+        c = report.evaluate(scenario([a]), self.events(), result, {})[0]
+        self.assertIn("peak bus load 12.50 %", c["detail"])
+        sc = scenario([a])
+        sc.registry = renumbered("actuator_gw.bus_load", 900)
+        self.assertIn("peak bus load 40.00 %", report.evaluate(sc, self.events(), result, {})[0]["detail"])
+        self.assertEqual(report.bus_load_series(self.events(), 900), {"vcan0": ([10.2], [40.0])})
+
+    def test_an_acknowledgement_is_no_detection(self):
+        result = {"events": [{"fault": "stuck", "kind": "stuck", "target": "A05", "sim_s": 0.3, "wall_s": 10.3}],
+                  "sim_s": 1.0, "recorder_wall_offset_s": 0.0}
+        md = "\n".join(report.fault_reactions(scenario([]), self.events(), result))
+        self.assertIn("actuator_gw #814: A05 reports FAULT_HOLD", md)
+        sc = scenario([])
+        sc.registry = renumbered("cylinder_sim.fault_injected", 829)
+        md = "\n".join(report.fault_reactions(sc, self.events(), result))
+        self.assertIn("cylinder_sim #820: fault stuck injected", md)
+
+    def test_a_registry_without_them_is_refused(self):
+        reg = Registry([h for h in REGISTRY.health_codes if h.name != "cylinder_sim.fault_cleared"],
+                       REGISTRY.exit_codes, REGISTRY.fault_kinds)
+        with self.assertRaisesRegex(RegistryError, "no health code named 'cylinder_sim.fault_cleared'"):
+            report.check_registry(reg)
 
 
 class ScheduledFault(unittest.TestCase):

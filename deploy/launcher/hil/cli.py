@@ -6,8 +6,8 @@ writers, runs until the process with role "clock" exits (or the wall-clock timeo
 schedule, restarts processes by their policy, stops everything (SIGTERM, then SIGKILL), writes the record
 (DIR/record.mat, MAT v5: Matlab load() and scipy.io.loadmat read it), evaluates the scenario's
 assertions on the record and writes the report (DIR/report.md and DIR/report.html with plots).
-Exit status: 0 when every assertion passed, 1 when one failed, 2 for a bad scenario or command line,
-before anything starts.
+Exit status: 0 when every assertion passed, 1 when one failed, 2 for a bad scenario or command line (or no
+registry: build/share/hil/registry.json, written by the build), before anything starts.
 The last line printed is the report's path.
 
 The scenario format: docs/scenario-format.md; deploy/scenarios/ holds the shipped ones. The modules of the
@@ -21,8 +21,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from . import LAUNCHER, ROOT
+from . import LAUNCHER, ROOT, report
 from .guest_host import uml_available
+from .registry import Registry, RegistryError, registry_path
 from .run import run
 from .scenario import ScenarioError, apply_overrides, expand, guest_interfaces, load_scenario, resolve_host_kinds
 from .scenario import resolve_variables
@@ -38,7 +39,13 @@ def main(argv=None) -> int:
                     help="override a [variables] entry of the scenario")
     args = ap.parse_args(argv)
     try:
-        sc = load_scenario(args.scenario)
+        registry = Registry.load(registry_path(args.bin))
+        report.check_registry(registry)
+    except RegistryError as e:
+        print(f"hil-launch: {e}", file=sys.stderr)
+        return 2
+    try:
+        sc = load_scenario(args.scenario, registry)
         apply_overrides(sc, args.set)
         for p in sc.processes:
             exe = p.exe if "/" in p.exe else str(args.bin / p.exe)

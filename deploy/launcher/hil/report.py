@@ -5,7 +5,9 @@ estimator_state, mpc_command, actuators_state, mpc_diagnostics, system_health, s
 and the launcher's run summary (run.json: logs, exit codes, events; the bench_timer summaries and plant_sim's final
 summary are read from the logs); of a real-time CAN run also OUT/rpdo.csv (actuator_gw: when each command's first
 RPDO batch went onto the bus; see end_to_end_latency). Output: DIR/report.md, DIR/report.html, DIR/plots/*.png|svg,
-DIR/assertions.json. write_report() returns (all assertions passed, path of report.md).
+DIR/assertions.json. write_report() returns (all assertions passed, path of report.md). The health codes it
+interprets (the bus load, the acknowledgements of an injected fault) come from the registry the scenario was
+checked against (sc.registry, registry.py) by name.
 """
 from __future__ import annotations
 
@@ -143,8 +145,25 @@ def sim_time_of(e: dict, clock: SimClock, sim_end_s: float) -> float:
 DEVICE_STATES = {"NOT_READY": 0, "ACTIVE": 1, "HOLD": 2, "FAULT_HOLD": 3, "FAULT_DISABLED": 4}
 STATE_NAMES = {v: k for k, v in DEVICE_STATES.items()}
 STATUS_FLAGS = {"node_lost": 0x40, "no_feedback": 0x80}
-# Acknowledgements of an injected fault, not its detection (cylinder_sim 820 fault injected, 821 cleared).
-ACK_CODES = {820, 821, 822}
+# Health codes the report interprets, by their names in the registry (registry.py): the acknowledgements of an
+# injected fault, not its detection (fault injected, cleared, fault command rejected), and the bus load
+# actuator_gw reports once per window ("bus_load <iface> <percent> % (...)").
+ACK_CODE_NAMES = ("cylinder_sim.fault_injected", "cylinder_sim.fault_cleared", "cylinder_sim.fault_rejected")
+BUS_LOAD_CODE_NAME = "actuator_gw.bus_load"
+
+
+def check_registry(registry):
+    """RegistryError unless the registry holds every health code the report interprets."""
+    ack_codes(registry)
+    bus_load_code(registry)
+
+
+def ack_codes(registry) -> set[int]:
+    return {registry.health_code(n) for n in ACK_CODE_NAMES}
+
+
+def bus_load_code(registry) -> int:
+    return registry.health_code(BUS_LOAD_CODE_NAME)
 
 
 def actuator_names(sc) -> list[str]:
@@ -300,13 +319,14 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
                 ok, detail = _device_state_within(a, sc, data, fault_events, offset)
             elif kind == "bus_load_percent":
                 loads = {}
+                load_code = bus_load_code(sc.registry)
                 for e in events:
                     parts = e["text"].split()
-                    if e["code"] == 800 and len(parts) >= 3 and parts[0] == "bus_load":
+                    if e["code"] == load_code and len(parts) >= 3 and parts[0] == "bus_load":
                         if a.get("interface") in (None, parts[1]):
                             loads.setdefault(parts[1], []).append(float(parts[2]))
                 if not loads:
-                    detail = f"no bus_load event (800) for {a.get('interface', 'any interface')}"
+                    detail = f"no bus_load event ({load_code}) for {a.get('interface', 'any interface')}"
                 else:
                     peak = max(max(v) for v in loads.values())
                     ok = ("at_least" in a or "at_most" in a) and peak >= _num(a.get("at_least", -1.0), sc) \
@@ -494,6 +514,7 @@ def fault_reactions(sc, data: dict, result: dict) -> list[str]:
     clock = SimClock(data, offset)
     sim_end = float(result.get("sim_s", 0.0))
     names = actuator_names(sc)
+    acks = ack_codes(sc.registry)
     tab = data.get("actuators_state", {})
     at_t = _col(tab, "t_s") if tab else np.zeros(0)
     st = np.nan_to_num(np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float), nan=0).astype(int) if tab else None
@@ -517,7 +538,7 @@ def fault_reactions(sc, data: dict, result: dict) -> list[str]:
     for fe in faults:
         w0, s0 = fe["wall_s"], fe["sim_s"]
         later = sorted((e for e in events if after_fault(e, fe, sim_end)), key=lambda e: sim_time_of(e, clock, sim_end))
-        det = next((e for e in later if e["severity"] >= 1 and e["code"] not in ACK_CODES), None)
+        det = next((e for e in later if e["severity"] >= 1 and e["code"] not in acks), None)
         det_txt, det_d = ("-", "-")
         if det:
             det_txt = f"{det['source']} #{det['code']}: {det['text'][:60]}".replace("|", "/")
@@ -568,11 +589,9 @@ def estimation_error(data: dict, after_s: float = 0.0):
     return float(np.sqrt(np.mean(err[keep] ** 2)))
 
 
-BUS_LOAD_CODE = 800  # actuator_gw/health_codes.hpp kBusLoad: "bus_load <iface> <percent> % (...)"
-
-
-def bus_load_series(data: dict) -> dict[str, tuple[list[float], list[float]]]:
-    """Per CAN interface, the bus load that actuator_gw reports once per window: (recorder wall s, percent)."""
+def bus_load_series(data: dict, load_code: int) -> dict[str, tuple[list[float], list[float]]]:
+    """Per CAN interface, the bus load that actuator_gw reports once per window (health code `load_code`:
+    bus_load_code): (recorder wall s, percent)."""
     h = data.get("system_health")
     if not h:
         return {}
@@ -580,7 +599,7 @@ def bus_load_series(data: dict) -> dict[str, tuple[list[float], list[float]]]:
     code, wall, texts = _col(h, "code"), _col(h, "wall_s"), h.get("text", [])
     sources = h.get("source", [])
     for i in range(min(code.size, wall.size, len(texts), len(sources))):
-        if int(code[i]) != BUS_LOAD_CODE or sources[i] != "actuator_gw":
+        if int(code[i]) != load_code or sources[i] != "actuator_gw":
             continue
         parts = texts[i].split()
         if len(parts) < 3 or parts[0] != "bus_load":
@@ -595,7 +614,9 @@ def bus_load_series(data: dict) -> dict[str, tuple[list[float], list[float]]]:
     return out
 
 
-def plots(data: dict, out: Path, result: dict | None = None) -> list[str]:
+def plots(data: dict, out: Path, result: dict | None = None, registry=None) -> list[str]:
+    """The report's plots (PNG and SVG in OUT/plots); registry: the bus load's health code (none: no bus load
+    plot)."""
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -663,7 +684,7 @@ def plots(data: dict, out: Path, result: dict | None = None) -> list[str]:
         ax.set_xlabel("t [s]"); ax.set_ylabel("lateness [ms]"); ax.legend(loc="upper right")
         ax.grid(alpha=.3, which="both")
         save(fig, "lateness")
-    loads = bus_load_series(data)
+    loads = bus_load_series(data, bus_load_code(registry)) if registry is not None else {}
     if loads:
         fig, ax = plt.subplots(figsize=(6, 3.4))
         for iface, (w, pct) in sorted(loads.items()):
@@ -886,7 +907,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     if result.get("leftover_shm"):
         checks.append({"kind": "cleanup", "name": "no shared memory left", "passed": False,
                        "detail": ", ".join(result["leftover_shm"])})
-    images = plots(data, out, result)
+    images = plots(data, out, result, sc.registry)
     (out / "assertions.json").write_text(json.dumps(checks, indent=2))
     passed = all(c["passed"] for c in checks if not c.get("goal"))
     strict = [c for c in checks if not c.get("goal")]
