@@ -23,8 +23,6 @@
 
 #include <algorithm>
 #include <atomic>
-#include <condition_variable>
-#include <deque>
 #include <mutex>
 #include <thread>
 #include <cmath>
@@ -34,13 +32,14 @@
 #include <cstring>
 #include <optional>
 
-#include "idl/cli_parse.hpp"
+#include "actuator_gw/async_publisher.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/gateway.hpp"
 #include "actuator_gw/health_codes.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
 #include "actuator_gw/tick_schedule.hpp"
+#include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
 
 namespace {
@@ -58,77 +57,17 @@ constexpr int64_t kMaxWaitNs = 50'000'000;    // longest wait between ticks; com
 constexpr int64_t kLinkCheckNs = 50'000'000;  // poll IFF_UP every 50 ms
 constexpr std::chrono::milliseconds kWriterPoll{100};  // lockstep start-up: re-check for a command writer
 
-// Publishes health events from its own thread: a reliable KEEP_ALL writer may block in write(), and the
-// CAN loop must never wait for DDS. At most kMaxQueued events wait; beyond that they are counted and dropped.
-// Every event goes to system/health; one that names cylinders (HealthEvent::actuators) also goes to
-// actuators/health, the channel the mpc acts on.
-class HealthPublisher final {
- public:
-  HealthPublisher(hil::dds::Writer<hil::msg::HealthEvent>& writer, hil::dds::Writer<hil::msg::HealthEvent>& cylinders)
-      : writer_(writer), cylinders_(cylinders), thread_([this] { run(); }) {}
-  ~HealthPublisher() {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      stop_ = true;
-    }
-    cv_.notify_one();
-    thread_.join();
-  }
-  HealthPublisher(const HealthPublisher&) = delete;
-  HealthPublisher& operator=(const HealthPublisher&) = delete;
-  void post(hil::msg::HealthEvent e) {
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (queue_.size() >= kMaxQueued) {
-        ++dropped_;
-        return;
-      }
-      queue_.push_back(std::move(e));
-    }
-    cv_.notify_one();
-  }
-  uint64_t dropped() const { return dropped_; }
-  // Waits (bounded) until every posted event has been handed to DDS.
-  void flush(std::chrono::milliseconds timeout) {
-    const auto end = std::chrono::steady_clock::now() + timeout;
-    while (std::chrono::steady_clock::now() < end) {
-      {
-        std::lock_guard<std::mutex> lock(mutex_);
-        if (queue_.empty() && !writing_) return;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(1));
-    }
-  }
-
- private:
-  static constexpr std::size_t kMaxQueued = 1000;
-  void run() {
-    std::unique_lock<std::mutex> lock(mutex_);
-    for (;;) {
-      cv_.wait(lock, [this] { return stop_ || !queue_.empty(); });
-      while (!queue_.empty()) {
-        hil::msg::HealthEvent e = std::move(queue_.front());
-        queue_.pop_front();
-        writing_ = true;
-        lock.unlock();
-        writer_.write(e);
-        if (!e.actuators().empty()) cylinders_.write(e);
-        lock.lock();
-        writing_ = false;
-      }
-      if (stop_) return;
-    }
-  }
-  hil::dds::Writer<hil::msg::HealthEvent>& writer_;
-  hil::dds::Writer<hil::msg::HealthEvent>& cylinders_;
-  std::mutex mutex_;
-  std::condition_variable cv_;
-  std::deque<hil::msg::HealthEvent> queue_;
-  bool stop_ = false;
-  bool writing_ = false;
-  std::atomic<uint64_t> dropped_{0};
-  std::thread thread_;
-};
+// Health events go out from a thread of their own (actuator_gw/async_publisher.hpp): every event to
+// system/health, one that names cylinders (HealthEvent::actuators) also to actuators/health, the channel the
+// mpc acts on.
+using HealthPublisher = hil::can::AsyncPublisher<hil::msg::HealthEvent>;
+HealthPublisher::Sink health_sink(hil::dds::Writer<hil::msg::HealthEvent>& writer,
+                                  hil::dds::Writer<hil::msg::HealthEvent>& cylinders) {
+  return [&writer, &cylinders](const hil::msg::HealthEvent& e) {
+    writer.write(e);
+    if (!e.actuators().empty()) cylinders.write(e);
+  };
+}
 
 struct Publisher {
   hil::dds::Writer<hil::msg::ActuatorState>& state;
@@ -180,7 +119,7 @@ hil::can::CommandSample to_sample(const hil::msg::ActuatorCommand& c) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"actuator_gw: SocketCAN gateway between mpc/command and the cylinders (see README, actuator_gw)"};
+  CLI::App app{"actuator_gw: SocketCAN gateway between mpc/command and the cylinders (see docs/actuator_gw.md)"};
   std::string config_path;
   std::string cylinders = "can";
   std::optional<double> period_s;
@@ -243,7 +182,7 @@ int main(int argc, char** argv) {
     hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
     hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
     hil::dds::Writer<hil::msg::HealthEvent> cylinder_health_writer(participant, hil::dds::topics::kActuatorHealth);
-    HealthPublisher health_publisher(health_writer, cylinder_health_writer);
+    HealthPublisher health_publisher(health_sink(health_writer, cylinder_health_writer));
     Publisher out{state_writer, health_publisher};
     // DDS Security: a participant that fails authentication never reaches the bus; say so on system/health.
     hil::dds::RejectionWatch rejections;

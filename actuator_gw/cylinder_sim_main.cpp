@@ -58,7 +58,7 @@ constexpr int64_t kPollNs = 20'000'000;
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"cylinder_sim: simulated hydraulic cylinders as CANopen nodes (see README, actuator_gw)"};
+  CLI::App app{"cylinder_sim: simulated hydraulic cylinders as CANopen nodes (see docs/actuator_gw.md)"};
   std::string config_path;
   std::vector<std::string> only_interfaces;
   std::optional<double> period_s, tau_s, rate_limit;

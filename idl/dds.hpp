@@ -44,7 +44,7 @@
 
 namespace hil::dds {
 
-// Topic names of the design (README, "Topics").
+// Topic names of the design (docs/architecture.md, "Topics and the typed publish/subscribe layer").
 namespace topics {
 inline constexpr std::string_view kModelInfo = "model/info";
 inline constexpr std::string_view kSensors = "plant/sensors";

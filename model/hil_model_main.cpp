@@ -3,7 +3,7 @@
 //   hil-model info BUILDING [--json] [--modes r] [--max-frequency-hz f] [--static-correction]
 //   hil-model export BUILDING OUT.mat
 //
-// BUILDING is a building file (*.toml, see the README) or a MAT model (*.mat, model/mat_io.hpp). `info`
+// BUILDING is a building file (*.toml, docs/building-format.md) or a MAT model (*.mat, model/mat_io.hpp). `info`
 // prints DOFs, state dimension, actuators, sensors, total mass, the lowest ten natural frequencies, the
 // initial energy and the size of the reduced model (the file's [reduction] options unless overridden);
 // with --json its last line is one JSON object with these figures.
@@ -131,7 +131,7 @@ int run_info(const std::string& path, bool json, int modes, double max_f_hz, boo
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"hil-model: building model summary and export (README, \"Building model (model/)\")"};
+  CLI::App app{"hil-model: building model summary and export (docs/building-format.md)"};
   app.require_subcommand(1);
   std::string path, out;
   bool json = false, static_correction = false;

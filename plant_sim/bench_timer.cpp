@@ -1,7 +1,7 @@
 // bench_timer: the machine's own timing floor for the real-time loop. plant_sim's pacer (MonotonicPacer:
 // absolute clock_nanosleep on CLOCK_MONOTONIC) wakes at every sensor frame (1 kHz by default) and does
 // nothing else; the lateness of each wake-up is what any real-time process here gets at best. The soak
-// benchmark's deadline misses are judged against this baseline (README "Soak benchmark"): a stall that the
+// benchmark's deadline misses are judged against this baseline (docs/realtime.md, "Soak benchmark"): a stall that the
 // empty loop sees too comes from the machine (a virtual CPU descheduled by its host), not from the loop.
 //   bench_timer --duration-s 120 --rate-hz 1000 --rt-priority 50
 // Prints median, p99, max lateness and the wake-ups later than 1 ms, 5 ms, 10 ms and --deadline-ms; the last

@@ -1,5 +1,5 @@
 // plant_sim: the plant simulator process. Thin wiring: CLI -> model, loads, integrator, sensors -> PlantLoop
-// with DDS topics (README, "Plant simulator (plant_sim/)").
+// with DDS topics (docs/plant_sim.md).
 //
 //   in:  mpc/command (ActuatorCommand, --actuators ideal) or actuators/state (ActuatorState, --actuators can);
 //        system/fault (FaultCommand)
@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   app.add_flag("--legacy-cvodes", legacy_cvodes,
                "the configuration before the speed-up: stop at every sensor sample, SUNDIALS' own serial vector and "
                "band solver (pair with --rtol 1e-9 --atol-fraction 1e-10 for the old figures)");
-  app.add_option("--wind-csv", wind_csv, "wind load time series (README: wind CSV format)");
+  app.add_option("--wind-csv", wind_csv, "wind load time series (format: docs/plant_sim.md, \"Wind CSV\")");
   app.add_flag("--gust", gust, "add a Kaimal gust load (see --gust-*)");
   app.add_option("--gust-nodes", gust_options.nodes, "1-based nodes the gust acts on")->delimiter(',');
   app.add_option("--gust-direction", gust_direction, "x | y | z")->check(CLI::IsMember({"x", "y", "z"}))->capture_default_str();

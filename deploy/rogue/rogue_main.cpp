@@ -1,4 +1,4 @@
-// hil-rogue: a rogue publisher for the fault scenarios (README, "Fault scenarios: sensors, processes and
+// hil-rogue: a rogue publisher for the fault scenarios (docs/launcher.md, "Fault scenarios: sensors, processes and
 // topics"). It joins the scenario's DDS domain like every process (HIL_DOMAIN_ID, HIL_DDS_PROFILES,
 // HIL_DDS_PARTICIPANT_PROFILE), reads model/info for the sizes and force limits, follows plant/truth until the
 // simulation time reaches --at-s, then publishes a burst of --count bad samples on --topic, one for each of
