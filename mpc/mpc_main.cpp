@@ -1,39 +1,31 @@
 // mpc: the energy-optimal MPC process (docs/mpc.md). Options and wiring: the model and the controller
-// (mpc/mpc_controller.hpp), the topics (mpc/mpc_dds_io.hpp) and the process logic (mpc/mpc_loop.hpp, which
-// lists the topics and the rules). Exit codes: 0 done, 1 bad arguments or files, 3 (kExitModelMismatch) the
-// plant's model/info differs from this model.
-#include <signal.h>
-
+// (mpc/mpc_controller.hpp), the process's start-up and end (idl/process_startup.hpp), the topics
+// (mpc/mpc_dds_io.hpp) and the process logic (mpc/mpc_loop.hpp, which lists the topics and the rules).
+// Exit codes: 0 done, 1 bad arguments or files, 3 (kExitModelMismatch) the plant's model/info differs from
+// this model.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <iostream>
 #include <sstream>
 #include <string>
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include "idl/process_startup.hpp"
 #include "idl/reader_wait_cli.hpp"
-#include "idl/realtime.hpp"
 #include "model/building.hpp"
 #include "mpc/mpc_dds_io.hpp"
-
-namespace {
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop = true; }
-}  // namespace
 
 int main(int argc, char** argv) {
   using namespace hil::mpc;
   CLI::App app{"mpc: energy-optimal model predictive control of an adaptive structure over DDS"};
   std::string building = "deploy/buildings/paper-6storey.toml";
-  std::string cost = "ph", weight = "hamiltonian", state_source = "estimator", profiles;
+  std::string cost = "ph", weight = "hamiltonian", state_source = "estimator";
   double mu = 1e-6, control_rate_hz = 100.0, horizon_s = 0.5, budget_ms = 5.0;
   MpcLoopConfig loop_cfg;
   hil::dds::ReaderWait reader_wait{.health_code = kHealthMpcReadersMissing};
+  hil::dds::ProcessOptions process_options;
   bool json = false;
-  int rt_priority = 0;
   app.add_option("--building", building, "building file (TOML)")->check(CLI::ExistingFile);
   app.add_option("--cost", cost, "ph: supplied energy u^T y (the paper's); lq: mu |u|^2")
       ->check(CLI::IsMember({"ph", "lq"}));
@@ -49,17 +41,15 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--idle-exit-s", loop_cfg.idle_exit_s, "exit when no state arrived for this wall time (0: never)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
   hil::dds::add_reader_wait_options(app, reader_wait, "--wait-command-readers", "mpc/command",
                                     "plant_sim or actuator_gw, the estimator, hil-recorder");
   app.add_flag("--json", json, "print a JSON summary as the last line");
-  app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
+  hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
   CLI11_PARSE(app, argc, argv);
-  ::signal(SIGINT, on_signal);
-  ::signal(SIGTERM, on_signal);
+  hil::dds::install_stop_signals();  // already during the controller's preparation
   loop_cfg.state_from_truth = state_source == "truth";
 
-  try {
+  return hil::dds::run_process("mpc", [&] {
     const hil::model::PhModel model = hil::model::load_model(building);
     MpcConfig cfg;
     cfg.control_period_s = 1.0 / control_rate_hz;
@@ -72,32 +62,21 @@ int main(int argc, char** argv) {
     MpcController controller(model, cfg);  // the OCP's preparation, before DDS
     MpcLoop loop(model, controller, loop_cfg);
 
-    hil::dds::ParticipantOptions opt;
-    opt.profiles_file = profiles;
-    hil::rt::enter_realtime_logged(rt_priority);
-    hil::dds::Participant participant("mpc", opt);
-    DdsMpcIo io(participant, model, loop_cfg.state_from_truth, g_stop);
+    hil::dds::Process process("mpc", process_options);
+    DdsMpcIo io(process, model, loop_cfg.state_from_truth);
     std::ostringstream s;
     s << "cost " << cost << (cost == "lq" ? " mu=" + std::to_string(mu) : "") << ", weight " << weight << ", "
       << cfg.horizon_steps << " steps of " << cfg.control_period_s * 1e3 << " ms, " << controller.n_inputs()
       << " inputs, n_state " << controller.n_state() << ", budget " << budget_ms << " ms"
       << (loop_cfg.state_from_truth ? " [state from plant/truth: test mode]" : "");
     spdlog::info("mpc: {}", s.str());
-    io.health().report(0, hil::msg::SEVERITY_INFO, kHealthMpcStarted, s.str());
-    hil::dds::await_readers(io.command_writer(), reader_wait, io.health());
+    process.report_started(kHealthMpcStarted, s.str());
+    process.await_readers(io.command_writer(), reader_wait);
 
     const MpcSummary summary = loop.run(io);
-    if (summary.model_mismatch) {
-      io.health().report(0, hil::msg::SEVERITY_FATAL, kHealthMpcModelMismatch, *summary.model_mismatch + "; mpc stops");
-      io.health().flush(std::chrono::seconds(2));
-      return kExitModelMismatch;
-    }
-    io.health().report(summary.last_answered_ns, hil::msg::SEVERITY_INFO, kHealthMpcFinished, summary.to_json());
-    io.health().flush(std::chrono::seconds(2));
-    if (json) std::cout << summary.to_json() << std::endl;
+    if (summary.model_mismatch)
+      return process.stop_on_model_mismatch(kHealthMpcModelMismatch, *summary.model_mismatch, kExitModelMismatch);
+    process.finish(summary.last_answered_ns, kHealthMpcFinished, summary.to_json(), json);
     return 0;
-  } catch (const std::exception& e) {
-    spdlog::error("mpc: {}", e.what());
-    return 1;
-  }
+  });
 }
