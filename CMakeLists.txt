@@ -51,3 +51,6 @@ add_subdirectory(tests)
 # Every test marked UNIT (cmake/HilHelpers.cmake): the sanitizer stage builds only these.
 get_property(HIL_UNIT_TEST_TARGETS GLOBAL PROPERTY HIL_UNIT_TESTS)
 add_custom_target(hil_unit_tests DEPENDS ${HIL_UNIT_TEST_TARGETS})
+# Every test marked TSAN: the ThreadSanitizer stage (deploy/hil tsan) builds only these (and their processes).
+get_property(HIL_TSAN_TEST_TARGETS GLOBAL PROPERTY HIL_TSAN_TESTS)
+add_custom_target(hil_tsan_tests DEPENDS ${HIL_TSAN_TEST_TARGETS})

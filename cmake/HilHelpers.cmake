@@ -20,11 +20,14 @@ function(hil_add_executable name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS})
 endfunction()
 
-# hil_add_test(NAME SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [UNIT])
+# hil_add_test(NAME SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [UNIT] [TSAN])
 #   UNIT marks a test of pure logic (no processes, no DDS, no CAN): it gets the label `unit` and joins the
 #   target hil_unit_tests, which the sanitizer stage of `deploy/hil test` builds and runs under ASan+UBSan.
+#   TSAN marks a test of threaded code (label `tsan`, target hil_tsan_tests): `deploy/hil tsan` builds and
+#   runs these under ThreadSanitizer. A test that starts the project's processes lists them with
+#   add_dependencies, so that the TSan build builds them too.
 function(hil_add_test name)
-  cmake_parse_arguments(ARG "UNIT" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "UNIT;TSAN" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
@@ -35,6 +38,10 @@ function(hil_add_test name)
   if(ARG_UNIT)
     list(APPEND ARG_LABELS unit)
     set_property(GLOBAL APPEND PROPERTY HIL_UNIT_TESTS ${name})
+  endif()
+  if(ARG_TSAN)
+    list(APPEND ARG_LABELS tsan)
+    set_property(GLOBAL APPEND PROPERTY HIL_TSAN_TESTS ${name})
   endif()
   if(ARG_LABELS)
     set_tests_properties(${name} PROPERTIES LABELS "${ARG_LABELS}")
@@ -68,7 +75,7 @@ function(hil_add_fuzz name)
   if(HIL_CLANGXX)
     set(_fuzzer ${CMAKE_BINARY_DIR}/bin/${name}_fuzzer)
     add_custom_command(OUTPUT ${_fuzzer}
-      COMMAND ${HIL_CLANGXX} -std=c++20 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
+      COMMAND ${HIL_CLANGXX} -std=c++20 -O1 -g1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
               -I${CMAKE_SOURCE_DIR} ${ARG_CLANG_FLAGS} ${ARG_ENTRY} ${ARG_CLANG_SOURCES} ${ARG_CLANG_LIBS} -o ${_fuzzer}
       DEPENDS ${ARG_ENTRY} ${ARG_CLANG_SOURCES}
       COMMENT "libFuzzer target ${name}_fuzzer (clang++)")

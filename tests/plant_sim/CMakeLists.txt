@@ -4,5 +4,5 @@ hil_add_executable(plant_instant_responder SOURCES instant_responder.cpp DEPS hi
 hil_add_test(plant_units_test SOURCES plant_units_test.cpp DEPS hil_plant_sim LABELS plant_sim TIMEOUT 120 UNIT)
 hil_add_test(plant_lockstep_dds_test SOURCES plant_lockstep_dds_test.cpp DEPS hil_dds LABELS plant_sim dds TIMEOUT 300)
 add_dependencies(plant_lockstep_dds_test plant_sim plant_instant_responder)
-hil_add_test(plant_realtime_dds_test SOURCES plant_realtime_dds_test.cpp DEPS hil_dds LABELS plant_sim dds TIMEOUT 300)
+hil_add_test(plant_realtime_dds_test SOURCES plant_realtime_dds_test.cpp DEPS hil_dds LABELS plant_sim dds TIMEOUT 300 TSAN)
 add_dependencies(plant_realtime_dds_test plant_sim plant_instant_responder)
