@@ -712,7 +712,7 @@ def plots(data: dict, out: Path, result: dict | None = None, registry=None) -> l
 
 def machine_floor(result: dict) -> dict:
     """The summaries ({"bench":"timer",...}, the last such line of its log) of every bench_timer process of
-    the run: the machine's own lateness floor beside the loop (README "Soak benchmark")."""
+    the run: the machine's own lateness floor beside the loop (docs/realtime.md, "Soak benchmark")."""
     floors = {}
     for name, log in (result.get("logs") or {}).items():
         try:

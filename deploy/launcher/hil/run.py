@@ -61,7 +61,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     env["HIL_DDS_PARTICIPANT_PROFILE"] = "hil_participant_udp"
     if sc.security:
         # DDS Security: a fresh PKI per run (deploy/security/make-pki), every participant authenticated,
-        # each process allowed to publish only its own topics (README, "DDS Security").
+        # each process allowed to publish only its own topics (docs/security.md).
         pki = out / "pki"
         subprocess.run([str(ROOT / "deploy/security/make-pki"), str(pki)], check=True, stdout=subprocess.DEVNULL)
         env["HIL_DDS_SECURITY_DIR"] = str(pki)
