@@ -1,7 +1,7 @@
 #!/usr/bin/python3
 """scenario_hosts_test: the launcher's scenario logic for hosts and QoS, without processes
-(deploy/launcher/hil/scenario.py, hil/dds_qos.py): [host.*] kind (netns | uml | a {variable}), rt_priority, command_loss refused
-in a guest host, which CAN interfaces live in a guest, and dds_best_effort's profiles copy."""
+(deploy/launcher/hil/scenario.py, hil/dds_qos.py): [host.*] kind (netns | uml | a {variable}), rt_priority,
+command_loss refused in a guest host, which CAN interfaces live in a guest, and dds_best_effort's profiles copy."""
 import sys
 import tempfile
 import unittest
