@@ -21,3 +21,7 @@ foreach(t launcher_registry_test launcher_scenario_test launcher_hosts_test laun
   set_tests_properties(${t} PROPERTIES LABELS "deploy" TIMEOUT 120
                        ENVIRONMENT "HIL_REGISTRY=${CMAKE_BINARY_DIR}/share/hil/registry.json")
 endforeach()
+# Citations in code and docs point at doc pages, sections and repository files that exist, and at no path of a
+# machine (docs/testing.md, "Doc citations"); with the scanner's own tests on a synthetic tree.
+add_test(NAME doc_citations_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/doc_citations_test.py)
+set_tests_properties(doc_citations_test PROPERTIES LABELS "deploy" TIMEOUT 60)

@@ -45,6 +45,9 @@ MISSING_ON_PURPOSE_ROOTS = {"nonexistent"}
 # Placeholders of the documentation's own examples (docs/testing.md, "Doc citations").
 PLACEHOLDER_DOCS = {"docs/x.md", "docs/PAGE.md", "x.md", "PAGE.md"}
 PLACEHOLDER_SECTIONS = {"Section", "Section title"}
+# Tests that build a synthetic source tree (idl/a.hpp, model/m.cpp in a temporary directory): their repository
+# paths are not checked (doc citations and machine paths still are).
+SYNTHETIC_TREES = {"tests/layering/include_layering_test.py"}
 # Files not scanned: binary or generated data.
 SKIP_SUFFIXES = (".mat", ".png", ".svg", ".pdf", ".bin", ".p7s", ".pem")
 SKIP_DIRS = ("tests/fuzz/corpus/dds_sample/", "tests/actuator_gw/fuzz/corpus/")
@@ -256,7 +259,7 @@ class Scanner:
                     report(m.start(), starts, f"links to {link}: no heading with that anchor")
         # Repository paths (not in #include lines: the compiler checks those, and some are generated).
         text = INCLUDE.sub("", text)
-        for m in self.repo_path.finditer(text):
+        for m in ([] if name in SYNTHETIC_TREES else self.repo_path.finditer(text)):
             p = m.group(1).rstrip(".")
             if re.search(r"[<{]", p) or p in TOPICS or any(p.startswith(t + "/") for t in TOPICS):
                 continue
