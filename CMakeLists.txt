@@ -39,6 +39,18 @@ include(HilHelpers)
 
 enable_testing()
 
+# The version and the commit every executable answers --version with (idl/version.hpp): regenerated at every
+# build, rewritten only when the commit changed.
+set(HIL_VERSION_CPP ${CMAKE_BINARY_DIR}/generated/hil_version.cpp)
+set(HIL_VERSION_ARGS -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DVERSION=${PROJECT_VERSION} -DOUT=${HIL_VERSION_CPP}
+    -P ${CMAKE_SOURCE_DIR}/cmake/HilVersion.cmake)
+execute_process(COMMAND ${CMAKE_COMMAND} ${HIL_VERSION_ARGS})
+add_custom_target(hil_version_source COMMAND ${CMAKE_COMMAND} ${HIL_VERSION_ARGS} BYPRODUCTS ${HIL_VERSION_CPP}
+  COMMENT "version ${PROJECT_VERSION} and the commit")
+add_library(hil_version STATIC ${HIL_VERSION_CPP})
+add_dependencies(hil_version hil_version_source)
+target_include_directories(hil_version PRIVATE ${CMAKE_SOURCE_DIR})
+
 add_subdirectory(idl)
 add_subdirectory(model)
 add_subdirectory(plant_sim)

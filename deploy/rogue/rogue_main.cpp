@@ -48,6 +48,7 @@
 #include <csignal>
 #include <cstdint>
 #include <cstdio>
+#include <iostream>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -58,6 +59,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include "idl/cli_parse.hpp"
 #include "idl/registry.hpp"
 #include "idl/dds.hpp"
 #include "idl/sample_checks.hpp"
@@ -213,14 +215,11 @@ int main(int argc, char** argv) {
   app.add_option("--on-fault", on_fault,
                  "start only after a FaultCommand with this target arrived on system/fault (and t >= --at-s)");
   app.add_flag("--json", json, "print a summary JSON object as the last line of stdout");
-  try {
-    app.parse(argc, argv);
-    if (app.count("--at-s") == 0 && on_fault.empty())
-      throw CLI::ValidationError("--at-s / --on-fault", "give the time of the burst (--at-s T), its trigger "
-                                 "(--on-fault TARGET) or both");
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : kExitArguments;
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
+  if (app.count("--at-s") == 0 && on_fault.empty()) {
+    std::cerr << "--at-s / --on-fault: give the time of the burst (--at-s T), its trigger (--on-fault TARGET) or "
+                 "both\n";
+    return kExitArguments;
   }
   std::vector<Kind> kinds;
   if (kind_arg == "nan" || kind_arg == "all") kinds.push_back(Kind::kNan);

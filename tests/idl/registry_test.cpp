@@ -94,6 +94,8 @@ TEST(Registry, DocsPageIsTheCurrentMarkdown) {
       << "docs/registry.md is stale: run build/bin/hil-registry --markdown --out docs/registry.md";
 }
 
+std::string last_stdout;
+
 int parse(std::vector<std::string> args, bool* flag = nullptr) {
   CLI::App app{"test"};
   bool f = false;
@@ -105,7 +107,7 @@ int parse(std::vector<std::string> args, bool* flag = nullptr) {
   testing::internal::CaptureStdout();
   testing::internal::CaptureStderr();
   auto rc = hil::parse_cli(app, static_cast<int>(argv.size()), argv.data());
-  testing::internal::GetCapturedStdout();
+  last_stdout = testing::internal::GetCapturedStdout();
   testing::internal::GetCapturedStderr();
   if (flag) *flag = f;
   return rc.value_or(-1);
@@ -117,6 +119,13 @@ TEST(ParseCli, BadFlagExitsUsageHelpExitsOkGoodLineGoesOn) {
   bool flag = false;
   EXPECT_EQ(parse({"--flag"}, &flag), -1);
   EXPECT_TRUE(flag);
+}
+
+TEST(ParseCli, VersionNamesTheProgramTheVersionAndTheCommit) {
+  EXPECT_EQ(parse({"--version"}), hil::exit_code::kOk);
+  EXPECT_EQ(last_stdout.rfind("prog " + std::string(hil::project_version()) + " (commit ", 0), 0u) << last_stdout;
+  EXPECT_NE(std::string(hil::project_commit()), "");
+  EXPECT_NE(std::string(hil::project_version()).find('.'), std::string::npos);
 }
 
 }  // namespace
