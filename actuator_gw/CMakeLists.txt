@@ -9,7 +9,7 @@ hil_add_library(hil_can_codec SOURCES can_codec.cpp device_state_machine.cpp)
 hil_add_library(hil_can_transport SOURCES socketcan_transport.cpp DEPS hil_can_codec)
 hil_add_library(hil_cylinder SOURCES cylinder_dynamics.cpp cylinder_node.cpp DEPS hil_can_codec)
 hil_add_library(hil_can_config SOURCES can_config.cpp DEPS hil_cylinder hil_model tomlplusplus::tomlplusplus)
-hil_add_library(hil_gateway SOURCES gateway.cpp DEPS hil_can_codec hil_can_config)
+hil_add_library(hil_gateway SOURCES gateway.cpp DEPS hil_can_codec hil_can_config hil_idl_headers)
 hil_add_library(hil_can_loop SOURCES frame_batch.cpp tick_schedule.cpp)
 
 hil_add_executable(actuator_gw SOURCES actuator_gw_main.cpp

@@ -35,6 +35,11 @@ hil_add_library(hil_sample_checks SOURCES sample_checks.cpp DEPS hil_idl_types)
 hil_add_library(hil_process_startup SOURCES process_startup.cpp
   DEPS hil_dds hil_realtime hil_sample_checks CLI11::CLI11 spdlog::spdlog)
 
+# idl's header-only parts (registry.hpp, actuator_status.hpp, cli_parse.hpp): a target to link, so that a
+# component including them declares it (the include-layering check, tests/layering/include_layering_test.py).
+add_library(hil_idl_headers INTERFACE)
+target_include_directories(hil_idl_headers INTERFACE ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+
 # The registry of health codes, exit codes and fault kinds (idl/registry.hpp), and hil-registry, which writes
 # it as JSON into build/share/hil/registry.json (for the launcher and the report) at every build.
 hil_add_library(hil_registry SOURCES registry_text.cpp DEPS nlohmann_json::nlohmann_json)
