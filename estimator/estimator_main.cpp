@@ -11,6 +11,7 @@
 #include "estimator/estimator_dds_io.hpp"
 #include "estimator/estimator_loop.hpp"
 #include "estimator/mhe.hpp"
+#include "idl/cli_parse.hpp"
 #include "idl/process_startup.hpp"
 #include "idl/reader_wait_cli.hpp"
 #include "model/building.hpp"
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
                                     "the mpc, hil-recorder");
   hil::dds::ProcessOptions po;
   hil::dds::add_process_options(app, po, /*with_profiles=*/false);
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   if (list_topics) {
     hil::dds::print_topics(est::EstimatorDdsIo::kSubscribes, est::EstimatorDdsIo::kPublishes);
     return 0;

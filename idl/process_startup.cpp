@@ -69,9 +69,12 @@ std::optional<std::string> ModelInfoWatch::poll() {
 int run_process(const std::string& name, const std::function<int()>& body) {
   try {
     return body();
+  } catch (const hil::InputError& e) {  // a bad building file or input value: what and where
+    spdlog::error("{}: {}", name, e.what());
+    return hil::exit_code::kUsage;
   } catch (const std::exception& e) {
     spdlog::error("{}: {}", name, e.what());
-    return 1;
+    return hil::exit_code::kFailure;
   }
 }
 

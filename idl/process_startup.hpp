@@ -10,8 +10,8 @@
 //     hil::dds::add_process_options(app, process_options, /*with_profiles=*/false);
 //     hil::dds::ReaderWait reader_wait{.health_code = kHealthReadersMissing};
 //     hil::dds::add_reader_wait_options(app, reader_wait, "--wait-estimate-readers", ...);  // reader_wait_cli.hpp
-//     CLI11_PARSE(app, argc, argv);
-//     return hil::dds::run_process("estimator", [&] {             // an exception: logged, exit code 1
+//     if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;   // idl/cli_parse.hpp: --version, exit 2
+//     return hil::dds::run_process("estimator", [&] {             // an exception: logged, exit code 1 (2: input)
 //       ... load the model ...
 //       hil::dds::Process process("estimator", process_options); // signals, SCHED_FIFO, participant, health
 //       hil::dds::ModelInfoWatch model_info(process, {matrix_hash, n_state, n_actuators, n_sensors});
@@ -33,7 +33,7 @@
 // EstimatorLoop) keeps the pieces in its DDS implementation of that interface: the interface's health port
 // writes through Process::health(), its model/info port is ModelInfoWatch::poll().
 //
-// Codes and exit codes are the caller's (each process's own constants); this helper numbers nothing.
+// Codes and exit codes come from the registry (idl/registry.hpp) through each process's own header.
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
@@ -130,7 +130,8 @@ class ModelInfoWatch final {
   bool checked_ = false;
 };
 
-// Runs main's body: its return value is the exit code; an exception is logged as "<name>: <what>" and gives 1.
+// Runs main's body: its return value is the exit code; an exception is logged as "<name>: <what>" and gives
+// exit code 2 (usage) for a hil::InputError (a bad building file, ...), else 1 (idl/registry.hpp).
 int run_process(const std::string& name, const std::function<int()>& body);
 
 // --list-topics: "subscribes T" and "publishes T" lines on stdout, in the order given.

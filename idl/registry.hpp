@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <optional>
 #include <span>
+#include <stdexcept>
 #include <string_view>
 
 namespace hil::codes {
@@ -103,6 +104,15 @@ inline constexpr int kModelMismatch = 3;     // model/info differs from the proc
 inline constexpr int kIntegratorFailed = 4;  // plant_sim: SUNDIALS failed
 inline constexpr int kPeersMissing = 5;      // the peers a process needs never matched within its timeout
 }  // namespace hil::exit_code
+
+namespace hil {
+// A bad input file or value (a building file, a CAN configuration, ...): main exits with exit_code::kUsage
+// when one escapes (hil::dds::run_process does so). model/building.hpp's BuildingError is one.
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+}  // namespace hil
 
 namespace hil::registry {
 

@@ -482,7 +482,7 @@ Building parse_table(const toml::table& root, const std::string& origin) {
 }  // namespace
 
 BuildingError::BuildingError(std::string file, std::string key, int line, const std::string& what)
-    : std::runtime_error(format_error(file, key, line, what)), file_(std::move(file)), key_(std::move(key)), line_(line) {}
+    : hil::InputError(format_error(file, key, line, what)), file_(std::move(file)), key_(std::move(key)), line_(line) {}
 
 Building parse_building_string(const std::string& toml_text, const std::string& origin) {
   toml::table root;

@@ -36,12 +36,13 @@
 
 #include <Eigen/Dense>
 
+#include "idl/registry.hpp"
 #include "model/ph_model.hpp"
 
 namespace hil::model {
 
 // A problem in a building file (or in a model file imported by model/mat_io.hpp).
-class BuildingError : public std::runtime_error {
+class BuildingError : public hil::InputError {  // exit code 2 when it reaches main (idl/registry.hpp)
  public:
   // line = 0 when the position is unknown.
   BuildingError(std::string file, std::string key, int line, const std::string& what);

@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include "idl/cli_parse.hpp"
 #include "idl/process_startup.hpp"
 #include "idl/reader_wait_cli.hpp"
 #include "model/building.hpp"
@@ -45,7 +46,7 @@ int main(int argc, char** argv) {
                                     "plant_sim or actuator_gw, the estimator, hil-recorder");
   app.add_flag("--json", json, "print a JSON summary as the last line");
   hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   hil::dds::install_stop_signals();  // already during the controller's preparation
   loop_cfg.state_from_truth = state_source == "truth";
 

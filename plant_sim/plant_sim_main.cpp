@@ -268,7 +268,7 @@ int main(int argc, char** argv) {
     if (json) std::printf("%s\n", summary.to_json().c_str());
     std::fflush(stdout);
     return hil::exit_code::kOk;
-  } catch (const hil::model::BuildingError& e) {
+  } catch (const hil::InputError& e) {  // a bad building file
     spdlog::error("{}", e.what());
     return hil::exit_code::kUsage;
   } catch (const std::exception& e) {

@@ -12,3 +12,14 @@ add_subdirectory(fuzz)
 add_subdirectory(security)
 add_subdirectory(scenarios)
 add_subdirectory(layering)
+
+# The ThreadSanitizer stage's control (deploy/hil tsan): a deliberate race must be reported with the stage's
+# own suppressions, else the stage could pass while seeing nothing.
+if(HIL_SANITIZE_THREAD)
+  hil_add_executable(tsan_race_probe SOURCES support/tsan_race_probe.cpp DEPS Threads::Threads)
+  add_test(NAME tsan_probe_test
+    COMMAND sh -c "TSAN_OPTIONS=suppressions=$1 \"$2\" 2>&1 | grep -q 'WARNING: ThreadSanitizer: data race'"
+            sh ${CMAKE_SOURCE_DIR}/tests/tsan.supp $<TARGET_FILE:tsan_race_probe>)
+  set_tests_properties(tsan_probe_test PROPERTIES LABELS tsan TIMEOUT 60)
+  set_property(GLOBAL APPEND PROPERTY HIL_TSAN_TESTS tsan_race_probe)
+endif()
