@@ -2,7 +2,8 @@
 // lost frames, restarts, the force inputs) is EstimatorLoop (estimator/estimator_loop.hpp), its topics are
 // EstimatorDdsIo (estimator/estimator_dds_io.hpp), the start-up and end hil::dds::Process (idl/process_startup.hpp).
 // It never subscribes plant/truth: --list-topics prints exactly the topics it reads and writes, and the tests
-// check it. Exit codes: 0 done, 1 bad arguments or files, 3 model mismatch (estimator/health_codes.hpp).
+// check it. Exit codes (idl/registry.hpp, hil::exit_code): 0 done, 1 a runtime error, 2 a bad command line or input
+// file, 3 model mismatch (estimator/health_codes.hpp).
 #include <string>
 
 #include <CLI/CLI.hpp>
