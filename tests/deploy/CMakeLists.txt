@@ -25,3 +25,11 @@ endforeach()
 # machine (docs/testing.md, "Doc citations"); with the scanner's own tests on a synthetic tree.
 add_test(NAME doc_citations_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/doc_citations_test.py)
 set_tests_properties(doc_citations_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# hil-launch stopped by SIGTERM or SIGHUP mid-run stops everything it started (processes, the recorder; with
+# --can a guest host, its tap and the launcher's namespaces) and still writes run.json and the report.
+add_test(NAME launcher_signal_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/launcher_signal_test.py)
+set_tests_properties(launcher_signal_test PROPERTIES LABELS "deploy" TIMEOUT 300
+                     ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+add_test(NAME launcher_signal_can_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/launcher_signal_test.py --can)
+set_tests_properties(launcher_signal_can_test PROPERTIES LABELS "deploy;vcan" TIMEOUT 300 RESOURCE_LOCK uml_vcan
+                     ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")

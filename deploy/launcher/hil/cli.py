@@ -8,6 +8,8 @@ schedule, restarts processes by their policy, stops everything (SIGTERM, then SI
 assertions on the record and writes the report (DIR/report.md and DIR/report.html with plots).
 Exit status: 0 when every assertion passed, 1 when one failed, 2 for a bad scenario or command line (or no
 registry: build/share/hil/registry.json, written by the build), before anything starts.
+SIGINT, SIGTERM and SIGHUP stop the run the same way: everything the launcher started is stopped (processes,
+guests, namespaces, bridges, fault helpers), the record and the report are written, the exit status is 1.
 The last line printed is the report's path.
 
 The scenario format: docs/scenario-format.md; deploy/scenarios/ holds the shipped ones. The modules of the
@@ -17,8 +19,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from . import LAUNCHER, ROOT, report
@@ -27,6 +31,48 @@ from .registry import Registry, RegistryError, registry_path
 from .run import run
 from .scenario import ScenarioError, apply_overrides, expand, guest_interfaces, load_scenario, resolve_host_kinds
 from .scenario import resolve_variables
+
+
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def install_stop_handlers():
+    """SIGINT, SIGTERM and SIGHUP raise KeyboardInterrupt (its text the signal's name) once: the run's clean-up
+    (hil/run.py, its finally) then stops everything it started. Signals that arrive during the clean-up are
+    ignored, so that a second Ctrl-C or a supervisor's repeated SIGTERM cannot cut it short."""
+    raised = []
+
+    def handler(signum, _frame):
+        if raised:
+            return
+        raised.append(signum)
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    for s in STOP_SIGNALS:
+        signal.signal(s, handler)
+
+
+def call_stoppable(argv: list[str], env: dict, grace_s: float = 15.0) -> int:
+    """Runs argv in a session of its own; a stop signal to the launcher goes on to its whole process group as
+    SIGTERM, then SIGKILL after grace_s (deploy/vcan-run's guest and everything in it)."""
+    p = subprocess.Popen(argv, env=env, start_new_session=True)
+    try:
+        return p.wait()
+    except KeyboardInterrupt as e:
+        print(f"hil-launch: {e or 'SIGINT'}: stopping {Path(argv[0]).name} (process group {p.pid})", file=sys.stderr)
+        try:
+            os.killpg(p.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        deadline = time.monotonic() + grace_s
+        while p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.wait()
+        return 1
 
 
 def main(argv=None) -> int:
@@ -88,7 +134,9 @@ def main(argv=None) -> int:
         for s in args.set:
             inner += ["--set", s]
         env = dict(os.environ, HIL_LAUNCH_IN_VCAN_RUN="1", VCAN_RUN_INTERFACES=" ".join(sc.can_interfaces))
-        return subprocess.call([str(ROOT / "deploy" / "vcan-run")] + inner, env=env)
+        install_stop_handlers()
+        return call_stoppable([str(ROOT / "deploy" / "vcan-run")] + inner, env)
+    install_stop_handlers()
     return run(sc, args.out.resolve(), args.bin.resolve())
 
 

@@ -89,6 +89,9 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
     except (RuntimeError, OSError) as e:
         teardown_hosts(netns)
         raise RuntimeError(f"[host.*] namespaces: {e}")
+    except KeyboardInterrupt:  # a stop signal while setting up: nothing half-made stays behind
+        teardown_hosts(netns)
+        raise
     return netns
 
 

@@ -76,6 +76,9 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     except RuntimeError as e:
         print(f"hil-launch: {e}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt as e:  # setup_hosts removed what it had made
+        print(f"hil-launch: interrupted ({e or 'SIGINT'}) while setting up the hosts", file=sys.stderr)
+        return 1
     t_start = time.monotonic()
     epoch_offset_s = time.time() - (time.monotonic() - t_start)  # host clock at launcher wall 0
     events: list[dict] = []  # launcher timeline: faults, restarts, exits (wall and sim time)
@@ -83,7 +86,12 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     recorder_offset_s = 0.0
 
     record = out / "record.mat"
-    recorder = Recorder(bin_dir, record, env, log_dir, netns.get("local"))
+    try:
+        recorder = Recorder(bin_dir, record, env, log_dir, netns.get("local"))
+    except KeyboardInterrupt as e:
+        teardown_hosts(netns)
+        print(f"hil-launch: interrupted ({e or 'SIGINT'}) while starting the recorder", file=sys.stderr)
+        return 1
     guests: dict[str, GuestHost] = {}
     procs: dict[str, Supervised | GuestProcess] = {}
     sim_t = 0.0
@@ -183,14 +191,17 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                 progress(f"[hil-launch] {sc.name}: sim t = {sim_t:7.3f} s | real-time factor {rtf:5.2f} | "
                          f"energy left {energy:10.1f} J | wall {now:6.1f} s")
             time.sleep(0.02)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:  # Ctrl-C, or SIGTERM/SIGHUP (hil/cli.py install_stop_handlers)
         interrupted = True
-        events.append({"wall_s": time.monotonic() - t_start, "sim_s": sim_t, "what": "interrupted (Ctrl-C)"})
+        print(f"hil-launch: interrupted ({e or 'SIGINT'}): stopping everything", file=sys.stderr)
+        events.append({"wall_s": time.monotonic() - t_start, "sim_s": sim_t, "what": f"interrupted ({e or 'SIGINT'})"})
     except (RuntimeError, OSError, ValueError) as e:
         launch_error = str(e)
         print(f"hil-launch: {e}", file=sys.stderr)
         events.append({"wall_s": time.monotonic() - t_start, "sim_s": sim_t, "what": f"launch error: {e}"})
     finally:
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):  # the clean-up runs to its end
+            signal.signal(s, signal.SIG_IGN)
         if _TTY:
             sys.stderr.write("\n")
         faults.undo_all(events, time.monotonic() - t_start, sim_t)
