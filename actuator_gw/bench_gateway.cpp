@@ -35,6 +35,7 @@
 #include <thread>
 #include <vector>
 
+#include "idl/cli_parse.hpp"
 #include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
@@ -282,7 +283,7 @@ int main(int argc, char** argv) {
   app.add_option("--samples", samples, "command samples per phase");
   app.add_option("--warmup", warmup, "first samples of each phase not counted");
   app.add_option("--period-s", period_s, "control period");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {
     const hil::can::CanConfig config = hil::can::load_can_config(config_path);
     const int domain = 1 + static_cast<int>(::getpid() % 200);

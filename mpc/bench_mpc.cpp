@@ -19,6 +19,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "model/building.hpp"
 #include "mpc/mpc_controller.hpp"
 
@@ -60,7 +61,7 @@ int main(int argc, char** argv) {
                  "initial modal displacement, velocity coordinate sigma = omega_i x that (seeded)");
   double kkt_tol = hil::mpc::MpcConfig{}.solver.kkt_tol_rel;
   app.add_option("--kkt-tol", kkt_tol, "relative KKT tolerance of the solver");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   const auto model = hil::model::load_model(building);
   hil::mpc::MpcConfig cfg;

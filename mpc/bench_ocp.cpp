@@ -10,6 +10,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "model/building.hpp"
 #include "mpc/ipopt_reference.hpp"
 #include "mpc/ocp.hpp"
@@ -56,7 +57,7 @@ int main(int argc, char** argv) {
   int ipopt_print = 0;
   app.add_option("--ipopt-max-cpu-s", ipopt_max_cpu_s, "Ipopt's CPU-time limit")->capture_default_str();
   app.add_option("--ipopt-print-level", ipopt_print)->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   const auto model = hil::model::load_model(building);
   const hil::mpc::StateWeight W = weight == "hamiltonian" ? hil::mpc::StateWeight::hamiltonian()

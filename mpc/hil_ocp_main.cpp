@@ -16,6 +16,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "idl/cli_parse.hpp"
 #include "model/building.hpp"
 #include "mpc/paper_study.hpp"
 #include "mpc/plots.hpp"
@@ -145,7 +146,7 @@ int main(int argc, char** argv) {
   turnpike->add_option("--out", out, "output directory")->capture_default_str();
   turnpike->add_flag("--json", json, "print one JSON object as the last line");
 
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {
     if (*paper) {
       std::vector<std::string> weights = all ? std::vector<std::string>{"hamiltonian", "top-storey"}
