@@ -3,7 +3,10 @@
      data_reader profile "T" (idl/dds.hpp). Edit here, not in code.
      Topics of the loop are TRANSIENT_LOCAL: discovery is asymmetric (a writer may see a reader before the
      reader sees the writer), and a volatile sample written in that window is lost; in lockstep that would
-     stall the loop. Consumers discard what is stale by stamp, seq and valid_until. -->
+     stall the loop. Consumers discard what is stale by stamp, seq and valid_until. The histories that a
+     late-matching reader (the recorder across a guest host's tap) must still find whole hold 1000 samples:
+     plant/truth and actuators/state (with 100, a recorder that matched the gateway's writer after tick 100
+     of a 1 s run lost actuators/state seq 0: can_closed_loop_test, once in a loaded ctest). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -113,7 +116,7 @@
       </qos>
     </data_reader>
     <data_writer profile_name="actuators/state">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <data_sharing><kind>OFF</kind></data_sharing>
@@ -121,7 +124,7 @@
       </qos>
     </data_writer>
     <data_reader profile_name="actuators/state">
-      <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
+      <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
       <qos>
         <reliability><kind>RELIABLE</kind></reliability>
         <data_sharing><kind>OFF</kind></data_sharing>
