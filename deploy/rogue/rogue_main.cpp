@@ -11,9 +11,11 @@
 // first estimate of a tick, and both drop a sample of another tick without checking it. Measured: a bad
 // command sent for tick k when plant/truth k appears loses to the real one (the estimator and the mpc answer
 // within a few ms); one sent for tick k+1 when the real command of tick k appears may reach the plant before
-// that real one and is dropped as not yet due. So on mpc/command and estimator/state the rogue waits for the
-// FIRST sensor frame after tick k (seq = k r + 1, r frames per tick): plant_sim publishes it only after it
-// has taken the command of tick k (so the mpc has taken estimate k). Then it sends the whole burst at once,
+// that real one and is dropped as not yet due. So on mpc/command and estimator/state the rogue waits for a
+// sensor frame after tick k (seq = k r + j, j >= 1, r frames per tick; the newest it has, so that a rogue
+// whose DDS delivery fell behind on a loaded machine does not aim at a tick the plant has passed):
+// plant_sim publishes it only after it has taken the command of tick k (so the mpc has taken estimate k),
+// and with --on-fault only for a tick after the trigger's stamp. Then it sends the whole burst at once,
 // stamped k+1, k+2, ..., k+count. Only the first can still lose (the real sample of k+1 needs r - 1 more
 // frames, an estimate and a solve, and a loaded machine may be that fast while the rogue waits for the CPU);
 // the others are queued in front of the real samples of their ticks, which do not exist yet, so they are
@@ -236,6 +238,7 @@ int main(int argc, char** argv) {
     if (!on_fault.empty())
       faults = std::make_unique<hil::dds::Reader<hil::msg::FaultCommand>>(participant, hil::dds::topics::kFault);
     bool armed = on_fault.empty();
+    uint64_t trigger_stamp = 0;  // the --on-fault trigger's stamp: no burst for a tick at or before it
     const auto give_up = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
     const auto timed_out = [&] { return std::chrono::steady_clock::now() > give_up; };
 
@@ -300,10 +303,15 @@ int main(int argc, char** argv) {
       }
       std::optional<uint64_t> target;
       if (frames) {
-        // Frame k r + 1 of the current tick (not history from before the newest truth) -> tick k + 1.
+        // The newest frame k r + j (j >= 1) of the current tick -> tick k + 1. Every queued frame is taken, so
+        // that a rogue that fell behind (a loaded machine delays its DDS delivery) aims at the plant's tick of
+        // now, not at one of its backlog, which the plant has passed and would drop unchecked.
         hil::msg::SensorFrame f;
-        if (frames->take(f, std::chrono::milliseconds(2)) && f.seq() % frames_per_tick == 1) {
-          const uint64_t tick_after = (f.seq() / frames_per_tick + 1) * period_ns;
+        std::optional<uint64_t> newest_seq;
+        for (auto wait = std::chrono::milliseconds(2); frames->take(f, wait); wait = std::chrono::milliseconds(0))
+          newest_seq = f.seq();
+        if (newest_seq && *newest_seq % frames_per_tick >= 1) {
+          const uint64_t tick_after = (*newest_seq / frames_per_tick + 1) * period_ns;
           if (tick_after > last_truth_stamp) target = tick_after;
         }
       } else if (new_truth) {
@@ -316,13 +324,16 @@ int main(int argc, char** argv) {
         while (faults->take(fc)) {
           if (fc.target() != on_fault) continue;
           armed = true;
+          // The trigger's stamp is where the launcher saw the simulation when it sent it: the plant is at least
+          // there, so a burst for an earlier tick would be dropped unchecked. The burst waits for a later tick.
+          trigger_stamp = fc.stamp_ns();
           spdlog::info("rogue: triggered by FaultCommand '{}' on {} (stamp t = {:.3f} s; plant at t = {:.3f} s)",
                        fc.kind(), fc.target(), hil::dds::stamp_to_s(fc.stamp_ns()),
                        hil::dds::stamp_to_s(last_truth_stamp));
         }
         if (!armed) continue;
       }
-      if (!target || (any_target && *target <= last_target)) continue;
+      if (!target || (any_target && *target <= last_target) || *target <= trigger_stamp) continue;
       const double target_s = hil::dds::stamp_to_s(*target);
       if (target_s + 1e-9 < at_s) continue;
       any_target = true;
