@@ -1,8 +1,8 @@
 // mpc: the energy-optimal MPC process (docs/mpc.md). Options and wiring: the model and the controller
 // (mpc/mpc_controller.hpp), the process's start-up and end (idl/process_startup.hpp), the topics
 // (mpc/mpc_dds_io.hpp) and the process logic (mpc/mpc_loop.hpp, which lists the topics and the rules).
-// Exit codes: 0 done, 1 bad arguments or files, 3 (kExitModelMismatch) the plant's model/info differs from
-// this model.
+// Exit codes (idl/registry.hpp, hil::exit_code): 0 done, 1 a runtime error, 2 a bad command line or building
+// file, 3 (kExitModelMismatch) the plant's model/info differs from this model.
 #include <algorithm>
 #include <cmath>
 #include <sstream>
