@@ -8,8 +8,8 @@ Scans the repository's files (git ls-files: tracked, plus new files not ignored)
     the heading's text before a parenthesis or a colon ("Singular arcs" cites "Singular arcs (paper Theorem
     3.6, `singular_arc_test`)"); an anchor matches GitHub's anchor of a heading;
   - repository paths (`model/building.hpp`, `deploy/scenarios/faults`): they must exist in the tree;
-  - machine paths: absolute paths outside the system's own directories (`/work/...`, `/home/...`) and paths
-    that climb out of the repository (`../shared/...`).
+  - machine paths: absolute paths outside the system's own directories (a checkout's or a user's directory)
+    and paths that climb out of the repository (`../` into a sibling directory).
 and fails naming file, line and what is wrong. The allow lists below hold the few legitimate exceptions
 (topic names that look like paths, system paths, paths a test creates on purpose).
 
@@ -161,7 +161,9 @@ DOC_PATH = re.compile(r"(?<![\w/.-])((?:\.\./)*(?:docs/[\w.-]+\.md|README\.md))(
 MD_LINK = re.compile(r"\]\(\s*([^)\s]+?)\s*\)")
 ABSOLUTE = re.compile(r"(?<![\w.~$:/@<>{}()*\\-])(/([A-Za-z_][\w.+-]*)/[\w.+-][\w./+-]*)")
 INCLUDE = re.compile(r"^\s*#\s*include\b.*$", re.M)
-CLIMB = re.compile(r"(?<![\w.-])((?:\.\./)+(?:shared|work|home)\b[\w./-]*)")
+# A relative path that climbs (../): it must land in the repository, from the citing file's directory or from
+# one of its parents (code also cites paths relative to build/bin, e.g. ../../deploy/dds).
+CLIMB = re.compile(r"(?<![\w.-])((?:\.\./)+[A-Za-z_][\w./-]*)")
 
 
 class Scanner:
@@ -172,6 +174,23 @@ class Scanner:
                           if p.is_dir() and not p.name.startswith(("build", ".git", "out")) and p.name != "__pycache__")
         self.repo_path = re.compile(r"(?<![\w./~$@-])((?:" + "|".join(re.escape(t) for t in self.top) +
                                     r")/[\w.+/*{}<>-]*[\w+*}>-])")
+
+    def climbs_into_repository(self, citing: str, path: str) -> bool:
+        """Whether path, read from the directory of `citing` or of one of its parents, names something of the
+        repository (and never above its root)."""
+        rest = path
+        while rest.startswith("../"):
+            rest = rest[3:]
+        d = Path(citing).parent
+        while True:
+            target = os.path.normpath(os.path.join(d.as_posix(), path))
+            if not target.startswith("..") and (self.root / target).exists():
+                return True
+            if (self.root / d / rest).exists() and d.as_posix() != ".":
+                return True
+            if d.as_posix() in ("", "."):
+                return (self.root / rest).exists() and rest.split("/")[0] in self.top
+            d = d.parent
 
     def allowed_missing(self, name, path):
         return any(f in ("*", name) and p == path for f, p in ALLOWED_MISSING)
@@ -289,6 +308,8 @@ class Scanner:
         for m in CLIMB.finditer(text):
             if m.group(1).endswith("/..."):
                 continue
+            if self.climbs_into_repository(name, m.group(1)):
+                continue
             report_line = text.count("\n", 0, m.start()) + 1
             problems.append(f"{name}:{report_line}: {m.group(1)} is outside the repository")
         return problems
@@ -376,11 +397,11 @@ class ScannerTest(unittest.TestCase):
         self.assertEqual(problems, ["model/b.cpp:1: model/mat_import.hpp does not exist in the repository"])
 
     def test_machine_paths_and_paths_outside_the_repository_are_found(self):
-        problems = self.scan("model/c.cpp", "// from /work/shared/model/paper-6storey.md and ../shared/tools/x;\n"
+        problems = self.scan("model/c.cpp", "// from /srv/elsewhere/model/paper.md and ../sibling/tools/x;\n"
                                             "// /usr/include/eigen3, /run/netns/x, https://example.org/a/b are fine\n")
         self.assertEqual(len(problems), 2, problems)
-        self.assertIn("/work/shared/model/paper-6storey.md", problems[0])
-        self.assertIn("../shared/tools/x", problems[1])
+        self.assertIn("/srv/elsewhere/model/paper.md", problems[0])
+        self.assertIn("../sibling/tools/x", problems[1])
 
 
 if __name__ == "__main__":
