@@ -14,6 +14,7 @@ import sys
 import tempfile
 import types
 import unittest
+import unittest.mock
 from pathlib import Path
 
 import numpy as np
@@ -346,6 +347,134 @@ class Goal(unittest.TestCase):
         c = run([a], health_record([(0.2, "plant_sim", 5001)]))[0]
         self.assertFalse(c["passed"])
         self.assertFalse(c["goal"])
+
+
+class SelfContainedReport(unittest.TestCase):
+    """report.md and report.html of a small synthetic run (written once for the class: the plots take the time):
+    no absolute path (everything relative to the run directory), the HTML self-contained (plots inlined as SVG,
+    no <img> file), the Markdown rendered (a table is a <table>), the verdict and each assertion's result
+    coloured, the names on the plots' axes."""
+
+    @classmethod
+    def setUpClass(cls):
+        if importlib.util.find_spec("matplotlib") is None or importlib.util.find_spec("markdown") is None:
+            raise unittest.SkipTest("no matplotlib or python3-markdown")
+        cls.tmp = tempfile.TemporaryDirectory()
+        cls.out = Path(cls.tmp.name).resolve() / "run"
+        (cls.out / "logs").mkdir(parents=True)
+        building = cls.out / "building.toml"  # the names, as the building file gives them
+        building.write_text('actuator = [{ name = "A_left" }, { name = "A_right" }]\n'
+                            'sensor = [{ name = "top_ux", kind = "displacement" }, '
+                            '{ name = "rate_left", kind = "stroke_rate" }]\n')
+        t = np.arange(50) * 0.01
+        x = np.zeros((50, 12))
+        x[:, 6 + 4] = 0.02 * np.exp(-t)  # DOF 4 sways most
+        data = {
+            "plant_truth": {"t_s": t, "seq": np.arange(50), "x": x, "supplied_J": -t, "dissipated_J": t,
+                            "hamiltonian_J": 100 * np.exp(-t), "lateness_s": np.zeros(50)},
+            "plant_sensors": {"t_s": t, "values": np.c_[0.5 * np.exp(-t), 0.1 * t], "valid": np.ones((50, 2))},
+            "mpc_command": {"t_s": t, "force_N": np.c_[1e3 * np.ones(50), -4e3 * np.ones(50)]},
+            # DOF names as the record may carry them; actuator and sensor names from the building file
+            "model_info": {"force_max_N": np.array([[5e3, 5e3]]), "control_period_s": np.array([[0.01]]),
+                           "dof_names": np.array([f"node {k} ux" for k in range(6)])},
+        } | health_record([(0.2, "plant_sim", 5001)])
+        cls.sc = types.SimpleNamespace(
+            name="synthetic", description="A description with <b>markup</b> stays text.",
+            asserts=[{"kind": "health_events_at_most", "name": "no rejected input", "source": "plant_sim",
+                      "code": 5001, "at_most": 0},
+                     {"kind": "energy_balance_closes", "name": "balance", "tolerance_rel": 1.0}],
+            resolved_variables={"building": str(building), "out": str(cls.out)}, references={}, registry=REGISTRY)
+        cls.data = data
+        result = {"events": [{"wall_s": 0.5, "sim_s": 0.1, "what": f"wrote {cls.out}/rpdo.csv"}],
+                  "sim_s": 0.49, "wall_s": 1.0, "domain_id": 7, "recorded": True,
+                  "exit_codes": {"plant_sim": [0]}, "restarts": {"plant_sim": 0},
+                  "logs": {"plant_sim": str(cls.out / "logs" / "plant_sim.log")},
+                  "version": {"version": "0.1.0", "commit": "abcdef123456"}}
+        with unittest.mock.patch.object(report, "_load", return_value=data):
+            cls.passed, _ = report.write_report(cls.sc, cls.out, cls.out / "record.mat", result)
+        cls.md = (cls.out / "report.md").read_text()
+        cls.page = (cls.out / "report.html").read_text()
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.tmp.cleanup()
+
+    def has(self, text, where=None):
+        self.assertTrue(text in (self.page if where is None else where), f"{text!r} not in the report")
+
+    def test_no_absolute_path_and_no_external_file(self):
+        import re
+        self.assertFalse(self.passed)
+        for text in (self.md, self.page):
+            self.assertNotIn(self.tmp.name, text)
+            self.assertNotIn(str(Path(self.tmp.name).resolve()), text)
+        for line in ("| plant_sim | [0] | 0 | logs/plant_sim.log |", "Record: `record.mat`", "wrote rpdo.csv",
+                     "![forces](plots/forces.png)", "commit `abcdef123456`"):
+            self.has(line, self.md)
+        self.assertEqual(re.findall(r"<img\b", self.page), [])
+        self.assertEqual(re.findall(r"\b(?:src|href)=[\"'](?!#|data:)", self.page), [])  # in-page references only
+        self.assertEqual(self.page.count("<svg"), len(list((self.out / "plots").glob("*.svg"))))
+        self.assertGreaterEqual(self.page.count("<svg"), 4)
+        ids = re.findall(r'\bid="([^"]+)"', self.page)
+        self.assertEqual(len(ids), len(set(ids)), "the inlined plots' ids collide")
+        for ref in set(re.findall(r'url\(#([^)]+)\)', self.page)) | set(re.findall(r'href="#([^"]+)"', self.page)):
+            self.assertIn(ref, ids)
+
+    def test_markdown_rendered_and_verdict_coloured(self):
+        self.has("<th>assertion</th>")
+        self.assertNotIn("**", self.page)
+        self.has("<code>record.mat</code>")
+        self.has("&lt;b&gt;markup&lt;/b&gt;")  # text, not HTML
+        self.has("<body class='fail'>")
+        self.has("<strong class='verdict fail'>FAIL</strong>")
+        self.has("<td class='fail'><strong>FAIL</strong></td>")
+        self.has("<td class='pass'>pass</td>")
+        page = report._html("t", "Result: **PASS** (1/1 assertions)\n\n| a | b |\n|---|---|\n| x | pass |\n", True)
+        self.has("<strong class='verdict pass'>PASS</strong>", page)
+        self.has("<body class='pass'>", page)
+        self.has("<td class='pass'>pass</td>", page)
+
+    def test_a_pipe_in_a_detail_stays_in_its_cell(self):
+        self.has("<td>|residual| / H(0) = ")
+        self.has("| balance | pass | \\|residual\\| / H(0) = ", self.md)
+
+    def test_names_on_the_axes(self):
+        # matplotlib's SVG keeps each text as a comment beside its glyphs
+        self.has("<!-- sensor top_ux [m] -->")
+        self.has("<!-- A_right -->")  # the largest peak force, named from the building file
+        self.has("<!-- displacement of DOF node 4 ux [mm] -->")
+
+    def test_names_from_the_record_first_then_the_building_file(self):
+        labels = report.plot_labels(self.sc, {"model_info": {"sensor_names": ["s_first", "rate_left"]}})
+        self.assertEqual(labels, {"actuators": ["A_left", "A_right"], "sensors": ["s_first", "rate_left"],
+                                  "sensor_units": ["SI", "m/s"], "dofs": []})
+        self.assertEqual(report.plot_labels(types.SimpleNamespace(resolved_variables={}), {}),
+                         {"actuators": [], "sensors": [], "sensor_units": [], "dofs": []})
+
+
+class BuildVersion(unittest.TestCase):
+    """run.json's "version": what the run's executables answer to --version (idl/version.hpp)."""
+
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.addCleanup(self.tmp.cleanup)
+        self.bin = Path(self.tmp.name)
+
+    def exe(self, body):
+        p = self.bin / "plant_sim"
+        p.write_text("#!/bin/sh\n" + body + "\n")
+        p.chmod(0o755)
+
+    def test_version_and_commit(self):
+        self.exe('echo "plant_sim 0.1.0 (commit f9ab368c632a-dirty)"')
+        self.assertEqual(report.build_version(self.bin), {"version": "0.1.0", "commit": "f9ab368c632a-dirty"})
+
+    def test_unknown_with_the_reason(self):
+        v = report.build_version(self.bin)
+        self.assertEqual((v["version"], v["commit"]), ("unknown", "unknown"))
+        self.assertIn("plant_sim --version", v["error"])
+        self.exe("echo nonsense; exit 3")
+        self.assertIn("exit 3, printed 'nonsense'", report.build_version(self.bin)["error"])
 
 
 if __name__ == "__main__":

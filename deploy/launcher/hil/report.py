@@ -4,8 +4,9 @@ Input: the record written by hil-recorder (MAT v5, one struct per topic: plant_t
 estimator_state, mpc_command, actuators_state, mpc_diagnostics, system_health, system_fault, model_info)
 and the launcher's run summary (run.json: logs, exit codes, events; the bench_timer summaries and plant_sim's final
 summary are read from the logs); of a real-time CAN run also OUT/rpdo.csv (actuator_gw: when each command's first
-RPDO batch went onto the bus; see end_to_end_latency). Output: DIR/report.md, DIR/report.html, DIR/plots/*.png|svg,
-DIR/assertions.json. write_report() returns (all assertions passed, path of report.md). The health codes it
+RPDO batch went onto the bus; see end_to_end_latency). Output: DIR/report.md, DIR/report.html (self-contained:
+the Markdown rendered by Python-Markdown, the plots inlined as SVG), DIR/plots/*.png|svg, DIR/assertions.json;
+every path in them relative to DIR. write_report() returns (all assertions passed, path of report.md). The health codes it
 interprets (the bus load, the acknowledgements of an injected fault) come from the registry the scenario was
 checked against (sc.registry, registry.py) by name.
 """
@@ -14,6 +15,8 @@ from __future__ import annotations
 import html
 import json
 import math
+import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -174,6 +177,73 @@ def actuator_names(sc) -> list[str]:
             return [a["name"] for a in tomllib.load(f).get("actuator", [])]
     except (KeyError, OSError, ValueError):
         return []
+
+
+SENSOR_UNITS = {"stroke": "m", "stroke_rate": "m/s", "displacement": "m", "velocity": "m/s", "strain": "1"}
+
+
+def sensor_names(sc) -> list[tuple[str, str]]:
+    """(name, unit) of each sensor in model order (the order of SensorFrame values), from the building file
+    (docs/building-format.md: the unit follows the kind)."""
+    try:
+        import tomllib
+        with open(sc.resolved_variables["building"], "rb") as f:
+            return [(s["name"], SENSOR_UNITS.get(s.get("kind"), "SI")) for s in tomllib.load(f).get("sensor", [])]
+    except (KeyError, OSError, ValueError, TypeError, AttributeError):
+        return []
+
+
+def _text_list(value) -> list[str]:
+    """A record's list of names (a list of str, or an array of str/bytes) as a list of str."""
+    if value is None:
+        return []
+    if isinstance(value, (list, tuple)):
+        return [v.decode() if isinstance(v, bytes) else str(v) for v in value]
+    a = np.asarray(value)
+    if a.dtype.kind in "SUO":
+        return [v.decode() if isinstance(v, bytes) else str(v) for v in a.reshape(-1)]
+    return []
+
+
+def plot_labels(sc, data: dict) -> dict[str, list[str]]:
+    """The names the plots put on their axes: {"actuators", "sensors", "sensor_units", "dofs"}, each in model
+    order. From the
+    record's model_info (the names plant_sim publishes on model/info) where it has them, else the building file
+    of the scenario's variable 'building' (actuators, sensors); DOF names only from the record. A list that is
+    not known is empty and the plots fall back to indices."""
+    mi = data.get("model_info") or {}
+    labels = {"actuators": _text_list(mi.get("actuator_names")), "sensors": _text_list(mi.get("sensor_names")),
+              "dofs": _text_list(mi.get("dof_names"))}
+    from_building = sensor_names(sc) if sc is not None else []
+    if not labels["actuators"] and sc is not None:
+        labels["actuators"] = actuator_names(sc)
+    if not labels["sensors"]:
+        labels["sensors"] = [n for n, _ in from_building]
+    units = dict(from_building)
+    labels["sensor_units"] = [units.get(n, "SI") for n in labels["sensors"]]
+    return labels
+
+
+def _label(names: list[str], i: int, fallback: str) -> str:
+    return names[i] if 0 <= i < len(names) and names[i] else fallback
+
+
+def build_version(bin_dir: Path) -> dict:
+    """The project version and the commit the run's executables were built from: `plant_sim --version`
+    ("plant_sim 0.1.0 (commit f9ab368c632a)", idl/version.hpp). {"version", "commit"}, "unknown" with an
+    "error" when the executable does not answer."""
+    import subprocess
+    exe = Path(bin_dir) / "plant_sim"
+    try:
+        p = subprocess.run([str(exe), "--version"], capture_output=True, text=True, timeout=10)
+        line = p.stdout.strip()
+    except (OSError, subprocess.SubprocessError) as e:
+        return {"version": "unknown", "commit": "unknown", "error": f"{exe.name} --version: {e}"}
+    m = re.fullmatch(r"\S+ (\S+) \(commit (\S+)\)", line)
+    if p.returncode != 0 or not m:
+        return {"version": "unknown", "commit": "unknown",
+                "error": f"{exe.name} --version: exit {p.returncode}, printed {line[:100]!r}"}
+    return {"version": m.group(1), "commit": m.group(2)}
 
 
 def describe_status(st: int) -> str:
@@ -614,9 +684,13 @@ def bus_load_series(data: dict, load_code: int) -> dict[str, tuple[list[float], 
     return out
 
 
-def plots(data: dict, out: Path, result: dict | None = None, registry=None) -> list[str]:
-    """The report's plots (PNG and SVG in OUT/plots); registry: the bus load's health code (none: no bus load
-    plot)."""
+def plots(data: dict, out: Path, result: dict | None = None, registry=None,
+          labels: dict[str, list[str]] | None = None) -> list[str]:
+    """The report's plots (PNG and SVG in OUT/plots; the paths of the PNGs relative to OUT); registry: the bus
+    load's health code (none: no bus load plot); labels: the names of actuators, sensors and DOFs for the axes
+    (plot_labels; none or missing: indices)."""
+    labels = labels or {}
+    act_names, sen_names, dof_names = (labels.get(k) or [] for k in ("actuators", "sensors", "dofs"))
     try:
         import matplotlib
         matplotlib.use("Agg")
@@ -651,17 +725,39 @@ def plots(data: dict, out: Path, result: dict | None = None, registry=None) -> l
             # The DOF with the largest excursion: for the shipped towers the top storey's sway.
             q = x[:, n:]
             j = int(np.nanargmax(np.nanmax(np.abs(q), axis=0)))
-            ax.plot(t, q[:, j] * 1e3, label=f"q[{j}] (largest excursion)")
+            dof = _label(dof_names, j, f"q[{j}]")
+            ax.plot(t, q[:, j] * 1e3, label=f"{dof} (largest excursion)")
             es = data.get("estimator_state")
             if es and _col(es, "t_s").size and np.asarray(es["x"]).shape[1] == x.shape[1]:
                 ax.plot(_col(es, "t_s"), np.asarray(es["x"])[:, n + j] * 1e3, "--", label="estimate")
-            ax.set_xlabel("t [s]"); ax.set_ylabel("displacement [mm]"); ax.legend(); ax.grid(alpha=.3)
+            ax.set_xlabel("t [s]"); ax.set_ylabel(f"displacement of DOF {dof} [mm]"); ax.legend(); ax.grid(alpha=.3)
             save(fig, "displacement")
+    sen = data.get("plant_sensors")
+    if sen and _col(sen, "t_s").size and np.asarray(sen.get("values", np.zeros((0, 0)))).ndim == 2:
+        v = np.array(sen["values"], dtype=float)
+        valid = np.asarray(sen.get("valid", np.ones_like(v)))
+        if valid.shape == v.shape:
+            v[valid == 0] = np.nan
+        if v.shape[1] and np.any(np.isfinite(v)):
+            # The sensor with the largest reading (SI units as the building file gives them).
+            j = int(np.nanargmax(np.nanmax(np.abs(np.where(np.isfinite(v), v, 0.0)), axis=0)))
+            name = _label(sen_names, j, f"sensor {j}")
+            fig, ax = plt.subplots(figsize=(6, 3.4))
+            ax.plot(_col(sen, "t_s"), v[:, j], lw=.7, label=f"{name} (largest reading of {v.shape[1]})")
+            unit = _label(labels.get("sensor_units") or [], j, "SI")
+            ax.set_xlabel("t [s]"); ax.set_ylabel(f"sensor {name} [{unit}]"); ax.legend(loc="upper right")
+            ax.grid(alpha=.3)
+            save(fig, "sensor")
     cmd = data.get("mpc_command")
     if cmd and _col(cmd, "t_s").size:
         f = np.asarray(cmd["force_N"])
         fig, ax = plt.subplots(figsize=(6, 3.4))
-        ax.plot(_col(cmd, "t_s"), f / 1e3, lw=.7)
+        lines = ax.plot(_col(cmd, "t_s"), f / 1e3, lw=.7)
+        if f.ndim == 2 and f.shape[0]:  # the three largest peaks by actuator name
+            peak = np.nanmax(np.abs(f), axis=0)
+            top = [int(k) for k in np.argsort(-peak)[:3]]
+            ax.legend([lines[k] for k in top], [_label(act_names, k, f"actuator {k}") for k in top],
+                      loc="upper right", fontsize="small", title="largest peaks", title_fontsize="small")
         lim = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
         if lim is not None and lim.size:
             ax.axhline(lim.max() / 1e3, color="k", ls="--", lw=1); ax.axhline(-lim.max() / 1e3, color="k", ls="--", lw=1)
@@ -907,7 +1003,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     if result.get("leftover_shm"):
         checks.append({"kind": "cleanup", "name": "no shared memory left", "passed": False,
                        "detail": ", ".join(result["leftover_shm"])})
-    images = plots(data, out, result, sc.registry)
+    images = plots(data, out, result, sc.registry, plot_labels(sc, data))
     (out / "assertions.json").write_text(json.dumps(checks, indent=2))
     passed = all(c["passed"] for c in checks if not c.get("goal"))
     strict = [c for c in checks if not c.get("goal")]
@@ -917,6 +1013,10 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
           f"Result: **{'PASS' if passed else 'FAIL'}** ({sum(c['passed'] for c in strict)}/{len(strict)} assertions"
           f"{goal_text}); "
           f"simulated {result['sim_s']:.3f} s in {result['wall_s']:.1f} s wall; DDS domain {result['domain_id']}.", ""]
+    ver = result.get("version") or {}
+    if ver:
+        md += [f"Built from version {ver.get('version', 'unknown')}, commit `{ver.get('commit', 'unknown')}`"
+               f"{' (' + ver['error'] + ')' if ver.get('error') else ''}.", ""]
     md += ["## Energy", ""]
     if acct:
         md += ["| initial H(0) | withdrawn -int u^T y | dissipated | external work | remaining H(T) | balance residual |",
@@ -933,7 +1033,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     for c in checks:
         result_text = ('goal met' if c['passed'] else '*goal not met*') if c.get('goal') else (
             'pass' if c['passed'] else '**FAIL**')
-        md.append(f"| {c['name']} | {result_text} | {c['detail']} |")
+        md.append(f"| {_cell(c['name'])} | {result_text} | {_cell(c['detail'])} |")
     md += [""] + fault_reactions(sc, data, result) + timing_and_memory(data, result, out)
     md += ["## Timeline (launcher events and health events of severity warning or above)", "",
            "| wall [s] | sim [s] | event |", "|---|---|---|"]
@@ -949,42 +1049,110 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     md += ["", "## Plots", ""] + [f"![{Path(i).stem}]({i})" for i in images]
     md += ["", "## Processes", "", "| process | exit codes | restarts | log |", "|---|---|---|---|"]
     for n, codes in result["exit_codes"].items():
-        md.append(f"| {n} | {codes} | {result['restarts'][n]} | {result['logs'][n]} |")
-    md += ["", f"Record: `{record}` (MAT v5; Matlab `load`, Python `scipy.io.loadmat`)."]
-    text = "\n".join(md) + "\n"
+        md.append(f"| {n} | {codes} | {result['restarts'][n]} | {relative(result['logs'][n], out)} |")
+    md += ["", f"Record: `{relative(record, out)}` (MAT v5; Matlab `load`, Python `scipy.io.loadmat`)."]
+    text = relative_text("\n".join(md) + "\n", out)
     (out / "report.md").write_text(text)
-    (out / "report.html").write_text(_html(sc.name, text))
+    (out / "report.html").write_text(_html(sc.name, text, passed, out))
     return passed, str(out / "report.md")
 
 
-def _html(title: str, md: str) -> str:
-    body = []
-    in_table = False
-    for line in md.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if set("".join(cells)) <= set("-"):
-                continue
-            if not in_table:
-                body.append("<table>")
-                in_table = True
-                body.append("<tr>" + "".join(f"<th>{html.escape(c)}</th>" for c in cells) + "</tr>")
-                continue
-            body.append("<tr>" + "".join(f"<td>{html.escape(c).replace('**', '')}</td>" for c in cells) + "</tr>")
-            continue
-        if in_table:
-            body.append("</table>")
-            in_table = False
-        if line.startswith("# "):
-            body.append(f"<h1>{html.escape(line[2:])}</h1>")
-        elif line.startswith("## "):
-            body.append(f"<h2>{html.escape(line[3:])}</h2>")
-        elif line.startswith("!["):
-            src = line[line.index("(") + 1:-1]
-            body.append(f'<img src="{html.escape(src)}" style="max-width:48%">')
-        elif line.strip():
-            body.append(f"<p>{html.escape(line).replace('**', '')}</p>")
-    if in_table:
-        body.append("</table>")
-    style = "body{font-family:sans-serif;max-width:1100px;margin:auto}table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 6px}"
-    return f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title><style>{style}</style></head><body>{''.join(body)}</body></html>\n"
+def _cell(text) -> str:
+    """TEXT for a Markdown table cell: a '|' in it (|f| - limit) escaped, a line break a space."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def relative(path, out: Path) -> str:
+    """A path as the report shows it: relative to the run directory OUT (the report moves with its run)."""
+    if path is None:
+        return "none"
+    p = Path(path)
+    if not p.is_absolute():
+        return str(p)
+    return os.path.relpath(p, os.path.abspath(out))
+
+
+def relative_text(text: str, out: Path) -> str:
+    """TEXT with every mention of the run directory OUT (as given and resolved) made relative to it: paths in
+    assertion details and events, e.g. OUT/rpdo.csv, read rpdo.csv."""
+    for d in sorted({str(Path(out)), str(Path(out).resolve())}, key=len, reverse=True):
+        if os.path.isabs(d) and d != "/":
+            text = text.replace(d + "/", "").replace(d, ".")
+    return text
+
+
+_SVG_ID = re.compile(r'\bid="([^"]+)"')
+
+
+def inline_svg(path: Path, prefix: str) -> str | None:
+    """The SVG file PATH as an element to inline in HTML: without its XML prolog and DOCTYPE, every id (and
+    each reference to one) prefixed with PREFIX so that several plots' clip paths and glyphs stay apart in
+    one document. None when the file is missing or holds no <svg>."""
+    try:
+        text = path.read_text()
+    except OSError:
+        return None
+    start = text.find("<svg")
+    if start < 0:
+        return None
+    svg = text[start:]
+    ids = set(_SVG_ID.findall(svg))
+    if ids:
+        ref = re.compile(r'(\bid="|url\(#|href="#)(' + "|".join(re.escape(i) for i in sorted(ids, key=len, reverse=True))
+                         + r')(?=[")])')
+        svg = ref.sub(lambda m: m.group(1) + prefix + m.group(2), svg)
+    return svg
+
+
+def _escape_raw_html(md: str) -> str:
+    """The Markdown with '<' outside code spans escaped: the report's texts (process output, assertion details)
+    are text, never HTML, which Python-Markdown would otherwise pass through."""
+    parts = md.split("`")
+    return "`".join(p.replace("<", "&lt;") if k % 2 == 0 else p for k, p in enumerate(parts))
+
+
+_IMG = re.compile(r'<img alt="([^"]*)" src="([^"]+)\.png" ?/?>')
+
+
+def _html(title: str, md: str, passed: bool | None = None, out: Path | None = None) -> str:
+    """report.html: the Markdown rendered by Python-Markdown (tables), self-contained: each plot
+    plots/NAME.png that has plots/NAME.svg beside it is inlined as SVG (else the PNG as a data: URI); the
+    verdict and each assertion's result coloured (classes pass, fail, goal-met, goal-not-met)."""
+    try:
+        import markdown
+    except ImportError:  # deploy/packages.txt lists python3-markdown; without it the text as it is
+        body = ("<p class='fail'>python3-markdown is not installed (deploy/hil setup): the report as text.</p>"
+                f"<pre>{html.escape(md)}</pre>")
+    else:
+        body = markdown.markdown(_escape_raw_html(md), extensions=["tables"], output_format="html")
+
+    def plot(m):
+        alt, stem = html.unescape(m.group(1)), html.unescape(m.group(2))
+        svg = inline_svg(out / f"{stem}.svg", f"{Path(stem).name}-") if out is not None else None
+        if svg is None and out is not None and (out / f"{stem}.png").exists():
+            import base64
+            data = base64.b64encode((out / f"{stem}.png").read_bytes()).decode()
+            svg = f'<img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+        if svg is None:
+            return f"<span class='missing'>[plot {html.escape(alt)} missing]</span>"
+        return f"<span class='plot' title='{html.escape(alt)}'>{svg}</span>"
+
+    body = _IMG.sub(plot, body)
+    for text, cls in (("pass", "pass"), ("<strong>FAIL</strong>", "fail"), ("goal met", "goal-met"),
+                      ("<em>goal not met</em>", "goal-not-met")):
+        body = body.replace(f"<td>{text}</td>", f"<td class='{cls}'>{text}</td>")
+    body = body.replace("<strong>PASS</strong>", "<strong class='verdict pass'>PASS</strong>", 1)
+    body = body.replace("<strong>FAIL</strong>", "<strong class='verdict fail'>FAIL</strong>", 1) \
+        if "class='verdict" not in body else body
+    verdict = "" if passed is None else f" class='{'pass' if passed else 'fail'}'"
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:0 1em}"
+             "table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:3px 6px}"
+             "th{background:#f3f3f3}code{background:#f3f3f3;padding:0 3px}"
+             ".pass{color:#1b5e20;background:#c8e6c9}.fail{color:#b71c1c;background:#ffcdd2}"
+             ".goal-met{color:#1b5e20}.goal-not-met{color:#8d6e00;background:#fff3c4}"
+             ".verdict{padding:1px 8px;border-radius:3px}"
+             ".plot{display:inline-block;margin:4px;width:48%;vertical-align:top}"
+             ".plot svg,.plot img{width:100%;height:auto}"
+             "body.pass{border-top:6px solid #2e7d32}body.fail{border-top:6px solid #c62828}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+            f"<style>{style}</style></head><body{verdict}>{body}</body></html>\n")
