@@ -225,6 +225,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         "logs": {n: str(sp.log_path) for n, sp in procs.items()},
         "memory_kB": memory.series, "recorder_wall_offset_s": recorder_offset_s,
         "epoch_offset_s": epoch_offset_s,
+        "version": report_mod.build_version(bin_dir),  # {"version", "commit"} of the executables run
     }
     (out / "run.json").write_text(json.dumps(result, indent=2))
     ok, report_path = report_mod.write_report(sc, out, record if recorded else None, result)
