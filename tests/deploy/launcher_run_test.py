@@ -134,7 +134,8 @@ class OneRun(Base):
         out = self.dir / "out"
         with contextlib.redirect_stdout(io.StringIO()) as stdout, contextlib.redirect_stderr(io.StringIO()) as err:
             rc = run.run(sc, out, self.bin)
-        self.assertEqual(rc, 0, err.getvalue())
+        # The fake cylinder_sim and plant_sim acknowledge nothing (no health event): their faults fail the run.
+        self.assertEqual(rc, 1, err.getvalue())
         self.assertEqual(stdout.getvalue().splitlines()[-1], str(out / "report.md"))
         result = json.loads((out / "run.json").read_text())
         what = [e["what"] for e in result["events"]]
@@ -154,7 +155,13 @@ class OneRun(Base):
                         commands.index("fault A05 stuck 0.0"))
         self.assertEqual(commands[-1], "stop")
         checks = json.loads((out / "assertions.json").read_text())
-        self.assertEqual([(c["name"], c["passed"]) for c in checks], [("clock ok", True)])
+        self.assertEqual([(c["name"], c["passed"]) for c in checks], [
+            ("clock ok", True), ("fault k (kill victim) acknowledged by launcher", True),
+            ("fault s (sigstop frozen) acknowledged by launcher", True),
+            ("fault p (sensor_dropout plant_sim:*) acknowledged by plant_sim", False),
+            ("fault c (stuck A05) acknowledged by cylinder_sim", False)])
+        self.assertIn("cylinder_sim never acknowledged it (no health event cylinder_sim.fault_injected",
+                      checks[-1]["detail"])
         self.assertIn("| victim | [-9, ", (out / "report.md").read_text())
         self.assertTrue((out / "logs" / "victim.log").read_text().count("--- start:") == 2)
 

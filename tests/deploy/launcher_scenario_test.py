@@ -97,9 +97,9 @@ class Codes(Base):
         self.refused(health_assert("8110"), r"assert\[0\]\.code: 8110 is not a health code of the registry")
 
     def test_a_code_of_another_type_is_refused(self):
-        self.refused(health_assert("1.5"), r"assert\[0\]\.code: expected a code number or a name of the registry, "
-                                           r"got 1.5")
-        self.refused(health_assert("true"), r"expected a code number or a name")
+        self.refused(health_assert("1.5"), r"assert\[0\]\.code: expected code, got float 1.5 \(a code number or a "
+                                           r"name of the registry\)")
+        self.refused(health_assert("true"), r"expected code, got bool True")
 
     def test_exit_codes_by_number_name_or_signal(self):
         self.assertEqual(self.load(exit_assert('"usage"')).asserts[0]["code"], 2)
@@ -168,11 +168,14 @@ class FaultKinds(Base):
 
 
 class Variables(Base):
-    def test_set_overrides_and_adds(self):
-        sc = self.load('\n[variables]\nduration_s = "1.0"\n')
+    def test_set_overrides_only_the_scenarios_variables(self):
+        sc = self.load('\n[variables]\nduration_s = "1.0"\nextra = ""\n')
         sm.apply_overrides(sc, ["duration_s=0.3", "extra=a=b"])
         self.assertEqual(sc.variables["duration_s"], "0.3")
         self.assertEqual(sc.variables["extra"], "a=b")
+        with self.assertRaisesRegex(sm.ScenarioError, r"--set 'durations_s=2': .* has no variable 'durations_s' "
+                                                      r"\(did you mean duration_s\?\); its variables: duration_s, extra"):
+            sm.apply_overrides(sc, ["durations_s=2"])
         with self.assertRaisesRegex(sm.ScenarioError, r"--set 'nothing': expected VAR=VALUE"):
             sm.apply_overrides(sc, ["nothing"])
 

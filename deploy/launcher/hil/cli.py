@@ -25,12 +25,13 @@ import sys
 import time
 from pathlib import Path
 
-from . import LAUNCHER, ROOT, report
+from . import LAUNCHER, ROOT, faults, report
+from .dds_qos import check_profiles, profiles_source
 from .guest_host import uml_available
 from .registry import Registry, RegistryError, registry_path
 from .run import run
-from .scenario import ScenarioError, apply_overrides, expand, guest_interfaces, load_scenario, resolve_host_kinds
-from .scenario import resolve_variables
+from .scenario import ScenarioError, apply_overrides, check_resolved, expand, guest_interfaces, load_scenario
+from .scenario import resolve_host_kinds, resolve_variables
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
@@ -87,18 +88,24 @@ def main(argv=None) -> int:
     try:
         registry = Registry.load(registry_path(args.bin))
         report.check_registry(registry)
+        faults.check_registry(registry)
     except RegistryError as e:
         print(f"hil-launch: {e}", file=sys.stderr)
         return 2
     try:
         sc = load_scenario(args.scenario, registry)
         apply_overrides(sc, args.set)
+        # The variables of this run (the file's, --set, {out}, {bin}) resolved, and everything that needs them
+        # checked: arguments, assertion values, times within the run, host kinds, the DDS profiles.
+        variables = resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin)), str(sc.path))
+        check_resolved(sc, variables)
         for p in sc.processes:
             exe = p.exe if "/" in p.exe else str(args.bin / p.exe)
-            exe = expand(exe, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
+            exe = expand(exe, variables, f"{sc.path}: process '{p.name}' exe")
             if not os.access(exe, os.X_OK):
                 raise ScenarioError(f"{sc.path}: process '{p.name}': executable '{exe}' not found (built?)")
-        resolve_host_kinds(sc, resolve_variables(dict(sc.variables, out=str(args.out), bin=str(args.bin))))
+        resolve_host_kinds(sc, variables)
+        check_profiles(profiles_source(sc, variables), sc.best_effort_topics, f"{sc.path}: [scenario]")
         in_guest = guest_interfaces(sc)
         if in_guest:
             why = uml_available()

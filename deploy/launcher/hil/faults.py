@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 
 from .hosts import host_device, in_netns
-from .scenario import CAN_ERR_FLAG, FaultSpec, Scenario, scheduled
+from .scenario import CAN_ERR_FLAG, LAUNCHER_PERFORMER, FaultSpec, Scenario, _target_mismatch, scheduled
 from .supervise import Recorder
 
 
@@ -253,3 +253,131 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         recorder.ask(f"fault {f.target} {f.kind} {f.duration_s!r} {params}".strip())
     events.append({"wall_s": wall, "sim_s": sim_t, "what": what, "fault": f.name, "kind": f.kind,
                    "target": f.target, "epoch_s": epoch_s, "scheduled": scheduled(f)})
+
+
+# ---- Acknowledgements: did the performer of each fault act on it? (docs/launcher.md, "Acknowledgements") ----
+# A fault that its performer never acknowledges fails the run (one line per fault in the report's assertions):
+#   the launcher's own faults (kill, sigstop, restart, can_*, command_loss): performed by the launcher itself;
+#     acknowledged by its own fault event (inject() logs it once the action succeeded; a failed action is a
+#     launch error and logs none);
+#   FaultCommands for plant_sim and cylinder_sim: a health event of that source, after the command was sent,
+#     that names the fault (below); a rejection (plant_sim.fault_rejected, cylinder_sim.fault_rejected) is
+#     shown in the line;
+#   burst (hil-rogue): hil-rogue publishes no health event; its log line "triggered by FaultCommand 'KIND' on
+#     TARGET" is the acknowledgement.
+# A plant_sim fault is sent ahead, stamped at_s (scheduled()): plant_sim acknowledges it when it arrives,
+# before at_s ("fault scheduled ... from t = AT_S"), so any of its acknowledgements in the run counts.
+ACK_HEALTH = {  # performer: (acknowledging health code names, rejecting ones); the events' source is the performer
+    "plant_sim": (("plant_sim.fault_applied",), ("plant_sim.fault_rejected",)),
+    "cylinder_sim": (("cylinder_sim.fault_injected", "cylinder_sim.fault_cleared"), ("cylinder_sim.fault_rejected",)),
+}
+ROGUE = "hil-rogue"
+ACK_SLACK_S = 0.05  # an acknowledgement's wall time may read up to this before the launcher's (its clock offset)
+
+
+def check_registry(registry):
+    """RegistryError unless the registry holds every health code an acknowledgement is read from."""
+    for names in ACK_HEALTH.values():
+        for n in names[0] + names[1]:
+            registry.health_code(n)
+
+
+def performer(f: FaultSpec, sc: Scenario) -> str:
+    """Who performs fault f: "launcher", or the program the registry names (plant_sim, cylinder_sim, hil-rogue;
+    "clear" goes to the process its target names)."""
+    fk = sc.registry.fault_kind(f.kind) if sc.registry is not None else None
+    if fk is None:
+        return "?"
+    if fk.performer == LAUNCHER_PERFORMER:
+        return LAUNCHER_PERFORMER
+    if fk.target == "fault_target":
+        return "plant_sim" if _target_mismatch(f.target, "plant_sim_sensor", sc) == "" else "cylinder_sim"
+    return fk.performer
+
+
+def _names_fault(e: dict, f: FaultSpec, who: str) -> bool:
+    """Does health event e (from performer who) acknowledge fault f? plant_sim: "...: KIND on TARGET ...";
+    cylinder_sim: "CYLINDER: fault KIND ..." for the cylinder the target names (any for "cylinder_sim")."""
+    text = e["text"]
+    if who == "plant_sim":
+        at = text.find(f": {f.kind} on {f.target}")
+        end = at + len(f": {f.kind} on {f.target}")
+        return at >= 0 and (end == len(text) or text[end] == " ")
+    cyl = f.target.split("/", 1)[1] if f.target.startswith("cylinder_sim/") else (
+        "" if f.target == "cylinder_sim" else f.target)
+    head, sep, rest = text.partition(": fault ")
+    if not sep or (cyl and head != cyl):
+        return False
+    return rest == f.kind or rest.startswith(f.kind + " ")
+
+
+def _rogue_log_acks(sc: Scenario, result: dict, f: FaultSpec) -> int:
+    """How often a hil-rogue of the run logged that fault f's FaultCommand triggered it."""
+    line = f"triggered by FaultCommand '{f.kind}' on {f.target}"
+    n = 0
+    for p in sc.processes:
+        if Path(p.exe).name != ROGUE and "{" not in p.exe:
+            continue
+        log = (result.get("logs") or {}).get(p.name)
+        try:
+            n += Path(log).read_text(errors="replace").count(line) if log else 0
+        except OSError:
+            pass
+    return n
+
+
+def fault_acknowledgements(sc: Scenario, result: dict, health: list[dict]) -> list[dict]:
+    """One check per [[fault]] of the scenario (the report's assertion rows, kind "fault_acknowledged"): passed
+    when its performer acknowledged it (see above). result: run.json's dict (events, logs); health: the record's
+    health events with wall_s on the launcher's clock (report.health_events)."""
+    injected = {e["fault"]: e for e in result.get("events", []) if "fault" in e}
+    registry = sc.registry
+    codes = {}
+    if registry is not None:
+        for who, (ack, rej) in ACK_HEALTH.items():
+            codes[who] = ({registry.health_code(n) for n in ack}, {registry.health_code(n) for n in rej})
+    used: set[int] = set()
+    rogue_seen: dict[tuple, int] = {}
+    checks = []
+    for f in sorted(getattr(sc, "faults", []), key=lambda f: f.at_s):
+        who = performer(f, sc)
+        name = f"fault {f.name} ({f.kind} {f.target}) acknowledged by {who}"
+        fe = injected.get(f.name)
+        ok, detail = False, ""
+        if fe is None:
+            detail = (f"never injected: the run ended at simulation t = {float(result.get('sim_s', 0.0)):.3f} s, "
+                      f"before at_s = {f.at_s:g} s" if not result.get("launch_error") else
+                      f"never injected ({result['launch_error']})")
+        elif who == LAUNCHER_PERFORMER:
+            ok, detail = True, f"performed by the launcher at wall {fe['wall_s']:.3f} s: {fe['what']}"
+        elif who == ROGUE:
+            key = (f.kind, f.target)
+            rogue_seen[key] = rogue_seen.get(key, 0) + 1
+            n = _rogue_log_acks(sc, result, f)
+            ok = n >= rogue_seen[key]
+            detail = (f"hil-rogue's log: triggered by FaultCommand '{f.kind}' on {f.target}" if ok else
+                      f"no hil-rogue of the run logged \"triggered by FaultCommand '{f.kind}' on {f.target}\" "
+                      f"(hil-rogue publishes no health event; its log is the acknowledgement)")
+        elif who in codes:
+            ack, rej = codes[who]
+            early = fe.get("scheduled")  # sent ahead at the start: acknowledged before at_s
+            cand = [(i, e) for i, e in enumerate(health) if i not in used and e["source"] == who
+                    and e["code"] in ack and _names_fault(e, f, who)
+                    and (early or e["wall_s"] >= fe["wall_s"] - ACK_SLACK_S)]
+            if cand:
+                i, e = min(cand, key=lambda c: c[1]["wall_s"])
+                used.add(i)
+                ok = True
+                detail = (f"{who} #{e['code']} at wall {e['wall_s']:.3f} s"
+                          + ("" if early else f", {1e3 * (e['wall_s'] - fe['wall_s']):.0f} ms after the injection")
+                          + f": {e['text'][:80]}")
+            else:
+                rejected = [e for e in health if e["source"] == who and e["code"] in rej
+                            and (early or e["wall_s"] >= fe["wall_s"] - ACK_SLACK_S)]
+                detail = (f"{who} never acknowledged it (no health event {' or '.join(ACK_HEALTH[who][0])} naming "
+                          f"{f.kind} on {f.target})"
+                          + (f"; it rejected a fault command: {rejected[0]['text'][:80]}" if rejected else ""))
+        else:
+            detail = f"no acknowledgement known for performer '{who}'"
+        checks.append({"kind": "fault_acknowledged", "name": name, "passed": ok, "detail": detail, "goal": False})
+    return checks

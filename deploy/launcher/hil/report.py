@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .faults import fault_acknowledgements
+
 
 def _load(record: Path | None) -> dict:
     if record is None or not record.exists():
@@ -996,6 +998,9 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     data = _load(record)
     acct = energy_account(data)
     checks = evaluate(sc, data, result, acct, out)
+    # Every fault acknowledged by its performer (hil/faults.py fault_acknowledgements; docs/launcher.md).
+    checks += fault_acknowledgements(sc, result, health_events(data, float(result.get("recorder_wall_offset_s", 0.0)),
+                                                               result.get("epoch_offset_s")))
     if not result.get("recorded"):
         checks.append({"kind": "record", "name": "record written", "passed": False, "detail": "hil-recorder failed"})
     if result.get("launch_error"):

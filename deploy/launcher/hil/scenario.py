@@ -7,7 +7,10 @@ every fault's kind and target. Nothing here starts a process or touches the netw
 """
 from __future__ import annotations
 
+import copy
+import difflib
 import ipaddress
+import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,16 +50,6 @@ def scheduled(f) -> bool:
     FaultCommand on arrival: theirs go out when the recorder has seen plant/truth reach at_s."""
     return (f.kind not in PROCESS_FAULTS and f.kind not in LAUNCHER_FAULTS
             and (f.target == "plant_sim" or f.target.startswith("plant_sim:")))
-
-
-CAN_ERR_FLAG = 0x20000000
-CAN_ERR_MASK = 0x1FFFFFFF
-ASSERT_KINDS = {
-    "final_energy_fraction_below", "withdrawn_at_least_J", "withdrawn_fraction_of_at_least", "forces_within_limits",
-    "energy_balance_closes", "record_complete", "health_event_after_fault", "no_health_event", "process_exit",
-    "energy_decreasing", "estimation_error_below_m", "device_state_within", "bus_load_percent",
-    "tpdo_missing_at_most", "deadline_misses_within_floor", "health_events_at_most", "end_to_end_latency_below_ms",
-}
 
 
 @dataclass
@@ -100,135 +93,452 @@ class Scenario:
     best_effort_topics: list[str] = field(default_factory=list)
     resolved_variables: dict = field(default_factory=dict)  # the variables of the run (run.py), {out}, {bin} too
     registry: Registry | None = None  # what the scenario was checked against (the report reads codes there)
+    dds_profiles: str = ""  # [scenario] dds_profiles: the user's Fast DDS profiles file (text with {variables})
 
 
-def _get(table: dict, key: str, kind, where: str, default=None, required=False):
+CAN_ERR_FLAG = 0x20000000
+CAN_ERR_MASK = 0x1FFFFFFF
+
+# The topics of the testbench that the recorder records (idl/dds.hpp; docs/architecture.md, "Topics"): what
+# wait_for_topics, dds_best_effort and an assertion's topic may name. Those with per-sample seq numbers
+# (record_complete) and with forces (forces_within_limits: the topic or its record struct name).
+TOPICS = ("model/info", "plant/sensors", "plant/truth", "estimator/state", "mpc/command", "actuators/state",
+          "mpc/diagnostics", "system/health", "system/fault")
+SEQ_TOPICS = ("plant/sensors", "plant/truth", "estimator/state", "mpc/command", "actuators/state", "mpc/diagnostics")
+FORCE_TOPICS = ("mpc/command", "actuators/state", "mpc_command", "actuators_state")
+# The device states and status flags of actuators/state that device_state_within names (the report's
+# DEVICE_STATES and STATUS_FLAGS, deploy/launcher/hil/report.py; launcher_schema_test checks they agree).
+DEVICE_STATE_NAMES = ("NOT_READY", "ACTIVE", "HOLD", "FAULT_HOLD", "FAULT_DISABLED")
+STATUS_FLAG_NAMES = ("node_lost", "no_feedback")
+RESERVED_VARIABLES = ("out", "bin")  # given by the launcher for each run: a scenario cannot define them
+
+
+# ---- The schema: one table of keys per part of the file ----------------------------------------------------
+# Every key of a table is listed here with its type, whether it is required, its default and its range; the
+# error for an unknown key lists the allowed ones from here, and docs/scenario-format.md describes the same.
+# Types: "str", "float" (a number: int or float), "int", "bool", "list[str]", "list[float]", "args" (strings
+# or numbers), "numvar" (a number, or a text with {variables} that resolves to one before the run starts),
+# "code" (a number or a registry name), "str|int".
+
+@dataclass(frozen=True)
+class Key:
+    type: str
+    required: bool = False
+    default: object = None
+    check: object = None  # (value) -> None, or a text saying what is wrong (after the type is right)
+    doc: str = ""
+
+
+def _rng(lo=None, hi=None, lo_open=False, hi_open=False, integer=False):
+    def check(v):
+        if isinstance(v, str):
+            return None  # a {variable}: checked once it is resolved (check_resolved)
+        if not math.isfinite(v):
+            return f"must be a finite number, got {v!r}"
+        if integer and v != int(v):
+            return f"must be a whole number, got {v!r}"
+        if lo is not None and (v < lo or (lo_open and v == lo)):
+            return f"must be {'>' if lo_open else '>='} {lo:g}, got {v!r}"
+        if hi is not None and (v > hi or (hi_open and v == hi)):
+            return f"must be {'<' if hi_open else '<='} {hi:g}, got {v!r}"
+        return None
+    return check
+
+
+def _one_of(*choices):
+    def check(v):
+        return None if v in choices else f"{v!r} is not one of {', '.join(map(str, choices))}"
+    return check
+
+
+def _nonempty(v):
+    return None if v.strip() else "must not be empty"
+
+
+def _topics(allowed):
+    def check(v):
+        vs = v if isinstance(v, list) else [v]
+        bad = [t for t in vs if t not in allowed]
+        return f"{', '.join(map(repr, bad))}: not a topic here (one of {', '.join(allowed)})" if bad else None
+    return check
+
+
+def _ifnames(v):
+    bad = [i for i in v if not i or "/" in i or len(i) > 15 or any(c.isspace() for c in i)]
+    return f"{bad!r}: not interface names (e.g. \"vcan0\")" if bad else None
+
+
+def _process_name(v):
+    if not v or not all(c.isalnum() or c in "_.-" for c in v):
+        return f"{v!r}: a process name is letters, digits, '_', '.' and '-' (its log is logs/NAME.log)"
+    return None
+
+
+GE0, GT0 = _rng(0), _rng(0, lo_open=True)
+SEVERITY = _rng(0, 3, integer=True)
+SCENARIO_KEYS = {
+    "name": Key("str", required=True, check=_nonempty, doc="the scenario's name"),
+    "description": Key("str", default=""),
+    "timeout_s": Key("float", default=600.0, check=GT0, doc="wall-clock bound of the run"),
+    "domain_id": Key("int", default=None, check=_rng(0, 232), doc="DDS domain (default: from the launcher's pid)"),
+    "wait_for_topics": Key("list[str]", default=[], check=_topics(TOPICS)),
+    "security": Key("bool", default=False),
+    "can_interfaces": Key("list[str]", default=[], check=_ifnames),
+    "dds_best_effort": Key("list[str]", default=[], check=_topics(TOPICS)),
+    "dds_profiles": Key("str", default="", doc="a Fast DDS profiles file of the user's, instead of "
+                                               "deploy/dds/profiles.xml ({variables}; relative to the scenario)"),
+}
+PROCESS_KEYS = {
+    "name": Key("str", required=True, check=_process_name),
+    "exe": Key("str", required=True, check=_nonempty),
+    "args": Key("args", default=[]),
+    "host": Key("str", default="local"),
+    "restart": Key("str", default="never", check=_one_of("never", "on-failure", "always")),
+    "max_restarts": Key("int", default=3, check=_rng(0, 1000)),
+    "role": Key("str", default="", check=_one_of("", "clock")),
+    "start_delay_s": Key("float", default=0.0, check=_rng(0, 600)),
+}
+FAULT_KEYS = {
+    "name": Key("str", default=None, check=_nonempty),
+    "at_s": Key("float", required=True, check=GE0),
+    "kind": Key("str", required=True),
+    "target": Key("str", required=True, check=_nonempty),
+    "duration_s": Key("float", default=0.0, check=GE0),
+    "parameters": Key("list[float]", default=[]),
+}
+HOST_KEYS = {
+    "address": Key("str", required=True, doc="its veth address, e.g. 10.200.0.1/24"),
+    "kind": Key("str", default="netns"),
+    "can_interfaces": Key("list[str]", default=[], check=_ifnames),
+    "rt_priority": Key("int", default=0),
+}
+ASSERT_COMMON = {
+    "kind": Key("str", required=True),
+    "name": Key("str", default=None),
+    "goal": Key("bool", default=False, doc="true: a target that is reported but does not fail the run"),
+}
+_CODE = Key("code")
+_SOURCE = Key("str", check=_nonempty)
+_TEXT = Key("str")
+_WITHIN = Key("numvar", check=GE0)
+_AFTER = Key("numvar", check=GE0)
+ASSERT_KEYS = {
+    "final_energy_fraction_below": {"value": Key("numvar", required=True, check=GT0)},
+    "withdrawn_at_least_J": {"value": Key("numvar", required=True)},
+    "withdrawn_fraction_of_at_least": {"reference": Key("str", required=True), "value": Key("numvar", required=True,
+                                                                                               check=GT0)},
+    "forces_within_limits": {"topic": Key("str", default="mpc/command", check=_topics(FORCE_TOPICS)),
+                             "tolerance": Key("float", check=GE0)},
+    "energy_balance_closes": {"tolerance_rel": Key("float", check=GE0)},
+    "energy_decreasing": {},
+    "record_complete": {"topic": Key("str", required=True, check=_topics(SEQ_TOPICS)),
+                        "until_s": Key("numvar", check=GE0)},
+    "health_event_after_fault": {"fault": Key("str", required=True), "code": _CODE, "source": _SOURCE,
+                                 "text_contains": _TEXT, "within_s": _WITHIN,
+                                 "clock": Key("str", default="sim", check=_one_of("sim", "wall"))},
+    "no_health_event": {"min_severity": Key("int", check=SEVERITY), "source": _SOURCE},
+    "health_events_at_most": {"min_severity": Key("int", check=SEVERITY), "source": _SOURCE, "code": _CODE,
+                              "text_contains": _TEXT, "at_most": Key("numvar", check=_rng(0, integer=True))},
+    "process_exit": {"process": Key("str", required=True), "code": _CODE},
+    "estimation_error_below_m": {"value": Key("numvar", required=True, check=GT0), "after_s": Key("float", check=GE0)},
+    "device_state_within": {"fault": Key("str", required=True), "actuator": Key("str|int"),
+                            "state": Key("str", check=_one_of(*DEVICE_STATE_NAMES)),
+                            "flag": Key("str", check=_one_of(*STATUS_FLAG_NAMES)), "within_s": _WITHIN,
+                            "stays": Key("bool"), "at_end": Key("bool")},
+    "bus_load_percent": {"interface": Key("str"), "at_least": Key("numvar", check=_rng(0, 100)),
+                         "at_most": Key("numvar", check=_rng(0, 100))},
+    "tpdo_missing_at_most": {"fraction": Key("numvar", check=_rng(0, 1)), "count": Key("numvar", check=GE0),
+                             "after_s": _AFTER},
+    "deadline_misses_within_floor": {"process": Key("str", required=True), "per_10000_ticks": Key("numvar",
+                                                                                                  check=GE0)},
+    "end_to_end_latency_below_ms": {"p99": Key("numvar", check=GT0), "max": Key("numvar", check=GT0)},
+}
+ASSERT_KINDS = set(ASSERT_KEYS)
+# Assertion kinds that need at least one of these keys.
+ASSERT_NEEDS_ONE_OF = {
+    "tpdo_missing_at_most": ("fraction", "count"),
+    "end_to_end_latency_below_ms": ("p99", "max"),
+    "bus_load_percent": ("at_least", "at_most"),
+}
+# numvar keys that are simulation times of the run: at most its duration once the variables are resolved.
+RUN_TIME_KEYS = ("until_s", "after_s")
+TOP_KEYS = ("scenario", "variables", "process", "fault", "assert", "host", "reference")
+
+
+def _type_ok(kind: str, v) -> tuple[bool, object]:
+    """(is v of schema type `kind`, v normalised: ints of a float key become floats)."""
+    num = isinstance(v, (int, float)) and not isinstance(v, bool)
+    if kind == "str":
+        return isinstance(v, str), v
+    if kind == "float":
+        return num, float(v) if num else v
+    if kind == "int":
+        return isinstance(v, int) and not isinstance(v, bool), v
+    if kind == "bool":
+        return isinstance(v, bool), v
+    if kind == "list[str]":
+        return isinstance(v, list) and all(isinstance(x, str) for x in v), v
+    if kind == "list[float]":
+        ok = isinstance(v, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        return ok, [float(x) for x in v] if ok else v
+    if kind == "args":
+        ok = isinstance(v, list) and all(isinstance(x, (str, int, float)) and not isinstance(x, bool) for x in v)
+        return ok, v
+    if kind == "numvar":
+        return num or isinstance(v, str), float(v) if num else v
+    if kind == "code":
+        return isinstance(v, (int, str)) and not isinstance(v, bool), v
+    if kind == "str|int":
+        return isinstance(v, (int, str)) and not isinstance(v, bool), v
+    raise AssertionError(f"schema type {kind}")
+
+
+# How a type error names the type: (the TOML type, what the key holds).
+TYPE_TEXT = {"str": ("str", ""), "float": ("float", "a number"), "int": ("int", "an integer"),
+             "bool": ("bool", "true or false"), "list[str]": ("list", "a list of strings"),
+             "list[float]": ("list", "a list of numbers"), "args": ("list", "a list of strings or numbers"),
+             "numvar": ("number", "or a text with {variables} that is one"),
+             "code": ("code", "a code number or a name of the registry"), "str|int": ("str", "a name or an index")}
+
+
+def _suggest(key: str, allowed) -> str:
+    close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]}?)" if close else ""
+
+
+def check_table(table, keys: dict, where: str) -> dict:
+    """The table checked against its schema `keys`: unknown keys (the allowed ones listed), missing required
+    ones, types and ranges; returns its values with the defaults filled in. `where` names file and table."""
     if not isinstance(table, dict):
         raise ScenarioError(f"{where}: expected a table, got {type(table).__name__} {table!r}")
-    if key not in table:
-        if required:
-            raise ScenarioError(f"{where}: missing key '{key}'")
-        return default
-    value = table[key]
-    if kind is float and isinstance(value, int) and not isinstance(value, bool):
-        value = float(value)
-    if not isinstance(value, kind):
-        raise ScenarioError(f"{where}.{key}: expected {kind.__name__}, got {type(value).__name__} {value!r}")
-    return value
+    for k in table:
+        if k not in keys:
+            raise ScenarioError(f"{where} unknown key '{k}'{_suggest(k, keys)}; allowed: {', '.join(keys)}")
+    out = {}
+    for k, spec in keys.items():
+        if k not in table:
+            if spec.required:
+                raise ScenarioError(f"{where} missing key '{k}'" + (f" ({spec.doc})" if spec.doc else ""))
+            out[k] = copy.copy(spec.default)
+            continue
+        ok, v = _type_ok(spec.type, table[k])
+        if not ok:
+            short, long = TYPE_TEXT[spec.type]
+            raise ScenarioError(f"{where}.{k}: expected {short}, got {type(table[k]).__name__} {table[k]!r}"
+                                + (f" ({long})" if long else ""))
+        if spec.check is not None:
+            why = spec.check(v)
+            if why:
+                raise ScenarioError(f"{where}.{k}: {why}")
+        out[k] = v
+    return out
 
 
 def load_scenario(path: Path, registry: Registry | None = None) -> Scenario:
-    """The scenario of file `path`; with `registry` also its codes and fault kinds checked (check_registry)."""
+    """The scenario of file `path`, checked against the schema above (every key of every table), its
+    references (processes, hosts, faults, references, CAN interfaces) and, once its own variables are resolved,
+    its times (check_resolved); with `registry` also its codes and fault kinds (check_registry)."""
     try:
         with open(path, "rb") as f:
             doc = tomllib.load(f)
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such scenario file")
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: a directory, not a scenario file")
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(f"{path}: TOML syntax error: {e}")
     except UnicodeDecodeError as e:
         raise ScenarioError(f"{path}: not UTF-8 text: {e}")
     where = str(path)
-    known_top = {"scenario", "variables", "process", "fault", "assert", "host", "reference"}
     for k in doc:
-        if k not in known_top:
-            raise ScenarioError(f"{where}: unknown table '{k}' (known: {', '.join(sorted(known_top))})")
-    sc = _get(doc, "scenario", dict, where, required=True)
-    w = f"{where}: [scenario]"
-    name = _get(sc, "name", str, w, required=True)
-    description = _get(sc, "description", str, w, "")
-    timeout_s = _get(sc, "timeout_s", float, w, 600.0)
-    if timeout_s <= 0:
-        raise ScenarioError(f"{w}.timeout_s: must be > 0, got {timeout_s}")
-    domain_id = _get(sc, "domain_id", int, w, None)
-    wait_for = _get(sc, "wait_for_topics", list, w, [])
-    variables = dict(_get(doc, "variables", dict, where, {}))
+        if k not in TOP_KEYS:
+            raise ScenarioError(f"{where}: unknown table '{k}'{_suggest(k, TOP_KEYS)}; allowed: {', '.join(TOP_KEYS)}")
+    if "scenario" not in doc:
+        raise ScenarioError(f"{where}: missing table [scenario]")
+    sc = check_table(doc["scenario"], SCENARIO_KEYS, f"{where}: [scenario]")
+    variables = doc.get("variables", {})
+    if not isinstance(variables, dict):
+        raise ScenarioError(f"{where}: [variables]: expected a table of NAME = value")
+    for k, v in variables.items():
+        if not k.isidentifier():
+            raise ScenarioError(f"{where}: [variables] '{k}': a variable name is letters, digits and '_' "
+                                f"(it is written {{{k}}})")
+        if k in RESERVED_VARIABLES:
+            raise ScenarioError(f"{where}: [variables] '{k}': reserved, the launcher gives {{{k}}} for each run")
+        if isinstance(v, bool) or not isinstance(v, (str, int, float)):
+            raise ScenarioError(f"{where}: [variables].{k}: values must be strings or numbers, got {v!r}")
+    variables = dict(variables)
     variables.setdefault("root", str(ROOT))
-    if not all(isinstance(t, str) for t in wait_for):
-        raise ScenarioError(f"{w}.wait_for_topics: expected a list of topic names")
-    if not all(isinstance(v, (str, int, float)) for v in variables.values()):
-        raise ScenarioError(f"{where}: [variables]: values must be strings or numbers")
-    hosts = _get(doc, "host", dict, where, {})
-    for h, spec in hosts.items():
-        if not isinstance(spec, dict) or "address" not in spec:
-            raise ScenarioError(f"{where}: [host.{h}] needs 'address' (its veth address, e.g. 10.200.0.1/24)")
+    references = doc.get("reference", {})
+    if not isinstance(references, dict):
+        raise ScenarioError(f"{where}: [reference]: expected a table of NAME = joules")
+    for k, v in references.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise ScenarioError(f"{where}: [reference].{k}: expected a number of joules > 0, got {v!r}")
+    hosts = doc.get("host", {})
+    if not isinstance(hosts, dict):
+        raise ScenarioError(f"{where}: [host]: expected tables [host.NAME]")
+    hosts = {h: check_table(spec, HOST_KEYS, f"{where}: [host.{h}]") for h, spec in hosts.items()}
+    for h, spec in doc.get("host", {}).items():  # keep only the keys given (kind: resolved later)
+        hosts[h] = {k: hosts[h][k] for k in spec}
+
+    plist = doc.get("process")
+    if plist is None:
+        raise ScenarioError(f"{where}: missing [[process]] (at least one, one of them role = \"clock\")")
+    if not isinstance(plist, list) or not plist:
+        raise ScenarioError(f"{where}: process: expected [[process]] tables, got {plist!r}")
     processes = []
-    for i, p in enumerate(_get(doc, "process", list, where, [], required=True)):
-        wp = f"{where}: process[{i}]"
-        spec = ProcessSpec(
-            name=_get(p, "name", str, wp, required=True),
-            exe=_get(p, "exe", str, wp, required=True),
-            args=[str(a) for a in _get(p, "args", list, wp, [])],
-            host=_get(p, "host", str, wp, "local"),
-            restart=_get(p, "restart", str, wp, "never"),
-            max_restarts=_get(p, "max_restarts", int, wp, 3),
-            role=_get(p, "role", str, wp, ""),
-            start_delay_s=_get(p, "start_delay_s", float, wp, 0.0),
-        )
-        if spec.restart not in ("never", "on-failure", "always"):
-            raise ScenarioError(f"{wp}.restart: '{spec.restart}' is not one of never, on-failure, always")
+    for i, p in enumerate(plist):
+        v = check_table(p, PROCESS_KEYS, f"{where}: process[{i}]")
+        spec = ProcessSpec(v["name"], v["exe"], [str(a) for a in v["args"]], v["host"], v["restart"],
+                           v["max_restarts"], v["role"], v["start_delay_s"])
         if spec.host != "local" and spec.host not in hosts:
-            raise ScenarioError(f"{wp}.host: '{spec.host}' is not 'local' nor a [host.*] of the scenario")
-        for k in p:
-            if k not in ("name", "exe", "args", "host", "restart", "max_restarts", "role", "start_delay_s"):
-                raise ScenarioError(f"{wp}: unknown key '{k}'")
+            raise ScenarioError(f"{where}: process[{i}].host: '{spec.host}' is not 'local' nor a [host.*] of the "
+                                f"scenario ({', '.join(hosts) or 'none'})")
         processes.append(spec)
     names = [p.name for p in processes]
     if len(set(names)) != len(names):
         raise ScenarioError(f"{where}: process names must be unique, got {names}")
     if sum(1 for p in processes if p.role == "clock") != 1:
         raise ScenarioError(f"{where}: exactly one process needs role = \"clock\" (the one whose exit ends the run)")
+
+    flist = doc.get("fault", [])
+    if not isinstance(flist, list):
+        raise ScenarioError(f"{where}: fault: expected [[fault]] tables, got {flist!r}")
     faults = []
-    for i, f in enumerate(_get(doc, "fault", list, where, [])):
-        wf = f"{where}: fault[{i}]"
-        spec = FaultSpec(
-            at_s=_get(f, "at_s", float, wf, required=True),
-            kind=_get(f, "kind", str, wf, required=True),
-            target=_get(f, "target", str, wf, required=True),
-            duration_s=_get(f, "duration_s", float, wf, 0.0),
-            parameters=[float(x) for x in _get(f, "parameters", list, wf, [])],
-            name=_get(f, "name", str, wf, f"fault{i}"),
-        )
+    for i, f in enumerate(flist):
+        v = check_table(f, FAULT_KEYS, f"{where}: fault[{i}]")
+        spec = FaultSpec(v["at_s"], v["kind"], v["target"], v["duration_s"], v["parameters"],
+                         v["name"] if v["name"] is not None else f"fault{i}")
         if spec.kind in PROCESS_FAULTS and spec.target not in names:
-            raise ScenarioError(f"{wf}.target: '{spec.target}' is not a process of the scenario ({', '.join(names)})")
-        if spec.at_s < 0:
-            raise ScenarioError(f"{wf}.at_s: must be >= 0")
-        if spec.duration_s < 0:
-            raise ScenarioError(f"{wf}.duration_s: must be >= 0, got {spec.duration_s}")
-        for k in f:
-            if k not in ("at_s", "kind", "target", "duration_s", "parameters", "name"):
-                raise ScenarioError(f"{wf}: unknown key '{k}' (known: at_s, kind, target, duration_s, parameters, name)")
+            raise ScenarioError(f"{where}: fault[{i}].target: '{spec.target}' is not a process of the scenario "
+                                f"({', '.join(names)})")
         faults.append(spec)
+    fnames = [f.name for f in faults]
+    if len(set(fnames)) != len(fnames):
+        raise ScenarioError(f"{where}: fault names must be unique (assertions name them), got {fnames}")
+
+    alist = doc.get("assert", [])
+    if not isinstance(alist, list):
+        raise ScenarioError(f"{where}: assert: expected [[assert]] tables, got {alist!r}")
     asserts = []
-    for i, a in enumerate(_get(doc, "assert", list, where, [])):
+    for i, a in enumerate(alist):
         wa = f"{where}: assert[{i}]"
-        kind = _get(a, "kind", str, wa, required=True)
+        if not isinstance(a, dict):
+            raise ScenarioError(f"{wa}: expected a table, got {a!r}")
+        kind = a.get("kind")
+        if not isinstance(kind, str):
+            raise ScenarioError(f"{wa}: missing key 'kind' (a string: one of {', '.join(sorted(ASSERT_KINDS))})")
         if kind not in ASSERT_KINDS:
-            raise ScenarioError(f"{wa}.kind: unknown assertion '{kind}' (known: {', '.join(sorted(ASSERT_KINDS))})")
-        if kind in ("health_event_after_fault", "device_state_within") and a.get("fault") not in [f.name for f in faults]:
-            raise ScenarioError(f"{wa}.fault: '{a.get('fault')}' names no fault of the scenario")
-        if not isinstance(a.get("goal", False), bool):
-            raise ScenarioError(f"{wa}.goal: expected true or false (true: a target that is reported but does not "
-                                f"fail the run), got {a['goal']!r}")
+            raise ScenarioError(f"{wa}.kind: unknown assertion '{kind}'{_suggest(kind, ASSERT_KINDS)} (known: "
+                                f"{', '.join(sorted(ASSERT_KINDS))})")
+        keys = dict(ASSERT_COMMON, **ASSERT_KEYS[kind])
+        checked = check_table(a, keys, wa)
+        need = ASSERT_NEEDS_ONE_OF.get(kind)
+        if need and not any(k in a for k in need):
+            raise ScenarioError(f"{wa}: {kind} needs {' or '.join(need)}")
+        _check_assert_references(kind, a, wa, names, fnames, references, sc["can_interfaces"], processes)
+        del checked
         asserts.append(dict(a))
-    references = _get(doc, "reference", dict, where, {})
-    security = _get(sc, "security", bool, w, False)
-    best_effort = _get(sc, "dds_best_effort", list, w, [])
-    if not all(isinstance(t, str) and t for t in best_effort):
-        raise ScenarioError(f"{w}.dds_best_effort: expected a list of topic names, e.g. [\"mpc/command\"]")
-    can_interfaces = _get(sc, "can_interfaces", list, w, [])
-    if not all(isinstance(i, str) and i and "/" not in i for i in can_interfaces):
-        raise ScenarioError(f"{w}.can_interfaces: expected a list of interface names, e.g. [\"vcan0\"]")
+
     for i, f in enumerate(faults):
         if f.kind in LAUNCHER_FAULTS:
-            check_launcher_fault(f, f"{where}: fault[{i}] ({f.name})", can_interfaces, processes)
-    _check_hosts(hosts, where, can_interfaces)
-    sc = Scenario(path, name, description, variables, processes, faults, asserts, wait_for, timeout_s, domain_id,
-                  hosts, references, security, can_interfaces, best_effort)
+            check_launcher_fault(f, f"{where}: fault[{i}] ({f.name})", sc["can_interfaces"], processes)
+    _check_hosts(hosts, where, sc["can_interfaces"])
+    out = Scenario(path, sc["name"], sc["description"], variables, processes, faults, asserts,
+                   sc["wait_for_topics"], sc["timeout_s"], sc["domain_id"], hosts, references, sc["security"],
+                   sc["can_interfaces"], sc["dds_best_effort"], dds_profiles=sc["dds_profiles"])
     if registry is not None:
-        check_registry(sc, registry)
-        sc.registry = registry
-    return sc
+        check_registry(out, registry)
+        out.registry = registry
+    check_resolved(out, resolve_variables(dict(variables, out="OUT", bin="BIN"), where))
+    return out
+
+
+def _check_assert_references(kind: str, a: dict, wa: str, processes: list[str], faults: list[str],
+                             references: dict, can_interfaces: list[str], specs: list[ProcessSpec]):
+    """What an assertion names exists: its fault, process, [reference] entry, CAN interface."""
+    if "fault" in a and a["fault"] not in faults:
+        raise ScenarioError(f"{wa}.fault: '{a['fault']}' names no fault of the scenario "
+                            f"({', '.join(faults) or 'it has no [[fault]]'})")
+    if "process" in a and a["process"] not in processes:
+        raise ScenarioError(f"{wa}.process: '{a['process']}' is not a process of the scenario ({', '.join(processes)})")
+    if kind == "deadline_misses_within_floor":
+        exe = next(p.exe for p in specs if p.name == a["process"])
+        if Path(exe).name != "bench_timer" and "{" not in exe:
+            raise ScenarioError(f"{wa}.process: '{a['process']}' runs {exe}, not bench_timer (the machine floor)")
+    if "reference" in a and a["reference"] not in references:
+        raise ScenarioError(f"{wa}.reference: '{a['reference']}' is not an entry of [reference] "
+                            f"({', '.join(references) or 'the scenario has none'})")
+    if "interface" in a and a["interface"] not in can_interfaces:
+        raise ScenarioError(f"{wa}.interface: '{a['interface']}' is not one of the scenario's can_interfaces "
+                            f"({', '.join(can_interfaces) or 'none'})")
+
+
+def run_duration_s(sc: Scenario, variables: dict) -> float | None:
+    """The run's simulated duration: the clock process's --duration-s (None when it has none)."""
+    clock = next(p for p in sc.processes if p.role == "clock")
+    args = [expand(a, variables, f"{sc.path}: process '{clock.name}' args") for a in clock.args]
+    for j, arg in enumerate(args):
+        value = args[j + 1] if arg == "--duration-s" and j + 1 < len(args) else (
+            arg.split("=", 1)[1] if arg.startswith("--duration-s=") else None)
+        if value is not None:
+            try:
+                d = float(value)
+            except ValueError:
+                raise ScenarioError(f"{sc.path}: process '{clock.name}': --duration-s {value!r} is not a number")
+            if not math.isfinite(d) or d <= 0:
+                raise ScenarioError(f"{sc.path}: process '{clock.name}': --duration-s must be > 0, got {value}")
+            return d
+    return None
+
+
+def check_resolved(sc: Scenario, variables: dict) -> float | None:
+    """The checks that need the variables (the file's, --set, {out}, {bin}), before anything starts: every
+    exe and argument expands; every {variable} value of an assertion is a number in its range; faults begin
+    within the run (at_s below the clock's --duration-s; a plant_sim fault, in simulation time, also ends
+    within it; a fault's wall-clock duration_s within timeout_s), assertion times (until_s, after_s) too.
+    Returns the run's duration (None: the clock has no --duration-s, the times are not checked)."""
+    where = str(sc.path)
+    for p in sc.processes:
+        expand(p.exe, variables, f"{where}: process '{p.name}' exe")
+        for a in p.args:
+            expand(a, variables, f"{where}: process '{p.name}' args")
+    if sc.dds_profiles:
+        expand(sc.dds_profiles, variables, f"{where}: [scenario].dds_profiles")
+    duration = run_duration_s(sc, variables)
+    for i, a in enumerate(sc.asserts):
+        keys = ASSERT_KEYS[a["kind"]]
+        for k, v in a.items():
+            spec = keys.get(k)
+            if spec is None or spec.type != "numvar":
+                continue
+            wk = f"{where}: assert[{i}].{k}"
+            value = v
+            if isinstance(v, str):
+                text = expand(v, variables, wk)
+                try:
+                    value = float(text)
+                except ValueError:
+                    raise ScenarioError(f"{wk}: {v!r} is {text!r}, not a number")
+                why = spec.check(value) if spec.check else None
+                if why:
+                    raise ScenarioError(f"{wk}: {v!r} = {text}: {why}")
+            if k in RUN_TIME_KEYS and duration is not None and value > duration + 1e-9:
+                raise ScenarioError(f"{wk}: {value:g} s is beyond the run's end ({duration:g} s, the clock's "
+                                    f"--duration-s)")
+    for i, f in enumerate(sc.faults):
+        wf = f"{where}: fault[{i}] ({f.name})"
+        if duration is not None and f.at_s >= duration:
+            raise ScenarioError(f"{wf}.at_s: {f.at_s:g} s is not within the run (0 <= at_s < {duration:g} s, the "
+                                f"clock's --duration-s): it would never be injected")
+        if scheduled(f) and duration is not None and f.at_s + f.duration_s > duration + 1e-9:
+            raise ScenarioError(f"{wf}.duration_s: the fault would end at {f.at_s + f.duration_s:g} s (simulation "
+                                f"time), after the run's end ({duration:g} s)")
+        if not scheduled(f) and f.duration_s > sc.timeout_s:
+            raise ScenarioError(f"{wf}.duration_s: {f.duration_s:g} wall s is longer than the run may take "
+                                f"([scenario] timeout_s = {sc.timeout_s:g})")
+    return duration
 
 
 def check_launcher_fault(f: FaultSpec, wf: str, can_interfaces: list[str], processes: list[ProcessSpec]):
@@ -284,10 +594,6 @@ def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
     seen = set()
     moved: dict[str, str] = {}
     for h, spec in hosts.items():
-        for k in spec:
-            if k not in ("address", "can_interfaces", "kind", "rt_priority"):
-                raise ScenarioError(f"{where}: [host.{h}]: unknown key '{k}' (known: address, can_interfaces, kind, "
-                                    f"rt_priority)")
         prio = spec.get("rt_priority", 0)
         if not isinstance(prio, int) or isinstance(prio, bool) or not 0 <= prio <= 99:
             raise ScenarioError(f"{where}: [host.{h}].rt_priority: expected an integer in 0..99 (SCHED_FIFO of a "
@@ -347,35 +653,42 @@ def guest_interfaces(sc: Scenario) -> set[str]:
     return {i for spec in sc.hosts.values() if spec.get("kind") == "uml" for i in spec.get("can_interfaces", [])}
 
 
-def resolve_variables(variables: dict) -> dict:
+def resolve_variables(variables: dict, where: str = "") -> dict:
     """Variables may refer to each other ({root}/deploy/...): expand until nothing changes."""
     out = {k: str(v) for k, v in variables.items()}
     for _ in range(8):
         changed = False
         for k, v in out.items():
-            new = expand(v, out)
+            new = expand(v, out, f"{where + ': ' if where else ''}[variables].{k}")
             changed |= new != v
             out[k] = new
         if not changed:
             return out
-    raise ScenarioError("[variables]: references do not resolve (a cycle?)")
+    raise ScenarioError(f"{where + ': ' if where else ''}[variables]: references do not resolve (a cycle?)")
 
 
-def expand(text: str, variables: dict) -> str:
+def expand(text: str, variables: dict, where: str = "") -> str:
+    """text with its {variables} replaced; ScenarioError (prefixed with `where`: file and key) otherwise."""
+    w = f"{where}: " if where else ""
     try:
         return text.format(**variables)
     except KeyError as e:
-        raise ScenarioError(f"argument '{text}': unknown variable {e} (define it in [variables])")
+        raise ScenarioError(f"{w}'{text}': unknown variable {e} (define it in [variables]; known: "
+                            f"{', '.join(sorted(variables))})")
     except (ValueError, IndexError, AttributeError) as e:  # a lone brace, {0}, {a.b}
-        raise ScenarioError(f"argument '{text}': not a text with {{variables}} ({e}; a literal brace is {{{{ or }}}})")
+        raise ScenarioError(f"{w}'{text}': not a text with {{variables}} ({e}; a literal brace is {{{{ or }}}})")
 
 
 def apply_overrides(sc: Scenario, overrides: list[str]):
-    """hil-launch --set VAR=VALUE: each replaces (or adds) a [variables] entry."""
+    """hil-launch --set VAR=VALUE: each replaces a [variables] entry of the scenario (a name it does not define
+    is refused: a misspelt --set would otherwise change nothing). check_resolved checks the result."""
     for s in overrides:
         if "=" not in s:
             raise ScenarioError(f"--set '{s}': expected VAR=VALUE")
         k, v = s.split("=", 1)
+        if k not in sc.variables:
+            raise ScenarioError(f"--set '{s}': {sc.path} has no variable '{k}'{_suggest(k, sc.variables)}; its "
+                                f"variables: {', '.join(sorted(sc.variables))}")
         sc.variables[k] = v
 
 
@@ -395,7 +708,11 @@ def check_registry(sc: Scenario, registry: Registry):
     kind of the registry, performed by this launcher exactly when the registry says so; a FaultCommand's target
     is of the kind's target type, and a process of the scenario runs its performer."""
     where = str(sc.path)
+    sources = sorted({h.source for h in registry.health_codes})
     for i, a in enumerate(sc.asserts):
+        if "source" in a and a["source"] not in sources:
+            raise ScenarioError(f"{where}: assert[{i}].source: '{a['source']}' raises no health code of the registry "
+                                f"(sources: {', '.join(sources)}){_suggest(a['source'], sources)}")
         if "code" not in a or a["kind"] not in HEALTH_CODE_ASSERTS + EXIT_CODE_ASSERTS:
             continue
         wa = f"{where}: assert[{i}].code"
@@ -432,6 +749,14 @@ def check_registry(sc: Scenario, registry: Registry):
                                 f"{'by' if ours else 'not by'} this launcher: the launcher and the registry disagree")
         if ours:
             continue  # the launcher's own: target and parameters checked by load_scenario / check_launcher_fault
+        if len(f.parameters) > len(fk.params):
+            raise ScenarioError(f"{wf}.parameters: '{f.kind}' takes at most {len(fk.params)} parameter(s)"
+                                f"{' [' + ', '.join(fk.params) + ']' if fk.params else ''}, got {f.parameters}")
+        for name, value in zip(fk.params, f.parameters):
+            if name == "probability" and not 0 <= value <= 1:
+                raise ScenarioError(f"{wf}.parameters: probability must be in [0, 1], got {value:g}")
+            if not math.isfinite(value):
+                raise ScenarioError(f"{wf}.parameters: {name} must be a finite number, got {value}")
         why = _target_mismatch(f.target, fk.target, sc)
         if why is None:
             raise ScenarioError(f"{wf}.kind: '{f.kind}' has a target type '{fk.target}' in the registry that this "
