@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include "idl/health.hpp"
+#include "idl/json.hpp"
 #include "idl/sample_checks.hpp"
 
 namespace hil::estimator {
@@ -25,13 +26,17 @@ InputSource parse_input_source(const std::string& name) {
 }
 
 std::string EstimatorSummary::to_json() const {
-  return "{\"estimates\":" + std::to_string(estimates) + ",\"frames_rejected\":" + std::to_string(frames_rejected) +
-         ",\"inputs_rejected\":" + std::to_string(inputs_rejected) +
-         ",\"input_waits_timed_out\":" + std::to_string(input_waits_timed_out) +
-         ",\"estimates_not_sent_after_join\":" + std::to_string(estimates_not_sent_after_join) +
-         ",\"outliers\":" + std::to_string(outliers) + ",\"outliers_while_settling\":" +
-         std::to_string(outliers_while_settling) + ",\"invalid_readings\":" + std::to_string(invalid_readings) +
-         ",\"lost_frames\":" + std::to_string(lost_frames) + "}";
+  Json j;
+  j["estimates"] = estimates;
+  j["frames_rejected"] = frames_rejected;
+  j["inputs_rejected"] = inputs_rejected;
+  j["input_waits_timed_out"] = input_waits_timed_out;
+  j["estimates_not_sent_after_join"] = estimates_not_sent_after_join;
+  j["outliers"] = outliers;
+  j["outliers_while_settling"] = outliers_while_settling;
+  j["invalid_readings"] = invalid_readings;
+  j["lost_frames"] = lost_frames;
+  return json::dump(j);
 }
 
 int EstimatorLoop::frames_per_estimate(double sensor_rate_hz, double control_rate_hz) {

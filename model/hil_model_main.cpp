@@ -10,12 +10,12 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
-#include <sstream>
 #include <string>
 
 #include <CLI/CLI.hpp>
 
 #include "idl/cli_parse.hpp"
+#include "idl/json.hpp"
 #include "model/building.hpp"
 #include "model/mat_io.hpp"
 #include "model/reduction.hpp"
@@ -30,22 +30,16 @@ bool ends_with(const std::string& s, const std::string& suffix) {
   return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
-std::string json_string(const std::string& s) {
-  std::string o = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') { o += '\\'; o += c; }
-    else if (static_cast<unsigned char>(c) < 0x20) { char b[8]; std::snprintf(b, sizeof b, "\\u%04x", c); o += b; }
-    else o += c;
-  }
-  return o + "\"";
-}
-
+// A figure to 10 significant digits, as the text lines print it ("%.10g").
 std::string num(double v) {
   if (!std::isfinite(v)) return "null";
   char b[32];
   std::snprintf(b, sizeof b, "%.10g", v);
   return b;
 }
+
+// The same figure in the JSON line (NaN and infinities: null).
+double json_num(double v) { return hil::json::significant(v, 10); }
 
 struct Loaded {
   PhModel model;
@@ -114,16 +108,23 @@ int run_info(const std::string& path, bool json, int modes, double max_f_hz, boo
               << ", initial energy " << num(reduced_energy) << " J\n";
   }
   if (json) {
-    std::ostringstream o;
-    o << "{\"model\":" << json_string(m.name) << ",\"n_dof\":" << m.n_dof() << ",\"n_state\":" << m.n_state()
-      << ",\"n_actuators\":" << m.n_inputs() << ",\"n_sensors\":" << m.n_sensors() << ",\"n_nodes\":" << l.n_nodes
-      << ",\"n_elements\":" << l.n_elements << ",\"mass_kg\":" << num(m.mass_kg)
-      << ",\"eigenfrequencies_hz\":[";
-    for (Eigen::Index i = 0; i < f_hz.size(); ++i) o << (i ? "," : "") << num(f_hz(i));
-    o << "],\"initial_energy_J\":" << num(H0) << ",\"reduced_order\":" << reduced_order
-      << ",\"reduced_n_modes\":" << reduced_modes << ",\"reduced_n_static\":" << reduced_static
-      << ",\"reduced_initial_energy_J\":" << num(reduced_energy) << "}";
-    std::cout << o.str() << std::endl;
+    hil::Json j;
+    j["model"] = m.name;
+    j["n_dof"] = m.n_dof();
+    j["n_state"] = m.n_state();
+    j["n_actuators"] = m.n_inputs();
+    j["n_sensors"] = m.n_sensors();
+    j["n_nodes"] = l.n_nodes;
+    j["n_elements"] = l.n_elements;
+    j["mass_kg"] = json_num(m.mass_kg);
+    j["eigenfrequencies_hz"] = hil::Json::array();
+    for (Eigen::Index i = 0; i < f_hz.size(); ++i) j["eigenfrequencies_hz"].push_back(json_num(f_hz(i)));
+    j["initial_energy_J"] = json_num(H0);
+    j["reduced_order"] = reduced_order;
+    j["reduced_n_modes"] = reduced_modes;
+    j["reduced_n_static"] = reduced_static;
+    j["reduced_initial_energy_J"] = json_num(reduced_energy);
+    std::cout << hil::json::dump(j) << std::endl;
   }
   return 0;
 }

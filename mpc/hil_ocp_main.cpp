@@ -17,6 +17,7 @@
 #include <CLI/CLI.hpp>
 
 #include "idl/cli_parse.hpp"
+#include "idl/json.hpp"
 #include "model/building.hpp"
 #include "mpc/paper_study.hpp"
 #include "mpc/plots.hpp"
@@ -32,21 +33,23 @@ void write_file(const fs::path& p, const std::string& text) {
   f << text;
 }
 
-std::string json_number(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.10g", v);
-  return b;
-}
+// The figures to 10 significant digits, as "%.10g" printed them before (idl/json.hpp).
+double num(double v) { return hil::json::significant(v, 10); }
 
-std::string case_json(const hil::mpc::StudyCase& c) {
+hil::Json case_json(const hil::mpc::StudyCase& c) {
   const auto& e = c.energy;
-  std::ostringstream os;
-  os << "{\"withdrawn_J\":" << json_number(e.withdrawn_J) << ",\"dissipated_J\":" << json_number(e.dissipated_J)
-     << ",\"remaining_J\":" << json_number(e.remaining_J) << ",\"initial_J\":" << json_number(e.initial_J)
-     << ",\"balance_residual_J\":" << json_number(e.balance_residual_J) << ",\"solve_s\":" << json_number(c.solve_s)
-     << ",\"iterations\":" << c.iterations << ",\"objective\":" << json_number(c.objective)
-     << ",\"active_bounds\":" << c.active_bounds << ",\"converged\":" << (c.converged ? "true" : "false") << "}";
-  return os.str();
+  hil::Json j;
+  j["withdrawn_J"] = num(e.withdrawn_J);
+  j["dissipated_J"] = num(e.dissipated_J);
+  j["remaining_J"] = num(e.remaining_J);
+  j["initial_J"] = num(e.initial_J);
+  j["balance_residual_J"] = num(e.balance_residual_J);
+  j["solve_s"] = num(c.solve_s);
+  j["iterations"] = c.iterations;
+  j["objective"] = num(c.objective);
+  j["active_bounds"] = c.active_bounds;
+  j["converged"] = c.converged;
+  return j;
 }
 
 int run_paper(const std::string& building, const std::vector<std::string>& weights, const fs::path& out, bool json,
@@ -57,13 +60,12 @@ int run_paper(const std::string& building, const std::vector<std::string>& weigh
   if (options.top_storey_variant == "elements")
     options.top_storey_weight = hil::mpc::top_storey_element_weight(parsed, model, options.top_storey_scale);
   fs::create_directories(out);
-  std::ostringstream report, js;
+  std::ostringstream report;
+  hil::Json js = hil::Json::object();
   report << "# The paper's optimal-control study reproduced\n\n"
          << "Building: `" << building << "` (" << model.n_dof() << " DOFs, state dimension " << model.n_state()
          << ", " << model.n_inputs() << " actuators). Exact discrete energy account of the implicit midpoint rule: "
          << "initial = withdrawn + dissipated + remaining + residual.\n\n";
-  js << "{";
-  bool first = true;
   for (const auto& w : weights) {
     const PaperWeight weight = w == "hamiltonian" ? PaperWeight::kHamiltonian : PaperWeight::kTopStorey;
     const auto study = hil::mpc::run_paper_study(model, weight, options);
@@ -77,16 +79,13 @@ int run_paper(const std::string& building, const std::vector<std::string>& weigh
     for (const auto& p : plots) report << "![" << p << "](" << p << ")\n";
     report << "\n";
     std::cerr << md << "\n";
-    js << (first ? "" : ",") << "\"" << w << "\":{";
-    for (size_t i = 0; i < study.cases.size(); ++i)
-      js << (i ? "," : "") << "\"" << study.cases[i].key << "\":" << case_json(study.cases[i]);
-    js << "}";
-    first = false;
+    hil::Json cases = hil::Json::object();
+    for (const auto& c : study.cases) cases[c.key] = case_json(c);
+    js[w] = std::move(cases);
   }
-  js << "}";
   write_file(out / "report.md", report.str());
   if (json)
-    std::cout << js.str() << std::endl;
+    std::cout << hil::json::dump(js) << std::endl;
   else
     std::cout << (out / "report.md").string() << std::endl;
   return 0;
@@ -100,15 +99,19 @@ int run_turnpike(const std::string& building, const fs::path& out, bool json) {
   hil::mpc::write_turnpike_plot(result, out);
   std::cerr << hil::mpc::turnpike_markdown(result);
   if (json) {
-    std::ostringstream js;
-    js << "{\"horizons\":[";
-    for (size_t i = 0; i < result.size(); ++i)
-      js << (i ? "," : "") << "{\"T_s\":" << json_number(result[i].horizon_s)
-         << ",\"integral_x2\":" << json_number(result[i].integral_x2)
-         << ",\"integral_W\":" << json_number(result[i].integral_w) << ",\"withdrawn_J\":" << json_number(result[i].withdrawn_J)
-         << ",\"solve_s\":" << json_number(result[i].solve_s) << "}";
-    js << "]}";
-    std::cout << js.str() << std::endl;
+    hil::Json horizons = hil::Json::array();
+    for (const auto& r : result) {
+      hil::Json h;
+      h["T_s"] = num(r.horizon_s);
+      h["integral_x2"] = num(r.integral_x2);
+      h["integral_W"] = num(r.integral_w);
+      h["withdrawn_J"] = num(r.withdrawn_J);
+      h["solve_s"] = num(r.solve_s);
+      horizons.push_back(std::move(h));
+    }
+    hil::Json js;
+    js["horizons"] = std::move(horizons);
+    std::cout << hil::json::dump(js) << std::endl;
   } else {
     std::cout << (out / "turnpike.md").string() << std::endl;
   }

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 #include <utility>
 
@@ -10,6 +9,7 @@
 
 #include "idl/actuator_status.hpp"
 #include "idl/health.hpp"
+#include "idl/json.hpp"
 #include "idl/sample_checks.hpp"
 
 namespace hil::mpc {
@@ -34,11 +34,15 @@ double p99(std::vector<double> v) {
 }  // namespace
 
 std::string MpcSummary::to_json() const {
-  std::ostringstream js;
-  js << "{\"commands\":" << commands << ",\"solve_median_ms\":" << solve_median_ms << ",\"solve_p99_ms\":"
-     << solve_p99_ms << ",\"overruns\":" << overruns << ",\"bad_states\":" << bad_states
-     << ",\"skipped_states\":" << skipped_states << ",\"bad_actuator_states\":" << bad_actuator_states << "}";
-  return js.str();
+  Json j;  // the solve times to 6 significant digits, as std::ostream printed them
+  j["commands"] = commands;
+  j["solve_median_ms"] = json::significant(solve_median_ms, 6);
+  j["solve_p99_ms"] = json::significant(solve_p99_ms, 6);
+  j["overruns"] = overruns;
+  j["bad_states"] = bad_states;
+  j["skipped_states"] = skipped_states;
+  j["bad_actuator_states"] = bad_actuator_states;
+  return json::dump(j);
 }
 
 MpcLoop::MpcLoop(const hil::model::PhModel& model, MpcController& controller, MpcLoopConfig config)
