@@ -2,7 +2,8 @@
 """Fuzz the scenario parser of hil-launch (deploy/launcher/hil/scenario.py: load_scenario with the registry).
 
 Property: any input either loads or is rejected with a ScenarioError whose message names the file; never
-another exception. Inputs: the shipped scenarios and seeded mutations of them (byte flips, deletions,
+another exception (the checks of docs/scenario-format.md, "Checks", included). Inputs: the shipped scenarios
+(deploy/scenarios and its faults/) and seeded mutations of them (byte flips, deletions,
 duplicated lines, swapped values, type changes, codes by name), a bounded number of iterations (argument 1,
 default 3000). The registry the codes and fault kinds are checked against: argument 2, default the build's
 (build/share/hil/registry.json) when it exists, else the test fixture tests/deploy/registry_fixture.json.
@@ -41,7 +42,13 @@ def mutate(text: str, rng: random.Random) -> str:
         lines.append(rng.choice(["[[fault]]", "[[assert]]", "kind = \"nope\"", "[unknown]", "[[process]]",
                                  "role = \"clock\"", "target = \"ghost\"", "at_s = -1", "host = \"mars\"",
                                  "code = \"actuator_gw.link_down\"", "code = \"nope.nothing\"", "code = 99999",
-                                 "code = -9", "code = \"ok\"", "code = 1.5", "source = \"mpc\""]))
+                                 "code = -9", "code = \"ok\"", "code = 1.5", "source = \"mpc\"",
+                                 # the strict schema: unknown and misspelt keys, references, times, variables
+                                 "durations_s = 1", "within_ms = 50", "until_s = 99", "until_s = \"{nope}\"",
+                                 "at_s = 1e6", "fault = \"ghost\"", "process = \"ghost\"", "topic = \"plant/x\"",
+                                 "dds_profiles = \"missing.xml\"", "dds_profiles = \"{root}/deploy/dds/profiles.xml\"",
+                                 "value = \"{duration_s}\"", "min_severity = 7", "[host.h]", "address = \"10.9.0.1/24\"",
+                                 "out = \"x\"", "[reference]", "parameters = [2, 3, 4]", "name = \"f\""]))
     elif op == 6 and text:
         i = rng.randrange(len(text))
         return text[:i]
@@ -55,7 +62,9 @@ def main() -> int:
         built if built.exists() else ROOT / "tests/deploy/registry_fixture.json")
     registry = Registry.load(registry_file)
     rng = random.Random(20261213)
-    seeds = [p.read_text() for p in sorted((ROOT / "deploy/scenarios").glob("*.toml"))]
+    # every scenario of deploy/scenarios and its faults/ (comparison files are hil-compare's, not scenarios)
+    seeds = [t for t in (p.read_text() for p in sorted((ROOT / "deploy/scenarios").rglob("*.toml")))
+             if "[comparison]" not in t]
     if not seeds:
         print("no scenarios to fuzz", file=sys.stderr)
         return 2

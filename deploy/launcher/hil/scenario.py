@@ -11,6 +11,7 @@ import copy
 import difflib
 import ipaddress
 import math
+import string
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -99,9 +100,10 @@ class Scenario:
 CAN_ERR_FLAG = 0x20000000
 CAN_ERR_MASK = 0x1FFFFFFF
 
-# The topics of the testbench that the recorder records (idl/dds.hpp; docs/architecture.md, "Topics"): what
-# wait_for_topics, dds_best_effort and an assertion's topic may name. Those with per-sample seq numbers
-# (record_complete) and with forces (forces_within_limits: the topic or its record struct name).
+# The topics of the testbench that the recorder records (idl/dds.hpp; docs/architecture.md, "Topics and the
+# typed publish/subscribe layer"): what wait_for_topics, dds_best_effort and an assertion's topic may name.
+# Those with per-sample seq numbers (record_complete) and with forces (forces_within_limits: the topic or its
+# record struct name).
 TOPICS = ("model/info", "plant/sensors", "plant/truth", "estimator/state", "mpc/command", "actuators/state",
           "mpc/diagnostics", "system/health", "system/fault")
 SEQ_TOPICS = ("plant/sensors", "plant/truth", "estimator/state", "mpc/command", "actuators/state", "mpc/diagnostics")
@@ -663,8 +665,18 @@ def resolve_variables(variables: dict, where: str = "") -> dict:
             changed |= new != v
             out[k] = new
         if not changed:
-            return out
-    raise ScenarioError(f"{where + ': ' if where else ''}[variables]: references do not resolve (a cycle?)")
+            break
+    else:
+        raise ScenarioError(f"{where + ': ' if where else ''}[variables]: references do not resolve (a cycle?)")
+    for k, v in out.items():  # a value that still names a variable refers to itself (a = "{b}", b = "{a}")
+        try:
+            fields = [f for _, f, _, _ in string.Formatter().parse(v) if f]
+        except ValueError:
+            fields = []
+        if fields:
+            raise ScenarioError(f"{where + ': ' if where else ''}[variables].{k}: references do not resolve (a cycle "
+                                f"through {', '.join(fields)})")
+    return out
 
 
 def expand(text: str, variables: dict, where: str = "") -> str:
