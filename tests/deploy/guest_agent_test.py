@@ -57,6 +57,15 @@ class AgentTest(unittest.TestCase):
         self.assertEqual(log.read_text().strip(), "x=42")
         self.assertIsNotNone(job.pid())
 
+    def test_job_with_its_own_stdout_file_keeps_stderr_in_the_log(self):
+        # A bus log's candump: its frames (stdout) in one file, its messages (stderr) in the log.
+        out, log = Path(self.tmp.name) / "frames.out", Path(self.tmp.name) / "err.log"
+        job = GuestJob(self.ctrl, "dump", ["/bin/sh", "-c", "echo frame; echo oops >&2"], {"PATH": "/usr/bin:/bin"},
+                       self.tmp.name, log, stdout=out)
+        self.assertEqual(job.wait(10), 0)
+        self.assertEqual(out.read_text(), "frame\n")
+        self.assertEqual(log.read_text(), "oops\n")
+
     def test_signal_reaches_the_job_and_its_status_says_which(self):
         job, _ = self.job("sleeper", "exec sleep 30")
         deadline = time.monotonic() + 10

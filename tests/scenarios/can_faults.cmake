@@ -2,6 +2,15 @@
 # tower over CAN in lockstep (1 s simulated) inside deploy/vcan-run; about 2 to 3 minutes each in the
 # user-mode guest. What each must show is in the header of its file (deploy/scenarios/faults/).
 hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml VCAN TIMEOUT 900)
+# The bus log of that run (OUT/can/vcan0.log, candump -L beside the record; deploy/launcher/hil/buslog.py) read
+# with python3-can, decoded with python3-canmatrix through actuator_gw/hil_cylinders.dbc and checked against
+# actuators/state in its record (tests/deploy/bus_log_test.py): no run of its own, about a second.
+set_tests_properties(scenario_cylinder_stuck PROPERTIES FIXTURES_SETUP bus_log_cylinder_stuck)
+add_test(NAME bus_log_cylinder_stuck
+  COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/deploy/bus_log_test.py ${CMAKE_BINARY_DIR}/scenario-out/cylinder_stuck
+          ${PROJECT_SOURCE_DIR}/deploy/buildings/paper-6storey.toml)
+set_tests_properties(bus_log_cylinder_stuck PROPERTIES LABELS "scenario;vcan" TIMEOUT 60
+                     FIXTURES_REQUIRED bus_log_cylinder_stuck)
 hil_add_scenario_test(cylinder_silent deploy/scenarios/faults/cylinder-silent.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_down deploy/scenarios/faults/can-down.toml VCAN TIMEOUT 900)
 hil_add_scenario_test(can_error_frames deploy/scenarios/faults/can-error-frames.toml VCAN TIMEOUT 900)

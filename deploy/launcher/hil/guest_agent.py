@@ -12,8 +12,9 @@ Files of CTRL (each written to a temporary name and renamed, so a reader never s
   ready           the agent is up (JSON: pid, interfaces of the guest); written once
   alive           touched by the launcher at least every second; the agent stops every job and ends the guest
                   when it has not changed for ALIVE_TIMEOUT_S (a launcher killed with SIGKILL leaves no guest)
-  jobs/ID.start   a job (JSON: argv, env, cwd, log): the agent starts it in a session of its own (setsid),
-                  stdin /dev/null, stdout and stderr appended to `log`; writes jobs/ID.pid (its pid in the guest)
+  jobs/ID.start   a job (JSON: argv, env, cwd, log, optional stdout): the agent starts it in a session of its
+                  own (setsid), stdin /dev/null, stdout and stderr appended to `log` (stdout to `stdout` instead
+                  when given: a bus log's candump); writes jobs/ID.pid (its pid in the guest)
   jobs/ID.signal.N  a signal number for job ID's process group; the agent delivers it and removes the file
   jobs/ID.exit    the job ended: its exit status, or -N for a signal N (as subprocess.Popen.returncode)
   stop            end: SIGTERM to every job, SIGKILL after 3 s, then the agent exits (and vcan-run powers the
@@ -61,6 +62,7 @@ class Agent:
         try:
             spec = json.loads(start_file.read_text())
             log = open(spec["log"], "ab")
+            out = open(spec["stdout"], "ab") if spec.get("stdout") else log
         except (OSError, ValueError, KeyError) as e:
             self.log(f"job {job}: bad start file: {e}")
             write_atomic(self.jobs_dir / f"{job}.exit", "126")
@@ -69,13 +71,15 @@ class Agent:
         start_file.unlink(missing_ok=True)
         try:
             p = subprocess.Popen(spec["argv"], env=spec.get("env"), cwd=spec.get("cwd"), stdin=subprocess.DEVNULL,
-                                 stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+                                 stdout=out, stderr=log, start_new_session=True)
         except OSError as e:
             log.write(f"guest_agent: cannot start {spec['argv']}: {e}\n".encode())
             log.close()
+            out.close()
             write_atomic(self.jobs_dir / f"{job}.exit", "127")
             return
         log.close()
+        out.close()
         self.running[job] = p
         write_atomic(self.jobs_dir / f"{job}.pid", str(p.pid))
 
@@ -160,13 +164,16 @@ class GuestJob:
 
     _counter = 0
 
-    def __init__(self, ctrl: Path, name: str, argv: list[str], env: dict, cwd: str, log: Path):
+    def __init__(self, ctrl: Path, name: str, argv: list[str], env: dict, cwd: str, log: Path,
+                 stdout: Path | None = None):
         GuestJob._counter += 1
         self.id = f"{name}-{os.getpid()}-{GuestJob._counter}"
         self.jobs_dir = ctrl / "jobs"
         self.signals = 0
-        write_atomic(self.jobs_dir / f"{self.id}.start",
-                     json.dumps({"argv": argv, "env": env, "cwd": cwd, "log": str(log)}))
+        spec = {"argv": argv, "env": env, "cwd": cwd, "log": str(log)}
+        if stdout is not None:
+            spec["stdout"] = str(stdout)
+        write_atomic(self.jobs_dir / f"{self.id}.start", json.dumps(spec))
 
     def poll(self) -> int | None:
         try:

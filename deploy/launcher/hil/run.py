@@ -15,12 +15,13 @@ from pathlib import Path
 
 from . import ROOT
 from . import report as report_mod
-from .dds_qos import best_effort_profiles
+from .buslog import start_bus_logs, stop_bus_logs
+from .dds_qos import best_effort_profiles, profiles_source
 from .faults import FaultContext, inject
 from .guest_host import GuestHost, GuestProcess
 from .hosts import setup_hosts, teardown_hosts
 from .scenario import Scenario, ScenarioError, expand, resolve_variables, scheduled
-from .supervise import MemorySampler, Recorder, ShmTracker, Supervised
+from .supervise import MemorySampler, Recorder, ShmTracker, Supervised, clean_shm
 
 
 _TTY = sys.stderr.isatty()
@@ -49,14 +50,15 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     env = dict(os.environ)
     domain = sc.domain_id if sc.domain_id is not None else (os.getpid() % 200) + 20
     env["HIL_DOMAIN_ID"] = str(domain)
-    env["HIL_DDS_PROFILES"] = str(ROOT / "deploy/dds/profiles.xml")
-    if sc.best_effort_topics:
-        try:
-            env["HIL_DDS_PROFILES"] = str(best_effort_profiles(ROOT / "deploy/dds/profiles.xml", sc.best_effort_topics,
+    variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
+    try:  # the user's profiles ([scenario] dds_profiles) or deploy/dds/profiles.xml, with dds_best_effort applied
+        env["HIL_DDS_PROFILES"] = str(profiles_source(sc, variables))
+        if sc.best_effort_topics:
+            env["HIL_DDS_PROFILES"] = str(best_effort_profiles(Path(env["HIL_DDS_PROFILES"]), sc.best_effort_topics,
                                                                out / "dds-profiles.xml"))
-        except ScenarioError as e:
-            print(f"hil-launch: {e}", file=sys.stderr)
-            return 2
+    except ScenarioError as e:
+        print(f"hil-launch: {e}", file=sys.stderr)
+        return 2
     # UDP only: no shared-memory segment can outlive a killed process, and namespaces need UDP anyway.
     env["HIL_DDS_PARTICIPANT_PROFILE"] = "hil_participant_udp"
     if sc.security:
@@ -67,7 +69,6 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         env["HIL_DDS_SECURITY_DIR"] = str(pki)
     else:
         env.pop("HIL_DDS_SECURITY_DIR", None)
-    variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
     sc.resolved_variables = variables
     shm = ShmTracker()
     memory = MemorySampler()
@@ -94,6 +95,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         return 1
     guests: dict[str, GuestHost] = {}
     procs: dict[str, Supervised | GuestProcess] = {}
+    bus_logs: dict = {}
+    bus_summary: dict = {}
     sim_t = 0.0
     energy = 0.0
     interrupted = False
@@ -112,6 +115,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             events.append({"wall_s": time.monotonic() - t_start, "sim_s": 0.0,
                            "what": f"guest host {h} booted ({boot_s:.1f} s; {spec['address']}, "
                                    f"{', '.join(g.can_interfaces) or 'no CAN'})"})
+        # The bus log: candump on every CAN interface, before any process is on the bus (OUT/can/IFACE.log).
+        bus_logs = start_bus_logs(sc.can_interfaces, netns, guests, out, log_dir)
         # The recorder stamps what it receives with its own wall clock (from its start): the offset to the
         # launcher's puts health events and faults on one time axis in the report.
         # Ask first, then read the launcher's clock: the answer waits for the recorder's start-up (its clock
@@ -211,11 +216,13 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             sp.stop()
             rc = sp.poll()
             sp.exit_codes.append(rc)
+        bus_summary = stop_bus_logs(bus_logs)
         recorded = recorder.stop()
         for g in guests.values():
             g.shutdown()
         teardown_hosts(netns)
     leftover = shm.leftovers()
+    shm_cleaned = clean_shm() if leftover else ""  # a crashed participant's files: fastdds shm clean
     wall = time.monotonic() - t_start
     result = {
         "scenario": sc.name, "wall_s": wall, "sim_s": sim_t, "events": events, "recorded": recorded,
@@ -226,6 +233,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         "memory_kB": memory.series, "recorder_wall_offset_s": recorder_offset_s,
         "epoch_offset_s": epoch_offset_s,
         "version": report_mod.build_version(bin_dir),  # {"version", "commit"} of the executables run
+        "bus_logs": bus_summary,
+        "shm_cleaned": shm_cleaned,
     }
     (out / "run.json").write_text(json.dumps(result, indent=2))
     ok, report_path = report_mod.write_report(sc, out, record if recorded else None, result)

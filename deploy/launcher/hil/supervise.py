@@ -171,3 +171,16 @@ class ShmTracker:
         living = shm_mapped_by(int(p) for p in os.listdir("/proc") if p.isdigit())
         return sorted((self.used & shm_segments()) - self.before - living)
 
+
+def clean_shm() -> str:
+    """`fastdds shm clean` (package fastdds-tools): removes the Fast DDS shared-memory files (segments, ports)
+    whose participant is gone, and only those (a living one holds a lock on its files), so it is safe beside
+    other runs. The launcher calls it when its run left files behind (ShmTracker.leftovers). Returns the tool's
+    summary, or why it could not run."""
+    try:
+        r = subprocess.run(["fastdds", "shm", "clean"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as e:
+        return f"fastdds shm clean: {e} (package fastdds-tools)"
+    return " ".join(r.stdout.split()) if r.returncode == 0 else f"fastdds shm clean failed ({r.returncode}): {r.stdout.strip()}"
+
