@@ -269,6 +269,24 @@ class References(Base):
         self.refused("", r"fault\[0\]\.target: 'ghost' is not a process of the scenario",
                      head=HEAD.replace('kind = "stuck"\ntarget = "A05"', 'kind = "kill"\ntarget = "ghost"'))
 
+    def test_cylinders_and_sensors_of_the_building(self):
+        head = (HEAD.replace('exe = "cylinder_sim"', 'exe = "cylinder_sim"\nargs = ["--config", "{building}"]')
+                .replace('args = ["--duration-s"', 'args = ["--building", "{building}", "--duration-s"')
+                .replace('bound = "0.01"', 'bound = "0.01"\nbuilding = "{root}/deploy/buildings/paper-6storey.toml"'))
+        self.load(head=head)
+        self.refused("", r"fault\[0\] \(f\)\.target: 'A50' is not a cylinder of .*paper-6storey.toml \(A01, A02, A03, "
+                         r"A04, A05, A06, ...\) \(did you mean A\d\d\?\)", head=head.replace('"A05"', '"A50"'))
+        self.refused("", r"'A29' is not a cylinder", head=head.replace('"A05"', '"cylinder_sim/A29"'))
+        sensor = '\n[[fault]]\nname = "s"\nat_s = 0.2\nkind = "sensor_dropout"\ntarget = "plant_sim:{}"\n'
+        self.load(sensor.format("stroke_A01") + sensor.format("#0").replace('"s"', '"t"'), head=head)
+        self.refused(sensor.format("stroke_A1"), r"fault\[1\] \(s\)\.target: 'stroke_A1' is not a sensor of "
+                                                 r".*paper-6storey.toml \(did you mean stroke_A\d\d", head=head)
+        self.refused(sensor.format("#999"), r"'#999' is not a sensor index of .*paper-6storey.toml \(#0..#", head=head)
+        self.refused(assertion("device_state_within", 'fault = "f"\nactuator = "A5"'),
+                     r"assert\[0\]\.actuator: 'A5' is neither \"all\" nor an actuator of .*\(did you mean A\d\d", head=head)
+        self.refused(assertion("device_state_within", 'fault = "f"\nactuator = 28'),
+                     r"assert\[0\]\.actuator: 28 is not an actuator index of .* \(0..27\)", head=head)
+
     def test_names_are_unique(self):
         self.refused('\n[[fault]]\nname = "f"\nat_s = 0.2\nkind = "silent"\ntarget = "A03"\n',
                      r"fault names must be unique \(assertions name them\), got \['f', 'f'\]")

@@ -529,6 +529,7 @@ def check_resolved(sc: Scenario, variables: dict) -> float | None:
             if k in RUN_TIME_KEYS and duration is not None and value > duration + 1e-9:
                 raise ScenarioError(f"{wk}: {value:g} s is beyond the run's end ({duration:g} s, the clock's "
                                     f"--duration-s)")
+    _check_building_names(sc, variables)
     for i, f in enumerate(sc.faults):
         wf = f"{where}: fault[{i}] ({f.name})"
         if duration is not None and f.at_s >= duration:
@@ -541,6 +542,81 @@ def check_resolved(sc: Scenario, variables: dict) -> float | None:
             raise ScenarioError(f"{wf}.duration_s: {f.duration_s:g} wall s is longer than the run may take "
                                 f"([scenario] timeout_s = {sc.timeout_s:g})")
     return duration
+
+
+def _building(path_text: str) -> dict | None:
+    """The building file at path_text as TOML, or None where it cannot be read (its process says why itself)."""
+    try:
+        with open(path_text, "rb") as f:
+            doc = tomllib.load(f)
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _names(doc: dict | None, table: str) -> list[str] | None:
+    """The names of the building's [[actuator]] or [[sensor]] entries (None: the file does not list them)."""
+    rows = doc.get(table) if doc else None
+    if not isinstance(rows, list) or not all(isinstance(r, dict) and isinstance(r.get("name"), str) for r in rows):
+        return None
+    return [r["name"] for r in rows]
+
+
+def _process_building(sc: Scenario, program: str, variables: dict) -> tuple[str, dict | None]:
+    """(path, building) of the first process running `program`, from its --building (or --config) argument."""
+    for p in sc.processes:
+        if Path(expand(p.exe, variables)).name != program:
+            continue
+        args = [expand(a, variables) for a in p.args]
+        for j, a in enumerate(args[:-1]):
+            if a in ("--building", "--config"):
+                return args[j + 1], _building(args[j + 1])
+    return "", None
+
+
+def _check_building_names(sc: Scenario, variables: dict):
+    """A cylinder a fault names is an actuator of cylinder_sim's building, a sensor one of plant_sim's (where the
+    building lists its sensors; without a list plant_sim makes its default set); device_state_within's actuator
+    one of the building the report reads (the variable 'building')."""
+    where = str(sc.path)
+    cyl_path, cyl = _process_building(sc, "cylinder_sim", variables)
+    plant_path, plant = _process_building(sc, "plant_sim", variables)
+    cylinders, sensors = _names(cyl, "actuator"), _names(plant, "sensor")
+    for i, f in enumerate(sc.faults):
+        wf = f"{where}: fault[{i}] ({f.name}).target"
+        if f.kind in PROCESS_FAULTS or f.kind in LAUNCHER_FAULTS:
+            continue
+        t = f.target
+        if cylinders is not None and not t.startswith("plant_sim") and t != "cylinder_sim" and ":" not in t:
+            name = t.split("/", 1)[1] if t.startswith("cylinder_sim/") else t
+            if "/" not in name and sc.registry is not None and _is_cylinder_kind(f, sc) and name not in cylinders:
+                raise ScenarioError(f"{wf}: '{name}' is not a cylinder of {cyl_path} ({', '.join(cylinders[:6])}"
+                                    f"{', ...' if len(cylinders) > 6 else ''}){_suggest(name, cylinders)}")
+        if sensors is not None and t.startswith("plant_sim:"):
+            rest = t[len("plant_sim:"):]
+            if rest.startswith("#"):
+                ok = rest[1:].isdigit() and int(rest[1:]) < len(sensors)
+                if not ok:
+                    raise ScenarioError(f"{wf}: '{rest}' is not a sensor index of {plant_path} (#0..#{len(sensors) - 1})")
+            elif rest != "*" and rest not in sensors:
+                raise ScenarioError(f"{wf}: '{rest}' is not a sensor of {plant_path}{_suggest(rest, sensors)}")
+    if "building" in variables:
+        actuators = _names(_building(variables["building"]), "actuator")
+        for i, a in enumerate(sc.asserts):
+            which = a.get("actuator", "all") if a["kind"] == "device_state_within" else "all"
+            if actuators is None or which == "all":
+                continue
+            if isinstance(which, int) and not 0 <= which < len(actuators):
+                raise ScenarioError(f"{where}: assert[{i}].actuator: {which} is not an actuator index of "
+                                    f"{variables['building']} (0..{len(actuators) - 1})")
+            if isinstance(which, str) and which not in actuators:
+                raise ScenarioError(f"{where}: assert[{i}].actuator: '{which}' is neither \"all\" nor an actuator of "
+                                    f"{variables['building']}{_suggest(which, actuators)}")
+
+
+def _is_cylinder_kind(f: FaultSpec, sc: Scenario) -> bool:
+    fk = sc.registry.fault_kind(f.kind)
+    return fk is not None and fk.target in ("cylinder", "fault_target")
 
 
 def check_launcher_fault(f: FaultSpec, wf: str, can_interfaces: list[str], processes: list[ProcessSpec]):
