@@ -31,6 +31,10 @@ BOOT_TIMEOUT_S = 90.0
 def uml_available() -> str | None:
     """Why a guest host cannot be booted here, or None when it can."""
     if not any(Path(b).is_file() and os.access(b, os.X_OK) for b in ("/usr/bin/linux", "/usr/bin/linux.uml")):
+        arch = os.uname().machine
+        if arch not in ("x86_64", "amd64"):
+            return (f"user-mode-linux exists in Debian for amd64 only (this machine: {arch}): where the kernel "
+                    f"has vcan, make the host a namespace (kind \"netns\", e.g. --set rig_kind=netns)")
         return "user-mode-linux is not installed (deploy/hil setup installs it)"
     if os.geteuid() != 0:
         return "a guest host needs root (network namespace, tap device)"
