@@ -41,6 +41,7 @@
 #include "actuator_gw/socketcan_transport.hpp"
 #include "idl/child_process.hpp"
 #include "idl/dds.hpp"
+#include "idl/json.hpp"
 
 namespace {
 
@@ -72,13 +73,8 @@ double nominal_bus_load_percent(const hil::can::CanConfig& config, double period
   return 100.0 * (per_period / period_s + heartbeat) / config.bitrate_bps;
 }
 
-// JSON number, or null when there is no value.
-std::string json_number(double v, int decimals = 1) {
-  if (!std::isfinite(v)) return "null";
-  char buf[64];
-  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
-  return buf;
-}
+// A figure to DECIMALS decimals, as "%.*f" printed it (idl/json.hpp); no value (NaN) is null in the JSON.
+double json_number(double v, int decimals = 1) { return hil::json::rounded(v, decimals); }
 
 double percentile(std::vector<double> v, double p) {
   if (v.empty()) return NAN;
@@ -89,15 +85,11 @@ double percentile(std::vector<double> v, double p) {
   return i + 1 < v.size() ? v[i] * (1.0 - frac) + v[i + 1] * frac : v[i];
 }
 
-// The integer after "key": in a JSON line (actuator_gw's --json), if there.
+// The integer member KEY of a JSON line (actuator_gw's --json), if the line parses and has one.
 std::optional<long long> json_integer(const std::string& line, const std::string& key) {
-  const auto at = line.find("\"" + key + "\": ");
-  if (at == std::string::npos) return std::nullopt;
-  try {
-    return std::stoll(line.substr(at + key.size() + 4));
-  } catch (const std::exception&) {
-    return std::nullopt;
-  }
+  const hil::Json j = hil::Json::parse(line, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object() || !j.contains(key) || !j[key].is_number_integer()) return std::nullopt;
+  return j[key].get<long long>();
 }
 
 // The last line of a process's output that starts with '{'.
@@ -291,25 +283,26 @@ int main(int argc, char** argv) {
     const PhaseResult periodic = run_phase(config, config_path, false, samples, warmup, period_s, domain);
     std::fprintf(stderr, "lockstep: %zu of %d samples on the bus, %zu frames; periodic: %zu samples, %zu frames\n",
                  lock.latency_us.size(), samples, lock.frames, periodic.latency_us.size(), periodic.frames);
-    std::printf("{\"cylinders\": %zu, \"interfaces\": %zu, \"control_period_s\": %g, \"samples\": %d, "
-                "\"lockstep_samples_measured\": %zu, \"periodic_samples_measured\": %zu, "
-                "\"latency_median_us\": %s, \"latency_p99_us\": %s, \"periodic_latency_median_us\": %s, "
-                "\"periodic_latency_p99_us\": %s, \"bus_load_percent\": %s, \"bus_load_nominal_percent\": %s, "
-                "\"periodic_sync_rate_hz\": %s, \"periodic_gateway_latency_median_us\": %s, "
-                "\"periodic_gateway_latency_p99_us\": %s, \"periodic_sync_late_median_us\": %s, "
-                "\"periodic_sync_late_p99_us\": %s, \"bitrate_bps\": %.0f}\n",
-                config.cylinders.size(), config.interfaces().size(), period_s, samples, lock.latency_us.size(),
-                periodic.latency_us.size(), json_number(percentile(lock.latency_us, 0.5)).c_str(),
-                json_number(percentile(lock.latency_us, 0.99)).c_str(),
-                json_number(percentile(periodic.latency_us, 0.5)).c_str(),
-                json_number(percentile(periodic.latency_us, 0.99)).c_str(),
-                json_number(periodic.bus_load_percent, 2).c_str(),
-                json_number(nominal_bus_load_percent(config, period_s), 2).c_str(),
-                json_number(periodic.sync_rate_hz, 2).c_str(),
-                json_number(percentile(periodic.gateway_latency_us, 0.5)).c_str(),
-                json_number(percentile(periodic.gateway_latency_us, 0.99)).c_str(),
-                json_number(percentile(periodic.sync_late_us, 0.5)).c_str(),
-                json_number(percentile(periodic.sync_late_us, 0.99)).c_str(), config.bitrate_bps);
+    hil::Json j;
+    j["cylinders"] = config.cylinders.size();
+    j["interfaces"] = config.interfaces().size();
+    j["control_period_s"] = hil::json::significant(period_s, 6);
+    j["samples"] = samples;
+    j["lockstep_samples_measured"] = lock.latency_us.size();
+    j["periodic_samples_measured"] = periodic.latency_us.size();
+    j["latency_median_us"] = json_number(percentile(lock.latency_us, 0.5));
+    j["latency_p99_us"] = json_number(percentile(lock.latency_us, 0.99));
+    j["periodic_latency_median_us"] = json_number(percentile(periodic.latency_us, 0.5));
+    j["periodic_latency_p99_us"] = json_number(percentile(periodic.latency_us, 0.99));
+    j["bus_load_percent"] = json_number(periodic.bus_load_percent, 2);
+    j["bus_load_nominal_percent"] = json_number(nominal_bus_load_percent(config, period_s), 2);
+    j["periodic_sync_rate_hz"] = json_number(periodic.sync_rate_hz, 2);
+    j["periodic_gateway_latency_median_us"] = json_number(percentile(periodic.gateway_latency_us, 0.5));
+    j["periodic_gateway_latency_p99_us"] = json_number(percentile(periodic.gateway_latency_us, 0.99));
+    j["periodic_sync_late_median_us"] = json_number(percentile(periodic.sync_late_us, 0.5));
+    j["periodic_sync_late_p99_us"] = json_number(percentile(periodic.sync_late_us, 0.99));
+    j["bitrate_bps"] = json_number(config.bitrate_bps, 0);
+    std::printf("%s\n", hil::json::dump(j).c_str());
     std::fprintf(stderr, "actuator_gw (lockstep): %s\nactuator_gw (periodic): %s\n", lock.gateway_json.c_str(),
                  periodic.gateway_json.c_str());
     return lock.latency_us.empty() ? 1 : 0;

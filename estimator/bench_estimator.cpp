@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 
 #include "idl/cli_parse.hpp"
+#include "idl/json.hpp"
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "estimator/simulation.hpp"
@@ -85,10 +86,19 @@ int main(int argc, char** argv) {
   std::printf("mhe reweighting passes: median %.0f, p99 %.0f, max %.0f\n", quantile(passes, 0.5), quantile(passes, 0.99),
               quantile(passes, 1.0));
   std::printf("kf  median %.4f ms  p99 %.4f ms per frame\n", quantile(kf_ms, 0.5), quantile(kf_ms, 0.99));
-  std::printf("{\"mhe_median_ms\": %.4f, \"mhe_p99_ms\": %.4f, \"kf_median_ms\": %.5f, \"kf_p99_ms\": %.5f, "
-              "\"mhe_dense_normal_cholesky_median_ms\": %.4f, \"mhe_dense_normal_cholesky_p99_ms\": %.4f, "
-              "\"window\": %d, \"reduced_state\": %d, \"n_sensors\": %d, \"spike_fraction\": %.3f}\n",
-              results[0].median_ms, results[0].p99_ms, quantile(kf_ms, 0.5), quantile(kf_ms, 0.99), results[1].median_ms,
-              results[1].p99_ms, mo.window, em.n(), em.n_sensors(), spike_fraction);
+  // The figures to the decimals printf gave them before (idl/json.hpp); -1: not measured.
+  using hil::json::rounded;
+  hil::Json j;
+  j["mhe_median_ms"] = rounded(results[0].median_ms, 4);
+  j["mhe_p99_ms"] = rounded(results[0].p99_ms, 4);
+  j["kf_median_ms"] = rounded(quantile(kf_ms, 0.5), 5);
+  j["kf_p99_ms"] = rounded(quantile(kf_ms, 0.99), 5);
+  j["mhe_dense_normal_cholesky_median_ms"] = rounded(results[1].median_ms, 4);
+  j["mhe_dense_normal_cholesky_p99_ms"] = rounded(results[1].p99_ms, 4);
+  j["window"] = mo.window;
+  j["reduced_state"] = em.n();
+  j["n_sensors"] = em.n_sensors();
+  j["spike_fraction"] = rounded(spike_fraction, 3);
+  std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "idl/json.hpp"
 #include "model/building.hpp"
 #include "model/reduction.hpp"
 
@@ -61,11 +62,21 @@ int main(int argc, char** argv) {
               reduce_ms);
   std::printf("midpoint discretisation: full %.3f ms, reduced %.3f ms; step: full %.3f us, reduced %.3f us\n",
               disc_full_ms, disc_red_ms, 1e3 * steps_ms / kSteps, 1e3 * steps_red_ms / kSteps);
-  std::printf(
-      "{\"bench\":\"model\",\"n_state\":%d,\"reduced_order\":%d,\"parse_ms\":%.4f,\"assemble_ms\":%.4f,"
-      "\"eigenproblem_ms\":%.4f,\"reduce_ms\":%.4f,\"discretise_full_ms\":%.4f,\"discretise_reduced_ms\":%.4f,"
-      "\"step_full_us\":%.4f,\"step_reduced_us\":%.4f,\"check_H_end_J\":%.6g}\n",
-      model.n_state(), red.order(), parse_ms, assemble_ms, eig_ms, reduce_ms, disc_full_ms, disc_red_ms,
-      1e3 * steps_ms / kSteps, 1e3 * steps_red_ms / kSteps, hil::model::hamiltonian(model, x));
+  // Times to 4 decimals, the check value to 6 digits, as printf gave them (idl/json.hpp).
+  using hil::json::rounded;
+  hil::Json j;
+  j["bench"] = "model";
+  j["n_state"] = model.n_state();
+  j["reduced_order"] = red.order();
+  j["parse_ms"] = rounded(parse_ms, 4);
+  j["assemble_ms"] = rounded(assemble_ms, 4);
+  j["eigenproblem_ms"] = rounded(eig_ms, 4);
+  j["reduce_ms"] = rounded(reduce_ms, 4);
+  j["discretise_full_ms"] = rounded(disc_full_ms, 4);
+  j["discretise_reduced_ms"] = rounded(disc_red_ms, 4);
+  j["step_full_us"] = rounded(1e3 * steps_ms / kSteps, 4);
+  j["step_reduced_us"] = rounded(1e3 * steps_red_ms / kSteps, 4);
+  j["check_H_end_J"] = hil::json::significant(hil::model::hamiltonian(model, x), 6);
+  std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

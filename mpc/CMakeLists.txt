@@ -7,7 +7,7 @@ hil_add_library(hil_mpc_study SOURCES paper_study.cpp DEPS hil_mpc_ocp hil_model
 hil_add_library(hil_mpc_plots SOURCES plots.cpp DEPS hil_mpc_study)
 hil_add_executable(hil-ocp SOURCES hil_ocp_main.cpp
   DEPS hil_mpc_study hil_mpc_plots hil_idl_headers nlohmann_json::nlohmann_json CLI11::CLI11)
-hil_add_bench(bench_ocp SOURCES bench_ocp.cpp DEPS hil_mpc_ipopt CLI11::CLI11)
+hil_add_bench(bench_ocp SOURCES bench_ocp.cpp DEPS hil_mpc_ipopt hil_idl_headers nlohmann_json::nlohmann_json CLI11::CLI11)
 
 # The receding-horizon controller (library, no DDS), the mpc process and its benchmark.
 hil_add_library(hil_mpc_controller SOURCES mpc_controller.cpp DEPS hil_mpc_ocp hil_model)
@@ -16,4 +16,5 @@ hil_add_library(hil_mpc_controller SOURCES mpc_controller.cpp DEPS hil_mpc_ocp h
 hil_add_library(hil_mpc_loop SOURCES mpc_loop.cpp
   DEPS hil_mpc_controller hil_health hil_sample_checks hil_idl_headers nlohmann_json::nlohmann_json spdlog::spdlog)
 hil_add_executable(mpc SOURCES mpc_main.cpp mpc_dds_io.cpp DEPS hil_mpc_loop hil_process_startup hil_dds CLI11::CLI11 spdlog::spdlog)
-hil_add_bench(bench_mpc SOURCES bench_mpc.cpp DEPS hil_mpc_controller CLI11::CLI11)
+hil_add_bench(bench_mpc SOURCES bench_mpc.cpp
+  DEPS hil_mpc_controller hil_idl_headers nlohmann_json::nlohmann_json CLI11::CLI11)

@@ -20,6 +20,7 @@
 #include <CLI/CLI.hpp>
 
 #include "idl/cli_parse.hpp"
+#include "idl/json.hpp"
 #include "model/building.hpp"
 #include "mpc/mpc_controller.hpp"
 
@@ -139,14 +140,25 @@ int main(int argc, char** argv) {
     std::printf("  speed-up of the median: %.1fx, of the p99: %.1fx\n", quantile(base.ms, 0.5) / quantile(fast.ms, 0.5),
                 quantile(base.ms, 0.99) / quantile(fast.ms, 0.99));
   }
-  std::printf("{\"median_ms\":%.6g,\"p99_ms\":%.6g,\"horizon_steps\":%d,\"n_inputs\":%d,\"n_state\":%d,"
-              "\"median_iterations\":%.6g,\"final_energy_J\":%.6g,\"withdrawn_J\":%.8g,\"not_converged\":%d,"
-              "\"setup_s\":%.4f,\"baseline_median_ms\":%.6g,\"baseline_p99_ms\":%.6g,\"speedup_median\":%.4g,"
-              "\"baseline_withdrawn_J\":%.8g,\"baseline_final_energy_J\":%.6g,\"reps\":%d}\n",
-              quantile(fast.ms, 0.5), quantile(fast.ms, 0.99), cfg.horizon_steps, model.n_inputs(), model.n_state(),
-              quantile(fast.iterations, 0.5), fast.final_energy_J, fast.withdrawn_J, fast.not_converged,
-              fast.construct_s, skip_baseline ? 0.0 : quantile(base.ms, 0.5), skip_baseline ? 0.0 : quantile(base.ms, 0.99),
-              skip_baseline ? 0.0 : quantile(base.ms, 0.5) / quantile(fast.ms, 0.5),
-              skip_baseline ? 0.0 : base.withdrawn_J, skip_baseline ? 0.0 : base.final_energy_J, reps);
+  // The figures to the digits printf gave them before (idl/json.hpp); the baseline's 0 when skipped.
+  using hil::json::significant;
+  hil::Json j;
+  j["median_ms"] = significant(quantile(fast.ms, 0.5), 6);
+  j["p99_ms"] = significant(quantile(fast.ms, 0.99), 6);
+  j["horizon_steps"] = cfg.horizon_steps;
+  j["n_inputs"] = model.n_inputs();
+  j["n_state"] = model.n_state();
+  j["median_iterations"] = significant(quantile(fast.iterations, 0.5), 6);
+  j["final_energy_J"] = significant(fast.final_energy_J, 6);
+  j["withdrawn_J"] = significant(fast.withdrawn_J, 8);
+  j["not_converged"] = fast.not_converged;
+  j["setup_s"] = hil::json::rounded(fast.construct_s, 4);
+  j["baseline_median_ms"] = skip_baseline ? 0.0 : significant(quantile(base.ms, 0.5), 6);
+  j["baseline_p99_ms"] = skip_baseline ? 0.0 : significant(quantile(base.ms, 0.99), 6);
+  j["speedup_median"] = skip_baseline ? 0.0 : significant(quantile(base.ms, 0.5) / quantile(fast.ms, 0.5), 4);
+  j["baseline_withdrawn_J"] = skip_baseline ? 0.0 : significant(base.withdrawn_J, 8);
+  j["baseline_final_energy_J"] = skip_baseline ? 0.0 : significant(base.final_energy_J, 6);
+  j["reps"] = reps;
+  std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

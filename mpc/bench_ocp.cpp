@@ -11,6 +11,7 @@
 #include <CLI/CLI.hpp>
 
 #include "idl/cli_parse.hpp"
+#include "idl/json.hpp"
 #include "model/building.hpp"
 #include "mpc/ipopt_reference.hpp"
 #include "mpc/ocp.hpp"
@@ -157,17 +158,32 @@ int main(int argc, char** argv) {
             << " s\n";
 
   const double fast_s = median(fast), ipopt_s = median(ipopt);
-  std::printf(
-      "{\"fast_s\":%.6f,\"ipopt_s\":%.6f,\"ratio\":%.3f,\"warm_step_median_ms\":%.4f,\"warm_step_p90_ms\":%.4f,"
-      "\"warm_step_max_ms\":%.4f,\"cold_step_ms\":%.4f,\"prepare_s\":%.4f,\"sweep_ms\":%.4f,\"fast_iterations\":%d,"
-      "\"fast_sweeps\":%d,\"fast_active_bounds\":%d,\"ipopt_iterations\":%d,\"objective_rel_diff\":%.3e,"
-      "\"input_max_diff_rel_umax\":%.3e,\"mpc_not_converged\":%d,\"weight\":\"%s\",\"fast_cpu_s\":%.6f,"
-      "\"warm_step_cpu_median_ms\":%.4f,\"ipopt_skipped\":%s,\"warm_step_gpcg_median_ms\":%.4f,"
-      "\"mpc_explicit_prepare_s\":%.4f}\n",
-      fast_s, ipopt_s, ipopt.empty() ? 0.0 : ipopt_s / fast_s, median(warm_ms), quantile(warm_ms, 0.9),
-      *std::max_element(warm_ms.begin(), warm_ms.end()), cold_ms, prepare_s, hv_ms, sol.iterations,
-      sol.hessian_products, sol.active_bounds, ipopt_iterations, obj_rel, u_dev, not_converged, weight.c_str(),
-      median(fast_cpu), median(warm_cpu_ms), ipopt.empty() ? "true" : "false", median(gpcg_ms),
-      mpc_ocp.explicit_prepare_s());
+  // The figures to the decimals (or, %.3e, the 4 significant digits) printf gave them before (idl/json.hpp).
+  using hil::json::rounded;
+  using hil::json::significant;
+  hil::Json j;
+  j["fast_s"] = rounded(fast_s, 6);
+  j["ipopt_s"] = rounded(ipopt_s, 6);
+  j["ratio"] = rounded(ipopt.empty() ? 0.0 : ipopt_s / fast_s, 3);
+  j["warm_step_median_ms"] = rounded(median(warm_ms), 4);
+  j["warm_step_p90_ms"] = rounded(quantile(warm_ms, 0.9), 4);
+  j["warm_step_max_ms"] = rounded(*std::max_element(warm_ms.begin(), warm_ms.end()), 4);
+  j["cold_step_ms"] = rounded(cold_ms, 4);
+  j["prepare_s"] = rounded(prepare_s, 4);
+  j["sweep_ms"] = rounded(hv_ms, 4);
+  j["fast_iterations"] = sol.iterations;
+  j["fast_sweeps"] = sol.hessian_products;
+  j["fast_active_bounds"] = sol.active_bounds;
+  j["ipopt_iterations"] = ipopt_iterations;
+  j["objective_rel_diff"] = significant(obj_rel, 4);
+  j["input_max_diff_rel_umax"] = significant(u_dev, 4);
+  j["mpc_not_converged"] = not_converged;
+  j["weight"] = weight;
+  j["fast_cpu_s"] = rounded(median(fast_cpu), 6);
+  j["warm_step_cpu_median_ms"] = rounded(median(warm_cpu_ms), 4);
+  j["ipopt_skipped"] = ipopt.empty();
+  j["warm_step_gpcg_median_ms"] = rounded(median(gpcg_ms), 4);
+  j["mpc_explicit_prepare_s"] = rounded(mpc_ocp.explicit_prepare_s(), 4);
+  std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

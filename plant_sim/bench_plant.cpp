@@ -16,6 +16,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "idl/json.hpp"
 #include "model/building.hpp"
 #include "plant_sim/integrator.hpp"
 #include "plant_sim/plant_loop.hpp"
@@ -182,18 +183,35 @@ int run(int argc, char** argv) {
                 res.error_fails, res.restarts, res.residual);
   }
   const double rtf = median(results[0].rtf), base = median(results[1].rtf);
-  std::printf("{\"bench\":\"plant\",\"model\":\"%s\",\"n_state\":%d,\"sensor_rate_hz\":1000,\"control_rate_hz\":100,"
-              "\"in_process\":true,\"repetitions\":%d,\"integrator\":\"cvodes\",\"rtol\":%g,\"atol_fraction\":%g,"
-              "\"real_time_factor\":%.3f,\"baseline_real_time_factor\":%.3f,\"ratio\":%.3f,\"ratio_median_of_pairs\":%.3f,"
-              "\"cpu_real_time_factor\":%.3f,\"baseline_cpu_real_time_factor\":%.3f,"
-              "\"real_time_factor_control_1khz\":%.3f,\"real_time_factor_uncontrolled\":%.3f,"
-              "\"real_time_factor_arkode\":%.3f,\"real_time_factor_exact\":%.3f,"
-              "\"steps\":%ld,\"baseline_steps\":%ld,\"energy_residual_rel\":%.3e,\"baseline_energy_residual_rel\":%.3e,"
-              "\"energy_residual_rel_control_1khz\":%.3e}\n",
-              model.name.c_str(), model.n_state(), kRepetitions, fast.options.relative_tolerance,
-              fast.options.absolute_tolerance_fraction, rtf, base, base > 0 ? rtf / base : 0.0, median(pair_ratio),
-              median(results[0].cpu_rtf), median(results[1].cpu_rtf), median(results[2].rtf), median(results[3].rtf),
-              median(results[4].rtf), median(results[5].rtf), results[0].steps, results[1].steps, results[0].residual,
-              results[1].residual, results[2].residual);
+  // The figures to the decimals (%.3e: 4 significant digits) printf gave them before (idl/json.hpp).
+  using hil::json::rounded;
+  using hil::json::significant;
+  hil::Json j;
+  j["bench"] = "plant";
+  j["model"] = model.name;
+  j["n_state"] = model.n_state();
+  j["sensor_rate_hz"] = 1000;
+  j["control_rate_hz"] = 100;
+  j["in_process"] = true;
+  j["repetitions"] = kRepetitions;
+  j["integrator"] = "cvodes";
+  j["rtol"] = significant(fast.options.relative_tolerance, 6);
+  j["atol_fraction"] = significant(fast.options.absolute_tolerance_fraction, 6);
+  j["real_time_factor"] = rounded(rtf, 3);
+  j["baseline_real_time_factor"] = rounded(base, 3);
+  j["ratio"] = rounded(base > 0 ? rtf / base : 0.0, 3);
+  j["ratio_median_of_pairs"] = rounded(median(pair_ratio), 3);
+  j["cpu_real_time_factor"] = rounded(median(results[0].cpu_rtf), 3);
+  j["baseline_cpu_real_time_factor"] = rounded(median(results[1].cpu_rtf), 3);
+  j["real_time_factor_control_1khz"] = rounded(median(results[2].rtf), 3);
+  j["real_time_factor_uncontrolled"] = rounded(median(results[3].rtf), 3);
+  j["real_time_factor_arkode"] = rounded(median(results[4].rtf), 3);
+  j["real_time_factor_exact"] = rounded(median(results[5].rtf), 3);
+  j["steps"] = results[0].steps;
+  j["baseline_steps"] = results[1].steps;
+  j["energy_residual_rel"] = significant(results[0].residual, 4);
+  j["baseline_energy_residual_rel"] = significant(results[1].residual, 4);
+  j["energy_residual_rel_control_1khz"] = significant(results[2].residual, 4);
+  std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

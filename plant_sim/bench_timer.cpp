@@ -16,6 +16,7 @@
 #include <CLI/CLI.hpp>
 
 #include "idl/cli_parse.hpp"
+#include "idl/json.hpp"
 #include "idl/realtime.hpp"
 #include "plant_sim/plant_loop.hpp"
 
@@ -59,10 +60,22 @@ int main(int argc, char** argv) {
   std::printf("wake-ups %zu: lateness median %.3f ms, p99 %.3f ms, max %.3f ms; later than 1 ms: %ld, 5 ms: %ld, "
               "10 ms: %ld, %g ms: %ld\n",
               late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1, over5, over10, deadline_ms, over_deadline);
-  std::printf("{\"bench\":\"timer\",\"rt_priority\":%d,\"rt_ok\":%s,\"rate_hz\":%g,\"wakeups\":%zu,\"median_ms\":%.6f,"
-              "\"p99_ms\":%.6f,\"max_ms\":%.6f,\"over_1ms\":%ld,\"over_5ms\":%ld,\"over_10ms\":%ld,"
-              "\"deadline_ms\":%g,\"over_deadline\":%ld}\n",
-              rt_priority, rt.ok ? "true" : "false", rate_hz, late.size(), median * 1e3, p99 * 1e3, max * 1e3, over1,
-              over5, over10, deadline_ms, over_deadline);
+  // The last line, {"bench":"timer",...}: the launcher's report reads it (deploy/launcher/hil/report.py,
+  // machine_floor). Milliseconds to 6 decimals, rates and the deadline to 6 digits, as printf gave them.
+  hil::Json j;
+  j["bench"] = "timer";
+  j["rt_priority"] = rt_priority;
+  j["rt_ok"] = rt.ok;
+  j["rate_hz"] = hil::json::significant(rate_hz, 6);
+  j["wakeups"] = late.size();
+  j["median_ms"] = hil::json::rounded(median * 1e3, 6);
+  j["p99_ms"] = hil::json::rounded(p99 * 1e3, 6);
+  j["max_ms"] = hil::json::rounded(max * 1e3, 6);
+  j["over_1ms"] = over1;
+  j["over_5ms"] = over5;
+  j["over_10ms"] = over10;
+  j["deadline_ms"] = hil::json::significant(deadline_ms, 6);
+  j["over_deadline"] = over_deadline;
+  std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

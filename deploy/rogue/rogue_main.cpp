@@ -64,6 +64,7 @@
 #include "idl/cli_parse.hpp"
 #include "idl/registry.hpp"
 #include "idl/dds.hpp"
+#include "idl/json.hpp"
 #include "idl/sample_checks.hpp"
 
 namespace {
@@ -363,9 +364,15 @@ int main(int argc, char** argv) {
       return kExitNoPlant;
     }
     spdlog::info("rogue: done, {} bad samples on {} from t = {:.3f} s to {:.3f} s", sent, topic, first_s, last_s);
-    if (json)
-      std::printf("{\"topic\":\"%s\",\"kind\":\"%s\",\"sent\":%d,\"first_s\":%.6f,\"last_s\":%.6f}\n", topic.c_str(),
-                  kind_arg.c_str(), sent, first_s, last_s);
+    if (json) {
+      hil::Json j;  // the times to 6 decimals, as printf gave them
+      j["topic"] = topic;
+      j["kind"] = kind_arg;
+      j["sent"] = sent;
+      j["first_s"] = hil::json::rounded(first_s, 6);
+      j["last_s"] = hil::json::rounded(last_s, 6);
+      std::printf("%s\n", hil::json::dump(j).c_str());
+    }
   } catch (const std::exception& e) {
     spdlog::error("rogue: {}", e.what());
     return kExitArguments;
