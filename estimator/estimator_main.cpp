@@ -20,6 +20,7 @@
 
 int main(int argc, char** argv) {
   namespace est = hil::estimator;
+  hil::init_logging("estimator");  // stderr, SPDLOG_LEVEL (idl/logging.hpp)
   CLI::App app{"estimator: moving-horizon estimator (Ceres) or steady-state Kalman filter on DDS"};
   std::string building = "deploy/buildings/paper-6storey.toml", loss = "huber", input_source = "auto",
               linear_solver = "sparse_normal_cholesky";

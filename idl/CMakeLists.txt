@@ -30,10 +30,13 @@ hil_add_library(hil_realtime SOURCES realtime.cpp DEPS spdlog::spdlog)
 # Validation of received samples (pure functions on the generated types; fuzzed in tests/fuzz).
 hil_add_library(hil_sample_checks SOURCES sample_checks.cpp DEPS hil_idl_types)
 
-# The start-up and end of every process (idl/process_startup.hpp): signals, SCHED_FIFO, participant, health
-# reporter, reader waits, the model/info check, the summary event.
+# The log set-up of every process (idl/logging.hpp): stderr, SPDLOG_LEVEL.
+hil_add_library(hil_logging SOURCES logging.cpp DEPS spdlog::spdlog)
+
+# The start-up and end of every process (idl/process_startup.hpp): logging, signals, SCHED_FIFO, participant,
+# health reporter, start-up waits, model/info (published and checked), the summary event and JSON line.
 hil_add_library(hil_process_startup SOURCES process_startup.cpp
-  DEPS hil_dds hil_realtime hil_sample_checks CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_dds hil_logging hil_realtime hil_sample_checks CLI11::CLI11 spdlog::spdlog)
 
 # idl's header-only parts (registry.hpp, actuator_status.hpp, cli_parse.hpp): a target to link, so that a
 # component including them declares it (the include-layering check, tests/layering/include_layering_test.py).

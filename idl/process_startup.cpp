@@ -36,19 +36,43 @@ void Process::report_started(uint32_t code, const std::string& text) {
   health_->report(0, hil::msg::SEVERITY_INFO, code, text);
 }
 
+void Process::publish_health(const hil::msg::HealthEvent& e) {
+  health_->report(e.stamp_ns(), e.severity(), e.code(), e.text(), e.actuators());
+}
+
+void Process::publish_model_info(const hil::msg::ModelInfo& info) {
+  if (!model_info_) model_info_ = std::make_unique<Writer<hil::msg::ModelInfo>>(*participant_, topics::kModelInfo);
+  model_info_->write(info);
+  spdlog::info("{}: model/info: building hash {}, matrix hash {}", name_, info.building_hash(), info.matrix_hash());
+}
+
+Process::Wait Process::wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout) const {
+  bool is_ready = false;
+  detail::wait_until([&] { return (is_ready = ready()) || stop_requested(); }, timeout);
+  if (is_ready) return Wait::kReady;
+  return stop_requested() ? Wait::kStopped : Wait::kTimedOut;
+}
+
 int Process::stop_on_model_mismatch(uint32_t code, const std::string& why, int exit_code) {
   health_->report(0, hil::msg::SEVERITY_FATAL, code, why + "; " + name_ + " stops");
   health_->flush(std::chrono::seconds(2));
   return exit_code;
 }
 
-void Process::finish(uint64_t stamp_ns, uint32_t code, const std::string& summary_json, bool print_json) {
-  health_->report(stamp_ns, hil::msg::SEVERITY_INFO, code, summary_json);
-  health_->flush(std::chrono::seconds(2));
-  if (print_json) {
-    std::printf("%s\n", summary_json.c_str());
-    std::fflush(stdout);
-  }
+void Process::finish(uint64_t stamp_ns, uint32_t code, const std::string& summary_json, bool print_json,
+                     const std::string& event_prefix) {
+  health_->report(stamp_ns, hil::msg::SEVERITY_INFO, code, event_prefix + summary_json);
+  finish_without_event(summary_json, print_json);
+}
+
+void Process::finish_without_event(const std::string& summary_json, bool print_json, std::chrono::milliseconds timeout) {
+  health_->flush(timeout);
+  if (print_json) print_json_line(summary_json);
+}
+
+void print_json_line(const std::string& json) {
+  std::printf("%s\n", json.c_str());
+  std::fflush(stdout);
 }
 
 ModelInfoWatch::ModelInfoWatch(Process& process, ModelExpectation expected)

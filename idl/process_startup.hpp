@@ -1,13 +1,16 @@
 #pragma once
-// The start-up and the end of a process of the loop (plant_sim, estimator, mpc, actuator_gw), one way for all:
+// The start-up and the end of a process of the loop, one way for all (plant_sim, estimator, mpc, actuator_gw,
+// cylinder_sim; docs/architecture.md, "One start-up for every process"): the log set-up (idl/logging.hpp),
 // stop signals, real-time scheduling, the DDS participant and its health reporter, the "started" event, the
-// start-up reader waits, the check of the plant's model/info, the fatal stop on a model mismatch, the summary
-// event at the end, and the top-level error handling of main. Library hil_process_startup.
+// start-up waits (readers of an output, or any condition) that a stop signal ends, the plant's model/info
+// (published by plant_sim, checked by the others), the fatal stop on a model mismatch, the summary event
+// and the JSON last line at the end, and the top-level error handling of main. Library hil_process_startup.
 //
 //   int main(int argc, char** argv) {
+//     hil::init_logging("estimator");                           // stderr, SPDLOG_LEVEL
 //     CLI::App app{"estimator: ..."};
 //     hil::dds::ProcessOptions process_options;                 // --rt-priority (and --dds-profiles)
-//     hil::dds::add_process_options(app, process_options, /*with_profiles=*/false);
+//     hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
 //     hil::dds::ReaderWait reader_wait{.health_code = kHealthReadersMissing};
 //     hil::dds::add_reader_wait_options(app, reader_wait, "--wait-estimate-readers", ...);  // reader_wait_cli.hpp
 //     if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;   // idl/cli_parse.hpp: --version, exit 2
@@ -30,8 +33,11 @@
 //   }
 //
 // A process whose logic is a loop behind an I/O interface (plant_sim's PlantLoop, the estimator's
-// EstimatorLoop) keeps the pieces in its DDS implementation of that interface: the interface's health port
-// writes through Process::health(), its model/info port is ModelInfoWatch::poll().
+// EstimatorLoop, the mpc's MpcLoop) keeps the pieces in its DDS implementation of that interface: the
+// interface's health port writes through Process::publish_health() (or Process::health()), its stop port
+// reads Process::stop_requested(), its model/info port is ModelInfoWatch::poll(). A process whose health
+// goes out from a thread of its own (actuator_gw's AsyncPublisher, actuator_gw/async_publisher.hpp) gives
+// that thread Process::publish_health as its sink.
 //
 // Codes and exit codes come from the registry (idl/registry.hpp) through each process's own header.
 #include <chrono>
@@ -47,6 +53,7 @@
 #include <CLI/CLI.hpp>
 
 #include "idl/dds.hpp"
+#include "idl/logging.hpp"
 #include "idl/realtime.hpp"
 
 namespace hil::dds {
@@ -84,17 +91,34 @@ class Process final {
 
   // The INFO event of the start (stamp 0): what runs, on which model, with which options.
   void report_started(uint32_t code, const std::string& text);
+  // A pre-built event (hil::dds::health_event, a loop's health port) on system/health, logged as
+  // HealthReporter::report logs it. Its source should be this process's name.
+  void publish_health(const hil::msg::HealthEvent& event);
+  // plant_sim: the model's identity on model/info (transient local: a reader that comes later still gets
+  // it), logged with its hashes. The writer lives as long as the Process.
+  void publish_model_info(const hil::msg::ModelInfo& info);
   // The start-up reader wait (idl/dds.hpp await_readers) with this process's health reporter.
   template <class T>
   bool await_readers(const Writer<T>& writer, const ReaderWait& wait) {
     return hil::dds::await_readers(writer, wait, *health_);
   }
+  // A start-up wait that a stop signal ends: polls `ready` (every 5 ms) until it holds, `timeout` passes
+  // or stop_requested(). kReady also when `ready` and the stop come together.
+  enum class Wait { kReady, kTimedOut, kStopped };
+  Wait wait_until(const std::function<bool()>& ready, std::chrono::milliseconds timeout) const;
   // The plant's model/info differs (ModelInfoWatch::poll): a FATAL `code` event "<why>; <name> stops", the
   // health flushed (2 s); returns exit_code for main to return.
   int stop_on_model_mismatch(uint32_t code, const std::string& why, int exit_code);
   // The end of a run: the INFO `code` event carrying `summary_json` at `stamp_ns`, the health flushed (2 s),
   // then (print_json) the JSON as the last line of stdout. Flush the process's data writers before.
-  void finish(uint64_t stamp_ns, uint32_t code, const std::string& summary_json, bool print_json = false);
+  // `event_prefix` goes before the JSON in the event's text (plant_sim: "plant_sim finished: ", which
+  // deploy/launcher/hil/report.py finds in plant_sim's log).
+  void finish(uint64_t stamp_ns, uint32_t code, const std::string& summary_json, bool print_json = false,
+              const std::string& event_prefix = "");
+  // The end of a process that has no summary code in the registry (actuator_gw, cylinder_sim): the health
+  // flushed (`timeout`), then (print_json) the JSON as the last line of stdout.
+  void finish_without_event(const std::string& summary_json, bool print_json,
+                            std::chrono::milliseconds timeout = std::chrono::seconds(2));
   // Waits until the matched readers have every health event; false on timeout.
   bool flush_health(std::chrono::milliseconds timeout = std::chrono::seconds(2)) const { return health_->flush(timeout); }
 
@@ -102,7 +126,11 @@ class Process final {
   std::string name_;
   std::unique_ptr<Participant> participant_;
   std::unique_ptr<HealthReporter> health_;
+  std::unique_ptr<Writer<hil::msg::ModelInfo>> model_info_;
 };
+
+// The result line: `json` and a newline on stdout, flushed (logs go to stderr, idl/logging.hpp).
+void print_json_line(const std::string& json);
 
 // What a process's own model says of itself, to compare with the plant's model/info
 // (idl/sample_checks.hpp, check_model_info_matches; n_sensors < 0: not compared).

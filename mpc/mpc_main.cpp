@@ -19,6 +19,7 @@
 
 int main(int argc, char** argv) {
   using namespace hil::mpc;
+  hil::init_logging("mpc");  // stderr, SPDLOG_LEVEL (idl/logging.hpp)
   CLI::App app{"mpc: energy-optimal model predictive control of an adaptive structure over DDS"};
   std::string building = "deploy/buildings/paper-6storey.toml";
   std::string cost = "ph", weight = "hamiltonian", state_source = "estimator";

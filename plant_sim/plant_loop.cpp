@@ -59,6 +59,7 @@ std::string PlantSummary::to_json() const {
      << ",\"initial_J\":" << initial_J << ",\"final_J\":" << final_J << ",\"supplied_J\":" << supplied_J
      << ",\"dissipated_J\":" << dissipated_J << ",\"external_J\":" << external_J
      << ",\"energy_residual_J\":" << energy_residual_J << ",\"t0_realtime_ns\":" << t0_realtime_ns
+     << ",\"stopped\":" << (stopped ? "true" : "false")
      << ",\"integrator_steps\":" << integrator.steps
      << ",\"integrator_rhs\":" << integrator.rhs_evaluations
      << ",\"integrator_setups\":" << integrator.linear_solver_setups << ",\"integrator_restarts\":" << integrator.restarts
@@ -116,9 +117,7 @@ hil::msg::PlantTruth PlantLoop::truth(uint64_t stamp_ns, uint64_t seq, double la
 
 void PlantLoop::health(PlantIo& io, uint64_t stamp_ns, hil::msg::Severity severity, uint32_t code,
                        const std::string& text) {
-  const hil::msg::HealthEvent e = hil::dds::health_event(stamp_ns, kSource, severity, code, text);
-  io.publish_health(e);
-  hil::dds::log_health(e);
+  io.publish_health(hil::dds::health_event(stamp_ns, kSource, severity, code, text));
 }
 
 void PlantLoop::poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& s) {
@@ -162,6 +161,17 @@ bool PlantLoop::accept(PlantIo& io, const ForceInput& input, uint64_t tick_ns, E
   return true;
 }
 
+std::string PlantLoop::describe() const {
+  std::ostringstream os;
+  os << "plant_sim started: model '" << model_.name << "', " << model_.n_state() << " states, "
+     << coordinates_name(integrator_.coordinates()) << " coordinates, "
+     << (config_.mode == TimeMode::kLockstep ? "lockstep" : "real time") << ", "
+     << (config_.actuators == ActuatorSource::kIdeal ? "ideal actuators (mpc/command)" : "CAN actuators (actuators/state)")
+     << ", control " << config_.control_rate_hz << " Hz, sensors " << config_.sensor_rate_hz << " Hz, "
+     << config_.duration_s << " s, seed " << config_.seed;
+  return os.str();
+}
+
 PlantSummary PlantLoop::run(PlantIo& io) {
   PlantSummary s;
   s.initial_J = integrator_.hamiltonian_J();
@@ -171,16 +181,6 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   const auto resend = std::chrono::nanoseconds(static_cast<int64_t>(config_.resend_interval_s * kNsPerS));
   const uint64_t progress_ticks =
       config_.progress_every_s > 0 ? std::max<uint64_t>(1, std::llround(config_.progress_every_s * config_.control_rate_hz)) : 0;
-  {
-    std::ostringstream os;
-    os << "plant_sim started: model '" << model_.name << "', " << model_.n_state() << " states, "
-       << coordinates_name(integrator_.coordinates()) << " coordinates, "
-       << (lockstep ? "lockstep" : "real time") << ", "
-       << (config_.actuators == ActuatorSource::kIdeal ? "ideal actuators (mpc/command)" : "CAN actuators (actuators/state)")
-       << ", control " << config_.control_rate_hz << " Hz, sensors " << config_.sensor_rate_hz << " Hz, "
-       << config_.duration_s << " s, seed " << config_.seed;
-    health(io, 0, hil::msg::SEVERITY_INFO, kHealthStarted, os.str());
-  }
 
   MonotonicPacer pacer;
   if (!lockstep) s.t0_realtime_ns = pacer.epoch_realtime_ns();
@@ -235,6 +235,10 @@ PlantSummary PlantLoop::run(PlantIo& io) {
                      to_s(tick_ns), config_.duration_s, integrator_.hamiltonian_J(), integrator_.supplied_J(),
                      integrator_.dissipated_J(), pacer.elapsed_s());
       if (k >= n_ticks_) break;
+      if (io.stop_requested()) {
+        s.stopped = true;
+        break;
+      }
 
       // Forces for [t_k, t_{k+1}).
       ForceInput input;
@@ -246,6 +250,10 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         const auto deadline = std::chrono::steady_clock::now() + tick_timeout;
         auto next_resend = std::chrono::steady_clock::now() + resend;
         while (!answered) {
+          if (io.stop_requested()) {
+            s.stopped = true;
+            break;
+          }
           const auto now = std::chrono::steady_clock::now();
           if (now >= deadline) break;
           const auto wait = std::min(deadline, next_resend) - now;
@@ -259,6 +267,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
             next_resend += resend;
           }
         }
+        if (s.stopped) break;  // the run ends at tick k: its forces are not needed
         if (!answered) {
           ++s.lockstep_timeouts;
           std::ostringstream os;
@@ -314,7 +323,8 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   }
 
   s.wall_s = pacer.elapsed_s();
-  s.simulated_s = to_s(n_ticks_ * control_period_ns_);
+  s.end_stamp_ns = (s.ticks - 1) * control_period_ns_;  // n_ticks_ periods unless stopped
+  s.simulated_s = to_s(s.end_stamp_ns);
   s.real_time_factor = s.wall_s > 0 ? s.simulated_s / s.wall_s : 0.0;
   s.mean_lateness_s = lateness_count ? lateness_sum / static_cast<double>(lateness_count) : 0.0;
   s.final_J = integrator_.hamiltonian_J();
@@ -323,8 +333,6 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   s.external_J = integrator_.external_J();
   s.energy_residual_J = integrator_.energy_residual_J();
   s.integrator = integrator_.stats();
-  health(io, n_ticks_ * control_period_ns_, hil::msg::SEVERITY_INFO, kHealthFinished,
-         "plant_sim finished: " + s.to_json());
   return s;
 }
 

@@ -26,6 +26,12 @@
 // effect and no newer valid command has arrived (a frozen or dead mpc, a lockstep timeout), the forces go to
 // zero, the passive safe state of an ideal actuator, with one kHealthCommandExpired event; the next accepted
 // command applies again with a kHealthCommandResumed event. ActuatorState inputs (CAN mode) carry no expiry.
+// Stop (both modes): PlantIo::stop_requested() (plant_sim: SIGINT or SIGTERM) is read after every tick's
+//   PlantTruth and while a lockstep tick waits for its forces; the run then ends at that tick, as a run
+//   whose duration ends there would (no timeout event for the tick it waited on), with summary.stopped.
+// Lifecycle: construct (checks the rates), run() once. The process's "started" event (describe()) and its
+// summary event are the process's (plant_sim_main.cpp, hil::dds::Process); the loop reports what happens
+// during the run through PlantIo::publish_health, which also logs (the loop does not).
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -78,6 +84,8 @@ class PlantIo {
   virtual bool next_force_input(ForceInput& input, std::chrono::nanoseconds timeout) = 0;
   // Next fault command without waiting; false if none.
   virtual bool next_fault(hil::msg::FaultCommand& command) = 0;
+  // True once the run should end early (a stop signal); read at every tick and while a tick waits.
+  virtual bool stop_requested() { return false; }
 };
 
 struct PlantSummary {
@@ -101,6 +109,10 @@ struct PlantSummary {
   // Real time: CLOCK_REALTIME (ns) of simulation time 0, so that other hosts' wall-clock stamps can be put on
   // the simulation's axis (the report's end-to-end latency); 0 in lockstep.
   int64_t t0_realtime_ns = 0;
+  // The run ended early on PlantIo::stop_requested() (simulated_s is then up to the last tick published).
+  bool stopped = false;
+  // Stamp of the last tick published (the summary event's stamp); not in the JSON (it is simulated_s).
+  uint64_t end_stamp_ns = 0;
   IntegratorStats integrator;
   std::string to_json() const;
 };
@@ -115,6 +127,8 @@ class PlantLoop final {
   // Runs the whole scenario from the integrator's current state (time 0). Throws std::invalid_argument for a
   // bad configuration (rates), std::runtime_error if the integrator fails (after a kHealthIntegratorFailed).
   PlantSummary run(PlantIo& io);
+  // The text of the process's "started" event: "plant_sim started: model 'M', N states, ...".
+  std::string describe() const;
 
   int frames_per_tick() const { return frames_per_tick_; }
   uint64_t control_period_ns() const { return control_period_ns_; }

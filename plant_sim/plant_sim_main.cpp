@@ -1,91 +1,34 @@
-// plant_sim: the plant simulator process. Thin wiring: CLI -> model, loads, integrator, sensors -> PlantLoop
-// with DDS topics (docs/plant_sim.md).
+// plant_sim: the plant simulator process (docs/plant_sim.md). Options and wiring: the model, loads, integrator
+// and sensors -> PlantLoop (plant_sim/plant_loop.hpp: the clock and the protocol), its topics PlantDdsIo
+// (plant_sim/plant_dds_io.hpp), the start-up and end hil::dds::Process (idl/process_startup.hpp).
 //
 //   in:  mpc/command (ActuatorCommand, --actuators ideal) or actuators/state (ActuatorState, --actuators can);
 //        system/fault (FaultCommand)
 //   out: model/info (ModelInfo, transient local), plant/sensors (SensorFrame), plant/truth (PlantTruth),
 //        system/health (HealthEvent)
-// Logs go to stderr; with --json the last line of stdout is the run's summary as one JSON object.
-// Exit codes (idl/registry.hpp): 0 done, 1 failure, 2 bad arguments or building file, 5 peers never matched
-// (lockstep start-up), 4 integrator failed.
-#include <cstdio>
+// Logs go to stderr (SPDLOG_LEVEL honoured); with --json the last line of stdout is the run's summary as one
+// JSON object. SIGINT or SIGTERM end the run at the next tick, with its summary, exit 0.
+// Exit codes (idl/registry.hpp): 0 done (or stopped), 1 failure, 2 bad arguments or building file, 4 integrator
+// failed, 5 peers never matched (lockstep start-up).
 #include <filesystem>
 #include <memory>
 #include <string>
 
 #include <CLI/CLI.hpp>
-#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
 #include "idl/cli_parse.hpp"
-#include "idl/dds.hpp"
-#include "idl/realtime.hpp"
+#include "idl/process_startup.hpp"
 #include "model/building.hpp"
 #include "plant_sim/integrator.hpp"
 #include "plant_sim/loads.hpp"
 #include "plant_sim/model_identity.hpp"
+#include "plant_sim/plant_dds_io.hpp"
 #include "plant_sim/plant_loop.hpp"
 #include "plant_sim/sensors.hpp"
 
 namespace {
 using namespace std::chrono_literals;
-using hil::plant::ForceInput;
-
-// PlantIo over the typed DDS layer.
-class DdsIo final : public hil::plant::PlantIo {
- public:
-  DdsIo(hil::dds::Participant& p, hil::plant::ActuatorSource source)
-      : source_(source), sensors_(p, hil::dds::topics::kSensors), truth_(p, hil::dds::topics::kTruth),
-        health_(p, hil::dds::topics::kHealth), faults_(p, hil::dds::topics::kFault) {
-    if (source_ == hil::plant::ActuatorSource::kIdeal)
-      commands_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorCommand>>(p, hil::dds::topics::kCommand);
-    else
-      states_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorState>>(p, hil::dds::topics::kActuatorState);
-  }
-  void publish_sensors(const hil::msg::SensorFrame& f) override { sensors_.write(f); }
-  void publish_truth(const hil::msg::PlantTruth& t) override { truth_.write(t); }
-  void publish_health(const hil::msg::HealthEvent& e) override { health_.write(e); }
-  bool next_force_input(ForceInput& in, std::chrono::nanoseconds timeout) override {
-    if (commands_) {
-      hil::msg::ActuatorCommand c;
-      if (!commands_->take(c, timeout)) return false;
-      in.stamp_ns = c.stamp_ns();
-      in.seq = c.seq();
-      in.valid_until_ns = c.valid_until_ns();
-      in.force_N = c.force_N();
-      return true;
-    }
-    hil::msg::ActuatorState s;
-    if (!states_->take(s, timeout)) return false;
-    in.stamp_ns = s.stamp_ns();
-    in.seq = s.seq();
-    in.valid_until_ns = 0;
-    in.force_N = s.force_N();
-    return true;
-  }
-  bool next_fault(hil::msg::FaultCommand& c) override { return faults_.take(c); }
-
-  // Lockstep start-up: the frames must have a reader and the forces a writer before tick 0.
-  bool wait_ready(int sensor_readers, int truth_readers, int fault_writers, std::chrono::milliseconds timeout) {
-    const bool forces = commands_ ? commands_->wait_for_writers(1, timeout) : states_->wait_for_writers(1, timeout);
-    return forces && sensors_.wait_for_readers(sensor_readers, timeout) && truth_.wait_for_readers(truth_readers, timeout) &&
-           faults_.wait_for_writers(fault_writers, timeout);
-  }
-  void flush(std::chrono::milliseconds timeout) {
-    sensors_.wait_for_acknowledgments(timeout);
-    truth_.wait_for_acknowledgments(timeout);
-    health_.wait_for_acknowledgments(timeout);
-  }
-
- private:
-  hil::plant::ActuatorSource source_;
-  hil::dds::Writer<hil::msg::SensorFrame> sensors_;
-  hil::dds::Writer<hil::msg::PlantTruth> truth_;
-  hil::dds::Writer<hil::msg::HealthEvent> health_;
-  hil::dds::Reader<hil::msg::FaultCommand> faults_;
-  std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorCommand>> commands_;
-  std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorState>> states_;
-};
 
 std::string default_building(const char* argv0) {
   namespace fs = std::filesystem;
@@ -102,14 +45,14 @@ std::string default_building(const char* argv0) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  spdlog::set_default_logger(spdlog::stderr_color_mt("plant_sim"));
+  hil::init_logging("plant_sim");
   CLI::App app{"plant_sim: SUNDIALS simulation of the port-Hamiltonian building on DDS (lockstep or real time)"};
   std::string building = default_building(argv[0]);
   uint64_t seed = 1;
   hil::plant::PlantConfig config;
-  std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv, profiles;
-  double lockstep_timeout_ms = 2000, resend_ms = 200, startup_timeout_s = 30, rtol = 3e-8, atol_fraction = 3e-9;
-  int sensor_readers = 1, truth_readers = 0, fault_writers = 0;
+  std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv;
+  double lockstep_timeout_ms = 2000, resend_ms = 200, rtol = 3e-8, atol_fraction = 3e-9;
+  hil::plant::PlantPeers peers;
   bool json = false, gust = false, legacy_cvodes = false;
   hil::plant::GustOptions gust_options;
   std::string gust_direction = "x";
@@ -126,16 +69,16 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--resend-ms", resend_ms, "lockstep: re-publish the tick's frame (same seq) this often while waiting")
       ->capture_default_str();
-  app.add_option("--startup-timeout-s", startup_timeout_s,
+  app.add_option("--startup-timeout-s", peers.timeout_s,
                  "wait at most this for the peers to match before tick 0 (lockstep: exit 5 after; real time: start "
                  "anyway; 0 in real time: do not wait)")
       ->capture_default_str();
-  app.add_option("--wait-sensor-readers", sensor_readers,
+  app.add_option("--wait-sensor-readers", peers.sensor_readers,
                  "wait for this many plant/sensors readers (the estimator, hil-recorder)")
       ->check(CLI::Range(1, 64))->capture_default_str();
-  app.add_option("--wait-truth-readers", truth_readers, "also wait for this many plant/truth readers")
+  app.add_option("--wait-truth-readers", peers.truth_readers, "also wait for this many plant/truth readers")
       ->check(CLI::Range(0, 64))->capture_default_str();
-  app.add_option("--wait-fault-writers", fault_writers, "also wait for this many system/fault writers")
+  app.add_option("--wait-fault-writers", peers.fault_writers, "also wait for this many system/fault writers")
       ->capture_default_str();
   app.add_option("--limit-tolerance", config.limit_tolerance, "accept |f| <= u_max (1 + this)")->capture_default_str();
   app.add_option("--rtol", rtol, "relative tolerance (CVODES, ARKODE)")->capture_default_str();
@@ -166,10 +109,9 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--progress-s", config.progress_every_s, "a progress line every this many simulated s (0: none)")
       ->capture_default_str();
-  app.add_option("--dds-profiles", profiles, "QoS profiles file (default: HIL_DDS_PROFILES, deploy/dds/profiles.xml)");
   app.add_flag("--json", json, "print the run summary as one JSON object on the last line of stdout");
-  int rt_priority = 0;
-  app.add_option("--rt-priority", rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
+  hil::dds::ProcessOptions process_options;  // --dds-profiles, --rt-priority
+  hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   config.late_warning_s = late_warning_ms * 1e-3;
 
@@ -177,10 +119,10 @@ int main(int argc, char** argv) {
   config.mode = mode == "lockstep" ? hil::plant::TimeMode::kLockstep : hil::plant::TimeMode::kRealTime;
   config.actuators = actuators == "ideal" ? hil::plant::ActuatorSource::kIdeal : hil::plant::ActuatorSource::kCan;
   config.lockstep_timeout_s = lockstep_timeout_ms * 1e-3;
-  config.first_tick_timeout_s = startup_timeout_s;
+  config.first_tick_timeout_s = peers.timeout_s;
   config.resend_interval_s = resend_ms * 1e-3;
 
-  try {
+  return hil::dds::run_process("plant_sim", [&] {
     spdlog::info("loading building {}", building);
     const hil::model::PhModel model = hil::model::load_model(building);
     std::vector<std::shared_ptr<const hil::plant::ExternalLoad>> loads;
@@ -213,66 +155,36 @@ int main(int argc, char** argv) {
                  integrator.hamiltonian_J(), hil::plant::coordinates_name(integrator.coordinates()),
                  hil::plant::method_name(integrator.method()), rtol, atol_fraction);
 
-    hil::dds::ParticipantOptions popt;
-    popt.profiles_file = profiles;
-    hil::rt::enter_realtime_logged(rt_priority);
-    hil::dds::Participant participant("plant_sim", popt);
-    hil::dds::Writer<hil::msg::ModelInfo> info_writer(participant, hil::dds::topics::kModelInfo);
-    const auto info = hil::plant::make_model_info(model, building, 1.0 / config.control_rate_hz,
-                                                  static_cast<double>(loop.sensor_period_ns()) * 1e-9);
-    info_writer.write(info);
-    spdlog::info("model/info: building hash {}, matrix hash {}", info.building_hash(), info.matrix_hash());
-    DdsIo io(participant, config.actuators);
-
-    // Both modes start the clock only once the loop is complete. Lockstep cannot run without its peers (fatal
-    // after the timeout); real time starts anyway with a warning (the uncontrolled structure), and does not
-    // wait at all with --startup-timeout-s 0.
-    const bool lockstep = config.mode == hil::plant::TimeMode::kLockstep;
-    if (lockstep || startup_timeout_s > 0) {
-      const char* mode_name = lockstep ? "lockstep" : "real time";
-      spdlog::info("{}: waiting up to {} s for the peers ({} plant/sensors reader(s), {} plant/truth reader(s), "
-                   "{} system/fault writer(s), a {} writer)",
-                   mode_name, startup_timeout_s, sensor_readers, truth_readers, fault_writers,
-                   actuators == "ideal" ? "mpc/command" : "actuators/state");
-      if (!io.wait_ready(sensor_readers, truth_readers, fault_writers, std::chrono::milliseconds(static_cast<int64_t>(startup_timeout_s * 1e3)))) {
-        const hil::msg::HealthEvent e = hil::dds::health_event(
-            0, "plant_sim", lockstep ? hil::msg::SEVERITY_FATAL : hil::msg::SEVERITY_WARNING,
-            hil::plant::kHealthStartupTimeout,
-            fmt::format("{} start-up: the peers did not match within {:g} s; start the estimator/mpc (or "
-                        "actuator_gw) on the same DDS domain{}",
-                        mode_name, startup_timeout_s, lockstep ? "" : "; the real-time clock starts without them"));
-        io.publish_health(e);
-        if (lockstep) {
-          spdlog::error("{}", e.text());
-          io.flush(1s);
-          return hil::exit_code::kPeersMissing;
-        }
-        spdlog::warn("{}", e.text());
-      }
+    hil::dds::Process process("plant_sim", process_options);  // signals, SCHED_FIFO, participant, health
+    process.publish_model_info(hil::plant::make_model_info(model, building, 1.0 / config.control_rate_hz,
+                                                           static_cast<double>(loop.sensor_period_ns()) * 1e-9));
+    hil::plant::PlantDdsIo io(process, config.actuators);
+    switch (io.await_peers(peers, config.mode)) {
+      case hil::plant::PlantDdsIo::Start::kPeersMissing: return hil::exit_code::kPeersMissing;
+      case hil::plant::PlantDdsIo::Start::kStopped: return hil::exit_code::kOk;
+      case hil::plant::PlantDdsIo::Start::kGo: break;
     }
+    process.report_started(hil::plant::kHealthStarted, loop.describe());
     hil::plant::PlantSummary summary;
     try {
       summary = loop.run(io);
-    } catch (const std::runtime_error& e) {
+    } catch (const std::runtime_error& e) {  // the integrator failed (its FATAL event is out)
       spdlog::error("{}", e.what());
       io.flush(1s);
+      process.flush_health(1s);
       return hil::exit_code::kIntegratorFailed;
     }
-    io.flush(5s);
-    spdlog::info("done: {:.3f} s simulated in {:.3f} s wall (x{:.1f}), H {:.6g} J -> {:.6g} J, supplied {:.6g} J, "
+    // Every frame and truth sample reaches its readers (the record) before the writers go; a stopped run
+    // waits less (the launcher's stop gives 3 s before SIGKILL).
+    io.flush(summary.stopped ? 1s : 5s);
+    spdlog::info("{}: {:.3f} s simulated in {:.3f} s wall (x{:.1f}), H {:.6g} J -> {:.6g} J, supplied {:.6g} J, "
                  "dissipated {:.6g} J, external {:.6g} J, energy residual {:.3g} J, {} rejected, {} timeouts, "
                  "max lateness {:.3f} ms",
-                 summary.simulated_s, summary.wall_s, summary.real_time_factor, summary.initial_J, summary.final_J,
-                 summary.supplied_J, summary.dissipated_J, summary.external_J, summary.energy_residual_J,
-                 summary.forces_rejected, summary.lockstep_timeouts, summary.max_lateness_s * 1e3);
-    if (json) std::printf("%s\n", summary.to_json().c_str());
-    std::fflush(stdout);
+                 summary.stopped ? "stopped" : "done", summary.simulated_s, summary.wall_s, summary.real_time_factor,
+                 summary.initial_J, summary.final_J, summary.supplied_J, summary.dissipated_J, summary.external_J,
+                 summary.energy_residual_J, summary.forces_rejected, summary.lockstep_timeouts,
+                 summary.max_lateness_s * 1e3);
+    process.finish(summary.end_stamp_ns, hil::plant::kHealthFinished, summary.to_json(), json, "plant_sim finished: ");
     return hil::exit_code::kOk;
-  } catch (const hil::InputError& e) {  // a bad building file
-    spdlog::error("{}", e.what());
-    return hil::exit_code::kUsage;
-  } catch (const std::exception& e) {
-    spdlog::error("{}", e.what());
-    return hil::exit_code::kFailure;
-  }
+  });
 }

@@ -4,9 +4,11 @@
 
 #include <cmath>
 #include <deque>
+#include <functional>
 #include <fstream>
 #include <limits>
 #include <thread>
+#include <tuple>
 
 #include "plant_sim/force_input.hpp"
 #include "plant_sim/integrator.hpp"
@@ -56,7 +58,10 @@ class ScriptedIo final : public hil::plant::PlantIo {
   void publish_truth(const hil::msg::PlantTruth& x) override { truths.push_back(x); }
   void publish_health(const hil::msg::HealthEvent& e) override { health.push_back(e); }
   bool next_force_input(ForceInput& in, std::chrono::nanoseconds timeout) override {
-    if (queue.empty()) return false;
+    if (queue.empty()) {
+      std::this_thread::sleep_for(std::min(timeout, std::chrono::nanoseconds(std::chrono::milliseconds(1))));
+      return false;
+    }
     if (truths.size() <= 1 && waited_for_first < first_answer_delay) {  // still at tick 0
       const auto wait = std::min(timeout, first_answer_delay - waited_for_first);
       std::this_thread::sleep_for(wait);
@@ -67,6 +72,9 @@ class ScriptedIo final : public hil::plant::PlantIo {
     queue.pop_front();
     return true;
   }
+  // The stop port: asked at every tick and while a tick waits (nullptr: never).
+  std::function<bool()> stop;
+  bool stop_requested() override { return stop && stop(); }
   bool next_fault(hil::msg::FaultCommand& c) override {
     if (faults.empty()) return false;
     c = faults.front();
@@ -249,6 +257,69 @@ TEST(PlantLoop, AnExpiredCommandGoesToZeroForcesWithEventsAndFreshOnesApplyAgain
   EXPECT_EQ(s2.commands_expired, 0u);
   ASSERT_EQ(io.truths.size(), io2.truths.size());
   for (size_t i = 0; i < io.truths.size(); ++i) EXPECT_EQ(io.truths[i].x(), io2.truths[i].x()) << "tick " << i;
+}
+
+// A stop (plant_sim: SIGINT, SIGTERM) ends the run at the tick it comes in, with the summary of the ticks run:
+// after a tick's truth, and also while a lockstep tick waits for forces that do not come (no timeout event,
+// no waiting out the lockstep timeout). What was published before is what an unstopped run publishes.
+TEST(PlantLoop, AStopEndsTheRunAtItsTickWithTheSummaryOfTheTicksRun) {
+  const auto model = t::chain_model(4, 2);
+  auto make_run = [&](const std::function<void(ScriptedIo&)>& setup, hil::plant::PlantConfig config) {
+    hil::plant::PlantIntegrator integrator(model, t::chain_forced_options());
+    auto sensors = hil::plant::SensorModel::from_model(model, 7);
+    hil::plant::PlantLoop loop(model, integrator, sensors, config);
+    auto io = std::make_unique<ScriptedIo>();
+    io->period_ns = loop.control_period_ns();
+    const uint64_t p = io->period_ns;
+    io->script = [p](uint64_t stamp) -> std::vector<ForceInput> {
+      if (stamp / p == 5) return {};  // tick 5 gets no answer
+      return {input(stamp, {100.0 * static_cast<double>(stamp / p), -50.0})};
+    };
+    setup(*io);
+    const auto t0 = std::chrono::steady_clock::now();
+    const auto summary = loop.run(*io);
+    return std::make_tuple(summary, std::move(io), std::chrono::steady_clock::now() - t0);
+  };
+  auto config = fast_config();  // 20 ticks
+  const uint64_t p = 10'000'000;
+
+  // Unstopped: tick 5 times out once.
+  const auto [full, full_io, full_wall] = make_run([](ScriptedIo&) {}, config);
+  ASSERT_FALSE(full.stopped);
+  EXPECT_EQ(full.lockstep_timeouts, 1u);
+  EXPECT_EQ(full.ticks, 21u);
+  EXPECT_NE(full.to_json().find("\"stopped\":false"), std::string::npos) << full.to_json();
+
+  // Stopped after tick 3's truth: 4 ticks, 3 periods simulated, the same truths as the full run's first 4.
+  const auto [early, early_io, early_wall] =
+      make_run([](ScriptedIo& io) { io.stop = [&io] { return io.truths.size() >= 4; }; }, config);
+  EXPECT_TRUE(early.stopped);
+  EXPECT_EQ(early.ticks, 4u);
+  EXPECT_EQ(early.end_stamp_ns, 3 * p);
+  EXPECT_DOUBLE_EQ(early.simulated_s, 0.03);
+  EXPECT_EQ(early.forces_accepted, 3u);
+  EXPECT_EQ(early.lockstep_timeouts, 0u);
+  ASSERT_EQ(early_io->truths.size(), 4u);
+  for (size_t k = 0; k < early_io->truths.size(); ++k) EXPECT_EQ(early_io->truths[k].x(), full_io->truths[k].x()) << k;
+  EXPECT_EQ(early.final_J, early_io->truths.back().hamiltonian_J());
+  EXPECT_EQ(early.supplied_J, early_io->truths.back().supplied_J());
+  EXPECT_NE(early.to_json().find("\"stopped\":true"), std::string::npos) << early.to_json();
+
+  // Stopped while tick 5 waits for forces, with a lockstep timeout of 10 s: the run ends at tick 5 at once.
+  config.lockstep_timeout_s = 10.0;
+  const auto [waiting, waiting_io, waiting_wall] = make_run(
+      [](ScriptedIo& io) {
+        // Tick 5's truth is out: the first ask is the tick's own, the next ones come during its wait.
+        io.stop = [&io, asked_at_5 = 0]() mutable { return io.truths.size() == 6 && ++asked_at_5 > 3; };
+      },
+      config);
+  EXPECT_TRUE(waiting.stopped);
+  EXPECT_EQ(waiting.ticks, 6u);
+  EXPECT_EQ(waiting.end_stamp_ns, 5 * p);
+  EXPECT_EQ(waiting.lockstep_timeouts, 0u);
+  EXPECT_EQ(waiting_io->count(hil::plant::kHealthLockstepTimeout), 0);
+  EXPECT_EQ(waiting.forces_accepted, 5u);
+  EXPECT_LT(std::chrono::duration<double>(waiting_wall).count(), 2.0) << "the wait did not end on the stop";
 }
 
 TEST(PlantLoop, SameSeedSameTruthDifferentSeedDifferentNoise) {
