@@ -380,9 +380,9 @@ def load_scenario(path: Path, registry: Registry | None = None) -> Scenario:
     hosts = doc.get("host", {})
     if not isinstance(hosts, dict):
         raise ScenarioError(f"{where}: [host]: expected tables [host.NAME]")
-    hosts = {h: check_table(spec, HOST_KEYS, f"{where}: [host.{h}]") for h, spec in hosts.items()}
-    for h, spec in doc.get("host", {}).items():  # keep only the keys given (kind: resolved later)
-        hosts[h] = {k: hosts[h][k] for k in spec}
+    for h, spec in hosts.items():  # checked; kept as given (kind is resolved with the variables later)
+        check_table(spec, HOST_KEYS, f"{where}: [host.{h}]")
+    hosts = {h: dict(spec) for h, spec in hosts.items()}
 
     plist = doc.get("process")
     if plist is None:
@@ -434,13 +434,12 @@ def load_scenario(path: Path, registry: Registry | None = None) -> Scenario:
         if kind not in ASSERT_KINDS:
             raise ScenarioError(f"{wa}.kind: unknown assertion '{kind}'{_suggest(kind, ASSERT_KINDS)} (known: "
                                 f"{', '.join(sorted(ASSERT_KINDS))})")
-        keys = dict(ASSERT_COMMON, **ASSERT_KEYS[kind])
-        checked = check_table(a, keys, wa)
+        # Checked, but kept as written: the report applies each key's default itself (report.py evaluate).
+        check_table(a, dict(ASSERT_COMMON, **ASSERT_KEYS[kind]), wa)
         need = ASSERT_NEEDS_ONE_OF.get(kind)
         if need and not any(k in a for k in need):
             raise ScenarioError(f"{wa}: {kind} needs {' or '.join(need)}")
         _check_assert_references(kind, a, wa, names, fnames, references, sc["can_interfaces"], processes)
-        del checked
         asserts.append(dict(a))
 
     for i, f in enumerate(faults):
