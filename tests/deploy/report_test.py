@@ -448,6 +448,8 @@ class SelfContainedReport(unittest.TestCase):
         labels = report.plot_labels(self.sc, {"model_info": {"sensor_names": ["s_first", "rate_left"]}})
         self.assertEqual(labels, {"actuators": ["A_left", "A_right"], "sensors": ["s_first", "rate_left"],
                                   "sensor_units": ["SI", "m/s"], "dofs": []})
+        rows = {"model_info": {"actuator_names": np.array([["old_a", "old_b"], ["A_1", "A_2"]])}}  # per sample
+        self.assertEqual(report.plot_labels(self.sc, rows)["actuators"], ["A_1", "A_2"])
         self.assertEqual(report.plot_labels(types.SimpleNamespace(resolved_variables={}), {}),
                          {"actuators": [], "sensors": [], "sensor_units": [], "dofs": []})
 
