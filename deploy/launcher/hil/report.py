@@ -196,12 +196,14 @@ def sensor_names(sc) -> list[tuple[str, str]]:
 
 
 def _text_list(value) -> list[str]:
-    """A record's list of names (a list of str, or an array of str/bytes) as a list of str."""
+    """A record's names (a list of str; an array of str/bytes, 1-D or one row per sample) as a list of str."""
     if value is None:
         return []
     if isinstance(value, (list, tuple)):
         return [v.decode() if isinstance(v, bytes) else str(v) for v in value]
     a = np.asarray(value)
+    if a.ndim == 2:  # a text-vector column, one row per model/info sample: the last one
+        a = a[-1] if a.shape[0] else a.reshape(-1)
     if a.dtype.kind in "SUO":
         return [v.decode() if isinstance(v, bytes) else str(v) for v in a.reshape(-1)]
     return []
