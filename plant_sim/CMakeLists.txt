@@ -10,5 +10,6 @@ hil_add_library(hil_plant_sim
 hil_add_library(hil_plant_dds SOURCES plant_dds_io.cpp DEPS hil_plant_sim hil_process_startup hil_dds spdlog::spdlog)
 hil_add_executable(plant_sim SOURCES plant_sim_main.cpp
   DEPS hil_plant_dds hil_plant_sim hil_process_startup hil_idl_headers CLI11::CLI11 spdlog::spdlog)
-hil_add_bench(bench_plant SOURCES bench_plant.cpp DEPS hil_plant_sim spdlog::spdlog)
-hil_add_bench(bench_timer SOURCES bench_timer.cpp DEPS hil_plant_sim hil_realtime CLI11::CLI11)
+hil_add_bench(bench_plant SOURCES bench_plant.cpp DEPS hil_plant_sim nlohmann_json::nlohmann_json spdlog::spdlog)
+hil_add_bench(bench_timer SOURCES bench_timer.cpp
+  DEPS hil_plant_sim hil_realtime nlohmann_json::nlohmann_json CLI11::CLI11)
