@@ -454,6 +454,14 @@ class SelfContainedReport(unittest.TestCase):
                          {"actuators": [], "sensors": [], "sensor_units": [], "dofs": []})
 
 
+class RelativePaths(unittest.TestCase):
+    def test_the_run_directory_and_only_it_is_made_relative(self):
+        self.assertEqual(report.relative_text("a /r/out/logs/p.log, b /r/out. c /r/out2/q d /r/out.bak", "/r/out"),
+                         "a logs/p.log, b .. c /r/out2/q d /r/out.bak")
+        self.assertEqual(report.relative("/r/out/record.h5", Path("/r/out")), "record.h5")
+        self.assertEqual(report.relative(None, Path("/r/out")), "none")
+
+
 class BuildVersion(unittest.TestCase):
     """run.json's "version": what the run's executables answer to --version (idl/version.hpp)."""
 

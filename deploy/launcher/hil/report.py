@@ -1083,8 +1083,8 @@ def relative_text(text: str, out: Path) -> str:
     """TEXT with every mention of the run directory OUT (as given and resolved) made relative to it: paths in
     assertion details and events, e.g. OUT/rpdo.csv, read rpdo.csv."""
     for d in sorted({str(Path(out)), str(Path(out).resolve())}, key=len, reverse=True):
-        if os.path.isabs(d) and d != "/":
-            text = text.replace(d + "/", "").replace(d, ".")
+        if os.path.isabs(d) and d != "/":  # not a longer name that begins with it (OUT2/...)
+            text = re.sub(re.escape(d) + r"(/|(?![\w-]|\.\w))", lambda m: "" if m.group(1) else ".", text)
     return text
 
 
