@@ -448,6 +448,13 @@ class SelfContainedReport(unittest.TestCase):
         labels = report.plot_labels(self.sc, {"model_info": {"sensor_names": ["s_first", "rate_left"]}})
         self.assertEqual(labels, {"actuators": ["A_left", "A_right"], "sensors": ["s_first", "rate_left"],
                                   "sensor_units": ["SI", "m/s"], "dofs": []})
+        units = {"model_info": {"sensor_names": ["s_first", "rate_left"], "sensor_units": np.array([["rad", "m/s"]])}}
+        self.assertEqual(report.plot_labels(self.sc, units)["sensor_units"], ["rad", "m/s"])  # the record's first
+        rot = self.out / "rot.toml"
+        rot.write_text('sensor = [{ name = "tilt", kind = "displacement", node = 4, component = "ry" }, '
+                       '{ name = "spin", kind = "velocity", node = 4, component = "rz" }]\n')
+        sc = types.SimpleNamespace(resolved_variables={"building": str(rot)})
+        self.assertEqual(report.plot_labels(sc, {})["sensor_units"], ["rad", "rad/s"])
         rows = {"model_info": {"actuator_names": np.array([["old_a", "old_b"], ["A_1", "A_2"]])}}  # per sample
         self.assertEqual(report.plot_labels(self.sc, rows)["actuators"], ["A_1", "A_2"])
         self.assertEqual(report.plot_labels(types.SimpleNamespace(resolved_variables={}), {}),

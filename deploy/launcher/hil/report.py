@@ -190,7 +190,11 @@ def sensor_names(sc) -> list[tuple[str, str]]:
     try:
         import tomllib
         with open(sc.resolved_variables["building"], "rb") as f:
-            return [(s["name"], SENSOR_UNITS.get(s.get("kind"), "SI")) for s in tomllib.load(f).get("sensor", [])]
+            sensors = tomllib.load(f).get("sensor", [])
+        rot = {"rx", "ry", "rz"}
+        return [(s["name"], "rad" + SENSOR_UNITS[s["kind"]][1:] if s.get("component") in rot and
+                 s.get("kind") in ("displacement", "velocity") else SENSOR_UNITS.get(s.get("kind"), "SI"))
+                for s in sensors]
     except (KeyError, OSError, ValueError, TypeError, AttributeError):
         return []
 
@@ -213,8 +217,9 @@ def plot_labels(sc, data: dict) -> dict[str, list[str]]:
     """The names the plots put on their axes: {"actuators", "sensors", "sensor_units", "dofs"}, each in model
     order. From the
     record's model_info (the names plant_sim publishes on model/info) where it has them, else the building file
-    of the scenario's variable 'building' (actuators, sensors); DOF names only from the record. A list that is
-    not known is empty and the plots fall back to indices."""
+    of the scenario's variable 'building' (actuators, sensors, the sensors' units from their kind); DOF names
+    only from the record (model_info/dof_names, which hil-recorder --building writes). A list that is not known
+    is empty and the plots fall back to indices."""
     mi = data.get("model_info") or {}
     labels = {"actuators": _text_list(mi.get("actuator_names")), "sensors": _text_list(mi.get("sensor_names")),
               "dofs": _text_list(mi.get("dof_names"))}
@@ -223,8 +228,11 @@ def plot_labels(sc, data: dict) -> dict[str, list[str]]:
         labels["actuators"] = actuator_names(sc)
     if not labels["sensors"]:
         labels["sensors"] = [n for n, _ in from_building]
-    units = dict(from_building)
-    labels["sensor_units"] = [units.get(n, "SI") for n in labels["sensors"]]
+    units = _text_list(mi.get("sensor_units"))  # the record's, when the recorder had the building file
+    if len(units) != len(labels["sensors"]):
+        by_name = dict(from_building)
+        units = [by_name.get(n, "SI") for n in labels["sensors"]]
+    labels["sensor_units"] = units
     return labels
 
 
@@ -729,12 +737,14 @@ def plots(data: dict, out: Path, result: dict | None = None, registry=None,
             # The DOF with the largest excursion: for the shipped towers the top storey's sway.
             q = x[:, n:]
             j = int(np.nanargmax(np.nanmax(np.abs(q), axis=0)))
-            dof = _label(dof_names, j, f"q[{j}]")
+            # DOF names only when they are the plant state's (n of them; a rotation in mrad)
+            dof = _label(dof_names if len(dof_names) == n else [], j, f"q[{j}]")
+            unit = "mrad" if dof.split()[-1] in ("rx", "ry", "rz") else "mm"
             ax.plot(t, q[:, j] * 1e3, label=f"{dof} (largest excursion)")
             es = data.get("estimator_state")
             if es and _col(es, "t_s").size and np.asarray(es["x"]).shape[1] == x.shape[1]:
                 ax.plot(_col(es, "t_s"), np.asarray(es["x"])[:, n + j] * 1e3, "--", label="estimate")
-            ax.set_xlabel("t [s]"); ax.set_ylabel(f"displacement of DOF {dof} [mm]"); ax.legend(); ax.grid(alpha=.3)
+            ax.set_xlabel("t [s]"); ax.set_ylabel(f"displacement of DOF {dof} [{unit}]"); ax.legend(); ax.grid(alpha=.3)
             save(fig, "displacement")
     sen = data.get("plant_sensors")
     if sen and _col(sen, "t_s").size and np.asarray(sen.get("values", np.zeros((0, 0)))).ndim == 2:
