@@ -1,21 +1,28 @@
 # actuator_gw: the CAN side of the testbench (docs/actuator_gw.md, docs/can-protocol.md).
 #   hil_can_codec      protocol frames, encoding/decoding, device state machine (pure, no sockets)
 #   hil_can_transport  SocketCAN raw sockets (kernel API only)
-#   hil_cylinder       cylinder force dynamics and the simulated CANopen node (pure)
+#   hil_cylinder       cylinder force dynamics, the simulated CANopen node, what a fault command asks (pure)
 #   hil_can_config     which cylinders sit where (cylinder file or building file)
-#   hil_gateway        the gateway's logic: commands -> RPDO/SYNC, TPDO -> state, watchdogs, health (pure)
+#   hil_gateway        the gateway's logic: commands -> RPDO/SYNC, TPDO -> state, watchdogs, health; the ideal
+#                      cylinders of --cylinders ideal; the end-of-run counters and RPDO log (pure)
 #   hil_can_loop       what the processes' loops share: per-interface frame batches, absolute tick deadlines (pure)
+#   hil_can_process    what the two mains share: --building (alias --config) and the CAN configuration's load
+# The mains start and end through hil_process_startup (idl/process_startup.hpp).
 hil_add_library(hil_can_codec SOURCES can_codec.cpp device_state_machine.cpp)
 hil_add_library(hil_can_transport SOURCES socketcan_transport.cpp DEPS hil_can_codec)
-hil_add_library(hil_cylinder SOURCES cylinder_dynamics.cpp cylinder_node.cpp DEPS hil_can_codec)
+hil_add_library(hil_cylinder SOURCES cylinder_dynamics.cpp cylinder_node.cpp cylinder_faults.cpp DEPS hil_can_codec)
 hil_add_library(hil_can_config SOURCES can_config.cpp DEPS hil_cylinder hil_model tomlplusplus::tomlplusplus)
-hil_add_library(hil_gateway SOURCES gateway.cpp DEPS hil_can_codec hil_can_config hil_idl_headers)
+hil_add_library(hil_gateway SOURCES gateway.cpp ideal_cylinders.cpp gateway_report.cpp
+  DEPS hil_can_codec hil_can_config hil_idl_headers spdlog::spdlog)
 hil_add_library(hil_can_loop SOURCES frame_batch.cpp tick_schedule.cpp)
+hil_add_library(hil_can_process SOURCES can_process.cpp DEPS hil_can_config hil_idl_headers CLI11::CLI11)
 
 hil_add_executable(actuator_gw SOURCES actuator_gw_main.cpp
-  DEPS hil_gateway hil_can_loop hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_gateway hil_can_loop hil_can_process hil_can_transport hil_process_startup hil_dds CLI11::CLI11
+       spdlog::spdlog)
 hil_add_executable(cylinder_sim SOURCES cylinder_sim_main.cpp
-  DEPS hil_cylinder hil_can_config hil_can_loop hil_can_transport hil_dds CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_cylinder hil_can_config hil_can_loop hil_can_process hil_can_transport hil_process_startup hil_dds
+       CLI11::CLI11 spdlog::spdlog)
 
 hil_add_bench(bench_gateway SOURCES bench_gateway.cpp
   DEPS hil_can_config hil_can_transport hil_dds CLI11::CLI11)

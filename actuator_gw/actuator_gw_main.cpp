@@ -1,6 +1,7 @@
 // actuator_gw: mpc/command -> CAN RPDOs and SYNC; CAN TPDOs -> actuators/state; faults -> system/health.
 //
-//   actuator_gw --config deploy/buildings/paper-6storey.toml [--cylinders can|ideal] [--lockstep]
+//   actuator_gw --building deploy/buildings/paper-6storey.toml [--cylinders can|ideal] [--lockstep]
+//   (--config is the same option under its old name; docs/actuator_gw.md)
 //
 // --cylinders can (default): the cylinders of the configuration on their CAN interfaces, through the
 //   gateway logic of actuator_gw/gateway.hpp (NMT start-up, RPDO1 + SYNC every control period or, with
@@ -9,43 +10,40 @@
 //   With --lockstep the actuators/state writer is created only once mpc/command has a writer (plant_sim's
 //   lockstep start-up waits for that writer, so the plant's clock starts when a controller is there).
 // --cylinders ideal: no CAN at all; every valid command is echoed as the state the cylinders reach
-//   (clamped to force_max_N), stale commands hold the last force. The same topics, so swapping simulated,
-//   ideal and real cylinders is configuration only.
-// Publishes ActuatorState on actuators/state and HealthEvent (source "actuator_gw") on system/health, the
-// cylinder events (HealthEvent::actuators) also on actuators/health.
-// Runs until SIGINT/SIGTERM (or --duration-s); with --json prints one JSON line of counters at the end.
-#include <errno.h>
-#include <signal.h>
+//   (actuator_gw/ideal_cylinders.hpp). The same topics, so swapping simulated, ideal and real cylinders is
+//   configuration only.
+// Publishes ActuatorState on actuators/state and HealthEvent (source "actuator_gw", host-clock stamps) on
+// system/health, the cylinder events (HealthEvent::actuators) also on actuators/health, from a thread of their
+// own (actuator_gw/async_publisher.hpp) into hil::dds::Process (idl/process_startup.hpp), which also gives the
+// signals, --rt-priority, --dds-profiles and the participant. Logs go to stderr (SPDLOG_LEVEL honoured).
+// Runs until SIGINT/SIGTERM (or --duration-s), then flushes and exits 0; with --json (CAN mode) the last line
+// of stdout is one JSON object of counters. Exit codes (idl/registry.hpp): 0 done, 1 a runtime error (a CAN
+// interface that cannot be opened, ...), 2 a bad command line or configuration file.
 #include <time.h>
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
-#include <atomic>
-#include <mutex>
-#include <thread>
-#include <cmath>
-#include <cstdio>
-#include <memory>
 #include <cerrno>
-#include <cstring>
+#include <cmath>
+#include <memory>
 #include <optional>
 
 #include "actuator_gw/async_publisher.hpp"
 #include "actuator_gw/can_config.hpp"
+#include "actuator_gw/can_process.hpp"
 #include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/gateway.hpp"
+#include "actuator_gw/gateway_report.hpp"
 #include "actuator_gw/health_codes.hpp"
+#include "actuator_gw/ideal_cylinders.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
 #include "actuator_gw/tick_schedule.hpp"
 #include "idl/cli_parse.hpp"
-#include "idl/dds.hpp"
+#include "idl/process_startup.hpp"
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop = true; }
 
 int64_t monotonic_ns() {
   struct timespec ts;
@@ -55,16 +53,15 @@ int64_t monotonic_ns() {
 
 constexpr int64_t kMaxWaitNs = 50'000'000;    // longest wait between ticks; commands wake the loop (eventfd)
 constexpr int64_t kLinkCheckNs = 50'000'000;  // poll IFF_UP every 50 ms
-constexpr std::chrono::milliseconds kWriterPoll{100};  // lockstep start-up: re-check for a command writer
+constexpr std::chrono::seconds kWriterPoll{1};  // lockstep start-up: one wait for a command writer (a stop ends it)
 
-// Health events go out from a thread of their own (actuator_gw/async_publisher.hpp): every event to
-// system/health, one that names cylinders (HealthEvent::actuators) also to actuators/health, the channel the
-// mpc acts on.
+// Health events go out from a thread of their own (actuator_gw/async_publisher.hpp), so that the CAN loop never
+// waits for DDS: every event to system/health through the Process (which also logs it, on that thread), one that
+// names cylinders (HealthEvent::actuators) also to actuators/health, the channel the mpc acts on.
 using HealthPublisher = hil::can::AsyncPublisher<hil::msg::HealthEvent>;
-HealthPublisher::Sink health_sink(hil::dds::Writer<hil::msg::HealthEvent>& writer,
-                                  hil::dds::Writer<hil::msg::HealthEvent>& cylinders) {
-  return [&writer, &cylinders](const hil::msg::HealthEvent& e) {
-    writer.write(e);
+HealthPublisher::Sink health_sink(hil::dds::Process& process, hil::dds::Writer<hil::msg::HealthEvent>& cylinders) {
+  return [&process, &cylinders](const hil::msg::HealthEvent& e) {
+    process.publish_health(e);
     if (!e.actuators().empty()) cylinders.write(e);
   };
 }
@@ -79,8 +76,7 @@ struct Publisher {
     hil::msg::HealthEvent e = hil::dds::health_event(
         static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()), "actuator_gw",
         static_cast<hil::msg::Severity>(r.severity), r.code, r.text, r.actuators);
-    hil::dds::log_health(e);
-    health.post(std::move(e));
+    if (!health.post(e)) hil::dds::log_health(e);  // logged when published; a dropped one (queue full) here
     ++health_count;
   }
   void publish(const hil::can::StateSample& s) {
@@ -119,6 +115,7 @@ hil::can::CommandSample to_sample(const hil::msg::ActuatorCommand& c) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  hil::init_logging("actuator_gw");
   CLI::App app{"actuator_gw: SocketCAN gateway between mpc/command and the cylinders (see docs/actuator_gw.md)"};
   std::string config_path;
   std::string cylinders = "can";
@@ -128,7 +125,7 @@ int main(int argc, char** argv) {
   bool lockstep = false;
   bool json = false;
   hil::can::GatewayOptions options;
-  app.add_option("--config", config_path, "building file or cylinder file")->required();
+  hil::can::add_building_option(app, config_path);
   app.add_option("--cylinders", cylinders, "can: cylinders on CAN; ideal: no CAN, commands are the forces")
       ->check(CLI::IsMember({"can", "ideal"}));
   app.add_option("--period-s", period_s, "control period (default: the file's, else 0.01 s)");
@@ -148,18 +145,12 @@ int main(int argc, char** argv) {
   app.add_option("--rpdo-log", rpdo_log,
                  "write FILE (CSV stamp_ns,seq,sent_realtime_ns) at exit: per command, when the first RPDO set "
                  "carrying it went onto the bus (CLOCK_REALTIME; the report's end-to-end latency)");
+  hil::dds::ProcessOptions process_options;  // --dds-profiles, --rt-priority
+  hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
-  ::signal(SIGINT, on_signal);
-  ::signal(SIGTERM, on_signal);
-  hil::can::CanConfig config;
-  try {
-    config = hil::can::load_can_config(config_path);
-  } catch (const std::exception& e) {  // a bad configuration file: what and where, nothing started
-    spdlog::error("{}", e.what());
-    return hil::exit_code::kUsage;
-  }
-  try {
+  return hil::dds::run_process("actuator_gw", [&] {
+    const hil::can::CanConfig config = hil::can::load_can_config_input(config_path);  // bad file: exit 2
     options.control_period_s =
         period_s.value_or(config.control_period_s.value_or(hil::can::CanConfig::kDefaultControlPeriod_s));
     options.heartbeat_timeout_s = heartbeat_timeout_s > 0.0
@@ -168,58 +159,52 @@ int main(int argc, char** argv) {
     options.sync_on_command = lockstep;
     const int64_t period_ns = static_cast<int64_t>(std::llround(options.control_period_s * 1e9));
 
-    hil::dds::Participant participant("actuator_gw");
-    hil::dds::Reader<hil::msg::ActuatorCommand> commands(participant, hil::dds::topics::kCommand);
+    hil::dds::Process process("actuator_gw", process_options);  // signals, SCHED_FIFO, participant, health
+    hil::dds::Reader<hil::msg::ActuatorCommand> commands(process.participant(), hil::dds::topics::kCommand);
     // Lockstep: plant_sim (--actuators can) starts its clock as soon as actuators/state has a writer, so the
     // gateway offers that topic only once a controller publishes mpc/command; otherwise tick 0 would wait
     // for a controller that is still preparing its problem (the mpc creates its writer when ready).
     if (lockstep) {
       spdlog::info("lockstep: waiting for an mpc/command writer before offering actuators/state");
-      while (!g_stop && !commands.wait_for_writers(1, kWriterPoll)) {
+      for (;;) {
+        const auto w = process.wait_until([&] { return commands.matched() >= 1; }, kWriterPoll);
+        if (w == hil::dds::Process::Wait::kReady) break;
+        if (w == hil::dds::Process::Wait::kStopped) return 0;
       }
-      if (g_stop) return 0;
     }
-    hil::dds::Writer<hil::msg::ActuatorState> state_writer(participant, hil::dds::topics::kActuatorState);
-    hil::dds::Writer<hil::msg::HealthEvent> health_writer(participant, hil::dds::topics::kHealth);
-    hil::dds::Writer<hil::msg::HealthEvent> cylinder_health_writer(participant, hil::dds::topics::kActuatorHealth);
-    HealthPublisher health_publisher(health_sink(health_writer, cylinder_health_writer));
+    hil::dds::Writer<hil::msg::ActuatorState> state_writer(process.participant(), hil::dds::topics::kActuatorState);
+    hil::dds::Writer<hil::msg::HealthEvent> cylinder_health_writer(process.participant(),
+                                                                  hil::dds::topics::kActuatorHealth);
+    HealthPublisher health_publisher(health_sink(process, cylinder_health_writer));
     Publisher out{state_writer, health_publisher};
     // DDS Security: a participant that fails authentication never reaches the bus; say so on system/health.
     hil::dds::RejectionWatch rejections;
     auto report_rejections = [&] {
-      if (auto text = rejections.poll(participant))
+      if (auto text = rejections.poll(process.participant()))
         out.event({hil::can::HealthSeverity::kError, hil::dds::kHealthParticipantRejected, *text});
     };
+    const auto stop = [&process] { return process.stop_requested(); };
 
     const int64_t t0 = monotonic_ns();
     const int64_t t_end = duration_s > 0.0 ? t0 + static_cast<int64_t>(duration_s * 1e9) : 0;
     uint64_t commands_taken = 0, frames_sent = 0, frames_dropped = 0, frames_received = 0;
+    std::string summary;  // CAN mode: the --json counters
 
     if (cylinders == "ideal") {
-      // Ideal actuators: the force is the (clamped) command; a stale command holds the last force.
-      std::vector<double> limit, force(config.cylinders.size(), 0.0);
-      for (const auto& c : config.cylinders) limit.push_back(std::floor(c.dynamics.force_max_N));
+      // Ideal actuators (actuator_gw/ideal_cylinders.hpp): the state is the clamped command.
+      hil::can::IdealCylinders ideal(config);
       out.event({hil::can::HealthSeverity::kInfo, hil::can::health::kStarted,
-                 "actuator_gw started with ideal cylinders (" + std::to_string(limit.size()) + ")"});
-      while (!g_stop && (t_end == 0 || monotonic_ns() < t_end)) {
+                 "actuator_gw started with ideal cylinders (" + std::to_string(ideal.size()) + ")"});
+      std::string why;
+      while (!stop() && (t_end == 0 || monotonic_ns() < t_end)) {
         report_rejections();
         hil::msg::ActuatorCommand cmd;
         if (!commands.take(cmd, std::chrono::milliseconds(10))) continue;
         ++commands_taken;
-        if (cmd.force_N().size() != force.size() ||
-            !std::all_of(cmd.force_N().begin(), cmd.force_N().end(), [](double f) { return std::isfinite(f); })) {
-          out.event({hil::can::HealthSeverity::kError, hil::can::health::kCommandRejected,
-                     "mpc/command seq " + std::to_string(cmd.seq()) + " rejected (length or non-finite force)"});
-          continue;
-        }
-        for (std::size_t i = 0; i < force.size(); ++i) force[i] = std::clamp(cmd.force_N()[i], -limit[i], limit[i]);
-        hil::can::StateSample s;
-        s.stamp_ns = cmd.stamp_ns();
-        s.seq = cmd.seq();
-        s.force_N = force;
-        s.stroke_m.assign(force.size(), 0.0);
-        s.status.assign(force.size(), static_cast<uint8_t>(hil::can::DeviceState::kActive));
-        out.publish(s);
+        if (auto s = ideal.apply(to_sample(cmd), &why))
+          out.publish(*s);
+        else
+          out.event({hil::can::HealthSeverity::kError, hil::can::health::kCommandRejected, why});
       }
     } else {
       hil::can::Gateway gw(config, options);
@@ -229,11 +214,7 @@ int main(int argc, char** argv) {
       // A command wakes the loop at once (an eventfd set by Fast DDS) instead of a wake-up every millisecond:
       // in the user-mode guest each idle wake-up costs system calls of about 0.1 ms.
       bus.add_wake_fd(commands.data_available_fd());
-      struct OnBus {
-        uint64_t stamp_ns, seq;
-        int64_t sent_realtime_ns;
-      };
-      std::vector<OnBus> on_bus;
+      std::vector<hil::can::RpdoSent> on_bus;
       if (!rpdo_log.empty()) on_bus.reserve(1 << 16);
       std::optional<hil::can::Gateway::Carried> last_carried;      for (const auto& w : bus.take_warnings())
         out.event({hil::can::HealthSeverity::kWarning, hil::can::health::kTxQueueShort, w.text});
@@ -278,7 +259,7 @@ int main(int argc, char** argv) {
       std::vector<bool> link_was_up(bus.size(), true);
       uint64_t commands_dropped = 0;
       std::vector<hil::can::TransportError> errors;
-      while (!g_stop) {
+      while (!stop()) {
         if (t_end > 0 && now >= t_end) break;
         errors.clear();
         const auto received = bus.receive(ticks.wait_ns(now, kMaxWaitNs), &errors);
@@ -335,59 +316,45 @@ int main(int argc, char** argv) {
       }
       for (std::size_t i = 0; i < bus.size(); ++i)
         spdlog::info("bus_load {} {:.2f} %", bus.interface_name(i), gw.bus_load_percent(i));
+      std::string error;
       if (!rpdo_log.empty()) {
-        std::FILE* f = std::fopen(rpdo_log.c_str(), "w");
-        if (!f) {
-          spdlog::error("--rpdo-log {}: cannot write: {}", rpdo_log, std::strerror(errno));
-        } else {
-          std::fprintf(f, "stamp_ns,seq,sent_realtime_ns\n");
-          for (const auto& r : on_bus)
-            std::fprintf(f, "%llu,%llu,%lld\n", static_cast<unsigned long long>(r.stamp_ns),
-                         static_cast<unsigned long long>(r.seq), static_cast<long long>(r.sent_realtime_ns));
-          std::fclose(f);
+        if (hil::can::write_rpdo_log(rpdo_log, on_bus, &error))
           spdlog::info("--rpdo-log {}: {} commands", rpdo_log, on_bus.size());
-        }
+        else
+          spdlog::error("--rpdo-log {}: cannot write: {}", rpdo_log, error);
       }
-      if (json) {
-        std::string tx;
-        for (std::size_t i = 0; i < bus.size(); ++i) {
-          const auto& t = bus.tx_stats(i);
-          char buf[512];
-          std::snprintf(buf, sizeof buf,
-                        "%s{\"interface\": \"%s\", \"sent\": %llu, \"dropped_enobufs\": %llu, \"dropped_eagain\": %llu, "
-                        "\"dropped_other\": %llu, \"txqueuelen\": %d, \"txqueuelen_at_open\": %d}",
-                        i == 0 ? "" : ", ", bus.interface_name(i).c_str(), static_cast<unsigned long long>(t.sent),
-                        static_cast<unsigned long long>(t.dropped_enobufs), static_cast<unsigned long long>(t.dropped_eagain),
-                        static_cast<unsigned long long>(t.dropped_other), bus.tx_queue(i).txqueuelen,
-                        bus.tx_queue(i).txqueuelen_at_open);
-          tx += buf;
-        }
-        std::printf("{\"commands\": %llu, \"frames_sent\": %llu, \"frames_dropped\": %llu, \"frames_received\": %llu, "
-                    "\"frames_rejected\": %llu, \"commands_dropped_at_recovery\": %llu, \"syncs\": %llu, \"states\": %llu, \"health_events\": %llu, "
-                    "\"bus_load_percent\": %.3f, \"ticks\": %llu, \"periods_missed\": %llu, \"tick_late_mean_us\": %.1f, "
-                    "\"tick_late_max_us\": %.1f, \"period_ns\": %lld, \"tick_grid_realtime_ns\": %lld, \"tx\": [%s]}\n",
-                    static_cast<unsigned long long>(commands_taken), static_cast<unsigned long long>(frames_sent),
-                    static_cast<unsigned long long>(frames_dropped), static_cast<unsigned long long>(frames_received),
-                    static_cast<unsigned long long>(gw.rejected_frames()),
-                    static_cast<unsigned long long>(commands_dropped),
-                    static_cast<unsigned long long>(gw.sync_count()), static_cast<unsigned long long>(out.state_count),
-                    static_cast<unsigned long long>(out.health_count), gw.bus_load_percent(0),
-                    static_cast<unsigned long long>(ticks.ticks()), static_cast<unsigned long long>(ticks.missed()),
-                    ticks.ticks() > 0 ? 1e-3 * static_cast<double>(late_sum_ns) / static_cast<double>(ticks.ticks()) : 0.0,
-                    1e-3 * static_cast<double>(ticks.max_late_ns()), static_cast<long long>(period_ns),
-                    static_cast<long long>(grid_realtime_ns), tx.c_str());
-        std::fflush(stdout);
+      hil::can::GatewayCounters c;
+      c.commands = commands_taken;
+      c.frames_sent = frames_sent;
+      c.frames_dropped = frames_dropped;
+      c.frames_received = frames_received;
+      c.frames_rejected = gw.rejected_frames();
+      c.commands_dropped_at_recovery = commands_dropped;
+      c.syncs = gw.sync_count();
+      c.states = out.state_count;
+      c.health_events = out.health_count;
+      c.bus_load_percent = gw.bus_load_percent(0);
+      c.ticks = ticks.ticks();
+      c.periods_missed = ticks.missed();
+      c.tick_late_mean_us =
+          ticks.ticks() > 0 ? 1e-3 * static_cast<double>(late_sum_ns) / static_cast<double>(ticks.ticks()) : 0.0;
+      c.tick_late_max_us = 1e-3 * static_cast<double>(ticks.max_late_ns());
+      c.period_ns = period_ns;
+      c.tick_grid_realtime_ns = grid_realtime_ns;
+      for (std::size_t i = 0; i < bus.size(); ++i) {
+        const auto& t = bus.tx_stats(i);
+        c.tx.push_back({bus.interface_name(i), t.sent, t.dropped_enobufs, t.dropped_eagain, t.dropped_other,
+                        bus.tx_queue(i).txqueuelen, bus.tx_queue(i).txqueuelen_at_open});
       }
+      summary = hil::can::to_json(c);
     }
     health_publisher.flush(std::chrono::milliseconds(2000));
     if (health_publisher.dropped() > 0)
       spdlog::warn("{} health events dropped (queue full: system/health writer blocked)", health_publisher.dropped());
-    health_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
     cylinder_health_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
     state_writer.wait_for_acknowledgments(std::chrono::milliseconds(500));
+    // The counters (CAN mode) as the last line of stdout, after system/health is flushed.
+    process.finish_without_event(summary, json && !summary.empty(), std::chrono::milliseconds(500));
     return 0;
-  } catch (const std::exception& e) {
-    spdlog::error("actuator_gw: {}", e.what());
-    return 1;
-  }
+  });
 }

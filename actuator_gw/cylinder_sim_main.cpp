@@ -1,41 +1,41 @@
 // cylinder_sim: the configured hydraulic cylinders as CANopen nodes on SocketCAN interfaces.
 //
-//   cylinder_sim --config deploy/buildings/paper-6storey.toml [--interface vcan0] [--no-dds]
+//   cylinder_sim --building deploy/buildings/paper-6storey.toml [--interface vcan0] [--no-dds]
+//   (--config is the same option under its old name; docs/actuator_gw.md)
 //
 // Every cylinder of the configuration (a building file or a cylinder file, actuator_gw/can_config.hpp) on
 // the selected interfaces becomes a CylinderNode (actuator_gw/cylinder_node.hpp): boot-up heartbeat,
 // NMT, RPDO1 in, TPDO1 out on every SYNC (one control period of force dynamics per SYNC, so it runs in
 // lockstep with whoever sends SYNC), heartbeat, EMCY.
-// Faults arrive as FaultCommand on system/fault:
-//   target  "cylinder_sim" (all cylinders) or a cylinder name (e.g. "A03") or "cylinder_sim/A03"
-//   kind    "stuck" | "pressure_loss" | "silent" | "clear" (clears every fault of the target)
+// Faults arrive as FaultCommand on system/fault (target and kind: actuator_gw/cylinder_faults.hpp);
 //   duration_s > 0 clears the fault again after that many seconds (wall clock); 0 keeps it.
-// Health events (source "cylinder_sim") on system/health say what was injected or rejected.
-// Runs until SIGINT/SIGTERM (or --duration-s). Stroke is not simulated: TPDO1 reports --stroke-m (default 0).
-#include <signal.h>
+// Health events (source "cylinder_sim", host-clock stamps) on system/health say what was injected or rejected;
+// the participant, signals, --rt-priority and --dds-profiles are hil::dds::Process's (idl/process_startup.hpp).
+// Logs go to stderr (SPDLOG_LEVEL honoured). Runs until SIGINT/SIGTERM (or --duration-s), then exits 0.
+// Stroke is not simulated: TPDO1 reports --stroke-m (default 0). Exit codes (idl/registry.hpp): 0 done, 1 a
+// runtime error (an interface that cannot be opened, ...), 2 a bad command line or configuration file.
 #include <time.h>
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
-#include <atomic>
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <memory>
 #include <optional>
 
-#include "idl/cli_parse.hpp"
 #include "actuator_gw/can_config.hpp"
+#include "actuator_gw/can_process.hpp"
+#include "actuator_gw/cylinder_faults.hpp"
 #include "actuator_gw/cylinder_node.hpp"
 #include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/health_codes.hpp"
 #include "actuator_gw/socketcan_transport.hpp"
-#include "idl/dds.hpp"
+#include "idl/cli_parse.hpp"
+#include "idl/process_startup.hpp"
 
 namespace {
-
-std::atomic<bool> g_stop{false};
-void on_signal(int) { g_stop = true; }
 
 double monotonic_s() {
   struct timespec ts;
@@ -58,6 +58,7 @@ constexpr int64_t kPollNs = 20'000'000;
 }  // namespace
 
 int main(int argc, char** argv) {
+  hil::init_logging("cylinder_sim");
   CLI::App app{"cylinder_sim: simulated hydraulic cylinders as CANopen nodes (see docs/actuator_gw.md)"};
   std::string config_path;
   std::vector<std::string> only_interfaces;
@@ -66,7 +67,7 @@ int main(int argc, char** argv) {
   double duration_s = 0.0;
   bool no_dds = false;
   uint32_t rpdo_timeout_syncs = hil::can::CylinderNodeConfig::kDefaultRpdoTimeoutSyncs;
-  app.add_option("--config", config_path, "building file or cylinder file")->required();
+  hil::can::add_building_option(app, config_path);
   app.add_option("--interface", only_interfaces, "simulate only the cylinders on these interfaces");
   app.add_option("--period-s", period_s, "control period advanced per SYNC (default: the file's, else 0.01)");
   app.add_option("--time-constant-s", tau_s, "force time constant of every cylinder (default 0.005)");
@@ -75,18 +76,12 @@ int main(int argc, char** argv) {
   app.add_option("--rpdo-timeout-syncs", rpdo_timeout_syncs, "node-side watchdog, SYNCs without RPDO (0: off)");
   app.add_option("--duration-s", duration_s, "exit after this many seconds (0: run until a signal)");
   app.add_flag("--no-dds", no_dds, "no DDS (no fault commands, no health events)");
+  hil::dds::ProcessOptions process_options;  // --dds-profiles, --rt-priority
+  hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
-  ::signal(SIGINT, on_signal);
-  ::signal(SIGTERM, on_signal);
-  hil::can::CanConfig config;
-  try {
-    config = hil::can::load_can_config(config_path);
-  } catch (const std::exception& e) {  // a bad configuration file: what and where, nothing started
-    spdlog::error("{}", e.what());
-    return hil::exit_code::kUsage;
-  }
-  try {
+  return hil::dds::run_process("cylinder_sim", [&] {
+    const hil::can::CanConfig config = hil::can::load_can_config_input(config_path);  // bad file: exit 2
     std::vector<std::string> interfaces;
     for (const auto& i : config.interfaces())
       if (only_interfaces.empty() || std::find(only_interfaces.begin(), only_interfaces.end(), i) != only_interfaces.end())
@@ -115,21 +110,24 @@ int main(int argc, char** argv) {
       nodes.push_back(std::move(n));
     }
 
-    std::unique_ptr<hil::dds::Participant> participant;
+    // --no-dds: no participant (the signals still stop the run); else the Process with its health reporter.
+    std::unique_ptr<hil::dds::Process> process;
     std::unique_ptr<hil::dds::Reader<hil::msg::FaultCommand>> faults;
-    std::unique_ptr<hil::dds::Writer<hil::msg::HealthEvent>> health;
-    if (!no_dds) {
-      participant = std::make_unique<hil::dds::Participant>("cylinder_sim");
-      faults = std::make_unique<hil::dds::Reader<hil::msg::FaultCommand>>(*participant, hil::dds::topics::kFault);
+    if (no_dds) {
+      hil::dds::install_stop_signals();
+    } else {
+      process = std::make_unique<hil::dds::Process>("cylinder_sim", process_options);
+      faults = std::make_unique<hil::dds::Reader<hil::msg::FaultCommand>>(process->participant(), hil::dds::topics::kFault);
       bus.add_wake_fd(faults->data_available_fd());
-      health = std::make_unique<hil::dds::Writer<hil::msg::HealthEvent>>(*participant, hil::dds::topics::kHealth);
     }
     auto publish = [&](hil::can::HealthSeverity sev, uint32_t code, const std::string& text) {
       const hil::msg::HealthEvent e = hil::dds::health_event(
           static_cast<uint64_t>(hil::can::SocketCanTransport::realtime_now_ns()), "cylinder_sim",
           static_cast<hil::msg::Severity>(sev), code, text);
-      hil::dds::log_health(e);
-      if (health) health->write(e);
+      if (process)
+        process->publish_health(e);  // written and logged
+      else
+        hil::dds::log_health(e);
     };
     // Every frame of one loop iteration (answers to received frames, heartbeats, fault frames) goes into one
     // batch and out with one sendmmsg per interface, in order, at the end of the iteration.
@@ -157,41 +155,29 @@ int main(int argc, char** argv) {
             "cylinder_sim started: " + std::to_string(nodes.size()) + " cylinders on " + std::to_string(bus.size()) +
                 " interface(s)");
 
+    // A FaultCommand (actuator_gw/cylinder_faults.hpp says whose and what) applied to the nodes.
+    std::vector<std::string> names;
+    for (const auto& n : nodes) names.push_back(n.node->config().name);
     auto apply_fault = [&](const hil::msg::FaultCommand& cmd) {
-      static const std::map<std::string, hil::can::CylinderFault> kinds = {
-          {"stuck", hil::can::CylinderFault::kStuck},
-          {"pressure_loss", hil::can::CylinderFault::kPressureLoss},
-          {"silent", hil::can::CylinderFault::kSilent}};
-      std::string target = cmd.target();
-      const std::string prefix = "cylinder_sim/";
-      if (target.rfind(prefix, 0) == 0) target = target.substr(prefix.size());
-      std::vector<SimNode*> hit;
-      for (auto& n : nodes)
-        if (target == "cylinder_sim" || target == n.node->config().name) hit.push_back(&n);
-      const bool ours = target == "cylinder_sim" || cmd.target().rfind(prefix, 0) == 0;
-      if (hit.empty()) {
-        if (ours)
-          publish(hil::can::HealthSeverity::kWarning, hil::can::health::kFaultCommandRejected,
-                  "fault command for unknown cylinder '" + cmd.target() + "' ignored");
-        return;  // a fault for another process
-      }
-      const bool clear = cmd.kind() == "clear";
-      const auto kind = kinds.find(cmd.kind());
-      if (!clear && kind == kinds.end()) {
-        publish(hil::can::HealthSeverity::kWarning, hil::can::health::kFaultCommandRejected,
-                "fault kind '" + cmd.kind() + "' unknown (stuck, pressure_loss, silent, clear); ignored");
+      using Verdict = hil::can::CylinderFaultRequest::Verdict;
+      const auto r = hil::can::resolve_cylinder_fault(cmd.target(), cmd.kind(), names);
+      if (r.verdict == Verdict::kNotOurs) return;  // a fault for another process
+      if (r.verdict == Verdict::kRejected) {
+        publish(hil::can::HealthSeverity::kWarning, hil::can::health::kFaultCommandRejected, r.rejection);
         return;
       }
-      for (SimNode* n : hit) {
-        if (clear) {
-          for (const auto& [name, k] : kinds) send_all(n->interface_index, n->node->set_fault(k, false));
+      for (const std::size_t i : r.cylinders) {
+        SimNode* n = &nodes[i];
+        if (r.clear) {
+          for (const auto& [name, k] : hil::can::cylinder_fault_kinds())
+            send_all(n->interface_index, n->node->set_fault(k, false));
           n->clear_at_s.clear();
         } else {
-          send_all(n->interface_index, n->node->set_fault(kind->second, true));
-          if (cmd.duration_s() > 0.0) n->clear_at_s[kind->second] = monotonic_s() + cmd.duration_s();
+          send_all(n->interface_index, n->node->set_fault(r.fault, true));
+          if (cmd.duration_s() > 0.0) n->clear_at_s[r.fault] = monotonic_s() + cmd.duration_s();
         }
-        publish(clear ? hil::can::HealthSeverity::kInfo : hil::can::HealthSeverity::kWarning,
-                clear ? hil::can::health::kFaultCleared : hil::can::health::kFaultInjected,
+        publish(r.clear ? hil::can::HealthSeverity::kInfo : hil::can::HealthSeverity::kWarning,
+                r.clear ? hil::can::health::kFaultCleared : hil::can::health::kFaultInjected,
                 n->node->config().name + ": fault " + cmd.kind() +
                     (cmd.duration_s() > 0.0 ? " for " + std::to_string(cmd.duration_s()) + " s" : ""));
       }
@@ -200,7 +186,7 @@ int main(int argc, char** argv) {
     const double t_end = duration_s > 0.0 ? monotonic_s() + duration_s : 0.0;
     std::vector<hil::can::TransportError> errors;
     double now = monotonic_s();
-    while (!g_stop) {
+    while (!hil::dds::stop_requested()) {
       if (t_end > 0.0 && now >= t_end) break;
       errors.clear();
       const auto received = bus.receive(kPollNs, &errors);
@@ -229,11 +215,8 @@ int main(int argc, char** argv) {
       }
       send_batch(now);
     }
-    if (health) health->wait_for_acknowledgments(std::chrono::milliseconds(500));
     spdlog::info("cylinder_sim: stopped");
+    if (process) process->finish_without_event("", false, std::chrono::milliseconds(500));  // system/health flushed
     return 0;
-  } catch (const std::exception& e) {
-    spdlog::error("cylinder_sim: {}", e.what());
-    return 1;
-  }
+  });
 }

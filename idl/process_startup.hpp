@@ -3,8 +3,9 @@
 // cylinder_sim; docs/architecture.md, "One start-up for every process"): the log set-up (idl/logging.hpp),
 // stop signals, real-time scheduling, the DDS participant and its health reporter, the "started" event, the
 // start-up waits (readers of an output, or any condition) that a stop signal ends, the plant's model/info
-// (published by plant_sim, checked by the others), the fatal stop on a model mismatch, the summary event
-// and the JSON last line at the end, and the top-level error handling of main. Library hil_process_startup.
+// (published by plant_sim, checked by the estimator and the mpc), the fatal stop on a model mismatch, the
+// summary event and the JSON last line at the end, and the top-level error handling of main. Library
+// hil_process_startup.
 //
 //   int main(int argc, char** argv) {
 //     hil::init_logging("estimator");                           // stderr, SPDLOG_LEVEL

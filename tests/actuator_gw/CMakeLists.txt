@@ -25,3 +25,4 @@ set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil" RESO
   ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 hil_add_test(can_config_test SOURCES can_config_test.cpp DEPS hil_can_config UNIT)
 hil_add_test(async_publisher_test SOURCES async_publisher_test.cpp DEPS Threads::Threads UNIT TSAN)
+hil_add_test(can_process_test SOURCES can_process_test.cpp DEPS hil_can_process hil_gateway hil_cylinder UNIT)

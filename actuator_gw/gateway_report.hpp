@@ -1,0 +1,38 @@
+#pragma once
+// What actuator_gw writes at the end of a CAN-mode run (docs/actuator_gw.md): the --json counters (one object,
+// the last line of stdout; bench_gateway and the tests read it) and the --rpdo-log CSV (per command, when the
+// first RPDO set carrying it went onto the bus; deploy/launcher/hil/report.py's end-to-end latency). Pure
+// formatting; tested in tests/actuator_gw/can_process_test.cpp.
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace hil::can {
+
+struct GatewayCounters {
+  struct Tx {  // per interface: SocketCanTransport's TxStats and TxQueueInfo
+    std::string interface;
+    uint64_t sent = 0, dropped_enobufs = 0, dropped_eagain = 0, dropped_other = 0;
+    int txqueuelen = -1, txqueuelen_at_open = -1;
+  };
+  uint64_t commands = 0, frames_sent = 0, frames_dropped = 0, frames_received = 0, frames_rejected = 0;
+  uint64_t commands_dropped_at_recovery = 0, syncs = 0, states = 0, health_events = 0;
+  double bus_load_percent = 0.0;  // of the first interface
+  uint64_t ticks = 0, periods_missed = 0;
+  double tick_late_mean_us = 0.0, tick_late_max_us = 0.0;
+  int64_t period_ns = 0, tick_grid_realtime_ns = 0;  // the tick grid: CLOCK_REALTIME of the first deadline
+  std::vector<Tx> tx;
+};
+// {"commands": N, ..., "tx": [{"interface": "vcan0", ...}]}: the keys in this order, bus load with 3
+// decimals, tick lateness in us with 1.
+std::string to_json(const GatewayCounters& c);
+
+struct RpdoSent {
+  uint64_t stamp_ns = 0, seq = 0;
+  int64_t sent_realtime_ns = 0;
+};
+// The CSV "stamp_ns,seq,sent_realtime_ns", one row per command; false (and why in `error`) when the file
+// cannot be written.
+bool write_rpdo_log(const std::string& path, const std::vector<RpdoSent>& rows, std::string* error);
+
+}  // namespace hil::can
