@@ -1,5 +1,7 @@
-// hil-recorder: subscribes to every topic of the testbench and writes them to one MAT file (v5) at the end;
-// also the launcher's bridge into DDS. Control protocol on stdin, one command per line:
+// hil-recorder: subscribes to every topic of the testbench and streams them into one HDF5 file as the run goes
+// (deploy/recorder/record_file.hpp; docs/recorder.md): the samples of each --flush-period-s (at most 1 s) are
+// appended and the file flushed, so a crash of any process, the recorder included, loses at most that period.
+// Also the launcher's bridge into DDS. Control protocol on stdin, one command per line:
 //   status                              -> one JSON line on stdout: matched writers and rows per topic, sim time
 //   fault TARGET KIND DURATION_S [P...] -> publishes a FaultCommand on system/fault, stamped with the last
 //                                          simulation time seen on plant/truth (a target applies it on arrival)
@@ -7,9 +9,12 @@
 //                                       -> the same, stamped T_S (simulation time, s): a target that honours
 //                                          stamps (plant_sim) begins the fault at T_S exactly
 //   health SOURCE SEVERITY CODE TEXT... -> publishes a HealthEvent on system/health (SEVERITY 0..3)
-//   stop                                -> writes the MAT file, prints {"written": PATH}, exits 0
-// SIGINT/SIGTERM and end of stdin also write the file and exit. A progress line goes to stderr every
-// --progress-period-s wall seconds: simulation time, real-time factor, energy left.
+//   stop                                -> flushes and closes the record, prints {"written": PATH}, exits 0
+// SIGINT/SIGTERM and end of stdin also close the record and exit. Logs and a progress line every
+// --progress-period-s wall seconds (simulation time, real-time factor, energy left) go to stderr; stdout carries
+// only the protocol's JSON answers. --building names the run's building file: the record then has the names of
+// the DOFs and the state and the sensors' units (model_info), when the building's hash is the one plant_sim
+// publishes on model/info. --scenario puts the scenario file's text into the record.
 #include <poll.h>
 #include <signal.h>
 #include <unistd.h>
@@ -18,26 +23,116 @@
 #include <cmath>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
+#include <fstream>
 #include <iostream>
-#include <map>
 #include <sstream>
 #include <string>
 #include <thread>
 
 #include <CLI/CLI.hpp>
+#include <spdlog/cfg/env.h>
+#include <spdlog/sinks/stdout_color_sinks.h>  // also the stderr ones
 #include <spdlog/spdlog.h>
 
+#include "deploy/recorder/record_file.hpp"
 #include "idl/cli_parse.hpp"
-#include "deploy/recorder/record_table.hpp"
 #include "idl/dds.hpp"
+#include "idl/process_startup.hpp"
+#include "idl/registry.hpp"
+#include "idl/version.hpp"
+#include "model/building.hpp"
+#include "model/model_identity.hpp"
+
+#ifndef HIL_PACKAGE_VERSIONS
+#define HIL_PACKAGE_VERSIONS "unknown"
+#endif
 
 namespace {
 namespace t = hil::dds::topics;
-using hil::record::Table;
+using hil::record::ColumnKind;
+using hil::record::ColumnSpec;
+using hil::record::TopicSpec;
+using hil::record::TopicWriter;
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop = true; }
 
-void common(Table& tab, uint64_t stamp_ns, uint64_t seq, double wall_s) {
+constexpr const char* kStateUnits =
+    "x = (p, q): momenta p (N s; N m s for rotations), then displacements q (m; rad for rotations) of the free "
+    "DOFs, or modal coordinates for a reduced model; names in model_info/state_names";
+
+// Every topic and column of the record, with units. SWMR: all of them exist from the start (rows grow).
+std::vector<TopicSpec> record_topics() {
+  const ColumnSpec t_s{"t_s", ColumnKind::kScalar, "s (simulation time of the sample's stamp)"};
+  const ColumnSpec seq{"seq", ColumnKind::kScalar, "1"};
+  const ColumnSpec wall_s{"wall_s", ColumnKind::kScalar, "s (recorder's wall clock since its start, at reception)"};
+  auto scalar = [](const char* n, const char* u) { return ColumnSpec{n, ColumnKind::kScalar, u}; };
+  auto vec = [](const char* n, const char* u) { return ColumnSpec{n, ColumnKind::kVector, u}; };
+  auto text = [](const char* n, std::size_t size) { return ColumnSpec{n, ColumnKind::kText, "", size}; };
+  auto texts = [](const char* n, const char* u, std::size_t size) { return ColumnSpec{n, ColumnKind::kTextVector, u, size}; };
+  return {
+      {std::string(t::kModelInfo),
+       {text("building_name", 128), text("building_hash", 32), text("matrix_hash", 32), scalar("n_dof", "1"),
+        scalar("n_state", "1"), scalar("n_actuators", "1"), scalar("n_sensors", "1"),
+        texts("actuator_names", "", 64), vec("force_max_N", "N"), texts("sensor_names", "", 64),
+        scalar("control_period_s", "s"), scalar("sensor_period_s", "s"),
+        texts("dof_names", "node id and component (ux uy uz m; rx ry rz rad), from --building", 32),
+        texts("state_names", "p or q and the DOF, in the order of x, from --building", 34),
+        texts("sensor_units", "the unit of each sensor's value in plant_sensors/values, from --building", 8)}},
+      {std::string(t::kSensors),
+       {t_s, seq, wall_s, vec("values", "per sensor: model_info/sensor_units"), vec("valid", "1 (1 valid, 0 not)")}},
+      {std::string(t::kTruth),
+       {t_s, seq, wall_s, vec("x", kStateUnits), scalar("hamiltonian_J", "J"), scalar("supplied_J", "J"),
+        scalar("dissipated_J", "J"), scalar("external_J", "J"), scalar("lateness_s", "s")}},
+      {std::string(t::kEstimate),
+       {t_s, seq, wall_s, vec("x", kStateUnits), vec("std_dev", "as x"), scalar("residual", "1"),
+        scalar("solve_us", "us"), text("method", 32)}},
+      {std::string(t::kCommand), {t_s, seq, wall_s, vec("force_N", "N"), scalar("valid_until_s", "s")}},
+      {std::string(t::kActuatorState),
+       {t_s, seq, wall_s, vec("force_N", "N"), vec("stroke_m", "m"),
+        vec("status", "1 (status bits, idl/actuator_status.hpp)")}},
+      {std::string(t::kMpcDiagnostics),
+       {t_s, seq, wall_s, scalar("solve_us", "us"), scalar("iterations", "1"), scalar("cost", "1"),
+        scalar("active_set_size", "1"), scalar("status", "1"), scalar("overrun", "1 (1: the solve overran)")}},
+      {std::string(t::kHealth),
+       {t_s, wall_s, text("source", 64), scalar("severity", "1 (0 info, 1 warning, 2 error, 3 fatal)"),
+        scalar("code", "1 (docs/registry.md)"), text("text", 4096), text("actuators", 512)}},
+      {std::string(t::kFault),
+       {t_s, wall_s, text("target", 128), text("kind", 64), vec("parameters", "as the fault kind defines them"),
+        scalar("duration_s", "s")}},
+  };
+}
+
+// What --building gives the record: the names of the DOFs and of the state, the sensors' units.
+struct BuildingNames {
+  std::string file_hash;
+  std::vector<std::string> dofs, state, sensor_units;
+};
+
+BuildingNames building_names(const std::string& path) {
+  BuildingNames n;
+  const hil::model::Building b = hil::model::parse_building_file(path);
+  const hil::model::PhModel m = hil::model::assemble_model(b);
+  n.file_hash = hil::model::file_hash(path);
+  for (const hil::model::DofLabel& d : m.dofs)
+    n.dofs.push_back("node " + std::to_string(b.node_ids.at(static_cast<size_t>(d.node))) + " " +
+                     hil::model::component_name(d.component));
+  for (const char* pq : {"p ", "q "})
+    for (const std::string& d : n.dofs) n.state.push_back(pq + d);
+  for (const hil::model::SensorInfo& s : m.sensors) {
+    const bool rot = s.component >= 3;
+    switch (s.kind) {
+      case hil::model::SensorKind::kStroke: n.sensor_units.push_back("m"); break;
+      case hil::model::SensorKind::kStrokeRate: n.sensor_units.push_back("m/s"); break;
+      case hil::model::SensorKind::kDisplacement: n.sensor_units.push_back(rot ? "rad" : "m"); break;
+      case hil::model::SensorKind::kVelocity: n.sensor_units.push_back(rot ? "rad/s" : "m/s"); break;
+      case hil::model::SensorKind::kStrain: n.sensor_units.push_back("1"); break;
+    }
+  }
+  return n;
+}
+
+void common(TopicWriter& tab, uint64_t stamp_ns, uint64_t seq, double wall_s) {
   tab.scalar("t_s", hil::dds::stamp_to_s(stamp_ns));
   tab.scalar("seq", static_cast<double>(seq));
   tab.scalar("wall_s", wall_s);
@@ -55,23 +150,64 @@ std::string json_escape(const std::string& s) {
   }
   return o;
 }
+
+std::string read_text_file(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) throw hil::InputError("hil-recorder: cannot read --scenario '" + path + "'");
+  std::ostringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string utc_now() {
+  const std::time_t now = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  return buf;
+}
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"hil-recorder: record every topic to a MAT file; the launcher's DDS bridge"};
-  std::string out = "record.mat";
+  CLI::App app{"hil-recorder: stream every topic into an HDF5 record; the launcher's DDS bridge"};
+  std::string out;
   double progress_period_s = 1.0;
-  std::string profiles;
-  app.add_option("--out", out, "MAT file to write")->required();
+  double flush_period_s = 0.5;
+  std::string profiles, building, scenario;
+  app.add_option("--out", out, "HDF5 record to write (replaced), e.g. record.h5")->required();
+  app.add_option("--flush-period-s", flush_period_s,
+                 "wall seconds between flushes of the record: at most what a crash loses (0.01..1)")
+      ->check(CLI::Range(0.01, 1.0))->capture_default_str();
   app.add_option("--progress-period-s", progress_period_s, "wall seconds between progress lines (0: none)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--dds-profiles", profiles, "Fast DDS QoS profiles XML");
+  app.add_option("--dds-profiles", profiles, "QoS profiles file (default: HIL_DDS_PROFILES, deploy/dds/profiles.xml)");
+  app.add_option("--building", building, "the run's building file: DOF and state names, sensor units")
+      ->check(CLI::ExistingFile);
+  app.add_option("--scenario", scenario, "the run's scenario file: its text goes into the record")
+      ->check(CLI::ExistingFile);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
+  // Logs on stderr (stdout is the control protocol's JSON answers); SPDLOG_LEVEL honoured.
+  spdlog::set_default_logger(spdlog::stderr_color_mt("hil-recorder"));
+  spdlog::cfg::load_env_levels();
   ::signal(SIGINT, on_signal);
   ::signal(SIGTERM, on_signal);
   ::signal(SIGPIPE, SIG_IGN);
 
-  try {
+  return hil::dds::run_process("hil-recorder", [&]() -> int {
+    BuildingNames names;
+    if (!building.empty()) names = building_names(building);  // a bad file: exit 2 before anything starts
+    std::vector<std::pair<std::string, std::string>> attributes = {
+        {"format", "hil-record 1 (docs/recorder.md)"},
+        {"program", hil::version_line("hil-recorder")},
+        {"project_version", hil::project_version()},
+        {"commit", hil::project_commit()},
+        {"package_versions", HIL_PACKAGE_VERSIONS},
+        {"created_utc", utc_now()},
+        {"flush_period_s", std::to_string(flush_period_s)},
+        {"building_file", building},
+        {"building_file_hash", names.file_hash},
+        {"scenario_file", scenario},
+        {"scenario", scenario.empty() ? std::string() : read_text_file(scenario)},
+    };
     hil::dds::ParticipantOptions opt;
     opt.profiles_file = profiles;
     hil::dds::Participant p("hil-recorder", opt);
@@ -87,7 +223,8 @@ int main(int argc, char** argv) {
     hil::dds::Writer<hil::msg::FaultCommand> w_fault(p, t::kFault);
     hil::dds::Writer<hil::msg::HealthEvent> w_health(p, t::kHealth);
 
-    std::map<std::string, Table> tables;
+    hil::record::RecordFile record(out, record_topics(), attributes);
+    spdlog::info("hil-recorder: recording into {} (flushed every {} s)", out, flush_period_s);
     const auto t0 = std::chrono::steady_clock::now();
     auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
     double sim_time_s = 0.0, energy_J = 0.0, initial_energy_J = -1.0;
@@ -97,21 +234,32 @@ int main(int argc, char** argv) {
       const double w = wall();
       hil::msg::ModelInfo mi;
       while (r_info.take(mi)) {
-        Table& tab = tables[std::string(t::kModelInfo)];
+        TopicWriter& tab = record.topic(t::kModelInfo);
         tab.text("building_name", mi.building_name());
         tab.text("building_hash", mi.building_hash());
         tab.text("matrix_hash", mi.matrix_hash());
+        tab.scalar("n_dof", mi.n_dof());
         tab.scalar("n_state", mi.n_state());
         tab.scalar("n_actuators", mi.n_actuators());
         tab.scalar("n_sensors", mi.n_sensors());
+        tab.texts("actuator_names", mi.actuator_names());
         tab.vector("force_max_N", mi.force_max_N());
+        tab.texts("sensor_names", mi.sensor_names());
         tab.scalar("control_period_s", mi.control_period_s());
         tab.scalar("sensor_period_s", mi.sensor_period_s());
+        if (!building.empty() && mi.building_hash() == names.file_hash) {
+          tab.texts("dof_names", names.dofs);
+          if (mi.n_state() == names.state.size()) tab.texts("state_names", names.state);  // not for a reduced model
+          if (mi.n_sensors() == names.sensor_units.size()) tab.texts("sensor_units", names.sensor_units);
+        } else if (!building.empty()) {
+          spdlog::warn("hil-recorder: model/info is of building hash {}, not of --building {} ({}): no DOF names",
+                       mi.building_hash(), building, names.file_hash);
+        }
         tab.end_row();
       }
       hil::msg::SensorFrame sf;
       while (r_sensors.take(sf)) {
-        Table& tab = tables[std::string(t::kSensors)];
+        TopicWriter& tab = record.topic(t::kSensors);
         common(tab, sf.stamp_ns(), sf.seq(), w);
         tab.vector("values", sf.values());
         tab.vector("valid", to_double(sf.valid()));
@@ -119,7 +267,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::PlantTruth tr;
       while (r_truth.take(tr)) {
-        Table& tab = tables[std::string(t::kTruth)];
+        TopicWriter& tab = record.topic(t::kTruth);
         common(tab, tr.stamp_ns(), tr.seq(), w);
         tab.vector("x", tr.x());
         tab.scalar("hamiltonian_J", tr.hamiltonian_J());
@@ -135,7 +283,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::StateEstimate se;
       while (r_est.take(se)) {
-        Table& tab = tables[std::string(t::kEstimate)];
+        TopicWriter& tab = record.topic(t::kEstimate);
         common(tab, se.stamp_ns(), se.seq(), w);
         tab.vector("x", se.x());
         tab.vector("std_dev", se.std_dev());
@@ -146,7 +294,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::ActuatorCommand ac;
       while (r_cmd.take(ac)) {
-        Table& tab = tables[std::string(t::kCommand)];
+        TopicWriter& tab = record.topic(t::kCommand);
         common(tab, ac.stamp_ns(), ac.seq(), w);
         tab.vector("force_N", ac.force_N());
         tab.scalar("valid_until_s", hil::dds::stamp_to_s(ac.valid_until_ns()));
@@ -154,7 +302,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::ActuatorState as;
       while (r_act.take(as)) {
-        Table& tab = tables[std::string(t::kActuatorState)];
+        TopicWriter& tab = record.topic(t::kActuatorState);
         common(tab, as.stamp_ns(), as.seq(), w);
         tab.vector("force_N", as.force_N());
         tab.vector("stroke_m", as.stroke_m());
@@ -163,7 +311,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::MpcDiagnostics md;
       while (r_diag.take(md)) {
-        Table& tab = tables[std::string(t::kMpcDiagnostics)];
+        TopicWriter& tab = record.topic(t::kMpcDiagnostics);
         common(tab, md.stamp_ns(), md.seq(), w);
         tab.scalar("solve_us", md.solve_us());
         tab.scalar("iterations", md.iterations());
@@ -175,7 +323,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::HealthEvent he;
       while (r_health.take(he)) {
-        Table& tab = tables[std::string(t::kHealth)];
+        TopicWriter& tab = record.topic(t::kHealth);
         tab.scalar("t_s", hil::dds::stamp_to_s(he.stamp_ns()));
         tab.scalar("wall_s", w);
         tab.text("source", he.source());
@@ -189,7 +337,7 @@ int main(int argc, char** argv) {
       }
       hil::msg::FaultCommand fc;
       while (r_fault.take(fc)) {
-        Table& tab = tables[std::string(t::kFault)];
+        TopicWriter& tab = record.topic(t::kFault);
         tab.scalar("t_s", hil::dds::stamp_to_s(fc.stamp_ns()));
         tab.scalar("wall_s", w);
         tab.text("target", fc.target());
@@ -213,28 +361,38 @@ int main(int argc, char** argv) {
       for (size_t i = 0; i < std::size(m); ++i) js << (i ? "," : "") << '"' << m[i].first << "\":" << m[i].second;
       js << "},\"rows\":{";
       bool first = true;
-      for (auto& [k, tab] : tables) { js << (first ? "" : ",") << '"' << k << "\":" << tab.rows(); first = false; }
+      for (const TopicSpec& spec : record_topics()) {  // the topics that have rows
+        const size_t rows = record.topic(spec.key).rows();
+        if (rows == 0) continue;
+        js << (first ? "" : ",") << '"' << spec.key << "\":" << rows;
+        first = false;
+      }
       js << "}}";
       return js.str();
     };
 
     auto write = [&] {
       drain();
-      hil::record::write_mat(out, tables);
+      record.close();
       std::cout << "{\"written\":\"" << json_escape(out) << "\"}" << std::endl;
     };
 
     std::string pending;
     double next_progress = progress_period_s;
+    double next_flush = flush_period_s;
     bool stdin_open = true;
     while (!g_stop) {
       drain();
+      if (wall() >= next_flush) {  // what a crash may lose: the rows since the last flush
+        record.flush();
+        next_flush = wall() + flush_period_s;
+      }
       if (progress_period_s > 0 && wall() >= next_progress) {
         next_progress += progress_period_s;
         const double rtf = wall() > 0 ? sim_time_s / wall() : 0.0;
         std::fprintf(stderr, "[recorder] sim t = %.3f s | real-time factor %.2f | energy %.1f J (%.1f %% of initial) | truth rows %zu\n",
                      sim_time_s, rtf, energy_J, initial_energy_J > 0 ? 100.0 * energy_J / initial_energy_J : 0.0,
-                     tables.count(std::string(t::kTruth)) ? tables[std::string(t::kTruth)].rows() : size_t(0));
+                     record.topic(t::kTruth).rows());
       }
       if (!stdin_open) { std::this_thread::sleep_for(std::chrono::milliseconds(2)); continue; }
       pollfd pfd{0, POLLIN, 0};
@@ -304,8 +462,5 @@ int main(int argc, char** argv) {
     }
     write();
     return 0;
-  } catch (const std::exception& e) {
-    spdlog::error("hil-recorder: {}", e.what());
-    return 1;
-  }
+  });
 }

@@ -1,5 +1,7 @@
-hil_add_test(recorder_test SOURCES recorder_test.cpp DEPS hil_record hil_dds LABELS deploy TIMEOUT 120)
+hil_add_test(recorder_test SOURCES recorder_test.cpp DEPS hil_record hil_dds hil_model LABELS deploy TIMEOUT 120)
 add_dependencies(recorder_test hil-recorder)
+# The record's HDF5 writer alone: rows, padding, text, attributes, a writer killed between flushes.
+hil_add_test(record_file_test SOURCES record_file_test.cpp DEPS hil_record LABELS deploy UNIT)
 hil_add_test(launcher_test SOURCES launcher_test.cpp LABELS deploy TIMEOUT 600)
 add_dependencies(launcher_test hil-recorder mpc plant_sim estimator hil_registry_json)
 # The report's assertion logic (deploy/launcher/hil/report.py) as a library, no processes; Debian's python3
@@ -14,9 +16,10 @@ add_test(NAME scenario_hosts_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURC
 set_tests_properties(scenario_hosts_test PROPERTIES LABELS "deploy" TIMEOUT 60)
 # The launcher's modules one by one (deploy/launcher/hil/), without the testbench's processes: the registry's
 # reader (on a fixture and on the build's registry.json), the scenario checks, the [host.*] network (fake ip),
-# supervision, fault injection (fake ip, nft, tc, cansend) and one run with its command line (fake recorder).
+# supervision, fault injection (fake ip, nft, tc, cansend) and one run with its command line (fake recorder);
+# the scenario schema rule by rule, the fault acknowledgements and every scenario of the repository.
 foreach(t launcher_registry_test launcher_scenario_test launcher_hosts_test launcher_supervise_test
-          launcher_faults_test launcher_run_test)
+          launcher_faults_test launcher_run_test launcher_schema_test)
   add_test(NAME ${t} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py)
   set_tests_properties(${t} PROPERTIES LABELS "deploy" TIMEOUT 120
                        ENVIRONMENT "HIL_REGISTRY=${CMAKE_BINARY_DIR}/share/hil/registry.json")
@@ -33,3 +36,10 @@ set_tests_properties(launcher_signal_test PROPERTIES LABELS "deploy" TIMEOUT 300
 add_test(NAME launcher_signal_can_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/launcher_signal_test.py --can)
 set_tests_properties(launcher_signal_can_test PROPERTIES LABELS "deploy;vcan" TIMEOUT 300 RESOURCE_LOCK uml_vcan
                      ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+# The CAN protocol's DBC file (actuator_gw/hil_cylinders.dbc: the generator's output, can_codec.hpp's identifiers,
+# decoded by python3-canmatrix) and where the launcher's bus logs start (deploy/launcher/hil/buslog.py).
+add_test(NAME dbc_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/dbc_test.py)
+set_tests_properties(dbc_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# deploy/packages.txt is what the code uses: Python imports, CMake finds, the tools the scripts run (docs/testing.md).
+add_test(NAME packages_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/packages_test.py)
+set_tests_properties(packages_test PROPERTIES LABELS "deploy" TIMEOUT 60)

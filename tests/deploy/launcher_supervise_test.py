@@ -130,7 +130,7 @@ class RecorderProtocol(unittest.TestCase):
         self.tmp.cleanup()
 
     def test_ask_and_stop(self):
-        rec = supervise.Recorder(self.bin, self.bin / "record.mat", dict(os.environ), self.bin)
+        rec = supervise.Recorder(self.bin, self.bin / "record.h5", dict(os.environ), self.bin)
         self.assertEqual(rec.ask("status")["sim_time_s"], 0.25)
         self.assertEqual(rec.ask("fault plant_sim:* sensor_dropout 0.0 1.0"),
                          {"echo": "fault plant_sim:* sensor_dropout 0.0 1.0"})
@@ -139,7 +139,7 @@ class RecorderProtocol(unittest.TestCase):
         self.assertIn("--out", (self.bin / "recorder.log").read_text())
 
     def test_a_recorder_that_ends_is_an_error(self):
-        rec = supervise.Recorder(self.bin, self.bin / "record.mat", dict(os.environ), self.bin)
+        rec = supervise.Recorder(self.bin, self.bin / "record.h5", dict(os.environ), self.bin)
         with self.assertRaisesRegex(RuntimeError, "hil-recorder ended unexpectedly"):
             rec.ask("crash")
         self.assertFalse(rec.stop())

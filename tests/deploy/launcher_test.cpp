@@ -32,7 +32,7 @@ TEST(Launcher, ClosedLoopScenarioPassesAndReports) {
   EXPECT_EQ(last, (out / "report.md").string() + "\n");
   const std::string report = read(out / "report.md");
   EXPECT_NE(report.find("Result: **PASS**"), std::string::npos) << report;
-  EXPECT_TRUE(fs::exists(out / "record.mat"));
+  EXPECT_TRUE(fs::exists(out / "record.h5"));
   EXPECT_TRUE(fs::exists(out / "report.html"));
   EXPECT_TRUE(fs::exists(out / "plots/energy.png"));
   const std::string plant_log = read(out / "logs/plant_sim.log");

@@ -21,7 +21,7 @@
 #include <string>
 #include <vector>
 
-#include "deploy/recorder/record_table.hpp"
+#include "deploy/recorder/record_file.hpp"
 #include "tests/support/child_process.hpp"
 
 namespace {
@@ -43,7 +43,7 @@ struct Field {
 
 Field field(const std::string& mat, const std::string& table, const std::string& name) {
   Field f;
-  f.data = hil::record::read_mat_field(mat, table, name, &f.rows, &f.cols);
+  f.data = hil::record::read_column(mat, table, name, &f.rows, &f.cols);
   return f;
 }
 
@@ -54,7 +54,7 @@ struct Run {
 
 Run read_run(const fs::path& out) {
   Run r;
-  r.mat = (out / "record.mat").string();
+  r.mat = (out / "record.h5").string();
   const Field H = field(r.mat, "plant_truth", "hamiltonian_J");
   const Field sup = field(r.mat, "plant_truth", "supplied_J");
   const Field dis = field(r.mat, "plant_truth", "dissipated_J");

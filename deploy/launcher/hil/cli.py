@@ -4,7 +4,7 @@ Starts the recorder (hil-recorder, also the launcher's bridge into DDS), then th
 order (each on this host or in a network namespace), waits until the topics the scenario names have
 writers, runs until the process with role "clock" exits (or the wall-clock timeout), injects the faults on
 schedule, restarts processes by their policy, stops everything (SIGTERM, then SIGKILL), writes the record
-(DIR/record.mat, MAT v5: Matlab load() and scipy.io.loadmat read it), evaluates the scenario's
+(DIR/record.h5, HDF5 streamed during the run: h5py and Matlab h5read read it), evaluates the scenario's
 assertions on the record and writes the report (DIR/report.md and DIR/report.html with plots).
 Exit status: 0 when every assertion passed, 1 when one failed, 2 for a bad scenario or command line (or no
 registry: build/share/hil/registry.json, written by the build), before anything starts.

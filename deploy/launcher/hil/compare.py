@@ -284,7 +284,7 @@ def main(argv=None) -> int:
         t0 = time.monotonic()
         rc = subprocess.call(cmd, stdout=subprocess.DEVNULL)
         runs[c["key"]] = {"exit": rc, "wall_s": time.monotonic() - t0}
-        data = report_mod._load(out / c["key"] / "record.mat")
+        data = report_mod._load(out / c["key"] / "record.h5")
         acct = report_mod.energy_account(data)
         if acct:
             closed[c["key"]] = acct

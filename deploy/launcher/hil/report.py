@@ -1,6 +1,6 @@
 """The scenario report: energy table, plots, fault timeline, assertions (Markdown and HTML).
 
-Input: the record written by hil-recorder (MAT v5, one struct per topic: plant_truth, plant_sensors,
+Input: the record written by hil-recorder (HDF5, one group per topic: plant_truth, plant_sensors,
 estimator_state, mpc_command, actuators_state, mpc_diagnostics, system_health, system_fault, model_info)
 and the launcher's run summary (run.json: logs, exit codes, events; the bench_timer summaries and plant_sim's final
 summary are read from the logs); of a real-time CAN run also OUT/rpdo.csv (actuator_gw: when each command's first
@@ -25,23 +25,29 @@ from .faults import fault_acknowledgements
 
 
 def _load(record: Path | None) -> dict:
+    """The record (hil-recorder's HDF5 file, docs/recorder.md) as {group: {column: values}}: numeric columns as
+    arrays (a scalar column N x 1, a vector column N x width), text columns as lists of str, text-vector columns
+    as N x width arrays of str; groups without rows left out. Opened in SWMR read mode, so that the record of a
+    recorder that was killed reads too (up to its last flush)."""
     if record is None or not record.exists():
         return {}
-    import scipy.io
-    raw = scipy.io.loadmat(str(record), squeeze_me=False, struct_as_record=False)
+    import h5py
     data = {}
-    for key, value in raw.items():
-        if key.startswith("__"):
-            continue
-        s = value[0, 0]
-        fields = {}
-        for name in s._fieldnames:
-            v = getattr(s, name)
-            if v.dtype == object:  # cell array of char
-                fields[name] = [str(c[0]) if c.size else "" for c in v.ravel()] if v.size else []
-            else:
-                fields[name] = np.asarray(v, dtype=float)
-        data[key] = fields
+    with h5py.File(str(record), "r", swmr=True) as f:
+        for key, group in f.items():
+            if not isinstance(group, h5py.Group):
+                continue
+            fields = {}
+            for name, ds in group.items():
+                v = ds[()]
+                if v.dtype.kind == "S":  # fixed-length UTF-8 strings
+                    text = np.char.decode(v, "utf-8") if v.size else np.zeros(v.shape, dtype=str)
+                    fields[name] = [str(t) for t in text] if v.ndim == 1 else text
+                else:
+                    v = np.asarray(v, dtype=float)
+                    fields[name] = v.reshape(-1, 1) if v.ndim == 1 else v
+            if any(len(v) for v in fields.values()):
+                data[key] = fields
     return data
 
 
@@ -1067,7 +1073,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     md += ["", "## Processes", "", "| process | exit codes | restarts | log |", "|---|---|---|---|"]
     for n, codes in result["exit_codes"].items():
         md.append(f"| {n} | {codes} | {result['restarts'][n]} | {relative(result['logs'][n], out)} |")
-    md += ["", f"Record: `{relative(record, out)}` (MAT v5; Matlab `load`, Python `scipy.io.loadmat`)."]
+    md += ["", f"Record: `{relative(record, out)}` (HDF5; Python `h5py`, Matlab `h5read`: docs/recorder.md)."]
     text = relative_text("\n".join(md) + "\n", out)
     (out / "report.md").write_text(text)
     (out / "report.html").write_text(_html(sc.name, text, passed, out))

@@ -86,9 +86,13 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     faults = FaultContext(sc, netns, log_dir, t_start)
     recorder_offset_s = 0.0
 
-    record = out / "record.mat"
+    record = out / "record.h5"
+    # The record carries the scenario's text, and with the building the names of the DOFs (docs/recorder.md).
+    recorder_args = ["--scenario", str(sc.path)] if sc.path and Path(sc.path).is_file() else []
+    if variables.get("building") and Path(variables["building"]).is_file():
+        recorder_args += ["--building", str(variables["building"])]
     try:
-        recorder = Recorder(bin_dir, record, env, log_dir, netns.get("local"))
+        recorder = Recorder(bin_dir, record, env, log_dir, netns.get("local"), recorder_args)
     except KeyboardInterrupt as e:
         teardown_hosts(netns)
         print(f"hil-launch: interrupted ({e or 'SIGINT'}) while starting the recorder", file=sys.stderr)

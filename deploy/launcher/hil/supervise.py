@@ -64,10 +64,12 @@ class Supervised:
 class Recorder:
     """hil-recorder as a child: JSON lines on its stdout answer the commands on its stdin."""
 
-    def __init__(self, bin_dir: Path, out: Path, env: dict, log_dir: Path, netns: str | None = None):
+    def __init__(self, bin_dir: Path, out: Path, env: dict, log_dir: Path, netns: str | None = None,
+                 args: list[str] | None = None):
         self.log = open(log_dir / "recorder.log", "wb")
         prefix = in_netns(netns)
-        self.proc = subprocess.Popen(prefix + [str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"],
+        self.proc = subprocess.Popen(prefix + [str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"]
+                                     + (args or []),
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, env=env,
                                      text=True, bufsize=1, start_new_session=True)
 
