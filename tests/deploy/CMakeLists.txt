@@ -43,3 +43,8 @@ set_tests_properties(dbc_test PROPERTIES LABELS "deploy" TIMEOUT 60)
 # deploy/packages.txt is what the code uses: Python imports, CMake finds, the tools the scripts run (docs/testing.md).
 add_test(NAME packages_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/packages_test.py)
 set_tests_properties(packages_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# Fast DDS discovery between two namespaces with multicast dropped, through a discovery server of fastdds-tools
+# (`fastdds discovery`; docs/launcher.md, "Many hosts without multicast: a discovery server"); about 12 s.
+add_test(NAME discovery_server_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/discovery_server_test.py)
+set_tests_properties(discovery_server_test PROPERTIES LABELS "deploy;dds" TIMEOUT 120
+                     ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
