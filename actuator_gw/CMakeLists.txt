@@ -25,5 +25,5 @@ hil_add_executable(cylinder_sim SOURCES cylinder_sim_main.cpp
        CLI11::CLI11 spdlog::spdlog)
 
 hil_add_bench(bench_gateway SOURCES bench_gateway.cpp
-  DEPS hil_can_config hil_can_transport hil_dds CLI11::CLI11)
+  DEPS hil_can_config hil_can_transport hil_dds nlohmann_json::nlohmann_json CLI11::CLI11)
 add_dependencies(bench_gateway actuator_gw cylinder_sim)
