@@ -50,6 +50,9 @@ class FakeProcess:
     def signal(self, sig):
         self.signals.append(sig)
 
+    def poll(self):
+        return None  # running
+
 
 class FakeRecorder:
     def __init__(self):

@@ -460,6 +460,26 @@ class Acknowledgements(Base):
         self.assertFalse(c["k"]["passed"])
         self.assertIn("never injected: the run ended at simulation t = 1.000 s, before at_s = 0.5 s", c["k"]["detail"])
 
+    def test_a_signal_to_an_exited_process_is_not_performed(self):
+        class Exited:
+            def __init__(self):
+                self.signals = []
+
+            def poll(self):
+                return 0
+
+            def signal(self, sig):
+                self.signals.append(sig)
+
+        proc, events = Exited(), []
+        faults.inject(sm.FaultSpec(at_s=0.5, kind="kill", target="floor", name="k"), {"floor": proc}, None, events,
+                      4.0, 0.5)
+        self.assertEqual((proc.signals, events[0]["performed"]), ([], False))
+        self.assertIn("not performed, floor had already exited (0)", events[0]["what"])
+        c = self.checks(events, [])
+        self.assertFalse(c["k"]["passed"])
+        self.assertIn("the launcher could not perform it", c["k"]["detail"])
+
     def test_one_acknowledgement_per_fault(self):
         sc = self.load('\n[[fault]]\nname = "g"\nat_s = 0.2\nkind = "stuck"\ntarget = "A05"\n')
         result = {"events": [injected("f", "stuck", "A05", 2.0), injected("g", "stuck", "A05", 2.5)], "sim_s": 1.0}

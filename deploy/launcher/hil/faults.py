@@ -19,7 +19,8 @@ import time
 from pathlib import Path
 
 from .hosts import host_device, in_netns
-from .scenario import CAN_ERR_FLAG, LAUNCHER_PERFORMER, FaultSpec, Scenario, _target_mismatch, scheduled
+from .scenario import CAN_ERR_FLAG, LAUNCHER_PERFORMER, PROCESS_FAULTS, FaultSpec, Scenario, _target_mismatch
+from .scenario import scheduled
 from .supervise import Recorder
 
 
@@ -188,7 +189,12 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
     # cylinder_sim stamp their health events with it, so detection delays need no recorder reception time
     # (which includes the DDS delivery to the recorder).
     epoch_s = time.time()
-    if f.kind == "kill":
+    performed = True
+    if f.kind in PROCESS_FAULTS and procs[f.target].poll() is not None:
+        # a signal to a process that has exited does nothing: the fault is not acknowledged (fault_acknowledgements)
+        performed = False
+        what += f": not performed, {f.target} had already exited ({procs[f.target].poll()})"
+    elif f.kind == "kill":
         procs[f.target].signal(signal.SIGKILL)
     elif f.kind == "sigstop":
         sp = procs[f.target]
@@ -252,14 +258,14 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         params = " ".join(repr(p) for p in f.parameters)
         recorder.ask(f"fault {f.target} {f.kind} {f.duration_s!r} {params}".strip())
     events.append({"wall_s": wall, "sim_s": sim_t, "what": what, "fault": f.name, "kind": f.kind,
-                   "target": f.target, "epoch_s": epoch_s, "scheduled": scheduled(f)})
+                   "target": f.target, "epoch_s": epoch_s, "scheduled": scheduled(f), "performed": performed})
 
 
 # ---- Acknowledgements: did the performer of each fault act on it? (docs/launcher.md, "Acknowledgements") ----
 # A fault that its performer never acknowledges fails the run (one line per fault in the report's assertions):
 #   the launcher's own faults (kill, sigstop, restart, can_*, command_loss): performed by the launcher itself;
 #     acknowledged by its own fault event (inject() logs it once the action succeeded; a failed action is a
-#     launch error and logs none);
+#     launch error and logs none; a signal to a process that had already exited is logged as not performed);
 #   FaultCommands for plant_sim and cylinder_sim: a health event of that source, after the command was sent,
 #     that names the fault (below); a rejection (plant_sim.fault_rejected, cylinder_sim.fault_rejected) is
 #     shown in the line;
@@ -349,7 +355,9 @@ def fault_acknowledgements(sc: Scenario, result: dict, health: list[dict]) -> li
                       f"before at_s = {f.at_s:g} s" if not result.get("launch_error") else
                       f"never injected ({result['launch_error']})")
         elif who == LAUNCHER_PERFORMER:
-            ok, detail = True, f"performed by the launcher at wall {fe['wall_s']:.3f} s: {fe['what']}"
+            ok = fe.get("performed", True)
+            detail = (f"{'performed by the launcher' if ok else 'the launcher could not perform it'} at wall "
+                      f"{fe['wall_s']:.3f} s: {fe['what']}")
         elif who == ROGUE:
             key = (f.kind, f.target)
             rogue_seen[key] = rogue_seen.get(key, 0) + 1
