@@ -2,8 +2,10 @@
 // AsyncPublisher: hands events to a sink on a thread of its own, so the caller never waits for it.
 //
 // actuator_gw publishes its health events through one: a reliable KEEP_ALL DDS writer may block in write(),
-// and the CAN loop must never wait for DDS. At most `capacity` events wait; beyond that they are counted
-// (dropped()) and dropped, never blocking post().
+// and the CAN loop must never wait for DDS. Its sink is hil::dds::Process::publish_health
+// (idl/process_startup.hpp: written to system/health and logged, on the publisher's thread) plus
+// actuators/health for the events that name cylinders. At most `capacity` events wait; beyond that they are
+// counted (dropped()) and dropped, never blocking post().
 //
 // Ports: post() (any thread), the sink (called on the publisher's thread, one event at a time, in order).
 // Lifecycle: the thread starts in the constructor; flush() waits (bounded) until every posted event went to
