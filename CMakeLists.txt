@@ -26,6 +26,7 @@ if(HIL_WERROR)
 endif()
 if(HIL_SANITIZE_ADDRESS)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_compile_definitions(HIL_ASAN_BUILD)  # for code that must know (g++ and clang++ spell the macro differently)
   add_link_options(-fsanitize=address,undefined)
 endif()
 if(HIL_SANITIZE_THREAD)
@@ -63,6 +64,9 @@ add_subdirectory(tests)
 # Every test marked UNIT (cmake/HilHelpers.cmake): the sanitizer stage builds only these.
 get_property(HIL_UNIT_TEST_TARGETS GLOBAL PROPERTY HIL_UNIT_TESTS)
 add_custom_target(hil_unit_tests DEPENDS ${HIL_UNIT_TEST_TARGETS})
+# Every libFuzzer target (hil_add_fuzz; only in a sanitizer build by clang): the sanitizer stage builds these too.
+get_property(HIL_FUZZER_TARGETS GLOBAL PROPERTY HIL_FUZZERS)
+add_custom_target(hil_fuzzers DEPENDS ${HIL_FUZZER_TARGETS})
 # Every test marked TSAN: the ThreadSanitizer stage (deploy/hil tsan) builds only these (and their processes).
 get_property(HIL_TSAN_TEST_TARGETS GLOBAL PROPERTY HIL_TSAN_TESTS)
 add_custom_target(hil_tsan_tests DEPENDS ${HIL_TSAN_TEST_TARGETS})

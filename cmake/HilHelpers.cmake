@@ -20,19 +20,26 @@ function(hil_add_executable name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} hil_version)  # --version (idl/version.hpp)
 endfunction()
 
-# hil_add_test(NAME SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [UNIT] [TSAN])
+# hil_add_test(NAME SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s] [UNIT] [TSAN] [ASAN_SKIP Suite.Case ...])
 #   UNIT marks a test of pure logic (no processes, no DDS, no CAN): it gets the label `unit` and joins the
 #   target hil_unit_tests, which the sanitizer stage of `deploy/hil test` builds and runs under ASan+UBSan.
 #   TSAN marks a test of threaded code (label `tsan`, target hil_tsan_tests): `deploy/hil tsan` builds and
 #   runs these under ThreadSanitizer. A test that starts the project's processes lists them with
 #   add_dependencies, so that the TSan build builds them too.
+#   ASAN_SKIP names test cases that the ASan build leaves out (gtest_filter): the long numerical reproductions,
+#   whose code the test's other cases run under ASan as well; every build but the ASan one runs them.
 function(hil_add_test name)
-  cmake_parse_arguments(ARG "UNIT;TSAN" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "UNIT;TSAN" "TIMEOUT" "SOURCES;DEPS;LABELS;ASAN_SKIP" ${ARGN})
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
-  add_test(NAME ${name} COMMAND ${name} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
+  set(_args "")
+  if(HIL_SANITIZE_ADDRESS AND ARG_ASAN_SKIP)
+    list(JOIN ARG_ASAN_SKIP ":" _skip)
+    set(_args "--gtest_filter=-${_skip}")
+  endif()
+  add_test(NAME ${name} COMMAND ${name} ${_args} WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
   set_tests_properties(${name} PROPERTIES TIMEOUT ${ARG_TIMEOUT}
     ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
   if(ARG_UNIT)
@@ -53,17 +60,31 @@ function(hil_add_bench name)
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS})
 endfunction()
 
-# hil_add_fuzz(NAME ENTRY file.cpp LIBS ... CLANG_SOURCES ... [CLANG_FLAGS ...] [CLANG_LIBS -l...] CORPUS dir [SECONDS s])
-#   NAME_replay_test: the corpus replayed through the entry point with the normal compiler (always, in ctest);
-#   NAME_fuzzer + ctest NAME_fuzz_test (label fuzz): libFuzzer with ASan+UBSan for SECONDS, when clang++ is
-#   installed (Debian clang + libclang-rt-14-dev). CLANG_SOURCES are the library sources the clang build
-#   compiles itself (the project's libraries are built by g++). New inputs go to build/fuzz/NAME; the
-#   committed corpus is only read.
+# hil_vcan_test(NAME): a test that boots the user-mode guest (deploy/vcan-run) holds the ctest resource lock
+#   uml_vcan (one guest at a time), and starts before the other tests: that chain is most of ctest's wall time at
+#   -j 2, so it must not wait behind short tests. ctest starts the highest COST first when it has no timing
+#   history (a clean checkout, CI); later runs order by the measured times, which gives the same order.
+function(hil_vcan_test name)
+  set_tests_properties(${name} PROPERTIES RESOURCE_LOCK uml_vcan COST 1000)
+endfunction()
+
+# hil_add_fuzz(NAME ENTRY file.cpp LIBS ... CORPUS dir [SECONDS s])
+#   NAME_replay_test (labels fuzz-replay, unit): the corpus replayed through the entry point, in every build.
+#   NAME_fuzzer + ctest NAME_fuzz_test (labels fuzz, libfuzzer): libFuzzer for SECONDS, built only in the sanitizer build
+#   when its compiler is clang (`deploy/hil sanitize` configures build-asan/ with clang++): the entry point is
+#   linked with -fsanitize=fuzzer against the project's libraries LIBS as that build compiles them (ASan+UBSan),
+#   with coverage instrumentation (-fsanitize=fuzzer-no-link) added to LIBS so that libFuzzer sees their
+#   branches. Target hil_fuzzers builds them all. New inputs go to <build>/fuzz/NAME; the committed corpus is
+#   only read.
 set(HIL_FUZZ_SECONDS 20 CACHE STRING "Seconds each libFuzzer ctest runs")
 set(HIL_FUZZ_SEED 1 CACHE STRING "libFuzzer seed of the ctest fuzz runs (fixed, so that a CI run is repeatable)")
-find_program(HIL_CLANGXX NAMES clang++ clang++-14)
+if(HIL_SANITIZE_ADDRESS AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  set(HIL_FUZZERS ON)
+else()
+  set(HIL_FUZZERS OFF)
+endif()
 function(hil_add_fuzz name)
-  cmake_parse_arguments(ARG "" "ENTRY;CORPUS;SECONDS" "LIBS;CLANG_SOURCES;CLANG_FLAGS;CLANG_LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "ENTRY;CORPUS;SECONDS" "LIBS" ${ARGN})
   if(NOT ARG_SECONDS)
     set(ARG_SECONDS ${HIL_FUZZ_SECONDS})
   endif()
@@ -72,19 +93,20 @@ function(hil_add_fuzz name)
   add_test(NAME ${name}_replay_test COMMAND ${name}_replay_test ${ARG_CORPUS})
   set_tests_properties(${name}_replay_test PROPERTIES TIMEOUT 120 LABELS "fuzz-replay;unit")
   set_property(GLOBAL APPEND PROPERTY HIL_UNIT_TESTS ${name}_replay_test)
-  if(HIL_CLANGXX)
-    set(_fuzzer ${CMAKE_BINARY_DIR}/bin/${name}_fuzzer)
-    add_custom_command(OUTPUT ${_fuzzer}
-      COMMAND ${HIL_CLANGXX} -std=c++20 -O1 -g1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
-              -I${CMAKE_SOURCE_DIR} ${ARG_CLANG_FLAGS} ${ARG_ENTRY} ${ARG_CLANG_SOURCES} ${ARG_CLANG_LIBS} -o ${_fuzzer}
-      DEPENDS ${ARG_ENTRY} ${ARG_CLANG_SOURCES}
-      COMMENT "libFuzzer target ${name}_fuzzer (clang++)")
-    add_custom_target(${name}_fuzzer ALL DEPENDS ${_fuzzer})
-    add_dependencies(${name}_fuzzer ${ARG_LIBS})  # generated sources (fastddsgen) exist before clang reads them
+  if(HIL_FUZZERS)
+    add_executable(${name}_fuzzer ${ARG_ENTRY})
+    target_include_directories(${name}_fuzzer PRIVATE ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+    target_compile_options(${name}_fuzzer PRIVATE -fsanitize=fuzzer)
+    target_link_options(${name}_fuzzer PRIVATE -fsanitize=fuzzer)
+    target_link_libraries(${name}_fuzzer PRIVATE ${ARG_LIBS})
+    foreach(lib ${ARG_LIBS})
+      target_compile_options(${lib} PRIVATE -fsanitize=fuzzer-no-link)
+    endforeach()
+    set_property(GLOBAL APPEND PROPERTY HIL_FUZZERS ${name}_fuzzer)
     add_test(NAME ${name}_fuzz_test
       COMMAND sh -c "mkdir -p \"$1\" && exec \"$2\" -seed=$5 -max_total_time=$3 -timeout=5 -rss_limit_mb=2048 -print_final_stats=1 \"$1\" \"$4\""
-              sh ${CMAKE_BINARY_DIR}/fuzz/${name} ${_fuzzer} ${ARG_SECONDS} ${ARG_CORPUS} ${HIL_FUZZ_SEED})
-    set_tests_properties(${name}_fuzz_test PROPERTIES TIMEOUT 300 LABELS fuzz)
+              sh ${CMAKE_BINARY_DIR}/fuzz/${name} $<TARGET_FILE:${name}_fuzzer> ${ARG_SECONDS} ${ARG_CORPUS} ${HIL_FUZZ_SEED})
+    set_tests_properties(${name}_fuzz_test PROPERTIES TIMEOUT 300 LABELS "fuzz;libfuzzer")
   endif()
 endfunction()
 

@@ -2,12 +2,11 @@
 hil_add_test(can_codec_test SOURCES can_codec_test.cpp DEPS hil_can_codec UNIT)
 hil_add_test(device_state_machine_test SOURCES device_state_machine_test.cpp DEPS hil_can_codec UNIT)
 
-# Fuzzing (cmake/HilHelpers.cmake, hil_add_fuzz): can_codec_replay_test replays the corpus with g++ in every
-# ctest run; with clang++ installed, can_codec_fuzz_test runs libFuzzer (ASan + UBSan) for HIL_FUZZ_SECONDS.
+# Fuzzing (cmake/HilHelpers.cmake, hil_add_fuzz): can_codec_replay_test replays the corpus in every build;
+# can_codec_fuzz_test runs libFuzzer (ASan + UBSan) for HIL_FUZZ_SECONDS in the sanitizer build (clang).
 hil_add_fuzz(can_codec
   ENTRY ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/can_codec_fuzz.cpp
   LIBS hil_can_codec
-  CLANG_SOURCES ${CMAKE_SOURCE_DIR}/actuator_gw/can_codec.cpp ${CMAKE_SOURCE_DIR}/actuator_gw/device_state_machine.cpp
   CORPUS ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/corpus)
 
 hil_add_test(cylinder_node_test SOURCES cylinder_node_test.cpp DEPS hil_cylinder UNIT)
@@ -21,8 +20,9 @@ hil_add_executable(vcan_hil_test SOURCES vcan_hil_test.cpp
 add_dependencies(vcan_hil_test actuator_gw cylinder_sim)
 add_test(NAME vcan_hil_test COMMAND ${CMAKE_SOURCE_DIR}/deploy/vcan-run $<TARGET_FILE:vcan_hil_test>
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil" RESOURCE_LOCK uml_vcan
+set_tests_properties(vcan_hil_test PROPERTIES TIMEOUT 600 LABELS "vcan;hil"
   ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+hil_vcan_test(vcan_hil_test)
 hil_add_test(can_config_test SOURCES can_config_test.cpp DEPS hil_can_config UNIT)
 hil_add_test(async_publisher_test SOURCES async_publisher_test.cpp DEPS Threads::Threads UNIT TSAN)
 hil_add_test(can_process_test SOURCES can_process_test.cpp DEPS hil_can_process hil_gateway hil_cylinder UNIT)

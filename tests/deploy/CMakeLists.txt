@@ -34,8 +34,9 @@ add_test(NAME launcher_signal_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOUR
 set_tests_properties(launcher_signal_test PROPERTIES LABELS "deploy" TIMEOUT 300
                      ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 add_test(NAME launcher_signal_can_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/launcher_signal_test.py --can)
-set_tests_properties(launcher_signal_can_test PROPERTIES LABELS "deploy;vcan" TIMEOUT 300 RESOURCE_LOCK uml_vcan
+set_tests_properties(launcher_signal_can_test PROPERTIES LABELS "deploy;vcan" TIMEOUT 300
                      ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+hil_vcan_test(launcher_signal_can_test)
 # The CAN protocol's DBC file (actuator_gw/hil_cylinders.dbc: the generator's output, can_codec.hpp's identifiers,
 # decoded by python3-canmatrix) and where the launcher's bus logs start (deploy/launcher/hil/buslog.py).
 add_test(NAME dbc_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/dbc_test.py)

@@ -34,7 +34,7 @@ TEST(Realtime, PriorityZeroChangesNothingAndOutOfRangeIsRejected) {
 }
 
 TEST(Realtime, SetsFifoPriorityAndLocksMemoryInAChild) {
-#if defined(__SANITIZE_ADDRESS__)
+#if defined(HIL_ASAN_BUILD)  // CMakeLists.txt, HIL_SANITIZE_ADDRESS
   GTEST_SKIP() << "mlockall would lock AddressSanitizer's shadow memory";
 #else
   const pid_t pid = fork();

@@ -7,4 +7,4 @@ hil_add_test(can_closed_loop_test SOURCES can_closed_loop_test.cpp
   DEPS hil_record LABELS vcan hil integration TIMEOUT 1200)
 add_dependencies(can_closed_loop_test hil-recorder mpc plant_sim estimator actuator_gw cylinder_sim)
 # One user-mode-linux guest at a time: two guests on 2 cores starve each other's 100 ms heartbeats.
-set_tests_properties(can_closed_loop_test PROPERTIES RESOURCE_LOCK uml_vcan)
+hil_vcan_test(can_closed_loop_test)

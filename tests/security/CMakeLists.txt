@@ -9,5 +9,6 @@ hil_add_executable(secure_can_test SOURCES secure_can_test.cpp
 add_dependencies(secure_can_test actuator_gw cylinder_sim sec_peer)
 add_test(NAME secure_can_test COMMAND ${CMAKE_SOURCE_DIR}/deploy/vcan-run $<TARGET_FILE:secure_can_test>
   WORKING_DIRECTORY ${CMAKE_SOURCE_DIR})
-set_tests_properties(secure_can_test PROPERTIES TIMEOUT 900 LABELS "vcan;hil;security" RESOURCE_LOCK uml_vcan
+set_tests_properties(secure_can_test PROPERTIES TIMEOUT 900 LABELS "vcan;hil;security"
   ENVIRONMENT "HIL_SOURCE_DIR=${CMAKE_SOURCE_DIR};HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
+hil_vcan_test(secure_can_test)
