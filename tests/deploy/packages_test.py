@@ -48,7 +48,8 @@ TOOLS = {
     "git": [(r"\bgit -C\b", "cmake/*.cmake")],
     "python3": [(r"/usr/bin/python3", "deploy/*")],
     "gnuplot-nox": [(r"\bgnuplot\b", "mpc/*.cpp")],
-    "libclang-rt-14-dev": [(r"-fsanitize=fuzzer", "cmake/*.cmake")],
+    "clang": [(r"CMAKE_CXX_COMPILER=clang\+\+", "deploy/hil")],  # the sanitizer builds (find_program too)
+    "libclang-rt-14-dev": [(r"-fsanitize=fuzzer", "cmake/*.cmake"), (r"-fsanitize=fuzzer", "CMakeLists.txt")],
     "can-utils": [(r"\b(candump|cansend|cangen)\b", "deploy/launcher/hil/*.py")],
     "kmod": [(r"\binsmod\b", "deploy/vcan-run")],
     "iproute2": [(r"\"ip\", \"(link|netns|tuntap|addr|route)\"", "deploy/launcher/hil/*.py")],
