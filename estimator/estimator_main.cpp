@@ -49,7 +49,7 @@ int main(int argc, char** argv) {
   hil::dds::add_reader_wait_options(app, reader_wait, "--wait-estimate-readers", "estimator/state",
                                     "the mpc, hil-recorder");
   hil::dds::ProcessOptions po;
-  hil::dds::add_process_options(app, po, /*with_profiles=*/false);
+  hil::dds::add_process_options(app, po, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   if (list_topics) {
     hil::dds::print_topics(est::EstimatorDdsIo::kSubscribes, est::EstimatorDdsIo::kPublishes);
