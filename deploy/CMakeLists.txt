@@ -3,7 +3,7 @@
 pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-serial)
 hil_add_library(hil_record SOURCES recorder/record_file.cpp DEPS PkgConfig::HDF5 spdlog::spdlog)
 hil_add_executable(hil-recorder SOURCES recorder/recorder_main.cpp
-  DEPS hil_record hil_dds hil_process_startup hil_model CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_record hil_dds hil_process_startup hil_logging hil_model CLI11::CLI11 spdlog::spdlog)
 # The versions of the libraries this build was configured with, for the record's root attribute
 # "package_versions" (every process of a run is built in the same tree against the same ones).
 set(_hil_versions "")

@@ -15,9 +15,10 @@ namespace hil::record {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr hsize_t kScalarChunk = 4096;            // rows of one chunk of a scalar column (32 KiB)
+constexpr hsize_t kScalarChunk = 1024;            // rows of one chunk of a scalar column (8 KiB)
 constexpr hsize_t kVectorChunk[2] = {128, 32};    // rows x width of one chunk of a vector column (32 KiB)
 constexpr hsize_t kTextChunkBytes = 32768;
+constexpr hsize_t kMaxWidth = 65536;              // entries of a vector column's row; longer samples are cut
 
 // HDF5's reason for the last failure: the innermost message of its error stack.
 std::string hdf5_reason() {
@@ -111,7 +112,9 @@ TopicWriter::TopicWriter(std::int64_t group, const TopicSpec& spec) : key_(spec.
     const bool text = c.kind == ColumnKind::kText || c.kind == ColumnKind::kTextVector;
     col->type = text ? string_type(c.text_size) : H5T_NATIVE_DOUBLE;
     hsize_t dims[2] = {0, 0};
-    hsize_t maxdims[2] = {H5S_UNLIMITED, H5S_UNLIMITED};
+    // Rows unlimited, width bounded: one unlimited dimension gives the extensible-array chunk index, whose
+    // memory levels off (two unlimited ones give a v2 B-tree, measured climbing ~3 MiB/min over a soak).
+    hsize_t maxdims[2] = {H5S_UNLIMITED, kMaxWidth};
     hsize_t chunk[2];
     if (text) {
       const hsize_t row_bytes = std::max<hsize_t>(1, c.text_size) * (two_d ? 16 : 1);
@@ -127,7 +130,14 @@ TopicWriter::TopicWriter(std::int64_t group, const TopicSpec& spec) : key_(spec.
     Id dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
     H5Pset_chunk(dcpl, two_d ? 2 : 1, chunk);
     if (!text) H5Pset_fill_value(dcpl, H5T_NATIVE_DOUBLE, &kNaN);  // a row's missing entries read NaN
-    col->dataset = H5Dcreate2(static_cast<hid_t>(group), c.name.c_str(), col->type, space, H5P_DEFAULT, dcpl, H5P_DEFAULT);
+    // The chunk cache: room for the chunks a flush writes into (a band of chunks across a vector's width), no
+    // more: full chunks are evicted first (w0 = 1), so the memory stays that of one band per dataset instead of
+    // HDF5's default 1 MiB each (which low-rate columns would take many minutes to fill: a slow climb).
+    const std::size_t chunk_bytes = text ? kTextChunkBytes : two_d ? kVectorChunk[0] * kVectorChunk[1] * 8 : kScalarChunk * 8;
+    const std::size_t cache_bytes = two_d && !text ? 16 * chunk_bytes : 2 * chunk_bytes;  // vectors: widths to 512
+    Id dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
+    H5Pset_chunk_cache(dapl, 521, cache_bytes, 1.0);
+    col->dataset = H5Dcreate2(static_cast<hid_t>(group), c.name.c_str(), col->type, space, H5P_DEFAULT, dcpl, dapl);
     if (col->dataset < 0) fail("cannot create dataset '" + c.name + "' of " + spec.key);
     write_string_attribute(col->dataset, "units", c.units);
     columns_.push_back(std::move(col));
@@ -188,9 +198,9 @@ void TopicWriter::write_held() {
     const bool two_d = c.spec.kind == ColumnKind::kVector || c.spec.kind == ColumnKind::kTextVector;
     hsize_t width = c.width;
     if (c.spec.kind == ColumnKind::kVector)
-      for (auto& r : c.vectors) width = std::max<hsize_t>(width, r.size());
+      for (auto& r : c.vectors) width = std::max<hsize_t>(width, std::min<hsize_t>(r.size(), kMaxWidth));
     if (c.spec.kind == ColumnKind::kTextVector)
-      for (auto& r : c.string_rows) width = std::max<hsize_t>(width, r.size());
+      for (auto& r : c.string_rows) width = std::max<hsize_t>(width, std::min<hsize_t>(r.size(), kMaxWidth));
     hsize_t dims[2] = {start + n, width};
     if (H5Dset_extent(c.dataset, dims) < 0) fail("cannot extend '" + c.spec.name + "' of " + key_);
     c.width = width;
@@ -206,7 +216,8 @@ void TopicWriter::write_held() {
         break;
       case ColumnKind::kVector: {
         std::vector<double> buf(n * width, kNaN);
-        for (hsize_t i = 0; i < n; ++i) std::copy(c.vectors[i].begin(), c.vectors[i].end(), buf.begin() + i * width);
+        for (hsize_t i = 0; i < n; ++i)
+          std::copy_n(c.vectors[i].begin(), std::min<hsize_t>(c.vectors[i].size(), width), buf.begin() + i * width);
         rc = H5Dwrite(c.dataset, H5T_NATIVE_DOUBLE, mem_space, file_space, H5P_DEFAULT, buf.data());
         break;
       }
@@ -221,7 +232,7 @@ void TopicWriter::write_held() {
         const std::size_t size = H5Tget_size(c.type);
         std::vector<char> buf(n * width * size, '\0');
         for (hsize_t i = 0; i < n; ++i)
-          for (std::size_t j = 0; j < c.string_rows[i].size(); ++j)
+          for (std::size_t j = 0; j < std::min<std::size_t>(c.string_rows[i].size(), width); ++j)
             put_text(buf.data() + (i * width + j) * size, size, c.string_rows[i][j]);
         rc = H5Dwrite(c.dataset, c.type, mem_space, file_space, H5P_DEFAULT, buf.data());
         break;
@@ -246,6 +257,14 @@ RecordFile::RecordFile(const std::string& path, const std::vector<TopicSpec>& to
   const std::string where = "recorder: cannot create the record '" + path + "'";
   Id fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
   if (H5Pset_libver_bounds(fapl, H5F_LIBVER_LATEST, H5F_LIBVER_LATEST) < 0) fail(where);  // SWMR needs it
+  H5AC_cache_config_t mdc;  // the metadata cache: at most 4 MiB (HDF5's default lets it grow to 32 MiB)
+  mdc.version = H5AC__CURR_CACHE_CONFIG_VERSION;
+  if (H5Pget_mdc_config(fapl, &mdc) >= 0) {
+    mdc.max_size = 4 * 1024 * 1024;
+    mdc.initial_size = std::min(mdc.initial_size, mdc.max_size);
+    mdc.min_size = std::min(mdc.min_size, mdc.max_size);
+    H5Pset_mdc_config(fapl, &mdc);
+  }
   file_ = H5Fcreate(path.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, fapl);
   if (file_ < 0) fail(where);
   try {

@@ -4,7 +4,8 @@
 // most the samples of the last flush period; the writer holds no more than one flush period of samples.
 //
 // Layout: one group per topic, named after its key ("plant/truth" -> /plant_truth, attribute "topic" = the
-// key), one dataset per column, one row per sample: scalar columns N (double), vector columns N x width (double;
+// key), one dataset per column, one row per sample: scalar columns N (double), vector columns N x width (double,
+// width at most 65536: longer samples are cut;
 // a row shorter than the widest is padded with NaN, so a wrong-length sample stays visible; the width grows
 // when a wider row comes), text columns N (fixed-length UTF-8 strings, cut at the column's size) and text-vector
 // columns N x width of them. Every dataset carries the attribute "units" (a text; "" when the column has none).

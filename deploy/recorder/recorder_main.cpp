@@ -31,13 +31,12 @@
 #include <thread>
 
 #include <CLI/CLI.hpp>
-#include <spdlog/cfg/env.h>
-#include <spdlog/sinks/stdout_color_sinks.h>  // also the stderr ones
 #include <spdlog/spdlog.h>
 
 #include "deploy/recorder/record_file.hpp"
 #include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
+#include "idl/logging.hpp"
 #include "idl/process_startup.hpp"
 #include "idl/registry.hpp"
 #include "idl/version.hpp"
@@ -185,9 +184,7 @@ int main(int argc, char** argv) {
   app.add_option("--scenario", scenario, "the run's scenario file: its text goes into the record")
       ->check(CLI::ExistingFile);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
-  // Logs on stderr (stdout is the control protocol's JSON answers); SPDLOG_LEVEL honoured.
-  spdlog::set_default_logger(spdlog::stderr_color_mt("hil-recorder"));
-  spdlog::cfg::load_env_levels();
+  hil::init_logging("hil-recorder");  // logs on stderr: stdout is the control protocol's JSON answers
   ::signal(SIGINT, on_signal);
   ::signal(SIGTERM, on_signal);
   ::signal(SIGPIPE, SIG_IGN);
@@ -411,6 +408,7 @@ int main(int argc, char** argv) {
           drain();
           std::cout << status_json() << std::endl;
         } else if (cmd == "fault" || cmd == "fault_at") {
+          drain();  // "now" is the newest plant/truth sample delivered, not the one of the last loop turn
           hil::msg::FaultCommand f;
           std::string target, kind;
           double duration = 0;
@@ -438,6 +436,7 @@ int main(int argc, char** argv) {
           w_fault.write(f);
           std::cout << "{\"fault_sent\":\"" << json_escape(target + " " + kind) << "\"}" << std::endl;
         } else if (cmd == "health") {
+          drain();
           hil::msg::HealthEvent h;
           std::string source;
           int severity = 0;
