@@ -112,11 +112,12 @@ TEST(RecordFile, KilledWriterLeavesTheFlushedRows) {
 }
 
 TEST(RecordFile, UnwritablePathNamesTheFile) {
+  const std::string path = temp_path("_no_such_dir") + "/record.h5";  // its directory does not exist
   try {
-    RecordFile f("/nonexistent-dir/record.h5", specs(), {});
+    RecordFile f(path, specs(), {});
     FAIL() << "no error";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent-dir/record.h5"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
   }
 }
 

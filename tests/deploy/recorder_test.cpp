@@ -91,7 +91,7 @@ std::string run_capture(const std::string& command) {
 }
 }  // namespace
 
-// SIGKILL mid-run (docs/recorder.md, "Crash safety"): the samples the recorder had a flush period (here 0.2 s)
+// SIGKILL mid-run (docs/recorder.md, "Streaming and crash safety"): the samples the recorder had a flush period (here 0.2 s)
 // before the kill are in the file, which h5py opens in SWMR read mode; the model's names and the commit too.
 TEST(Recorder, SigkillKeepsWhatWasFlushed) {
   const int domain = hil::test::unique_domain_id();
