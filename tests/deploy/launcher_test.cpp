@@ -114,7 +114,7 @@ TEST(Launcher, BadFaultParameterIsNamed) {
       {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"command_loss\"\ntarget=\"a\"\n",
        "fault[0] (f).target: command_loss drops the packets of 'a' in its own network namespace"},
       {"[[fault]]\nname=\"f\"\nat_s=0.1\nkind=\"can_down\"\ntarget=\"vcan0\"\nduration=0.1\n",
-       "fault[0]: unknown key 'duration'"},
+       "fault[0] unknown key 'duration' (did you mean duration_s?); allowed: name, at_s, kind, target, duration_s"},
   };
   for (const auto& [fault, message] : cases) {
     std::ofstream(dir / "bad.toml") << head << fault;
