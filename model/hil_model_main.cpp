@@ -3,6 +3,7 @@
 //   hil-model info BUILDING [--json] [--modes r] [--max-frequency-hz f] [--static-correction]
 //   hil-model export BUILDING OUT.mat
 //
+// BUILDING may also be given as --building FILE, the name every process uses for it.
 // BUILDING is a building file (*.toml, docs/building-format.md) or a MAT model (*.mat, model/mat_io.hpp). `info`
 // prints DOFs, state dimension, actuators, sensors, total mass, the lowest ten natural frequencies, the
 // initial energy and the size of the reduced model (the file's [reduction] options unless overridden);
@@ -139,13 +140,13 @@ int main(int argc, char** argv) {
   int modes = -1;
   double max_f_hz = -1.0;
   CLI::App* info = app.add_subcommand("info", "print the model's figures (last line JSON with --json)");
-  info->add_option("BUILDING", path, "building file (.toml) or MAT model (.mat)")->required();
+  info->add_option("BUILDING,--building", path, "building file (.toml) or MAT model (.mat)")->required();
   info->add_flag("--json", json, "end with one JSON object");
   info->add_option("--modes", modes, "reduced model: keep at most this many modes (overrides the file)");
   info->add_option("--max-frequency-hz", max_f_hz, "reduced model: keep modes up to this frequency (overrides the file)");
   info->add_flag("--static-correction", static_correction, "reduced model: add the static correction shapes");
   CLI::App* exp = app.add_subcommand("export", "write the assembled model as a MAT file (M, K, D, F_u, J, R, Q, B, C, x0, u_max)");
-  exp->add_option("BUILDING", path, "building file (.toml) or MAT model (.mat)")->required();
+  exp->add_option("BUILDING,--building", path, "building file (.toml) or MAT model (.mat)")->required();
   exp->add_option("OUT", out, "output MAT file")->required();
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {

@@ -50,8 +50,11 @@ TOOLS = {
     "gnuplot-nox": [(r"\bgnuplot\b", "mpc/*.cpp")],
     "clang": [(r"CMAKE_CXX_COMPILER=clang\+\+", "deploy/hil")],  # the sanitizer builds (find_program too)
     "libclang-rt-14-dev": [(r"-fsanitize=fuzzer", "cmake/*.cmake"), (r"-fsanitize=fuzzer", "CMakeLists.txt")],
+    # clang's OpenMP runtime: SUNDIALS's CMake config finds OpenMP for the C compiler, which the sanitizer
+    # builds set to clang (without it they fail to configure).
+    "libomp-dev": [(r"CMAKE_C_COMPILER=clang\b", "deploy/hil")],
     "can-utils": [(r"\b(candump|cansend|cangen)\b", "deploy/launcher/hil/*.py")],
-    "kmod": [(r"\binsmod\b", "deploy/vcan-run")],
+    "kmod": [(r"^\s*(insmod|modprobe) ", "deploy/vcan-run")],
     "iproute2": [(r"\"ip\", \"(link|netns|tuntap|addr|route)\"", "deploy/launcher/hil/*.py")],
     "user-mode-linux": [(r"/usr/bin/linux\b", "deploy/vcan-run")],
     "openssl": [(r"^\s*openssl ", "deploy/security/make-pki")],

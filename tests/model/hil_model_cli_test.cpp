@@ -103,4 +103,17 @@ TEST(HilModelCli, ExportWritesTheModel) {
   EXPECT_EQ(number(last_line(info.output), "n_dof"), 152);
 }
 
+TEST(HilModelCli, BuildingAsOptionLikeEveryProcess) {
+  // --building FILE is the positional BUILDING under the name the processes use; export's OUT stays positional.
+  const RunResult r = run({"info", "--building", hil::test::paper_building(), "--json"});
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_EQ(number(last_line(r.output), "n_dof"), 152);
+  const std::string path = "/tmp/hil_model_cli_option_" + std::to_string(::getpid()) + ".mat";
+  const RunResult e = run({"export", "--building", hil::test::paper_building(), path});
+  ASSERT_EQ(e.code, 0) << e.output;
+  EXPECT_EQ(hil::model::load_mat_model(path).n_dof(), 152);
+  std::remove(path.c_str());
+  EXPECT_EQ(run({"info"}).code, hil::exit_code::kUsage);  // neither given
+}
+
 }  // namespace
