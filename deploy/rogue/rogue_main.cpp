@@ -218,6 +218,9 @@ int main(int argc, char** argv) {
   app.add_option("--on-fault", on_fault,
                  "start only after a FaultCommand with this target arrived on system/fault (and t >= --at-s)");
   app.add_flag("--json", json, "print a summary JSON object as the last line of stdout");
+  hil::dds::ParticipantOptions participant_options;
+  app.add_option("--dds-profiles", participant_options.profiles_file,
+                 "QoS profiles file (default: HIL_DDS_PROFILES, deploy/dds/profiles.xml)");
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   if (app.count("--at-s") == 0 && on_fault.empty()) {
     std::cerr << "--at-s / --on-fault: give the time of the burst (--at-s T), its trigger (--on-fault TARGET) or "
@@ -232,7 +235,7 @@ int main(int argc, char** argv) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
   try {
-    hil::dds::Participant participant("rogue");
+    hil::dds::Participant participant("rogue", participant_options);
     hil::dds::Reader<hil::msg::ModelInfo> info_reader(participant, hil::dds::topics::kModelInfo);
     hil::dds::Reader<hil::msg::PlantTruth> truth(participant, hil::dds::topics::kTruth);
     std::unique_ptr<hil::dds::Reader<hil::msg::FaultCommand>> faults;
