@@ -6,7 +6,7 @@
 #   hil_gateway        the gateway's logic: commands -> RPDO/SYNC, TPDO -> state, watchdogs, health; the ideal
 #                      cylinders of --cylinders ideal; the end-of-run counters and RPDO log (pure)
 #   hil_can_loop       what the processes' loops share: per-interface frame batches, absolute tick deadlines (pure)
-#   hil_can_process    what the two mains share: --building (alias --config) and the CAN configuration's load
+#   hil_can_process    what the two mains share: --building (alias --config)
 # The mains start and end through hil_process_startup (idl/process_startup.hpp).
 hil_add_library(hil_can_codec SOURCES can_codec.cpp device_state_machine.cpp)
 hil_add_library(hil_can_transport SOURCES socketcan_transport.cpp DEPS hil_can_codec)

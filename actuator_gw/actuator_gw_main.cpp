@@ -150,7 +150,7 @@ int main(int argc, char** argv) {
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   return hil::dds::run_process("actuator_gw", [&] {
-    const hil::can::CanConfig config = hil::can::load_can_config_input(config_path);  // bad file: exit 2
+    const hil::can::CanConfig config = hil::can::load_can_config(config_path);  // bad file: exit 2
     options.control_period_s =
         period_s.value_or(config.control_period_s.value_or(hil::can::CanConfig::kDefaultControlPeriod_s));
     options.heartbeat_timeout_s = heartbeat_timeout_s > 0.0

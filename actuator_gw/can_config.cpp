@@ -18,17 +18,17 @@ double number(const toml::table& t, const char* key, const std::string& where, s
   const toml::node* n = t.get(key);
   if (!n) {
     if (fallback) return *fallback;
-    throw std::runtime_error(where + ": missing key '" + key + "'");
+    throw CanConfigError(where + ": missing key '" + key + "'");
   }
   if (auto v = n->value<double>()) return *v;
-  throw std::runtime_error(where + ": key '" + key + "' must be a number");
+  throw CanConfigError(where + ": key '" + key + "' must be a number");
 }
 
 std::string text(const toml::table& t, const char* key, const std::string& where) {
   const toml::node* n = t.get(key);
-  if (!n) throw std::runtime_error(where + ": missing key '" + key + "'");
+  if (!n) throw CanConfigError(where + ": missing key '" + key + "'");
   if (auto v = n->value<std::string>()) return *v;
-  throw std::runtime_error(where + ": key '" + key + "' must be a string");
+  throw CanConfigError(where + ": key '" + key + "' must be a string");
 }
 
 CanConfig from_cylinder_table(const toml::table& root, const std::string& origin) {
@@ -39,29 +39,29 @@ CanConfig from_cylinder_table(const toml::table& root, const std::string& origin
                                                  "rate_limit_N_per_s"};
   for (const auto& [k, v] : root) {
     if (!top_keys.count(std::string(k.str())))
-      throw std::runtime_error(origin + ": unknown key '" + std::string(k.str()) +
+      throw CanConfigError(origin + ": unknown key '" + std::string(k.str()) +
                                "'; allowed: control_period_s, heartbeat_period_s, bitrate_bps, cylinder");
   }
   if (root.get("control_period_s")) c.control_period_s = number(root, "control_period_s", origin, std::nullopt);
   c.heartbeat_period_s = number(root, "heartbeat_period_s", origin, CanConfig::kDefaultHeartbeatPeriod_s);
   c.bitrate_bps = number(root, "bitrate_bps", origin, CanConfig::kDefaultBitrate_bps);
   const toml::array* cylinders = root.get_as<toml::array>("cylinder");
-  if (!cylinders) throw std::runtime_error(origin + ": 'cylinder' must be an array of tables");
+  if (!cylinders) throw CanConfigError(origin + ": 'cylinder' must be an array of tables");
   std::size_t i = 0;
   for (const toml::node& n : *cylinders) {
     const std::string where = origin + ": cylinder[" + std::to_string(i++) + "]";
     const toml::table* t = n.as_table();
-    if (!t) throw std::runtime_error(where + " must be a table");
+    if (!t) throw CanConfigError(where + " must be a table");
     for (const auto& [k, v] : *t) {
       if (!cyl_keys.count(std::string(k.str())))
-        throw std::runtime_error(where + ": unknown key '" + std::string(k.str()) +
+        throw CanConfigError(where + ": unknown key '" + std::string(k.str()) +
                                  "'; allowed: name, interface, node_id, force_max_N, time_constant_s, rate_limit_N_per_s");
     }
     CylinderSpec s;
     s.name = text(*t, "name", where);
     s.interface = text(*t, "interface", where);
     const toml::node* id = t->get("node_id");
-    if (!id || !id->is_integer()) throw std::runtime_error(where + ": 'node_id' must be an integer 1..127");
+    if (!id || !id->is_integer()) throw CanConfigError(where + ": 'node_id' must be an integer 1..127");
     s.node_id = static_cast<int>(*id->value<int64_t>());
     s.dynamics.force_max_N = number(*t, "force_max_N", where, std::nullopt);
     s.dynamics.time_constant_s = number(*t, "time_constant_s", where, CylinderDynamicsParams::kDefaultTimeConstant_s);
@@ -89,7 +89,7 @@ CanConfig from_building(const hil::model::Building& b, const std::string& origin
 }
 
 void check(const CanConfig& c) {
-  if (const std::string e = c.validate(); !e.empty()) throw std::runtime_error(e);
+  if (const std::string e = c.validate(); !e.empty()) throw CanConfigError(e);
 }
 
 }  // namespace
@@ -136,7 +136,7 @@ CanConfig parse_can_config_string(const std::string& toml_text, const std::strin
   } catch (const hil::model::TomlSyntaxError& err) {
     std::ostringstream s;
     s << origin << ": TOML syntax error at line " << err.line() << ": " << err.what();
-    throw std::runtime_error(s.str());
+    throw CanConfigError(s.str());
   }
   CanConfig c;
   if (root.get("cylinder")) {
@@ -144,7 +144,7 @@ CanConfig parse_can_config_string(const std::string& toml_text, const std::strin
   } else if (root.get("actuator")) {
     c = from_building(hil::model::parse_building_string(toml_text, origin), origin);
   } else {
-    throw std::runtime_error(origin + ": neither a cylinder file ('cylinder = [...]') nor a building file "
+    throw CanConfigError(origin + ": neither a cylinder file ('cylinder = [...]') nor a building file "
                              "('actuator = [...]')");
   }
   check(c);
@@ -153,7 +153,7 @@ CanConfig parse_can_config_string(const std::string& toml_text, const std::strin
 
 CanConfig load_can_config(const std::string& path) {
   std::ifstream in(path);
-  if (!in) throw std::runtime_error("cannot read CAN configuration " + path + " (a building file or cylinder file)");
+  if (!in) throw CanConfigError("cannot read CAN configuration " + path + " (a building file or cylinder file)");
   std::stringstream ss;
   ss << in.rdbuf();
   return parse_can_config_string(ss.str(), path);

@@ -21,8 +21,16 @@
 #include <vector>
 
 #include "actuator_gw/cylinder_dynamics.hpp"
+#include "idl/registry.hpp"
 
 namespace hil::can {
+
+// What load_can_config throws for a bad file (missing, unreadable, wrong keys or values): an input error, so
+// that a main's hil::dds::run_process exits with 2 (usage) before anything starts.
+class CanConfigError : public hil::InputError {
+ public:
+  using hil::InputError::InputError;
+};
 
 struct CylinderSpec {
   std::string name;
@@ -49,7 +57,7 @@ struct CanConfig {
 };
 
 // Reads either format (see above); throws std::runtime_error with file and entry on any problem.
-CanConfig load_can_config(const std::string& path);
+CanConfig load_can_config(const std::string& path);  // CanConfigError (or a BuildingError) for a bad file
 CanConfig parse_can_config_string(const std::string& toml_text, const std::string& origin = "<string>");
 
 }  // namespace hil::can

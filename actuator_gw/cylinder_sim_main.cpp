@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   return hil::dds::run_process("cylinder_sim", [&] {
-    const hil::can::CanConfig config = hil::can::load_can_config_input(config_path);  // bad file: exit 2
+    const hil::can::CanConfig config = hil::can::load_can_config(config_path);  // bad file: exit 2
     std::vector<std::string> interfaces;
     for (const auto& i : config.interfaces())
       if (only_interfaces.empty() || std::find(only_interfaces.begin(), only_interfaces.end(), i) != only_interfaces.end())

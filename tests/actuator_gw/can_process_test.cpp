@@ -50,10 +50,10 @@ TEST(CanProcess, BuildingIsTheOptionAndConfigItsOldName) {
 }
 
 TEST(CanProcess, ABadConfigurationIsAnInputErrorNamingTheFile) {
-  EXPECT_EQ(hil::can::load_can_config_input(two_cylinders()).cylinders.size(), 3u);
+  EXPECT_EQ(hil::can::load_can_config(two_cylinders()).cylinders.size(), 3u);
   try {
     const std::string missing = std::string("missing-cylinders") + ".toml";  // not a file of the repository
-    hil::can::load_can_config_input(hil::test::source_dir() + "/tests/actuator_gw/" + missing);
+    hil::can::load_can_config(hil::test::source_dir() + "/tests/actuator_gw/" + missing);
     FAIL() << "no exception";
   } catch (const hil::InputError& e) {
     EXPECT_NE(std::string(e.what()).find("missing-cylinders.toml"), std::string::npos) << e.what();
@@ -70,7 +70,7 @@ hil::can::CommandSample command(uint64_t seq, std::vector<double> f) {
 }
 
 TEST(IdealCylinders, ValidCommandsAreTheClampedStateAndBadOnesAreRejected) {
-  hil::can::IdealCylinders ideal(hil::can::load_can_config_input(two_cylinders()));  // limits 1e5, 1e5, 5e4 N
+  hil::can::IdealCylinders ideal(hil::can::load_can_config(two_cylinders()));  // limits 1e5, 1e5, 5e4 N
   ASSERT_EQ(ideal.size(), 3u);
   std::string why;
   const auto s = ideal.apply(command(4, {1.0e3, -2.0e5, 6.0e4}), &why);
