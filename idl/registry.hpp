@@ -45,6 +45,7 @@ inline constexpr uint32_t kFaultInjected = 820;
 inline constexpr uint32_t kFaultCleared = 821;
 inline constexpr uint32_t kFaultCommandRejected = 822;
 inline constexpr uint32_t kPeriodsMissed = 823;
+inline constexpr uint32_t kFinished = 824;
 }  // namespace actuator_gw
 
 namespace plant_sim {
@@ -200,6 +201,9 @@ inline constexpr HealthCodeInfo kHealthCodes[] = {
      "a FaultCommand with an unknown kind or target"},
     {c::actuator_gw::kPeriodsMissed, "actuator_gw.periods_missed", S::kWarning, "actuator_gw",
      "the periodic loop lost whole control periods (skipped, counted)"},
+    {c::actuator_gw::kFinished, "actuator_gw.finished", S::kInfo, "actuator_gw",
+     "the gateway (source actuator_gw) or the simulator (source cylinder_sim) ended; the text carries its "
+     "summary JSON"},
     // plant_sim
     {c::plant_sim::kHealthStarted, "plant_sim.started", S::kInfo, "plant_sim", "model, mode and rates"},
     {c::plant_sim::kHealthForceRejected, "plant_sim.force_rejected", S::kError, "plant_sim",
