@@ -2,13 +2,18 @@
 //
 //   hil-model info BUILDING [--json] [--modes r] [--max-frequency-hz f] [--static-correction]
 //   hil-model export BUILDING OUT.mat
+//   hil-model tower --storeys N [--bays-x B] [--layout paper|diagonals|all] [--cylinders-per-interface K] ...
+//                   [-o OUT.toml]
 //
 // BUILDING may also be given as --building FILE, the name every process uses for it.
 // BUILDING is a building file (*.toml, docs/building-format.md) or a MAT model (*.mat, model/mat_io.hpp). `info`
 // prints DOFs, state dimension, actuators, sensors, total mass, the lowest ten natural frequencies, the
 // initial energy and the size of the reduced model (the file's [reduction] options unless overridden);
-// with --json its last line is one JSON object with these figures.
+// with --json its last line is one JSON object with these figures. `tower` writes the building file of a
+// tower of N storeys of the paper's module (model/tower.hpp) to OUT or stdout; the file is parsed and
+// assembled before it is written, so what it writes always loads.
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <string>
@@ -20,6 +25,7 @@
 #include "model/building.hpp"
 #include "model/mat_io.hpp"
 #include "model/reduction.hpp"
+#include "model/tower.hpp"
 
 namespace {
 
@@ -130,6 +136,30 @@ int run_info(const std::string& path, bool json, int modes, double max_f_hz, boo
   return 0;
 }
 
+// The command line as typed, for the generated file's header (argv[0] without its directory).
+std::string command_line(int argc, char** argv) {
+  std::string s = "hil-model";
+  for (int i = 1; i < argc; ++i) s += std::string(" ") + argv[i];
+  return s;
+}
+
+int run_tower(hil::model::TowerOptions options, const std::string& layout, const std::string& out) {
+  options.layout = hil::model::tower_layout_from_name(layout);
+  const std::string toml = hil::model::generate_tower_toml(options);
+  // Validated like any building file before it is written (a generator bug must not leave a bad file).
+  const hil::model::Building b = hil::model::parse_building_string(toml, out.empty() ? "<tower>" : out);
+  const PhModel m = hil::model::assemble_model(b);
+  if (out.empty()) {
+    std::cout << toml;
+    return 0;
+  }
+  std::ofstream f(out);
+  if (!(f << toml) || !(f.flush())) throw std::runtime_error("cannot write " + out);
+  std::cerr << "wrote " << out << " (" << b.nodes.size() << " nodes, " << b.elements.size() << " elements, "
+            << m.n_dof() << " DOFs, " << m.n_inputs() << " actuators, " << m.n_sensors() << " sensors)\n";
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -148,14 +178,34 @@ int main(int argc, char** argv) {
   CLI::App* exp = app.add_subcommand("export", "write the assembled model as a MAT file (M, K, D, F_u, J, R, Q, B, C, x0, u_max)");
   exp->add_option("BUILDING,--building", path, "building file (.toml) or MAT model (.mat)")->required();
   exp->add_option("OUT", out, "output MAT file")->required();
+  hil::model::TowerOptions tower_options;
+  tower_options.command_line = command_line(argc, argv);
+  std::string layout = "paper";
+  CLI::App* tower = app.add_subcommand("tower", "write the building file of an n-storey tower of the paper's module (model/tower.hpp)");
+  tower->add_option("--storeys", tower_options.storeys, "number of storeys (>= 1)")->required();
+  tower->add_option("--module-storeys", tower_options.module_storeys, "storeys per module (a facade diagonal spans one)")->capture_default_str();
+  tower->add_option("--storey-height-m", tower_options.storey_height_m)->capture_default_str();
+  tower->add_option("--plan-x-m", tower_options.plan_x_m, "plan size along x")->capture_default_str();
+  tower->add_option("--plan-y-m", tower_options.plan_y_m, "plan size along y")->capture_default_str();
+  tower->add_option("--bays-x", tower_options.bays_x, "bays along x")->capture_default_str();
+  tower->add_option("--bays-y", tower_options.bays_y, "bays along y")->capture_default_str();
+  tower->add_option("--layout", layout, "actuated elements: paper (bottom module's columns + facade diagonals), diagonals, all")->capture_default_str();
+  tower->add_option("--force-max-n", tower_options.force_max_N, "cylinder force limit")->capture_default_str();
+  tower->add_option("--cylinders-per-interface", tower_options.cylinders_per_interface,
+                    "at most this many cylinders per CAN interface (default: <= 50 % bus load at 100 Hz)")->capture_default_str();
+  tower->add_option("--can-prefix", tower_options.can_interface_prefix, "CAN interface names: prefix + 0, 1, ...")->capture_default_str();
+  tower->add_option("--wind-top-n", tower_options.wind_top_N, "initial static wind load at the top level")->capture_default_str();
+  tower->add_option("--name", tower_options.name, "building name (default tower-N)");
+  tower->add_option("-o,--out", out, "output file (default: stdout)");
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {
     if (info->parsed()) return run_info(path, json, modes, max_f_hz, static_correction);
+    if (tower->parsed()) return run_tower(tower_options, layout, out);
     const PhModel m = load(path).model;
     hil::model::save_mat_model(m, out);
     std::cout << "wrote " << out << " (" << m.n_state() << " states, " << m.n_inputs() << " inputs)\n";
     return 0;
-  } catch (const hil::model::BuildingError& e) {
+  } catch (const hil::InputError& e) {  // BuildingError, TowerError
     std::cerr << "hil-model: " << e.what() << "\n";
     return hil::exit_code::kUsage;
   } catch (const std::exception& e) {

@@ -5,3 +5,5 @@ hil_add_test(mat_io_test SOURCES mat_io_test.cpp DEPS hil_model LABELS model UNI
 hil_add_test(hil_model_cli_test SOURCES hil_model_cli_test.cpp DEPS hil_model LABELS model TIMEOUT 120)
 add_dependencies(hil_model_cli_test hil-model)
 hil_add_test(toml_text_test SOURCES toml_text_test.cpp DEPS hil_model LABELS model UNIT)
+hil_add_test(tower_test SOURCES tower_test.cpp DEPS hil_model LABELS model UNIT)
+hil_add_test(tower_can_test SOURCES tower_can_test.cpp DEPS hil_model hil_can_config hil_gateway hil_cylinder LABELS model UNIT)

@@ -116,4 +116,24 @@ TEST(HilModelCli, BuildingAsOptionLikeEveryProcess) {
   EXPECT_EQ(run({"info"}).code, hil::exit_code::kUsage);  // neither given
 }
 
+TEST(HilModelCli, TowerWritesABuildingThatLoads) {
+  // `tower` writes the generator's file (model/tower.hpp) to -o or stdout; bad options exit 2 with the reason.
+  const std::string path = "/tmp/hil_model_cli_tower_" + std::to_string(::getpid()) + ".toml";
+  const RunResult r = run({"tower", "--storeys", "4", "--bays-x", "2", "--layout", "diagonals", "-o", path});
+  ASSERT_EQ(r.code, 0) << r.output;
+  const hil::model::PhModel m = hil::model::load_model(path);
+  std::remove(path.c_str());
+  EXPECT_EQ(m.n_dof(), 6 * 2 + 6 * 6 * 4);
+  EXPECT_EQ(m.n_inputs(), 6 * 2 * 2);  // 6 facade bays, 2 modules (3 + 1 storeys), an X each
+  const RunResult out = run({"tower", "--storeys", "1"});
+  ASSERT_EQ(out.code, 0) << out.output;
+  EXPECT_EQ(out.output.rfind("# A 1-storey tower", 0), 0u) << out.output.substr(0, 80);
+  const RunResult bad = run({"tower", "--storeys", "0"});
+  EXPECT_EQ(bad.code, hil::exit_code::kUsage);
+  EXPECT_NE(bad.output.find("storeys must be at least 1 (got 0)"), std::string::npos) << bad.output;
+  const RunResult layout = run({"tower", "--storeys", "3", "--layout", "columns"});
+  EXPECT_EQ(layout.code, hil::exit_code::kUsage);
+  EXPECT_NE(layout.output.find("unknown actuator layout 'columns'"), std::string::npos) << layout.output;
+}
+
 }  // namespace
