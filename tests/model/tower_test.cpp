@@ -204,8 +204,12 @@ TEST(Tower, ShippedTowersAreTheGeneratorsOutput) {
     const std::string shipped = read(dir + name);
     ASSERT_FALSE(shipped.empty()) << dir + name;
     EXPECT_EQ(shipped, hil::model::generate_tower_toml(o)) << "regenerate with: " << o.command_line;
-    const auto b = hil::model::parse_building_string(shipped, name);  // parses (assembly: bench_scaling)
+    const auto b = hil::model::parse_building_string(shipped, name);
     EXPECT_EQ(static_cast<int>(b.nodes.size()), 4 * (n + 1));
+    // The 12-storey one assembles here (the taller ones take seconds under ASan: bench_scaling assembles them).
+    if (n == 12) {
+      EXPECT_EQ(hil::model::assemble_model(b).n_dof(), 8 + 24 * n);
+    }
   }
 }
 
