@@ -7,7 +7,8 @@ hil_add_library(hil_estimator
 hil_add_library(hil_estimator_loop SOURCES estimator_loop.cpp
   DEPS hil_estimator hil_idl_types hil_sample_checks hil_health hil_idl_headers nlohmann_json::nlohmann_json
   spdlog::spdlog)
+hil_add_library(hil_estimator_options SOURCES estimator_options.cpp DEPS hil_estimator_loop CLI11::CLI11)
 hil_add_executable(estimator SOURCES estimator_main.cpp estimator_dds_io.cpp
-  DEPS hil_estimator_loop hil_process_startup hil_dds CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_estimator_options hil_estimator_loop hil_process_startup hil_dds CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_estimator SOURCES bench_estimator.cpp
   DEPS hil_estimator hil_idl_headers nlohmann_json::nlohmann_json CLI11::CLI11)

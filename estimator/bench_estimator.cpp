@@ -38,6 +38,8 @@ int main(int argc, char** argv) {
   app.add_option("--runs", runs, "seeded 1 s scenarios per solver");
   app.add_option("--spikes", spike_fraction, "fraction of readings replaced by 50-sigma spikes");
   app.add_option("--reduced-order", eo.reduced_modes, "kept modes");
+  app.add_option("--static-correction", eo.static_correction, "on | off: the static-correction shapes");
+  app.add_option("--truncated-response", eo.truncated_response, "on | off: the truncated modes' forced response");
   app.add_option("--window", mo.window, "MHE window in frames");
   app.add_option("--frames-per-estimate", frames_per_estimate, "sensor frames per control period");
   app.add_option("--max-passes", mo.max_iterations, "MHE reweighting passes per solve");

@@ -14,16 +14,68 @@ namespace {
 
 // Van Loan (1978): for x' = A x + w with E[w(t) w(s)^T] = Qc delta(t - s), the covariance of the noise
 // accumulated over one step h is int_0^h e^{A t} Qc e^{A^T t} dt = E22^T E12 with
-// E = exp([[-A, Qc], [0, A^T]] h).
+// E = exp([[-A, Qc], [0, A^T]] h). exp(-A h) overflows for a stiff A (the static-correction shapes of a
+// Rayleigh-damped model decay at up to 1e9 1/s: e^(1e6) at h = 1 ms), so Van Loan is applied to a step
+// tau = h / 2^s short enough that |A tau| <= 1, and the step is doubled s times:
+//   Q(2 tau) = Q(tau) + e^{A tau} Q(tau) e^{A^T tau},   e^{2 A tau} = (e^{A tau})^2,
+// exact in exact arithmetic (scaling and squaring of the integral).
 Eigen::MatrixXd discrete_process_noise(const Eigen::MatrixXd& A, const Eigen::MatrixXd& Qc, double h) {
   const Eigen::Index n = A.rows();
+  const double norm = (A * h).cwiseAbs().colwise().sum().maxCoeff();
+  const int doublings = norm > 1.0 ? static_cast<int>(std::ceil(std::log2(norm))) : 0;
+  const double tau = std::ldexp(h, -doublings);
   Eigen::MatrixXd F = Eigen::MatrixXd::Zero(2 * n, 2 * n);
-  F.topLeftCorner(n, n) = -A * h;
-  F.topRightCorner(n, n) = Qc * h;
-  F.bottomRightCorner(n, n) = A.transpose() * h;
+  F.topLeftCorner(n, n) = -A * tau;
+  F.topRightCorner(n, n) = Qc * tau;
+  F.bottomRightCorner(n, n) = A.transpose() * tau;
   const Eigen::MatrixXd E = F.exp();
-  Eigen::MatrixXd Qd = E.bottomRightCorner(n, n).transpose() * E.topRightCorner(n, n);
-  return 0.5 * (Qd + Qd.transpose());
+  Eigen::MatrixXd Phi = E.bottomRightCorner(n, n).transpose();  // e^{A tau}
+  Eigen::MatrixXd Qd = Phi * E.topRightCorner(n, n);
+  Qd = 0.5 * (Qd + Qd.transpose());
+  for (int i = 0; i < doublings; ++i) {
+    Qd += Phi * Qd * Phi.transpose();
+    Qd = 0.5 * (Qd + Qd.transpose());
+    Phi = Phi * Phi;
+  }
+  return Qd;
+}
+
+// The modes beyond the r kept ones, each stepped exactly over h with its modal force held: the exponential of
+// [[-c, -w^2, 1], [1, 0, 0], [0, 0, 0]] h gives Phi_i (top left 2 x 2) and Gamma_i (top right column).
+EstimationModel::TruncatedModes truncated_modes(const model::PhModel& full, int r, double h) {
+  const model::ModalBasis modes = model::modal_analysis(full);
+  const int n = full.n_dof();
+  const int rt = n - r;
+  EstimationModel::TruncatedModes t;
+  const Eigen::MatrixXd Phi_t = modes.Phi.rightCols(rt);
+  const Eigen::MatrixXd Dt = Phi_t.transpose() * full.D * Phi_t;
+  const Eigen::VectorXd c = Dt.diagonal();
+  for (int i = 0; i < rt; ++i)
+    for (int j = 0; j < rt; ++j)
+      if (i != j && std::abs(Dt(i, j)) > 1e-8 * std::sqrt(std::abs(c(i) * c(j))))
+        throw std::invalid_argument("estimation model of '" + full.name +
+                                    "': truncated_response needs classical damping (e.g. Rayleigh); the truncated "
+                                    "modes couple through D");
+  t.step.resize(rt, 4);
+  t.input.resize(rt, 2);
+  for (int i = 0; i < rt; ++i) {
+    const double w = modes.omega_rad_s(r + i);
+    Eigen::Matrix3d F;
+    F << -c(i), -w * w, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0;
+    const Eigen::Matrix3d E = (F * h).exp();
+    t.step.row(i) << E(0, 0), E(0, 1), E(1, 0), E(1, 1);
+    t.input.row(i) << E(0, 2), E(1, 2);
+  }
+  t.modal_force = Phi_t.transpose() * full.Fu;
+  // Full state (p, q): p = M q' = M Phi_t v, q = Phi_t eta.
+  Eigen::MatrixXd V_v = Eigen::MatrixXd::Zero(2 * n, rt), V_eta = Eigen::MatrixXd::Zero(2 * n, rt);
+  V_v.topRows(n) = full.M * Phi_t;
+  V_eta.bottomRows(n) = Phi_t;
+  t.C_v = full.C * V_v;
+  t.C_eta = full.C * V_eta;
+  t.V_v = std::move(V_v);
+  t.V_eta = std::move(V_eta);
+  return t;
 }
 
 }  // namespace
@@ -31,6 +83,29 @@ Eigen::MatrixXd discrete_process_noise(const Eigen::MatrixXd& A, const Eigen::Ma
 Eigen::VectorXd EstimationModel::full_std_dev(const Eigen::MatrixXd& P_reduced) const {
   const Eigen::MatrixXd VP = V * P_reduced;
   return (VP.cwiseProduct(V)).rowwise().sum().cwiseMax(0.0).cwiseSqrt();
+}
+
+void EstimationModel::step_truncated(Eigen::VectorXd& xt, const Eigen::VectorXd& u) const {
+  const int rt = truncated_modes();
+  if (rt == 0) return;
+  const Eigen::VectorXd g = truncated.modal_force * u;
+  for (int i = 0; i < rt; ++i) {
+    const double v = xt(i), eta = xt(rt + i);
+    xt(i) = truncated.step(i, 0) * v + truncated.step(i, 1) * eta + truncated.input(i, 0) * g(i);
+    xt(rt + i) = truncated.step(i, 2) * v + truncated.step(i, 3) * eta + truncated.input(i, 1) * g(i);
+  }
+}
+
+Eigen::VectorXd EstimationModel::truncated_output(const Eigen::VectorXd& xt) const {
+  const int rt = truncated_modes();
+  if (rt == 0) return Eigen::VectorXd::Zero(n_sensors());
+  return truncated.C_v * xt.head(rt) + truncated.C_eta * xt.tail(rt);
+}
+
+Eigen::VectorXd EstimationModel::truncated_full(const Eigen::VectorXd& xt) const {
+  const int rt = truncated_modes();
+  if (rt == 0) return Eigen::VectorXd::Zero(n_full);
+  return truncated.V_v * xt.head(rt) + truncated.V_eta * xt.tail(rt);
 }
 
 EstimationModel make_estimation_model(const model::PhModel& full, const EstimationModelOptions& options) {
@@ -53,6 +128,9 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
   if (!(options.process_noise_N2s > 0.0) || !std::isfinite(options.process_noise_N2s))
     throw std::invalid_argument("estimation model: process_noise_N2s must be positive and finite");
 
+  if (options.truncated_response && options.static_correction)
+    throw std::invalid_argument("estimation model: truncated_response and static_correction exclude each other (the "
+                                "static shapes span part of the truncated modes); choose one");
   EstimationModel em;
   em.name = full.name;
   em.sample_period_s = options.sample_period_s;
@@ -88,6 +166,7 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
     // The unknown nodal force f reaches the reduced momenta as Phi^T f.
     Qc = Eigen::MatrixXd::Zero(2 * r, 2 * r);
     Qc.topLeftCorner(r, r) = options.process_noise_N2s * red.Phi.transpose() * red.Phi;
+    if (options.truncated_response) em.truncated = truncated_modes(full, r, options.sample_period_s);
   } else {
     em.n_modes = n_dof;
     em.mode_frequencies_hz = model::natural_frequencies_hz(full);

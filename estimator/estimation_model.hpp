@@ -48,8 +48,13 @@ struct EstimationModelOptions {
   double sample_period_s = 1e-3;
   // Two-sided power spectral density of the unknown force on each DOF of the full model, N^2 s.
   double process_noise_N2s = 100.0;
-  // Enrich the kept modes with the static shapes (model/reduction.hpp): exact static response, larger state.
+  // Enrich the kept modes with the static shapes (model/reduction.hpp): exact static response, larger state
+  // (paper tower: 82 instead of 24 states, the MHE about 70 ms per estimate instead of 1 ms).
   bool static_correction = false;
+  // The truncated modes' response to the known forces, computed alongside the estimator (EstimationModel's
+  // truncated_* members below): exact for the forces, no extra estimated state. Needs classical (e.g. Rayleigh)
+  // damping and excludes static_correction (whose shapes span part of the same space).
+  bool truncated_response = false;
   // Uncertainty of the initial guess (reset()): every DOF's displacement (m or rad) and velocity, independent.
   // Large = uninformative: the estimators start as time-varying Kalman filters from this covariance.
   double initial_displacement_std_m = 0.1;
@@ -82,6 +87,28 @@ struct EstimationModel {
   Eigen::VectorXd mode_frequencies_hz;  // n_modes natural frequencies of the kept modes (undamped)
   std::vector<std::string> sensor_names;
 
+  // The truncated modes' forced response (EstimationModelOptions::truncated_response; empty otherwise). The
+  // modes the reduction drops, i = 1..rt, each x_t,i = (v_i, eta_i) (modal velocity and displacement, q = Phi_t eta),
+  // start at rest at reset() and are driven by the known forces only, stepped exactly over a sample period with
+  // the force held (zero-order hold, as the plant applies it): x_t,i[k] = Phi_i x_t,i[k-1] + Gamma_i g_i(u[k]),
+  // g = Phi_t^T F_u u. Their share of the readings, C_t x_t, is taken off every reading before the estimator
+  // uses it, and their displacements and momenta are added to the full state. With Rayleigh damping the
+  // truncated modes do not couple to the kept ones, so y = C V x_s + C_t x_t is exact for the forces.
+  struct TruncatedModes {
+    Eigen::Matrix<double, Eigen::Dynamic, 4> step;   // rt x 4: Phi_i row-major (v<-v, v<-eta, eta<-v, eta<-eta)
+    Eigen::Matrix<double, Eigen::Dynamic, 2> input;  // rt x 2: Gamma_i (v, eta) per unit modal force
+    Eigen::MatrixXd modal_force;                     // rt x n_inputs: Phi_t^T F_u
+    Eigen::MatrixXd C_v, C_eta;                      // n_sensors x rt: readings of the modal velocities, displacements
+    Eigen::MatrixXd V_v, V_eta;                      // n_full x rt: full state (p, q) of them
+  };
+  TruncatedModes truncated;
+  int truncated_modes() const { return static_cast<int>(truncated.step.rows()); }
+  // The truncated state (2 rt: v then eta) one sample period on under the force u (n_inputs).
+  void step_truncated(Eigen::VectorXd& xt, const Eigen::VectorXd& u) const;
+  // Their readings C_t x_t (n_sensors) and their full state (n_full); zero without truncated modes.
+  Eigen::VectorXd truncated_output(const Eigen::VectorXd& xt) const;
+  Eigen::VectorXd truncated_full(const Eigen::VectorXd& xt) const;
+
   int n() const { return static_cast<int>(Ad.rows()); }
   int n_inputs() const { return static_cast<int>(Bd.cols()); }
   int n_sensors() const { return static_cast<int>(C.rows()); }
@@ -94,7 +121,8 @@ struct EstimationModel {
 // Builds the estimation model. Throws std::invalid_argument, naming what is wrong, when the model has no
 // sensors, a sensor has noise_std <= 0 (the estimator needs a finite weight for every sensor: give it a
 // noise level in the building file), the sample period or the process noise is not positive, or the
-// stiffness matrix is not positive definite (a mechanism: modal reduction needs supports).
+// stiffness matrix is not positive definite (a mechanism: modal reduction needs supports), or truncated_response
+// is asked for together with static_correction or for a model without classical damping.
 EstimationModel make_estimation_model(const model::PhModel& full, const EstimationModelOptions& options);
 
 }  // namespace hil::estimator

@@ -11,6 +11,7 @@
 
 #include "estimator/estimator_dds_io.hpp"
 #include "estimator/estimator_loop.hpp"
+#include "estimator/estimator_options.hpp"
 #include "estimator/mhe.hpp"
 #include "idl/cli_parse.hpp"
 #include "idl/process_startup.hpp"
@@ -22,36 +23,20 @@ int main(int argc, char** argv) {
   namespace est = hil::estimator;
   hil::init_logging("estimator");  // stderr, SPDLOG_LEVEL (idl/logging.hpp)
   CLI::App app{"estimator: moving-horizon estimator (Ceres) or steady-state Kalman filter on DDS"};
-  std::string building = "deploy/buildings/paper-6storey.toml", loss = "huber", input_source = "auto",
-              linear_solver = "sparse_normal_cholesky";
-  est::EstimatorLoopConfig lc;
-  est::EstimationModelOptions eo;
-  est::MheOptions mo;
-  app.add_option("--building", building, "building file (TOML)");
-  app.add_option("--method", lc.method, "kf | mhe")->check(CLI::IsMember({"kf", "mhe"}));
-  app.add_option("--window", mo.window, "MHE window, sensor frames");
-  app.add_option("--reduced-order", eo.reduced_modes, "kept modes (0: full model)");
-  app.add_option("--control-rate-hz", lc.control_rate_hz, "estimates per second");
-  app.add_option("--sensor-rate-hz", lc.sensor_rate_hz, "sensor frames per second (the model's sample rate)");
-  app.add_option("--process-noise", eo.process_noise_N2s, "PSD of the unknown force on every DOF, N^2 s");
-  app.add_option("--robust-loss", loss, "huber | cauchy | none")->check(CLI::IsMember({"huber", "cauchy", "none"}));
-  app.add_option("--loss-scale", mo.loss_scale, "robust loss scale in noise standard deviations");
-  app.add_option("--linear-solver", linear_solver, "sparse_normal_cholesky | dense_normal_cholesky | dense_qr");
-  app.add_option("--input-source", input_source, "auto | actuators | command")
-      ->check(CLI::IsMember({"auto", "actuators", "command"}));
-  app.add_option("--input-wait-ms", lc.input_wait_ms,
-                 "lockstep: wait up to this long for the force input of a frame's control period before using the "
-                 "latest one (0: never wait; real time)");
-  app.add_option("--max-duration-s", lc.max_duration_s, "stop after this much simulation time (0: run until signalled)");
-  bool list_topics = false;
-  app.add_flag("--list-topics", list_topics, "print the topics read and written, then exit");
+  est::EstimatorOptions opt;  // estimator/estimator_options.hpp
+  est::add_estimator_options(app, opt);
+  est::EstimatorLoopConfig& lc = opt.loop;
+  est::EstimationModelOptions& eo = opt.model;
+  est::MheOptions& mo = opt.mhe;
+  const std::string& building = opt.building;
+  const std::string& input_source = opt.input_source;
   hil::dds::ReaderWait reader_wait{.health_code = est::kHealthReadersMissing};
   hil::dds::add_reader_wait_options(app, reader_wait, "--wait-estimate-readers", "estimator/state",
                                     "the mpc, hil-recorder");
   hil::dds::ProcessOptions po;
   hil::dds::add_process_options(app, po, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
-  if (list_topics) {
+  if (opt.list_topics) {
     hil::dds::print_topics(est::EstimatorDdsIo::kSubscribes, est::EstimatorDdsIo::kPublishes);
     return 0;
   }
@@ -60,8 +45,8 @@ int main(int argc, char** argv) {
     if (lc.method == "mhe" && mo.window < frames_per_estimate)
       spdlog::warn("estimator: window {} < {} frames per control period: some frames are never solved", mo.window,
                    frames_per_estimate);
-    mo.loss = est::parse_robust_loss(loss);
-    mo.linear_solver = est::parse_linear_solver(linear_solver);
+    mo.loss = est::parse_robust_loss(opt.loss);
+    mo.linear_solver = est::parse_linear_solver(opt.linear_solver);
     lc.input_source = est::parse_input_source(input_source);
     eo.sample_period_s = 1.0 / lc.sensor_rate_hz;
     const auto model = hil::model::load_model(building);

@@ -16,6 +16,7 @@ void SteadyStateKalmanFilter::reset(const Eigen::VectorXd& guess) {
     throw std::invalid_argument("kf reset: guess has " + std::to_string(guess.size()) + " entries, the reduced state " +
                                 std::to_string(model_.n()));
   x_ = guess.size() ? guess : Eigen::VectorXd::Zero(model_.n());
+  xt_ = Eigen::VectorXd::Zero(2 * model_.truncated_modes());
   innovation_ = Eigen::VectorXd::Zero(model_.n_sensors());
   frames_ = 0;
   steady_ = false;
@@ -31,10 +32,13 @@ void SteadyStateKalmanFilter::add_frame(const Frame& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   if (frames_ > 0) {  // the first frame's prior is the guess, with covariance P0
     x_ = model_.Ad * x_ + model_.Bd * frame.u_N;
+    model_.step_truncated(xt_, frame.u_N);
     if (!steady_) P_ = predict_covariance(model_, Pf_);
   }
+  // The readings less the truncated modes' forced response (zero without it: EstimationModel::truncated).
+  const Eigen::VectorXd y = model_.truncated_modes() ? Eigen::VectorXd(frame.y - model_.truncated_output(xt_)) : frame.y;
   if (!steady_ && frames_ > 0 && reached_steady_state(gain_, P_)) steady_ = true;
-  innovation_.noalias() = frame.y - model_.C * x_;
+  innovation_.noalias() = y - model_.C * x_;
   for (int i = 0; i < model_.n_sensors(); ++i)
     if (!frame_valid(frame, i)) innovation_(i) = 0.0;
   if (steady_) {
@@ -49,7 +53,7 @@ void SteadyStateKalmanFilter::add_frame(const Frame& frame) {
   int count = 0;
   for (int i = 0; i < model_.n_sensors(); ++i) {
     if (!frame_valid(frame, i)) continue;
-    const double e = (frame.y(i) - model_.C.row(i).dot(x_)) / model_.noise_std(i);
+    const double e = (y(i) - model_.C.row(i).dot(x_)) / model_.noise_std(i);
     sum += e * e;
     ++count;
   }
@@ -62,7 +66,7 @@ void SteadyStateKalmanFilter::add_frame(const Frame& frame) {
 Estimate SteadyStateKalmanFilter::estimate() {
   Estimate e;
   e.x_reduced = x_;
-  e.x_full = model_.to_full(x_);
+  e.x_full = model_.to_full(x_) + model_.truncated_full(xt_);
   e.std_dev = steady_ ? std_dev_full_ : model_.full_std_dev(Pf_);
   e.residual = last_residual_;
   e.solve_us = busy_us_;

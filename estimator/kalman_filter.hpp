@@ -39,6 +39,7 @@ class SteadyStateKalmanFilter final : public StateEstimator {
   SteadyStateGain gain_;
   Eigen::VectorXd std_dev_full_;
   Eigen::VectorXd x_;            // filtered estimate x+[k] (or the prior before the first frame)
+  Eigen::VectorXd xt_;           // the truncated modes' forced response at frame k (EstimationModel::truncated)
   Eigen::VectorXd innovation_;   // scratch
   bool steady_ = false;          // false during the start-up (time-varying gain)
   Eigen::MatrixXd P_;            // start-up: prediction covariance of the current frame

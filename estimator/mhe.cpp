@@ -210,6 +210,7 @@ void MovingHorizonEstimator::reset(const Eigen::VectorXd& guess) {
   frames_ = 0;
   new_frames_ = 0;
   solved_once_ = false;
+  xt_ = Eigen::VectorXd::Zero(2 * model_.truncated_modes());
   solver_->problem.reset();
   built_for_count_ = -1;
 }
@@ -256,12 +257,16 @@ void MovingHorizonEstimator::add_frame(const Frame& frame) {
   }
   const auto k = static_cast<size_t>(count_);
   y_[k] = frame.y;
+  if (model_.truncated_modes()) {
+    if (frames_ > 0) model_.step_truncated(xt_, frame.u_N);  // the first frame's input is ignored (its prior)
+    y_[k] -= model_.truncated_output(xt_);
+  }
   u_[k] = frame.u_N;
   for (int i = 0; i < ns; ++i) {
     const bool ok = frame_valid(frame, i);
     valid_[k][static_cast<size_t>(i)] = ok ? 1 : 0;
     weight_[k](i) = ok ? 1.0 : 0.0;
-    y_white_[k](i) = ok ? frame.y(i) / model_.noise_std(i) : 0.0;
+    y_white_[k](i) = ok ? y_[k](i) / model_.noise_std(i) : 0.0;
     if (!ok) y_[k](i) = 0.0;
   }
   // Warm start of the new state: the model's prediction from the previous one.
@@ -323,7 +328,7 @@ Estimate MovingHorizonEstimator::estimate() {
   e.std_dev = steady_ ? std_dev_full_ : model_.full_std_dev(prior_filtered_cov_);
   if (count_ == 0) {
     e.x_reduced = prior_mean_;
-    e.x_full = model_.to_full(prior_mean_);
+    e.x_full = model_.to_full(prior_mean_) + model_.truncated_full(xt_);
     return e;
   }
   const auto t0 = std::chrono::steady_clock::now();
@@ -363,7 +368,7 @@ Estimate MovingHorizonEstimator::estimate() {
   e.iterations = last_solve_.iterations;
   const auto last = static_cast<size_t>(count_ - 1);
   e.x_reduced = x_[last];
-  e.x_full = model_.to_full(e.x_reduced);
+  e.x_full = model_.to_full(e.x_reduced) + model_.truncated_full(xt_);
   double sum = 0.0;
   int valid = 0;
   for (int i = 0; i < model_.n_sensors(); ++i) {

@@ -47,6 +47,10 @@
 // The problem (its parameter and residual blocks) is built once the window is full and reused; only the
 // data change.
 //
+// Truncated modes (EstimationModel::truncated): their forced response is stepped with every frame's force and
+// taken off its readings as the frame is added; every term above works on the corrected readings, and the
+// estimate's full state adds the response at the newest frame.
+//
 // Estimate::std_dev reports the Kalman filter's steady-state filtered covariance (the MHE's covariance at
 // the optimum under Gaussian noise; during the start-up the arrival filter's filtered covariance), not a
 // per-solve covariance.
@@ -137,6 +141,7 @@ class MovingHorizonEstimator final : public StateEstimator {
   std::vector<std::vector<char>> valid_;
   std::vector<Eigen::VectorXd> weight_;   // robust weights sqrt(rho'(r^2)) of the readings, 0 where invalid
   std::vector<Eigen::VectorXd> u_;        // force over the interval before frame j
+  Eigen::VectorXd xt_;                    // the truncated modes' forced response at the newest frame
   Eigen::VectorXd prior_mean_;            // xbar_0, for x_[0]
   Eigen::MatrixXd prior_cov_;             // its covariance (start-up: time-varying; then the steady state)
   Eigen::MatrixXd prior_filtered_cov_;    // start-up: the arrival filter's last filtered covariance

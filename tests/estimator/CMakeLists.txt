@@ -6,3 +6,4 @@ hil_add_test(estimator_process_test SOURCES estimator_process_test.cpp DEPS hil_
   TIMEOUT 300)
 add_dependencies(estimator_process_test estimator)
 hil_add_test(estimator_loop_test SOURCES estimator_loop_test.cpp DEPS hil_estimator_loop LABELS estimator UNIT)
+hil_add_test(estimator_options_test SOURCES estimator_options_test.cpp DEPS hil_estimator_options LABELS estimator UNIT)

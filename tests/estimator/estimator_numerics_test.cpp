@@ -144,4 +144,124 @@ TEST(Simulation, SameSeedSameRun) {
   EXPECT_GT(a.spikes, 0);
 }
 
+
+// A 12-storey shear tower with actuators in storeys 1 and 2 only, so that reducing it to 3 modes leaves static
+// shapes outside the basis (with an actuator per storey the static correction would span every DOF).
+hil::model::PhModel tower_with_two_actuators() {
+  const auto t = hil::test::shear_tower(12);
+  const hil::model::PhModel& f = t.model;
+  hil::model::PhModel m = hil::model::make_ph_model(f.M, f.D, f.K, f.Fu.leftCols(2));
+  m.name = "shear-tower-12-two-actuators";
+  m.C = f.C;
+  m.sensors = f.sensors;
+  m.x0 = f.x0;
+  m.u_max = f.u_max.head(2);
+  return m;
+}
+
+// The static displacement (m, every DOF) the estimation model gives to a held force u: the kept modes'
+// fixed point x = Ad x + Bd u, plus the truncated modes' (EstimationModel::truncated): the fixed point of their
+// step, found by stepping from it (one step from the fixed point stays there).
+Eigen::VectorXd model_static_displacement(const EstimationModel& em, const Eigen::VectorXd& u) {
+  const Eigen::MatrixXd I = Eigen::MatrixXd::Identity(em.n(), em.n());
+  const Eigen::VectorXd xs = (I - em.Ad).partialPivLu().solve(em.Bd * u);
+  const int rt = em.truncated_modes();
+  Eigen::VectorXd xt = Eigen::VectorXd::Zero(2 * rt);
+  if (rt > 0) {
+    // The step is affine in xt: xt' = S xt + b, so the fixed point is (I - S)^-1 b.
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(2 * rt);
+    em.step_truncated(b, u);
+    Eigen::MatrixXd S(2 * rt, 2 * rt);
+    for (int j = 0; j < 2 * rt; ++j) {
+      Eigen::VectorXd e = Eigen::VectorXd::Zero(2 * rt);
+      e(j) = 1.0;
+      em.step_truncated(e, Eigen::VectorXd::Zero(u.size()));
+      S.col(j) = e;
+    }
+    xt = (Eigen::MatrixXd::Identity(2 * rt, 2 * rt) - S).partialPivLu().solve(b);
+    Eigen::VectorXd again = xt;
+    em.step_truncated(again, u);
+    EXPECT_LT((again - xt).norm(), 1e-9 * xt.norm());
+  }
+  return (em.to_full(xs) + em.truncated_full(xt)).tail(em.n_dof);
+}
+
+// A step force: the full model's static response K^-1 F_u u is matched by the reduced model with the static
+// correction (exactly: its basis holds the static shapes) and with the truncated modes' response (exactly: the
+// truncated modes carry the rest), not by the plain truncation (3 of 12 modes miss the local deformation).
+TEST(EstimationModel, StaticResponseOfAStepForce) {
+  const hil::model::PhModel m = tower_with_two_actuators();
+  const Eigen::Vector2d u(3e4, -2e4);
+  const Eigen::VectorXd q_full = m.K.ldlt().solve(m.Fu * u);
+  auto error = [&](bool static_correction, bool truncated_response) {
+    EstimationModelOptions o = reduced_options(3);
+    o.static_correction = static_correction;
+    o.truncated_response = truncated_response;
+    const EstimationModel em = make_estimation_model(m, o);
+    return (model_static_displacement(em, u) - q_full).norm() / q_full.norm();
+  };
+  const double plain = error(false, false), corrected = error(true, false), truncated = error(false, true);
+  EXPECT_GT(plain, 1e-2);
+  EXPECT_LT(corrected, 1e-8);
+  EXPECT_LT(truncated, 1e-8);
+  EXPECT_THROW(error(true, true), std::invalid_argument);  // they exclude each other
+}
+
+// The static-correction shapes of a Rayleigh-damped model decay at beta w^2, up to ~1e7 1/s here: Qd by Van Loan
+// at h = 1 ms alone overflowed (exp(-A h)) and the Riccati equation returned NaN; the scaled and doubled
+// integral is finite and positive definite, and the Kalman filter on it is stable.
+TEST(EstimationModel, StiffStaticCorrectionHasAFiniteProcessNoise) {
+  const hil::model::PhModel m = tower_with_two_actuators();
+  EstimationModelOptions o = reduced_options(3);
+  o.static_correction = true;
+  const EstimationModel em = make_estimation_model(m, o);
+  EXPECT_GT(em.n(), 6);
+  EXPECT_TRUE(em.Qd.allFinite());
+  EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(em.Qd).eigenvalues().minCoeff(), 0.0);
+  const SteadyStateGain g = steady_state_gain(em);
+  EXPECT_LT(g.riccati_residual, 1e-8);
+  const Eigen::MatrixXd closed = (Eigen::MatrixXd::Identity(em.n(), em.n()) - g.K * em.C) * em.Ad;
+  EXPECT_LT(closed.eigenvalues().cwiseAbs().maxCoeff(), 1.0);
+}
+
+// Under random known forces (no sensor noise beyond the file's), the truncated modes' response lowers the
+// Kalman filter's and the MHE's error on the top displacement; without robust loss the MHE still equals the KF.
+TEST(Estimators, TruncatedResponseUnderKnownForces) {
+  const hil::model::PhModel m = tower_with_two_actuators();
+  const int top = 2 * m.n_dof() - 1;
+  SimulationOptions so;
+  so.seed = 5;
+  so.input_force_N = 5e4;
+  so.duration_s = 0.3;
+  const SimulatedRun run = simulate_sensors(m, Eigen::VectorXd::Zero(m.n_state()), so);
+  auto rms_error = [&](bool truncated_response, const std::string& method, std::vector<double>* tops) {
+    EstimationModelOptions o = reduced_options(3);
+    o.truncated_response = truncated_response;
+    MheOptions mo;
+    mo.loss = RobustLoss::kNone;
+    auto est = make_estimator(method, make_estimation_model(m, o), mo);
+    double sum = 0.0;
+    int count = 0;
+    for (size_t k = 0; k < run.frames.size(); ++k) {
+      est->add_frame(run.frames[k]);
+      if (k % 10 != 0) continue;
+      const double x = est->estimate().x_full(top);
+      if (tops) tops->push_back(x);
+      if (run.t_s[k] < 0.05) continue;
+      sum += std::pow(x - run.x_true[k](top), 2);
+      ++count;
+    }
+    return std::sqrt(sum / count);
+  };
+  std::vector<double> kf_tops, mhe_tops;
+  const double kf_plain = rms_error(false, "kf", nullptr), kf_truncated = rms_error(true, "kf", &kf_tops);
+  const double mhe_plain = rms_error(false, "mhe", nullptr), mhe_truncated = rms_error(true, "mhe", &mhe_tops);
+  EXPECT_LT(kf_truncated, 0.5 * kf_plain) << kf_truncated << " vs " << kf_plain;
+  EXPECT_LT(mhe_truncated, 0.5 * mhe_plain) << mhe_truncated << " vs " << mhe_plain;
+  ASSERT_EQ(kf_tops.size(), mhe_tops.size());
+  double worst = 0.0;
+  for (size_t i = 0; i < kf_tops.size(); ++i) worst = std::max(worst, std::abs(kf_tops[i] - mhe_tops[i]));
+  EXPECT_LT(worst, 1e-3 * kf_plain + 1e-9);
+}
+
 }  // namespace

@@ -1,0 +1,56 @@
+// The estimator process's options (estimator/estimator_options.hpp): the defaults, the model options that
+// reach EstimationModelOptions, the duration flag and its old name, and bad values rejected.
+#include <gtest/gtest.h>
+
+#include <string>
+#include <vector>
+
+#include "estimator/estimator_options.hpp"
+
+namespace {
+using hil::estimator::EstimatorOptions;
+
+// Parses args (without the program name); throws CLI::ParseError as CLI11 does.
+EstimatorOptions parse(std::vector<std::string> args) {
+  CLI::App app{"test"};
+  EstimatorOptions o;
+  hil::estimator::add_estimator_options(app, o);
+  std::reverse(args.begin(), args.end());  // CLI11's vector form takes the arguments in reverse order
+  app.parse(args);
+  return o;
+}
+
+TEST(EstimatorOptions, Defaults) {
+  const EstimatorOptions o = parse({});
+  EXPECT_TRUE(o.model.truncated_response);
+  EXPECT_FALSE(o.model.static_correction);
+  EXPECT_EQ(o.model.reduced_modes, 12);
+  EXPECT_EQ(o.loop.max_duration_s, 0.0);
+  EXPECT_EQ(o.mhe.window, 10);
+}
+
+TEST(EstimatorOptions, ModelOptions) {
+  const EstimatorOptions o = parse({"--static-correction", "on", "--truncated-response", "off", "--reduced-order",
+                                    "8", "--process-noise", "10"});
+  EXPECT_TRUE(o.model.static_correction);
+  EXPECT_FALSE(o.model.truncated_response);
+  EXPECT_EQ(o.model.reduced_modes, 8);
+  EXPECT_EQ(o.model.process_noise_N2s, 10.0);
+  EXPECT_FALSE(parse({"--static-correction", "false"}).model.static_correction);
+  EXPECT_THROW(parse({"--truncated-response", "maybe"}), CLI::ParseError);
+}
+
+TEST(EstimatorOptions, DurationAndItsOldName) {
+  EXPECT_EQ(parse({"--duration-s", "2.5"}).loop.max_duration_s, 2.5);
+  EXPECT_EQ(parse({"--max-duration-s", "1.5"}).loop.max_duration_s, 1.5);
+  EXPECT_THROW(parse({"--duration-s", "soon"}), CLI::ParseError);
+}
+
+TEST(EstimatorOptions, RejectsUnknownChoices) {
+  EXPECT_THROW(parse({"--method", "ekf"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--robust-loss", "l1"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--linear-solver", "cg"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--input-source", "wind"}), CLI::ParseError);
+}
+
+}  // namespace
