@@ -11,8 +11,10 @@
 
 namespace hil::plant {
 namespace {
-
 constexpr const char* kComponentNames[6] = {"ux", "uy", "uz", "rx", "ry", "rz"};
+}  // namespace
+
+namespace detail {
 
 std::string trim(const std::string& s) {
   const auto b = s.find_first_not_of(" \t\r");
@@ -21,7 +23,7 @@ std::string trim(const std::string& s) {
   return s.substr(b, e - b + 1);
 }
 
-std::vector<std::string> split(const std::string& line) {
+std::vector<std::string> split_csv_line(const std::string& line) {
   std::vector<std::string> out;
   std::stringstream ss(line);
   std::string cell;
@@ -29,14 +31,28 @@ std::vector<std::string> split(const std::string& line) {
   return out;
 }
 
-// DOF index of (0-based node, component), or -1.
+double parse_number(const std::string& cell, bool& ok) {
+  ok = false;
+  try {
+    size_t used = 0;
+    const double v = std::stod(cell, &used);
+    ok = used == cell.size() && std::isfinite(v);
+    return v;
+  } catch (...) {
+    return 0.0;
+  }
+}
+
 int find_dof(const model::PhModel& model, int node, int component) {
   for (size_t i = 0; i < model.dofs.size(); ++i)
     if (model.dofs[i].node == node && model.dofs[i].component == component) return static_cast<int>(i);
   return -1;
 }
 
-}  // namespace
+}  // namespace detail
+
+using detail::find_dof;
+using detail::trim;
 
 WindCsvLoad::WindCsvLoad(const model::PhModel& model, const std::string& path) : path_(path) {
   std::ifstream in(path);
@@ -54,7 +70,7 @@ WindCsvLoad::WindCsvLoad(const model::PhModel& model, const std::string& path) :
     ++line_no;
     const std::string t = trim(line);
     if (t.empty() || t[0] == '#') continue;
-    const auto cells = split(t);
+    const auto cells = detail::split_csv_line(t);
     if (dof_of_column.empty()) {
       if (cells.size() < 2 || cells[0] != "time_s")
         fail(line_no, "the header must be time_s followed by at least one <node>:<component> column");

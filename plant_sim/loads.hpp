@@ -101,4 +101,12 @@ class GustLoad final : public ExternalLoad {
   double force_per_velocity_Ns_m_ = 0.0;
 };
 
+// Helpers the CSV loads share (plant_sim/loads.cpp, plant_sim/excitation.cpp).
+namespace detail {
+std::string trim(const std::string& s);                       // without leading and trailing blanks
+std::vector<std::string> split_csv_line(const std::string& line);  // cells, each trimmed
+double parse_number(const std::string& cell, bool& ok);      // the whole cell as a finite number
+int find_dof(const model::PhModel& model, int node, int component);  // DOF of (0-based node, component), or -1
+}  // namespace detail
+
 }  // namespace hil::plant

@@ -21,7 +21,7 @@
 #include "idl/process_startup.hpp"
 #include "model/building.hpp"
 #include "plant_sim/integrator.hpp"
-#include "plant_sim/loads.hpp"
+#include "plant_sim/load_options.hpp"
 #include "plant_sim/model_identity.hpp"
 #include "plant_sim/plant_dds_io.hpp"
 #include "plant_sim/plant_loop.hpp"
@@ -50,12 +50,10 @@ int main(int argc, char** argv) {
   std::string building = default_building(argv[0]);
   uint64_t seed = 1;
   hil::plant::PlantConfig config;
-  std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes", wind_csv;
+  std::string mode = "lockstep", actuators = "ideal", coordinates = "auto", method = "cvodes";
   double lockstep_timeout_ms = 2000, resend_ms = 200, rtol = 3e-8, atol_fraction = 3e-9;
   hil::plant::PlantPeers peers;
-  bool json = false, gust = false, legacy_cvodes = false;
-  hil::plant::GustOptions gust_options;
-  std::string gust_direction = "x";
+  bool json = false, legacy_cvodes = false;
   app.add_option("--building", building, "building file (TOML)")->capture_default_str();
   app.add_option("--seed", seed, "seed of sensor noise, faults and gusts")->capture_default_str();
   app.add_option("--duration-s", config.duration_s, "simulated time in s")->capture_default_str();
@@ -93,17 +91,8 @@ int main(int argc, char** argv) {
   app.add_flag("--legacy-cvodes", legacy_cvodes,
                "the configuration before the speed-up: stop at every sensor sample, SUNDIALS' own serial vector and "
                "band solver (pair with --rtol 1e-9 --atol-fraction 1e-10 for the old figures)");
-  app.add_option("--wind-csv", wind_csv, "wind load time series (format: docs/plant_sim.md, \"Wind CSV\")");
-  app.add_flag("--gust", gust, "add a Kaimal gust load (see --gust-*)");
-  app.add_option("--gust-nodes", gust_options.nodes, "1-based nodes the gust acts on")->delimiter(',');
-  app.add_option("--gust-direction", gust_direction, "x | y | z")->check(CLI::IsMember({"x", "y", "z"}))->capture_default_str();
-  app.add_option("--gust-mean-wind-mps", gust_options.mean_wind_speed_mps, "mean wind speed U")->capture_default_str();
-  app.add_option("--gust-intensity", gust_options.turbulence_intensity, "turbulence intensity sigma_u / U")->capture_default_str();
-  app.add_option("--gust-length-m", gust_options.integral_length_m, "integral length scale L")->capture_default_str();
-  app.add_option("--gust-area-m2", gust_options.area_m2, "tributary area per node")->capture_default_str();
-  app.add_option("--gust-drag", gust_options.drag_coefficient, "drag coefficient")->capture_default_str();
-  app.add_option("--gust-max-frequency-hz", gust_options.max_frequency_hz, "highest synthesised frequency")->capture_default_str();
-  app.add_option("--gust-components", gust_options.n_components, "number of harmonics")->capture_default_str();
+  hil::plant::LoadOptions load_options;  // --wind-csv, --gust*, --wind-field*, --ground*, --initial-state, --forces
+  hil::plant::add_load_options(app, load_options);
   double late_warning_ms = config.late_warning_s * 1e3;
   app.add_option("--late-warning-ms", late_warning_ms, "real time: a 5005 warning (at most one a second) above this lateness")
       ->check(CLI::NonNegativeNumber)->capture_default_str();
@@ -125,13 +114,7 @@ int main(int argc, char** argv) {
   return hil::dds::run_process("plant_sim", [&] {
     spdlog::info("loading building {}", building);
     const hil::model::PhModel model = hil::model::load_model(building);
-    std::vector<std::shared_ptr<const hil::plant::ExternalLoad>> loads;
-    if (!wind_csv.empty()) loads.push_back(std::make_shared<hil::plant::WindCsvLoad>(model, wind_csv));
-    if (gust) {
-      gust_options.direction = gust_direction == "x" ? 0 : gust_direction == "y" ? 1 : 2;
-      gust_options.seed = seed;
-      loads.push_back(std::make_shared<hil::plant::GustLoad>(model, gust_options));
-    }
+    const auto loads = hil::plant::make_loads(model, load_options, seed);
     for (const auto& l : loads) spdlog::info("load: {}", l->describe());
     hil::plant::IntegratorOptions options;
     options.relative_tolerance = rtol;
@@ -147,6 +130,7 @@ int main(int argc, char** argv) {
                           : coordinates == "physical" ? hil::plant::Coordinates::kPhysical
                                                       : hil::plant::Coordinates::kAuto;
     hil::plant::PlantIntegrator integrator(model, options, loads);
+    if (load_options.initial_state == "rest") integrator.reset(Eigen::VectorXd::Zero(model.n_state()));
     hil::plant::SensorModel sensors = hil::plant::SensorModel::from_model(model, seed);
     hil::plant::PlantLoop loop(model, integrator, sensors, config);
     spdlog::info("model '{}': {} DOFs, {} states, {} actuators, {} sensors, H0 = {:.3f} J, {} coordinates, {} "
@@ -159,6 +143,9 @@ int main(int argc, char** argv) {
     process.publish_model_info(hil::plant::make_model_info(model, building, 1.0 / config.control_rate_hz,
                                                            static_cast<double>(loop.sensor_period_ns()) * 1e-9));
     hil::plant::PlantDdsIo io(process, config.actuators);
+    hil::plant::ZeroForcesIo zero_forces(io);  // --forces zero: the inputs' stamps, no force
+    if (load_options.forces == "zero") spdlog::info("--forces zero: the force inputs are answered, no force acts");
+    hil::plant::PlantIo& loop_io = load_options.forces == "zero" ? static_cast<hil::plant::PlantIo&>(zero_forces) : io;
     switch (io.await_peers(peers, config.mode)) {
       case hil::plant::PlantDdsIo::Start::kPeersMissing: return hil::exit_code::kPeersMissing;
       case hil::plant::PlantDdsIo::Start::kStopped: return hil::exit_code::kOk;
@@ -167,7 +154,7 @@ int main(int argc, char** argv) {
     process.report_started(hil::plant::kHealthStarted, loop.describe());
     hil::plant::PlantSummary summary;
     try {
-      summary = loop.run(io);
+      summary = loop.run(loop_io);
     } catch (const std::runtime_error& e) {  // the integrator failed (its FATAL event is out)
       spdlog::error("{}", e.what());
       io.flush(1s);
