@@ -2,9 +2,9 @@
 // AsyncPublisher: hands events to a sink on a thread of its own, so the caller never waits for it.
 //
 // actuator_gw publishes its health events through one: a reliable KEEP_ALL DDS writer may block in write(),
-// and the CAN loop must never wait for DDS. Its sink is hil::dds::Process::publish_health
-// (idl/process_startup.hpp: written to system/health and logged, on the publisher's thread) plus
-// actuators/health for the events that name cylinders. At most `capacity` events wait; beyond that they are
+// and the CAN loop must never wait for DDS. Its sink (actuator_gw/gateway_dds_io.hpp) is
+// hil::dds::Process::publish_health (idl/process_startup.hpp: written to system/health and logged, on the
+// publisher's thread) plus actuators/health for the events that name cylinders. At most `capacity` events wait; beyond that they are
 // counted (dropped()) and dropped, never blocking post().
 //
 // Ports: post() (any thread), the sink (called on the publisher's thread, one event at a time, in order).

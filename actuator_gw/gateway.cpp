@@ -91,10 +91,12 @@ std::vector<OutgoingFrame> Gateway::start(int64_t now_ns) {
     auto f = nmt_start(i);
     out.insert(out.end(), f.begin(), f.end());
   }
-  health_.push_back({HealthSeverity::kInfo, health::kStarted,
-                     "actuator_gw started: " + std::to_string(cylinders_.size()) + " cylinders on " +
-                         std::to_string(ifaces_.size()) + " interface(s); NMT start sent"});
   return out;
+}
+
+std::string Gateway::started_text() const {
+  return "actuator_gw started: " + std::to_string(cylinders_.size()) + " cylinders on " +
+         std::to_string(ifaces_.size()) + " interface(s); NMT start sent";
 }
 
 std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int64_t now_ns) {

@@ -10,7 +10,8 @@
 //   on_link(interface, up, now)               take_health(): health reports (codes in health_codes.hpp)
 //   tick(now) once per control period          bus_load_percent(interface)
 //
-// Lifecycle: start() returns NMT "start" for every configured node (one frame per node). Then every control
+// Lifecycle: start() returns NMT "start" for every configured node (one frame per node); started_text() is
+// the text of the process's "started" event after it (actuator_gw/gateway_loop.hpp). Then every control
 // period tick() returns, per interface, one RPDO1 per cylinder followed by one SYNC (the nodes apply the
 // setpoints at the SYNC and answer with their TPDO1). In lockstep (sync_on_command) the RPDOs and SYNC are
 // returned by on_command() for every accepted sample instead, and tick() only runs the watchdogs.
@@ -44,7 +45,7 @@
 #include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/health_codes.hpp"
-#include "actuator_gw/socketcan_transport.hpp"
+#include "actuator_gw/can_bus.hpp"
 #include "idl/actuator_status.hpp"
 
 namespace hil::can {
@@ -106,6 +107,8 @@ class Gateway final {
   std::size_t cylinder_count() const { return cylinders_.size(); }
 
   std::vector<OutgoingFrame> start(int64_t now_ns);
+  // "actuator_gw started: N cylinders on M interface(s); NMT start sent"
+  std::string started_text() const;
   std::vector<OutgoingFrame> on_command(const CommandSample& sample, int64_t now_ns);
   std::vector<OutgoingFrame> on_frame(const ReceivedFrame& frame, int64_t now_ns);
   std::vector<OutgoingFrame> on_link(std::size_t interface_index, bool up, int64_t now_ns);

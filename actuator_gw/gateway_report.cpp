@@ -3,30 +3,43 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <utility>
 
-#include <spdlog/fmt/fmt.h>  // spdlog's fmt
+#include "idl/json.hpp"
 
 namespace hil::can {
 
 std::string to_json(const GatewayCounters& c) {
-  std::string tx;
-  for (std::size_t i = 0; i < c.tx.size(); ++i) {
-    const auto& t = c.tx[i];
-    tx += fmt::format(
-        "{}{{\"interface\": \"{}\", \"sent\": {}, \"dropped_enobufs\": {}, \"dropped_eagain\": {}, "
-        "\"dropped_other\": {}, \"txqueuelen\": {}, \"txqueuelen_at_open\": {}}}",
-        i == 0 ? "" : ", ", t.interface, t.sent, t.dropped_enobufs, t.dropped_eagain, t.dropped_other, t.txqueuelen,
-        t.txqueuelen_at_open);
+  hil::Json j;
+  j["commands"] = c.commands;
+  j["frames_sent"] = c.frames_sent;
+  j["frames_dropped"] = c.frames_dropped;
+  j["frames_received"] = c.frames_received;
+  j["frames_rejected"] = c.frames_rejected;
+  j["commands_dropped_at_recovery"] = c.commands_dropped_at_recovery;
+  j["syncs"] = c.syncs;
+  j["states"] = c.states;
+  j["health_events"] = c.health_events;
+  j["bus_load_percent"] = hil::json::rounded(c.bus_load_percent, 3);
+  j["ticks"] = c.ticks;
+  j["periods_missed"] = c.periods_missed;
+  j["tick_late_mean_us"] = hil::json::rounded(c.tick_late_mean_us, 1);
+  j["tick_late_max_us"] = hil::json::rounded(c.tick_late_max_us, 1);
+  j["period_ns"] = c.period_ns;
+  j["tick_grid_realtime_ns"] = c.tick_grid_realtime_ns;
+  j["tx"] = hil::Json::array();
+  for (const auto& t : c.tx) {
+    hil::Json x;
+    x["interface"] = t.interface;
+    x["sent"] = t.sent;
+    x["dropped_enobufs"] = t.dropped_enobufs;
+    x["dropped_eagain"] = t.dropped_eagain;
+    x["dropped_other"] = t.dropped_other;
+    x["txqueuelen"] = t.txqueuelen;
+    x["txqueuelen_at_open"] = t.txqueuelen_at_open;
+    j["tx"].push_back(std::move(x));
   }
-  return fmt::format(
-      "{{\"commands\": {}, \"frames_sent\": {}, \"frames_dropped\": {}, \"frames_received\": {}, "
-      "\"frames_rejected\": {}, \"commands_dropped_at_recovery\": {}, \"syncs\": {}, \"states\": {}, "
-      "\"health_events\": {}, \"bus_load_percent\": {:.3f}, \"ticks\": {}, \"periods_missed\": {}, "
-      "\"tick_late_mean_us\": {:.1f}, \"tick_late_max_us\": {:.1f}, \"period_ns\": {}, "
-      "\"tick_grid_realtime_ns\": {}, \"tx\": [{}]}}",
-      c.commands, c.frames_sent, c.frames_dropped, c.frames_received, c.frames_rejected,
-      c.commands_dropped_at_recovery, c.syncs, c.states, c.health_events, c.bus_load_percent, c.ticks,
-      c.periods_missed, c.tick_late_mean_us, c.tick_late_max_us, c.period_ns, c.tick_grid_realtime_ns, tx);
+  return hil::json::dump(j);
 }
 
 bool write_rpdo_log(const std::string& path, const std::vector<RpdoSent>& rows, std::string* error) {

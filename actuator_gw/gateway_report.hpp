@@ -23,8 +23,8 @@ struct GatewayCounters {
   int64_t period_ns = 0, tick_grid_realtime_ns = 0;  // the tick grid: CLOCK_REALTIME of the first deadline
   std::vector<Tx> tx;
 };
-// {"commands": N, ..., "tx": [{"interface": "vcan0", ...}]}: the keys in this order, bus load with 3
-// decimals, tick lateness in us with 1.
+// {"commands":N,...,"tx":[{"interface":"vcan0",...}]} (hil::Json, idl/json.hpp: one compact line): the keys
+// in this order, bus load rounded to 3 decimals, tick lateness in us to 1.
 std::string to_json(const GatewayCounters& c);
 
 struct RpdoSent {

@@ -19,49 +19,19 @@
 // was deleted and re-created. Nothing is queued inside the transport: a frame that cannot be sent now is
 // dropped and reported, so that a stale frame can never be sent later.
 //
-// Not thread-safe: one thread owns a transport. Not copyable.
+// The CanBus port of the loops (actuator_gw/can_bus.hpp, which also defines ReceivedFrame, TransportError,
+// TxStats and TxQueueInfo). Not thread-safe:
+// one thread owns a transport. Not copyable.
 #include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
 
-#include "actuator_gw/can_frame.hpp"
+#include "actuator_gw/can_bus.hpp"
 
 namespace hil::can {
 
-struct ReceivedFrame {
-  std::size_t interface_index = 0;
-  CanFrame frame;
-  int64_t rx_stamp_ns = 0;  // kernel receive time, CLOCK_REALTIME; 0 if the kernel gave none
-};
-
-// A transport-level problem on one interface (a failed send, a socket error, a vanished interface).
-struct TransportError {
-  std::size_t interface_index = 0;
-  int errno_value = 0;
-  std::string text;
-};
-
-// Send counters of one interface since the transport was made (frames, not calls).
-struct TxStats {
-  uint64_t sent = 0;
-  uint64_t dropped_enobufs = 0;  // tx queue full (ENOBUFS)
-  uint64_t dropped_eagain = 0;   // socket send buffer full (EAGAIN / EWOULDBLOCK)
-  uint64_t dropped_other = 0;    // any other send failure (ENETDOWN, ENODEV, interface not open, ...)
-  uint64_t failed_calls = 0;     // send calls that dropped at least one frame
-  int last_errno = 0;
-  uint64_t dropped() const { return dropped_enobufs + dropped_eagain + dropped_other; }
-};
-
-// The tx queue of one interface as found and left at open (-1: unknown, the ioctl failed).
-struct TxQueueInfo {
-  int txqueuelen_at_open = -1;
-  int txqueuelen = -1;
-  bool raised = false;  // SIOCSIFTXQLEN raised it to Options::min_txqueuelen
-  bool too_short = false;  // below min_txqueuelen and could not be raised
-};
-
-class SocketCanTransport final {
+class SocketCanTransport final : public CanBus {
  public:
   struct Options {
     bool error_frames = true;
@@ -79,8 +49,8 @@ class SocketCanTransport final {
   SocketCanTransport(const SocketCanTransport&) = delete;
   SocketCanTransport& operator=(const SocketCanTransport&) = delete;
 
-  std::size_t size() const { return interfaces_.size(); }
-  const std::string& interface_name(std::size_t index) const { return interfaces_.at(index).name; }
+  std::size_t size() const override { return interfaces_.size(); }
+  const std::string& interface_name(std::size_t index) const override { return interfaces_.at(index).name; }
   std::optional<std::size_t> index_of(const std::string& name) const;
 
   // Sends one frame now; false (and an error in `error`) when the kernel refuses it (interface down, tx queue
@@ -92,26 +62,28 @@ class SocketCanTransport final {
   // stopped); what it still refuses is dropped (never kept for later), counted in tx_stats() and `error`
   // says why.
   std::size_t send_batch(std::size_t interface_index, const std::vector<CanFrame>& frames,
-                         TransportError* error = nullptr);
+                         TransportError* error = nullptr) override;
 
   // Waits up to timeout_ns (0: do not wait) for frames on any interface and returns all that are ready.
   // Socket errors (for example ENETDOWN after the interface went down) go to *errors.
-  std::vector<ReceivedFrame> receive(int64_t timeout_ns, std::vector<TransportError>* errors = nullptr);
+  std::vector<ReceivedFrame> receive(int64_t timeout_ns, std::vector<TransportError>* errors = nullptr) override;
   // An extra descriptor receive() waits on beside the sockets (an eventfd such as
   // hil::dds::Reader::data_available_fd()): when it is readable, receive() reads it (clearing it) and returns,
   // so that a loop wakes for a DDS sample without polling. Not owned.
   void add_wake_fd(int fd) { wake_fds_.push_back(fd); }
 
   // IFF_UP of the interface (false when it does not exist).
-  bool link_up(std::size_t interface_index) const;
+  bool link_up(std::size_t interface_index) const override;
   // Reopens sockets whose interface was deleted and re-created (new ifindex); returns the indices reopened.
-  std::vector<std::size_t> maintain();
+  std::vector<std::size_t> maintain() override;
 
-  const TxStats& tx_stats(std::size_t interface_index) const { return interfaces_.at(interface_index).tx; }
-  const TxQueueInfo& tx_queue(std::size_t interface_index) const { return interfaces_.at(interface_index).txq; }
+  const TxStats& tx_stats(std::size_t interface_index) const override { return interfaces_.at(interface_index).tx; }
+  const TxQueueInfo& tx_queue(std::size_t interface_index) const override {
+    return interfaces_.at(interface_index).txq;
+  }
   // Warnings about the interfaces' set-up since the last call (a tx queue too short that could not be
   // raised, with the command that fixes it); made at open and when maintain() reopens a socket.
-  std::vector<TransportError> take_warnings();
+  std::vector<TransportError> take_warnings() override;
 
   // CLOCK_REALTIME now in ns, the clock of rx_stamp_ns.
   static int64_t realtime_now_ns();

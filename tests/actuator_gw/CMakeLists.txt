@@ -26,3 +26,7 @@ hil_vcan_test(vcan_hil_test)
 hil_add_test(can_config_test SOURCES can_config_test.cpp DEPS hil_can_config UNIT)
 hil_add_test(async_publisher_test SOURCES async_publisher_test.cpp DEPS Threads::Threads UNIT TSAN)
 hil_add_test(can_process_test SOURCES can_process_test.cpp DEPS hil_can_process hil_gateway hil_cylinder UNIT)
+# The two processes' loops on a simulated clock and an in-process bus (actuator_gw/gateway_loop.hpp,
+# actuator_gw/cylinder_sim_loop.hpp).
+hil_add_test(gateway_loop_test SOURCES gateway_loop_test.cpp DEPS hil_gateway_loop hil_cylinder UNIT)
+hil_add_test(cylinder_sim_loop_test SOURCES cylinder_sim_loop_test.cpp DEPS hil_cylinder_sim UNIT)
