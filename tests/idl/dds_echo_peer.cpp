@@ -1,6 +1,7 @@
 // The far end of the DDS round-trip test: a separate process that takes every sample of every topic type
 // on test/in/<Type> and writes it back unchanged on test/out/<Type>, until it has echoed --count samples of
 // each type or --timeout-s has passed. Exit status 0 only if all were echoed.
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <iostream>
@@ -50,8 +51,10 @@ int main(int argc, char** argv) {
     Echo<hil::msg::FaultCommand> e9(participant, "FaultCommand");
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
     for (;;) {
-      bool any = e1.pump() | e2.pump() | e3.pump() | e4.pump() | e5.pump() | e6.pump() | e7.pump() | e8.pump() |
-                 e9.pump();
+      // Every echo pumps each round (no short circuit).
+      const bool pumped[] = {e1.pump(), e2.pump(), e3.pump(), e4.pump(), e5.pump(),
+                             e6.pump(), e7.pump(), e8.pump(), e9.pump()};
+      const bool any = std::any_of(std::begin(pumped), std::end(pumped), [](bool b) { return b; });
       const bool done = e1.echoed >= count && e2.echoed >= count && e3.echoed >= count && e4.echoed >= count &&
                         e5.echoed >= count && e6.echoed >= count && e7.echoed >= count && e8.echoed >= count &&
                         e9.echoed >= count;
