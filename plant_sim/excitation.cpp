@@ -238,7 +238,7 @@ AccelerogramCsv::AccelerogramCsv(const std::string& path) : path_(path) {
   if (!in) throw std::runtime_error("accelerogram CSV '" + path + "': cannot open the file; check --ground-csv");
   auto fail = [&](int line, const std::string& what) {
     throw std::runtime_error("accelerogram CSV '" + path + "', line " + std::to_string(line) + ": " + what +
-                             " (format: docs/plant_sim.md, \"Ground motion\")");
+                             " (format: docs/plant_sim.md, \"Continuous excitation\")");
   };
   std::string line;
   int line_no = 0;

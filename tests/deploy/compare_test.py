@@ -160,10 +160,12 @@ value = 1e-6
         acct = {"dissipated_J": 499.5, "remaining_J": 1.0, "initial_J": 0.0}
         closed = {"off": dict(acct, withdrawn_J=0.0), "on": dict(acct, withdrawn_J=1701.0)}
         self.assertAlmostEqual(compare.reduction(cmp, resp, "on", "rms_top_m"), 0.6, places=12)
+        worse = dict(resp, on=resp["off"], off=resp["on"])
+        self.assertIn("150.0 % MORE", compare.evaluate(cmp, closed, {}, worse)[0]["detail"])
         checks = compare.evaluate(cmp, closed, {}, resp)
         self.assertEqual([c["passed"] for c in checks], [True, False, True])
         self.assertEqual([c["goal"] for c in checks], [False, True, False])
-        self.assertIn("60.0 % less (bound 50 %)", checks[0]["detail"])
+        self.assertIn("60.0 % less (bound 50 % less)", checks[0]["detail"])
         out = self.root / "out"
         (out / "plots").mkdir(parents=True)
         runs = {"off": {"exit": 0, "wall_s": 1.0}, "on": {"exit": 0, "wall_s": 1.0}}

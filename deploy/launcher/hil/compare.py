@@ -297,8 +297,9 @@ def evaluate(cmp: dict, closed: dict, open_loop: dict, resp: dict | None = None)
                 detail = f"no {a['metric']} of {a['case']} or of its reference {ref}"
             else:
                 ok = r >= a["value"]
+                change = f"{100 * r:.1f} % less" if r >= 0 else f"{-100 * r:.1f} % MORE"
                 detail = (f"{a['metric']} {1e3 * resp[a['case']][a['metric']]:.3f} mm against {ref} "
-                          f"{1e3 * resp[ref][a['metric']]:.3f} mm: {100 * r:.1f} % less (bound {100 * a['value']:.0f} %)")
+                          f"{1e3 * resp[ref][a['metric']]:.3f} mm: {change} (bound {100 * a['value']:.0f} % less)")
         elif a["kind"] == "energy_balance_closes":
             b = resp.get(a["case"], {}).get("balance_rel")
             if b is None:
@@ -413,11 +414,9 @@ def write_report(cmp: dict, out: Path, closed: dict, open_loop: dict, runs: dict
                   "| case | RMS top mm | peak top mm | peak interstorey drift mm | supplied J | withdrawn J | "
                   "external J | peak force kN | balance residual |", "|---|---|---|---|---|---|---|---|---|"]
 
-        def fig(key, metric):
-            v = 1e3 * resp[key][metric]
+        def fig(key, metric):  # the figure in mm, and its change against the reference (-: a reduction)
             r = reduction(cmp, resp, key, metric)
-            return f"{v:.3f}" + (f" ({100 * r:+.1f} %)".replace("+", "-", 1) if r is not None and r > 0
-                                 else f" (+{-100 * r:.1f} %)" if r is not None else "")
+            return f"{1e3 * resp[key][metric]:.3f}" + (f" ({-100 * r:+.1f} %)" if r is not None else "")
         for c in cmp["cases"]:
             r = resp.get(c["key"])
             if not r:
