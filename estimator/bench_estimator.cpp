@@ -40,6 +40,8 @@ int main(int argc, char** argv) {
   app.add_option("--reduced-order", eo.reduced_modes, "kept modes");
   app.add_option("--static-correction", eo.static_correction, "on | off: the static-correction shapes");
   app.add_option("--truncated-response", eo.truncated_response, "on | off: the truncated modes' forced response");
+  std::string initial_prior = "flexibility";
+  app.add_option("--initial-prior", initial_prior, "flexibility | uniform");
   app.add_option("--window", mo.window, "MHE window in frames");
   app.add_option("--frames-per-estimate", frames_per_estimate, "sensor frames per control period");
   app.add_option("--max-passes", mo.max_iterations, "MHE reweighting passes per solve");
@@ -47,6 +49,7 @@ int main(int argc, char** argv) {
   app.add_flag("--skip-dense", skip_dense, "measure only the default (sparse) linear solver");
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
+  eo.initial_prior = hil::estimator::parse_initial_prior(initial_prior);
   const auto model = hil::model::load_model(building);
   const auto em = hil::estimator::make_estimation_model(model, eo);
   struct Result { std::string solver; double median_ms, p99_ms; };

@@ -108,6 +108,12 @@ Eigen::VectorXd EstimationModel::truncated_full(const Eigen::VectorXd& xt) const
   return truncated.V_v * xt.head(rt) + truncated.V_eta * xt.tail(rt);
 }
 
+EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name) {
+  if (name == "flexibility") return EstimationModelOptions::InitialPrior::kFlexibility;
+  if (name == "uniform") return EstimationModelOptions::InitialPrior::kUniform;
+  throw std::invalid_argument("initial prior '" + name + "' is unknown; use flexibility or uniform");
+}
+
 EstimationModel make_estimation_model(const model::PhModel& full, const EstimationModelOptions& options) {
   const int n_dof = full.n_dof();
   const int n_full = full.n_state();
@@ -215,12 +221,24 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
   // P0_full = blkdiag(sv^2 M M, sq^2 I) (p = M q'), projected on the estimator's state.
   if (!(options.initial_displacement_std_m > 0.0) || !(options.initial_velocity_std_m_s > 0.0))
     throw std::invalid_argument("estimation model: initial_displacement_std_m and initial_velocity_std_m_s must be positive");
-  Eigen::MatrixXd P0_full = Eigen::MatrixXd::Zero(n_full, n_full);
-  P0_full.topLeftCorner(n_dof, n_dof) =
-      std::pow(options.initial_velocity_std_m_s, 2) * full.M * full.M.transpose();
-  P0_full.bottomRightCorner(n_dof, n_dof) =
-      std::pow(options.initial_displacement_std_m, 2) * Eigen::MatrixXd::Identity(n_dof, n_dof);
-  em.P0 = em.Wt * P0_full * em.Wt.transpose();
+  if (reduce && options.initial_prior == EstimationModelOptions::InitialPrior::kFlexibility) {
+    // Modal: x_r = (eta', eta), so P0_r = diag(v_i^2, eta_i^2), scaled to the balanced state.
+    const int r = em.n_modes;
+    Eigen::VectorXd sd(2 * r);
+    for (int i = 0; i < r; ++i) {
+      const double ratio = em.mode_frequencies_hz(0) / em.mode_frequencies_hz(i);
+      sd(i) = options.initial_velocity_std_m_s * ratio / t(i);
+      sd(r + i) = options.initial_displacement_std_m * ratio * ratio / t(r + i);
+    }
+    em.P0 = sd.array().square().matrix().asDiagonal();
+  } else {
+    Eigen::MatrixXd P0_full = Eigen::MatrixXd::Zero(n_full, n_full);
+    P0_full.topLeftCorner(n_dof, n_dof) =
+        std::pow(options.initial_velocity_std_m_s, 2) * full.M * full.M.transpose();
+    P0_full.bottomRightCorner(n_dof, n_dof) =
+        std::pow(options.initial_displacement_std_m, 2) * Eigen::MatrixXd::Identity(n_dof, n_dof);
+    em.P0 = em.Wt * P0_full * em.Wt.transpose();
+  }
   em.P0 = 0.5 * (em.P0 + em.P0.transpose());
   Eigen::LLT<Eigen::MatrixXd> check(em.Qd);
   if (check.info() != Eigen::Success)

@@ -55,11 +55,21 @@ struct EstimationModelOptions {
   // truncated_* members below): exact for the forces, no extra estimated state. Needs classical (e.g. Rayleigh)
   // damping and excludes static_correction (whose shapes span part of the same space).
   bool truncated_response = false;
-  // Uncertainty of the initial guess (reset()): every DOF's displacement (m or rad) and velocity, independent.
-  // Large = uninformative: the estimators start as time-varying Kalman filters from this covariance.
+  // Uncertainty of the initial guess (reset()); the estimators start as time-varying Kalman filters from it.
+  //  kFlexibility (reduced models): per kept mode i, independent, displacement std initial_displacement_std_m
+  //    (f_1 / f_i)^2 and velocity std initial_velocity_std_m_s (f_1 / f_i) of its M-normalised shape: a static
+  //    deflection by unknown modal forces of one size (eta_i = g_i / w_i^2), velocities of the same energy per
+  //    mode. Measured on the paper tower from x = 0 in free decay: first-frame error 0.45 mm RMS (8.2 mm uniform).
+  //  kUniform: every DOF's displacement (m or rad) and velocity independent with these stds (the old prior:
+  //    weakly observed stiff mode combinations get 0.1 m of prior freedom and the first frames err by mm).
+  enum class InitialPrior { kFlexibility, kUniform };
+  InitialPrior initial_prior = InitialPrior::kFlexibility;
   double initial_displacement_std_m = 0.1;
   double initial_velocity_std_m_s = 0.1;
 };
+
+// "flexibility" | "uniform"; throws std::invalid_argument otherwise.
+EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name);
 
 struct EstimationModel {
   std::string name;

@@ -48,6 +48,7 @@ int main(int argc, char** argv) {
     mo.loss = est::parse_robust_loss(opt.loss);
     mo.linear_solver = est::parse_linear_solver(opt.linear_solver);
     lc.input_source = est::parse_input_source(input_source);
+    eo.initial_prior = est::parse_initial_prior(opt.initial_prior);
     eo.sample_period_s = 1.0 / lc.sensor_rate_hz;
     const auto model = hil::model::load_model(building);
     const auto em = est::make_estimation_model(model, eo);

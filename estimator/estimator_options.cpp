@@ -12,6 +12,9 @@ void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
                  "needs --truncated-response off)");
   app.add_option("--truncated-response", o.model.truncated_response,
                  "on | off: the truncated modes' response to the known forces, taken off the readings");
+  app.add_option("--initial-prior", o.initial_prior,
+                 "flexibility | uniform: the initial guess's covariance (docs/estimator.md \"Model\")")
+      ->check(CLI::IsMember({"flexibility", "uniform"}));
   app.add_option("--control-rate-hz", o.loop.control_rate_hz, "estimates per second");
   app.add_option("--sensor-rate-hz", o.loop.sensor_rate_hz, "sensor frames per second (the model's sample rate)");
   app.add_option("--process-noise", o.model.process_noise_N2s, "PSD of the unknown force on every DOF, N^2 s");

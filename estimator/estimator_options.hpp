@@ -17,6 +17,7 @@ struct EstimatorOptions {
   std::string loss = "huber";
   std::string input_source = "auto";
   std::string linear_solver = "sparse_normal_cholesky";
+  std::string initial_prior = "flexibility";  // parse_initial_prior (estimator/estimation_model.hpp)
   bool list_topics = false;
   EstimatorLoopConfig loop;
   EstimationModelOptions model;

@@ -27,6 +27,10 @@ TEST(EstimatorOptions, Defaults) {
   EXPECT_EQ(o.model.reduced_modes, 12);
   EXPECT_EQ(o.loop.max_duration_s, 0.0);
   EXPECT_EQ(o.mhe.window, 10);
+  EXPECT_EQ(o.initial_prior, "flexibility");
+  EXPECT_EQ(hil::estimator::parse_initial_prior(o.initial_prior),
+            hil::estimator::EstimationModelOptions::InitialPrior::kFlexibility);
+  EXPECT_THROW(hil::estimator::parse_initial_prior("none"), std::invalid_argument);
 }
 
 TEST(EstimatorOptions, ModelOptions) {
@@ -51,6 +55,7 @@ TEST(EstimatorOptions, RejectsUnknownChoices) {
   EXPECT_THROW(parse({"--robust-loss", "l1"}), CLI::ParseError);
   EXPECT_THROW(parse({"--linear-solver", "cg"}), CLI::ParseError);
   EXPECT_THROW(parse({"--input-source", "wind"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--initial-prior", "none"}), CLI::ParseError);
 }
 
 }  // namespace
