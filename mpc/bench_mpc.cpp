@@ -9,6 +9,11 @@
 // withdrawn and left at the end by each (the closed loop must not get worse), and the preparation time.
 // --observed-modes / --state-noise-rel feed the controller a degraded state (projected on the lowest modes,
 // plus seeded Gaussian errors, the same for both solvers) to compare them away from the exact state.
+// --time-constant-s T gives the plant's 28 cylinders a first-order force lag as cylinder_sim applies it in
+// lockstep (the force reached at the end of each period, held over the period; no rate limit), and
+// --command-delay-periods d delays each command by d periods; the measured force after each command goes to
+// the controller (set_measured_force) as actuators/state does. --actuator-model lag lets the MPC predict
+// with them (mpc/mpc_controller.hpp), ideal (the default) does not.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -23,6 +28,7 @@
 #include "idl/json.hpp"
 #include "model/building.hpp"
 #include "mpc/mpc_controller.hpp"
+#include "mpc/ocp_solver.hpp"
 
 namespace {
 double quantile(std::vector<double> v, double q) {
@@ -62,6 +68,19 @@ int main(int argc, char** argv) {
                  "initial modal displacement, velocity coordinate sigma = omega_i x that (seeded)");
   double kkt_tol = hil::mpc::MpcConfig{}.solver.kkt_tol_rel;
   app.add_option("--kkt-tol", kkt_tol, "relative KKT tolerance of the solver");
+  double plant_tau_s = 0.0;
+  int delay = 0;
+  std::string actuator_model = "ideal";
+  app.add_option("--time-constant-s", plant_tau_s, "the plant's cylinder force lag (0: ideal actuators)")
+      ->check(CLI::Range(0.0, 10.0));
+  app.add_option("--command-delay-periods", delay, "the plant's command delay, periods (and the prediction's with lag)")
+      ->check(CLI::Range(0, hil::mpc::kMaxCommandDelayPeriods));
+  app.add_option("--actuator-model", actuator_model, "the prediction's actuators: ideal, or lag (the plant's tau and delay)")
+      ->check(CLI::IsMember({"ideal", "lag"}));
+  bool open_loop = false;
+  app.add_flag("--open-loop", open_loop, "only the open-loop optimum over the run with the plant's lag (no delay), then exit");
+  bool open_loop_max = false;
+  app.add_flag("--open-loop-max", open_loop_max, "with --open-loop: W = 0, the pH cost is then -withdrawn (the largest withdrawal)");
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   const auto model = hil::model::load_model(building);
@@ -72,6 +91,11 @@ int main(int argc, char** argv) {
   cfg.mu = 1e-6;
   cfg.solve_budget_s = budget_ms * 1e-3;
   cfg.solver.kkt_tol_rel = kkt_tol;
+  if (actuator_model == "lag") {
+    cfg.actuator_time_constants_s.assign(static_cast<size_t>(model.n_inputs()), plant_tau_s);
+    cfg.command_delay_periods = delay;
+  }
+  const double plant_a = plant_tau_s > 0.0 ? std::exp(-1.0 / (rate_hz * plant_tau_s)) : 0.0;
   const double h = cfg.control_period_s;
   const auto plant = hil::model::discretise_midpoint(model, h);
   const int steps = static_cast<int>(std::lround(duration_s * rate_hz));
@@ -107,6 +131,9 @@ int main(int argc, char** argv) {
     r.construct_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
     Eigen::VectorXd x = model.x0;
     r.withdrawn_J = 0.0;
+    // The cylinders: F(s) after command s; the force acting over period k is F(k - d) (zero before).
+    std::vector<Eigen::VectorXd> after;
+    Eigen::VectorXd f = Eigen::VectorXd::Zero(model.n_inputs());
     for (int k = 0; k < steps; ++k) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto step = mpc.step(observe(x));
@@ -114,12 +141,43 @@ int main(int argc, char** argv) {
       r.iterations.push_back(step.solution.iterations);
       r.sweeps.push_back(step.solution.hessian_products);
       r.not_converged += !step.solution.converged;
-      const Eigen::VectorXd x1 = plant.step(x, step.force_N);
-      r.withdrawn_J -= hil::model::midpoint_step_energy(model, h, x, x1, step.force_N).supplied_J;
+      f = plant_a * f + (1.0 - plant_a) * step.force_N;
+      after.push_back(f);
+      mpc.set_measured_force(static_cast<uint64_t>(k), f);
+      const Eigen::VectorXd acting = k >= delay ? after[static_cast<size_t>(k - delay)]
+                                                : Eigen::VectorXd::Zero(model.n_inputs()).eval();
+      const Eigen::VectorXd x1 = plant.step(x, acting);
+      r.withdrawn_J -= hil::model::midpoint_step_energy(model, h, x, x1, acting).supplied_J;
       x = x1;
     }
     r.final_energy_J = hil::model::hamiltonian(model, x);
   };
+  if (open_loop) {
+    // The open-loop optimum over the whole run with the plant's lag and ideal prediction = plant (GPCG on
+    // N = duration x rate steps): the most a controller within the limits can withdraw on this grid.
+    hil::mpc::OcpSpec ol;
+    ol.h_s = h;
+    ol.n_steps = steps;
+    ol.cost = cfg.cost;
+    ol.mu = cfg.mu;
+    ol.explicit_max_variables = 0;
+    // W = 0: J = H(x_N) - H(x_0) + dissipated = -withdrawn, so the optimum is the largest withdrawal.
+    if (open_loop_max) ol.weight = hil::mpc::StateWeight::zero();
+    ol.actuator_time_constants_s.assign(static_cast<size_t>(model.n_inputs()), plant_tau_s);
+    const hil::mpc::ModalOcp ocp(model, ol);
+    const auto sol = hil::mpc::OcpSolver(ocp).solve(model.x0);
+    const Eigen::MatrixXd F = ocp.acting_forces(sol.v);
+    Eigen::VectorXd x = model.x0;
+    double withdrawn = 0.0;
+    for (int k = 0; k < steps; ++k) {
+      const Eigen::VectorXd x1 = plant.step(x, F.col(k));
+      withdrawn -= hil::model::midpoint_step_energy(model, h, x, x1, F.col(k)).supplied_J;
+      x = x1;
+    }
+    std::printf("open-loop optimum over %d steps, tau %.3f s: withdrawn %.4f J, H(end) %.4g J (%s, %.2f s)\n", steps,
+                plant_tau_s, withdrawn, hil::model::hamiltonian(model, x), sol.status.c_str(), sol.solve_s);
+    return 0;
+  }
   Run fast, base;
   for (int rep = 0; rep < reps; ++rep) {
     run(true, fast);
@@ -159,6 +217,9 @@ int main(int argc, char** argv) {
   j["baseline_withdrawn_J"] = skip_baseline ? 0.0 : significant(base.withdrawn_J, 8);
   j["baseline_final_energy_J"] = skip_baseline ? 0.0 : significant(base.final_energy_J, 6);
   j["reps"] = reps;
+  j["plant_time_constant_s"] = plant_tau_s;
+  j["command_delay_periods"] = delay;
+  j["actuator_model"] = actuator_model;
   std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

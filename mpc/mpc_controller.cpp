@@ -7,6 +7,11 @@
 
 namespace hil::mpc {
 
+namespace {
+// Commands kept for the augmented prediction beyond the delay (late measurements still find theirs).
+constexpr size_t kHistorySpare = 16;
+}  // namespace
+
 MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& config)
     : model_(model), config_(config), u_max_(model.u_max) {
   if (!(config.control_period_s > 0)) throw std::invalid_argument("mpc: control period must be > 0 s");
@@ -19,7 +24,13 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   spec.weight = config_.weight;
   spec.cost = config_.cost;
   spec.mu = config_.mu;
+  spec.actuator_time_constants_s = config_.actuator_time_constants_s;
+  if (config.command_delay_periods < 0 || config.command_delay_periods > kMaxCommandDelayPeriods)
+    throw std::invalid_argument("mpc: the command delay must be 0.." + std::to_string(kMaxCommandDelayPeriods) +
+                                " periods (got " + std::to_string(config.command_delay_periods) + ")");
   ocp_ = std::make_unique<ModalOcp>(model_, spec);  // prepared now, not in the first period
+  augmented_ = ocp_->has_actuator_lag() || config.command_delay_periods > 0;
+  lag_a_ = ocp_->lag_factors().array();
   plan_v_ = Eigen::MatrixXd::Zero(n_inputs(), config.horizon_steps);
 }
 
@@ -28,6 +39,42 @@ void MpcController::set_actuator_health(const std::vector<bool>& healthy, const 
     throw std::invalid_argument("mpc: actuator health of wrong length");
   healthy_ = healthy;
   measured_force_N_ = measured_force_N;
+}
+
+void MpcController::set_measured_force(uint64_t seq, const Eigen::VectorXd& force_N) {
+  if (force_N.size() != n_inputs()) throw std::invalid_argument("mpc: measured force of wrong length");
+  if (!augmented_ || seq >= commands_sent_ || !force_N.allFinite()) return;
+  const uint64_t first = commands_sent_ - history_.size();
+  if (seq < first) return;
+  const size_t j = static_cast<size_t>(seq - first);
+  for (size_t i = j + 1; i < history_.size(); ++i)
+    if (history_[i].measured) return;  // a newer measurement is in already
+  history_[j].force_after_N = force_N.cwiseMax(-u_max_).cwiseMin(u_max_);
+  history_[j].measured = true;
+  for (size_t i = j + 1; i < history_.size(); ++i)  // propagate with the commands sent since
+    history_[i].force_after_N =
+        (lag_a_ * history_[i - 1].force_after_N.array() + (1.0 - lag_a_) * history_[i].command_N.array()).matrix();
+}
+
+void MpcController::record_command(const Eigen::VectorXd& force_N) {
+  if (force_N.size() != n_inputs()) throw std::invalid_argument("mpc: command of wrong length");
+  if (augmented_) note_command(force_N);
+  ++commands_sent_;
+}
+
+void MpcController::note_command(const Eigen::VectorXd& command_N) {
+  Sent s;
+  s.command_N = command_N;
+  const Eigen::VectorXd before = force_after(static_cast<int64_t>(commands_sent_) - 1);
+  s.force_after_N = (lag_a_ * before.array() + (1.0 - lag_a_) * command_N.array()).matrix();
+  history_.push_back(std::move(s));
+  while (history_.size() > static_cast<size_t>(config_.command_delay_periods) + kHistorySpare) history_.pop_front();
+}
+
+Eigen::VectorXd MpcController::force_after(int64_t seq) const {
+  const int64_t first = static_cast<int64_t>(commands_sent_) - static_cast<int64_t>(history_.size());
+  if (seq < first || seq < 0) return Eigen::VectorXd::Zero(n_inputs());
+  return history_[static_cast<size_t>(seq - first)].force_after_N;
 }
 
 MpcStep MpcController::step(const Eigen::VectorXd& x) {
@@ -52,7 +99,20 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<bool> fixed(healthy_.size());
   for (size_t i = 0; i < healthy_.size(); ++i) fixed[i] = !healthy_[i];
-  out.solution = solver.solve(x, start, fixed);
+  if (augmented_) {
+    // The committed forces F(k-d) .. F(k-1) act first; the OCP starts d periods ahead with force F(k-1).
+    const int d = config_.command_delay_periods;
+    const int64_t k = static_cast<int64_t>(commands_sent_);
+    Eigen::MatrixXd committed(n_inputs(), d);
+    for (int j = 0; j < d; ++j) committed.col(j) = force_after(k - d + j);
+    const Eigen::VectorXd x_start = ocp.simulate(x, committed);
+    Eigen::VectorXd f0 = force_after(k - 1);
+    for (int i = 0; i < n_inputs(); ++i)
+      if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
+    out.solution = solver.solve(x_start, start, fixed, f0);
+  } else {
+    out.solution = solver.solve(x, start, fixed);
+  }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (out.solution.iterations > 0) {
     iteration_s_.push_back(elapsed / out.solution.iterations);
@@ -76,6 +136,8 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
     out.force_N(i) = std::clamp(f, -u_max_(i), u_max_(i));
     if (!healthy_[static_cast<size_t>(i)]) ++out.excluded_actuators;
   }
+  if (augmented_) note_command(out.force_N);
+  ++commands_sent_;
   return out;
 }
 

@@ -18,7 +18,20 @@
 // their command is the measured force, clamped to the limits. They come back when healthy again.
 // Approximation, stated: the prediction treats a removed actuator's force as zero, not as the measured
 // constant; feedback corrects the difference every period.
+//
+// Cylinder dynamics and command delay (docs/mpc.md, "Cylinder dynamics and command delay"): with
+// config.actuator_time_constants_s (a first-order force lag per cylinder, mpc/ocp.hpp) and/or
+// config.command_delay_periods = d > 0 the prediction is augmented. Commands are numbered 0, 1, ... in the
+// order sent (step() and record_command(): the mpc/command seq); F(s) is the cylinders' force after they took
+// command s, F(s) = a F(s-1) + (1 - a) u_s (F(-1) = 0), and the force acting over the period of the state
+// answered by command k is F(k - d). For that state x the controller takes the newest F(s) it knows
+// (set_measured_force(): actuators/state, whose seq is the command the cylinders applied), propagates it
+// with the commands sent since to F(k-d) .. F(k-1), predicts x d periods ahead under the committed forces
+// F(k-d) .. F(k-1) (ModalOcp::simulate), and solves the lagged OCP from there with initial force F(k-1)
+// (excluded actuators: 0, as above). Without any measurement the recursion runs on the commands alone
+// (exact for the lag model). Without lag and delay none of this runs: the step is the paper's problem.
 
+#include <cstdint>
 #include <deque>
 #include <memory>
 #include <string>
@@ -32,6 +45,9 @@
 
 namespace hil::mpc {
 
+// The largest command delay MpcConfig accepts, periods.
+inline constexpr int kMaxCommandDelayPeriods = 100;
+
 struct MpcConfig {
   double control_period_s = 0.01;  // h of the prediction grid = the control period
   int horizon_steps = 50;          // N; horizon N h
@@ -42,6 +58,10 @@ struct MpcConfig {
   // Tolerances; max_iterations is the hard cap. In the loop 1e-6 of the energy scale is ample (the plant
   // moves on after one period anyway); hil-ocp solves the paper study to 1e-9.
   OcpSolverOptions solver = [] { OcpSolverOptions o; o.kkt_tol_rel = 1e-6; return o; }();
+  // Actuator model: one force-lag time constant per input, s (empty or all 0: ideal actuators; OcpSpec),
+  // and the command delay in whole control periods (0: the command of x(t_k) acts over [t_k, t_k+1)).
+  std::vector<double> actuator_time_constants_s{};
+  int command_delay_periods = 0;
 };
 
 struct MpcStep {
@@ -65,6 +85,17 @@ class MpcController final {
   // healthy(i) false: actuator i leaves the problem and is commanded measured_force_N(i).
   void set_actuator_health(const std::vector<bool>& healthy, const Eigen::VectorXd& measured_force_N);
 
+  // The augmented prediction (above): the cylinders' measured force after they applied command `seq`
+  // (actuators/state's force_N and seq). Ignored without lag and delay, for a seq not sent yet, or one
+  // older than the newest measurement or than the command history kept. Throws on a wrong length.
+  void set_measured_force(uint64_t seq, const Eigen::VectorXd& force_N);
+  // A command sent without step() (the loop repeats the previous command for a rejected state): keeps the
+  // numbering of the commands equal to the mpc/command seq.
+  void record_command(const Eigen::VectorXd& force_N);
+  // True when the prediction has a force lag or a delay.
+  bool augmented() const { return augmented_; }
+  uint64_t commands_sent() const { return commands_sent_; }
+
   const Eigen::VectorXd& u_max() const { return u_max_; }
   const MpcConfig& config() const { return config_; }
   int n_inputs() const { return static_cast<int>(u_max_.size()); }
@@ -79,6 +110,18 @@ class MpcController final {
   std::unique_ptr<ModalOcp> ocp_;    // prepared once (all actuators; faulty ones are fixed inputs)
   Eigen::MatrixXd plan_v_;           // previous plan (scaled), m x N
   std::deque<double> iteration_s_;   // recent wall time per outer iteration
+  // Augmented prediction: the last commands sent and the estimated force after each (F(s)), oldest first;
+  // history_[j] belongs to command commands_sent_ - history_.size() + j.
+  struct Sent {
+    Eigen::VectorXd command_N, force_after_N;
+    bool measured = false;
+  };
+  void note_command(const Eigen::VectorXd& command_N);
+  Eigen::VectorXd force_after(int64_t seq) const;  // F(seq), zero for seq < 0 or older than the history
+  bool augmented_ = false;
+  Eigen::ArrayXd lag_a_;             // exp(-h / tau_i)
+  uint64_t commands_sent_ = 0;
+  std::deque<Sent> history_;
 };
 
 }  // namespace hil::mpc

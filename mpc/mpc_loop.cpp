@@ -109,6 +109,8 @@ void MpcLoop::update_availability(MpcIo& io) {
       status_ok_[i] = ok;
       measured_(static_cast<Eigen::Index>(i)) = as.force_N()[i];
     }
+    // The force after the cylinders applied command as.seq(): the augmented prediction's initial force.
+    controller_.set_measured_force(as.seq(), measured_);
     changed = true;
   }
   hil::msg::HealthEvent he;
@@ -214,6 +216,7 @@ void MpcLoop::answer(MpcIo& io, const Queued& state) {
            "state sample at t=" + std::to_string(stamp_to_s(stamp)) + " s rejected: " + *state.bad +
                "; previous command repeated");
     force = last_force_;
+    controller_.record_command(force);  // it is a command too (the augmented prediction counts it)
     diag.status(2);
   } else {
     const Eigen::VectorXd x =

@@ -53,6 +53,9 @@
 //     actuators/state sample changes nothing (kHealthMpcBadActuatorState, the first time only; counted).
 //     Each change is reported (kHealthMpcActuatorExcluded / kHealthMpcActuatorRestored, naming the
 //     actuator) and handed to the controller, which commands an excluded actuator its measured force.
+//   Measured forces: every valid actuators/state sample goes to the controller with its seq (the command
+//     the cylinders applied; MpcController::set_measured_force, used only by the augmented prediction), and
+//     a repeated command (rejected state) is recorded with it, so that its command numbers stay mpc/command's.
 //   Overruns (solve over --solve-budget-ms) are reported the first five times and every 100th; a shifted
 //     plan (non-finite solver result) every time.
 #include <chrono>

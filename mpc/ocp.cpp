@@ -80,6 +80,23 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
   cm1_ = 0.5 * h * c11_;
   cm2_ = 0.5 * h * c21_;
 
+  // Actuator force lag: a_i = exp(-h / tau_i); all zero (ideal) keeps the paper's problem and its code.
+  const auto& taus = spec.actuator_time_constants_s;
+  if (!taus.empty() && taus.size() != static_cast<size_t>(m))
+    throw std::invalid_argument("ModalOcp: " + std::to_string(taus.size()) + " actuator time constants for " +
+                                std::to_string(m) + " inputs (give none, or one per input)");
+  lag_a_ = Eigen::VectorXd::Zero(m);
+  for (size_t i = 0; i < taus.size(); ++i) {
+    if (!(taus[i] >= 0.0) || !std::isfinite(taus[i]))
+      throw std::invalid_argument("ModalOcp: the time constant of input " + std::to_string(i) +
+                                  " must be finite and >= 0 s (got " + std::to_string(taus[i]) + ")");
+    if (taus[i] > 0.0) {
+      lag_a_[static_cast<Eigen::Index>(i)] = std::exp(-h / taus[i]);
+      lag_ = true;
+    }
+  }
+  lag_b_ = 1.0 - lag_a_.array();
+
   // Stage weights: h z^T S z at the midpoints.
   stage_a_ = Eigen::ArrayXd::Zero(n);
   stage_b_ = Eigen::ArrayXd::Zero(n);
@@ -149,6 +166,11 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
   // L = N - k remaining steps is 2 Phi_s^T [ sum_{j<L} stage(r_j) ] Phi_s (+ terminal) (+ input weight).
   const int N = spec.n_steps;
   diag_blocks_.assign(static_cast<size_t>(N), Eigen::MatrixXd());
+  if (lag_) {
+    prepare_lag_blocks();
+    if (n_variables() <= spec.explicit_max_variables) prepare_explicit_form();
+    return;
+  }
   Eigen::ArrayXd za = Eigen::ArrayXd::Zero(n), zb = Eigen::ArrayXd::Zero(n);  // z_{k+j}
   Eigen::ArrayXd diag_sum = Eigen::ArrayXd::Zero(n);
   Eigen::MatrixXd lowrank_sum = Eigen::MatrixXd::Zero(m, m);
@@ -177,6 +199,89 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
     diag_blocks_[static_cast<size_t>(j)] = 0.5 * (blk + blk.transpose());
   }
   if (n_variables() <= spec.explicit_max_variables) prepare_explicit_form();
+}
+
+void ModalOcp::prepare_lag_blocks() {
+  // As the ideal blocks above, per input: input i's unit command at step k gives the modal forcing
+  // Phi_s(p, i) (1 - a_i) a_i^j at lag j, so each (mode, input) pair has its own response (ra, rb: n x m).
+  const int n = n_modes(), m = n_inputs(), N = n_steps();
+  const Eigen::ArrayXd w2 = omega2_.array();
+  Eigen::ArrayXXd za = Eigen::ArrayXXd::Zero(n, m), zb = Eigen::ArrayXXd::Zero(n, m), ra(n, m), rb(n, m);
+  Eigen::ArrayXXd g = phi_s_.array().rowwise() * lag_b_.transpose();  // forcing at lag 0
+  const Eigen::ArrayXd a_row = lag_a_.array();
+  Eigen::MatrixXd stage_sum = Eigen::MatrixXd::Zero(m, m);
+  for (int j = 0; j < N; ++j) {
+    ra = za.colwise() * c11_ + zb.colwise() * c12_ + g.colwise() * cm1_;
+    rb = za.colwise() * c21_ + zb.colwise() * c22_ + g.colwise() * cm2_;
+    za = 2.0 * ra - za;
+    zb = 2.0 * rb - zb;
+    stage_sum.noalias() += 2.0 * (ra.matrix().transpose() * (stage_a_.matrix().asDiagonal() * ra.matrix()) +
+                                  rb.matrix().transpose() * (stage_b_.matrix().asDiagonal() * rb.matrix()));
+    if (Pa_.size() > 0) {
+      const Eigen::MatrixXd Ga = Pa_ * ra.matrix();
+      const Eigen::MatrixXd Gb = Pb_ * rb.matrix();
+      stage_sum.noalias() += 2.0 * (Ga.transpose() * Ga + Gb.transpose() * Gb);
+    }
+    Eigen::MatrixXd blk = stage_sum;
+    if (terminal_energy_)
+      blk.noalias() += za.matrix().transpose() * za.matrix() +
+                       zb.matrix().transpose() * (w2.matrix().asDiagonal() * zb.matrix());
+    if (input_scale_.size() > 0) blk.diagonal().array() += 2.0 * input_scale_;
+    diag_blocks_[static_cast<size_t>(j)] = 0.5 * (blk + blk.transpose());
+    g = g.rowwise() * a_row.transpose();
+  }
+}
+
+Eigen::VectorXd ModalOcp::scaled_force0(const Eigen::VectorXd& force0_N) const {
+  if (force0_N.size() == 0) return Eigen::VectorXd::Zero(n_inputs());
+  if (force0_N.size() != n_inputs())
+    throw std::invalid_argument("ModalOcp: the initial force has " + std::to_string(force0_N.size()) +
+                                " entries, expected " + std::to_string(n_inputs()));
+  return force0_N.cwiseQuotient(u_max_);
+}
+
+void ModalOcp::filter_forces(const Eigen::MatrixXd& v, const Eigen::VectorXd* force0, Eigen::MatrixXd* F) const {
+  const int m = n_inputs();
+  F->resize(m, v.cols());
+  const double* a = lag_a_.data();
+  const double* b = lag_b_.data();
+  for (Eigen::Index k = 0; k < v.cols(); ++k) {
+    const double* prev = k > 0 ? F->col(k - 1).data() : (force0 ? force0->data() : nullptr);
+    const double* vk = v.col(k).data();
+    double* fk = F->col(k).data();
+    for (int i = 0; i < m; ++i) fk[i] = (prev ? a[i] * prev[i] : 0.0) + b[i] * vk[i];
+  }
+}
+
+Eigen::MatrixXd ModalOcp::acting_forces(const Eigen::MatrixXd& v, const Eigen::VectorXd& force0_N) const {
+  if (v.rows() != n_inputs())
+    throw std::invalid_argument("ModalOcp: inputs must have " + std::to_string(n_inputs()) + " rows");
+  if (!lag_) return u_max_.asDiagonal() * v;
+  const Eigen::VectorXd f0 = scaled_force0(force0_N);
+  Eigen::MatrixXd F;
+  filter_forces(v, &f0, &F);
+  return u_max_.asDiagonal() * F;
+}
+
+Eigen::VectorXd ModalOcp::simulate(const Eigen::VectorXd& x0, const Eigen::MatrixXd& forces_N) const {
+  if (x0.size() != 2 * n_modes() || forces_N.rows() != n_inputs())
+    throw std::invalid_argument("ModalOcp::simulate: x0 needs " + std::to_string(2 * n_modes()) +
+                                " entries and the forces " + std::to_string(n_inputs()) + " rows");
+  if (forces_N.cols() == 0) return x0;
+  const int n = n_modes();
+  const Eigen::VectorXd z0 = to_modal(x0);
+  Eigen::ArrayXd a = z0.head(n).array(), b = z0.tail(n).array();
+  for (Eigen::Index k = 0; k < forces_N.cols(); ++k) {
+    const Eigen::ArrayXd w = (phi_s_ * forces_N.col(k).cwiseQuotient(u_max_)).array();
+    const Eigen::ArrayXd am = c11_ * a + c12_ * b + cm1_ * w;
+    const Eigen::ArrayXd bm = c21_ * a + c22_ * b + cm2_ * w;
+    a = 2.0 * am - a;
+    b = 2.0 * bm - b;
+  }
+  Eigen::VectorXd z(2 * n);
+  z.head(n) = a.matrix();
+  z.tail(n) = b.matrix();
+  return from_modal(z);
 }
 
 void ModalOcp::prepare_explicit_form() {
@@ -210,6 +315,18 @@ void ModalOcp::prepare_explicit_form() {
     G.col(j) = Eigen::Map<const Eigen::VectorXd>(grad.data(), nv);
     (j < n ? a0[j] : b0[j - n]) = 0.0;
   }
+  // With a lag, the same from each unit scaled initial force.
+  Eigen::MatrixXd Gf;
+  if (lag_) {
+    Gf.resize(nv, m);
+    Eigen::VectorXd f0 = Eigen::VectorXd::Zero(m);
+    for (int i = 0; i < m; ++i) {
+      f0[i] = 1.0;
+      sweep(zero, zero, v0, false, &grad, &f0);
+      Gf.col(i) = Eigen::Map<const Eigen::VectorXd>(grad.data(), nv);
+      f0[i] = 0.0;
+    }
+  }
   // H^-1 = L^-T L^-1, both factors formed blockwise so that the triangular zeros cost nothing (about a
   // third of llt.solve(I)'s work).
   const Eigen::MatrixXd L = llt.matrixL();
@@ -230,6 +347,10 @@ void ModalOcp::prepare_explicit_form() {
   Hinv.triangularView<Eigen::StrictlyUpper>() = Hinv.transpose();
   unconstrained_gain_.noalias() = -explicit_hessian_inverse_ * G;
   gradient_gain_ = std::move(G);
+  if (lag_) {
+    unconstrained_force_gain_.noalias() = -explicit_hessian_inverse_ * Gf;
+    gradient_force_gain_ = std::move(Gf);
+  }
   explicit_hessian_ = std::move(H);
   explicit_prepare_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -244,14 +365,17 @@ const Eigen::MatrixXd& ModalOcp::explicit_hessian_inverse() const {
   return explicit_hessian_inverse_;
 }
 
-void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc) const {
+void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc,
+                                       const Eigen::VectorXd& force0_N) const {
   if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
   v_unc->noalias() = unconstrained_gain_ * to_modal(x0);
+  if (lag_) v_unc->noalias() += unconstrained_force_gain_ * scaled_force0(force0_N);
 }
 
-void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0) const {
+void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0, const Eigen::VectorXd& force0_N) const {
   if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
   g0->noalias() = gradient_gain_ * to_modal(x0);
+  if (lag_) g0->noalias() += gradient_force_gain_ * scaled_force0(force0_N);
 }
 
 Eigen::VectorXd ModalOcp::to_modal(const Eigen::VectorXd& x) const {
@@ -278,7 +402,7 @@ Eigen::VectorXd ModalOcp::from_modal(const Eigen::VectorXd& z) const {
 }
 
 double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
-                       bool constant_terms, Eigen::MatrixXd* grad) const {
+                       bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0) const {
   const int n = n_modes();
   const int N = n_steps();
   if (v.rows() != n_inputs() || v.cols() != N)
@@ -288,7 +412,12 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
   ws.w.resize(n, N);
   ws.Am.resize(n, N);
   ws.Bm.resize(n, N);
-  ws.w.noalias() = phi_s_ * v;  // modal forces per step
+  if (lag_) {
+    filter_forces(v, force0, &ws.F);  // the scaled forces that act
+    ws.w.noalias() = phi_s_ * ws.F;
+  } else {
+    ws.w.noalias() = phi_s_ * v;  // modal forces per step
+  }
   ws.a = a0;
   ws.b = b0;
   double* a = ws.a.data();
@@ -363,15 +492,35 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
   }
   grad->resize(n_inputs(), N);
   grad->noalias() = phi_s_.transpose() * ws.w;
+  if (lag_) {
+    // The lag's transpose: with g_k = dJ/dF_k, m_k = g_k + a m_{k+1} (m_N = 0) and dJ/dv_k = (1 - a) m_k.
+    const int m = n_inputs();
+    const double* fa = lag_a_.data();
+    const double* fb = lag_b_.data();
+    for (int k = N - 1; k >= 0; --k) {
+      double* gk = grad->col(k).data();
+      const double* next = k + 1 < N ? ws.F.col(k + 1).data() : nullptr;  // m_{k+1}, kept in ws.F
+      double* mk = ws.F.col(k).data();
+      for (int i = 0; i < m; ++i) {
+        mk[i] = gk[i] + (next ? fa[i] * next[i] : 0.0);
+        gk[i] = fb[i] * mk[i];
+      }
+    }
+  }
   if (input_scale_.size() > 0) grad->array() += 2.0 * (v.array().colwise() * input_scale_);
   return J;
 }
 
-double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad) const {
+double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad,
+                           const Eigen::VectorXd& force0_N) const {
   if (x0.size() != 2 * n_modes())
     throw std::invalid_argument("ModalOcp: x0 has " + std::to_string(x0.size()) + " entries, expected " +
                                 std::to_string(2 * n_modes()));
   const Eigen::VectorXd z0 = to_modal(x0);
+  if (lag_) {
+    const Eigen::VectorXd f0 = scaled_force0(force0_N);
+    return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, &f0);
+  }
   return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad);
 }
 
@@ -388,7 +537,7 @@ Eigen::MatrixXd ModalOcp::adjoint_trajectory(const Eigen::VectorXd& x0, const Ei
   const int n = n_modes();
   const int N = n_steps();
   const Eigen::VectorXd z0 = to_modal(x0);
-  const Eigen::MatrixXd w = phi_s_ * v;
+  const Eigen::MatrixXd w = phi_s_ * (lag_ ? Eigen::MatrixXd(acting_forces(v).array().colwise() / u_max_.array()) : v);
   Eigen::MatrixXd Am(n, N), Bm(n, N), Z(2 * n, N + 1);
   Eigen::ArrayXd a = z0.head(n).array(), b = z0.tail(n).array();
   Z.col(0) = z0;

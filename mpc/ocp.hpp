@@ -29,6 +29,22 @@
 // the constructor also forms H (one Hessian product per variable), its inverse, and the unconstrained
 // minimiser's gain K = -H^-1 G, so that v_unc = K z0 costs one (m N) x (2 n_dof) product. OcpSolver then
 // solves the box problem by a primal-dual active-set method on these matrices (see ocp_solver.hpp).
+//
+// Actuator force lag (OcpSpec::actuator_time_constants_s; docs/mpc.md, "Cylinder dynamics and command
+// delay"): with ideal actuators (empty, or every time constant 0) the force that acts over step k is the
+// command u_k, the paper's problem, computed by exactly the code it always was. Otherwise each input is a
+// cylinder whose force follows tau_i f' = u - f, sampled as cylinder_sim and plant_sim apply it (the force
+// reached at the end of the period, held over the period): the force acting over step k is
+//     f_k = a_i f_{k-1} + (1 - a_i) u_k,   a_i = exp(-h / tau_i)   (tau_i = 0: a_i = 0, f_k = u_k),
+// from the initial force f_{-1} (the cylinders' measured force; argument force0_N, zero when empty). The
+// decision variables stay the m N commands u_k; the lag is a first-order filter of them folded into the
+// condensed input-to-state map (one O(m N) forward recursion before the modal sweep and its transpose after
+// the adjoint sweep), and f_{-1} is an affine offset like x0 (in the explicit form the gains act on
+// (z0, f_{-1}); the diagonal Hessian blocks are those of the filtered inputs). The dynamics are driven by f,
+// so the supplied energy of the cost is h sum f_k^T y_{k+1/2}, that of the force that acts, and the
+// least-squares form above holds with f in place of u. The quadratic cost's mu |u_k|^2 stays on the command.
+// Limits: f_k is a convex combination of f_{k-1} and u_k (0 <= a_i < 1), so a boxed command keeps a force
+// that starts in the box, |f_{-1,i}| <= u_max_i, in the box at every step; the box on u is the only constraint.
 
 #include <string>
 #include <vector>
@@ -72,6 +88,9 @@ struct OcpSpec {
   double mu = 0.0;           // quadratic cost weight, J / (N^2 s); only for kQuadratic, must be > 0 there
   // Prepare the explicit H, H^-1 and K when m N is at most this (0: never). 2400 variables take 3 x 46 MB.
   int explicit_max_variables = 2400;
+  // First-order force lag per input (see the header's prose), s, each finite and >= 0. Empty or all zero:
+  // ideal actuators, the force acting over step k is u_k (the paper's problem, unchanged).
+  std::vector<double> actuator_time_constants_s{};
 };
 
 // Relative size of the off-diagonal part of V^T D V above which the model is rejected as not classically
@@ -94,6 +113,18 @@ class ModalOcp final {
   int n_variables() const { return n_inputs() * n_steps(); }
   const OcpSpec& spec() const { return spec_; }
   const Eigen::VectorXd& u_max() const { return u_max_; }
+  // True when some actuator has a force lag (a time constant > 0).
+  bool has_actuator_lag() const { return lag_; }
+  // a_i = exp(-h / tau_i) per input (all 0 for ideal actuators).
+  const Eigen::VectorXd& lag_factors() const { return lag_a_; }
+
+  // The forces that act over the N steps (m x N, N) for commands u = u_max .* v from the initial force
+  // force0_N (m, N; empty = zero): the lag recursion above; = u for ideal actuators.
+  Eigen::MatrixXd acting_forces(const Eigen::MatrixXd& v, const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
+  // The midpoint model driven by given acting forces (m x d, N, one column per step, held over the step)
+  // from physical x0: the physical state after those d steps (x0 itself for d = 0). For the command delay:
+  // the state at which the first free command starts to act.
+  Eigen::VectorXd simulate(const Eigen::VectorXd& x0, const Eigen::MatrixXd& forces_N) const;
 
   // Modal coordinates of a physical state x = (p, q): (eta_dot, eta) stacked as [a; b].
   Eigen::VectorXd to_modal(const Eigen::VectorXd& x) const;
@@ -103,9 +134,11 @@ class ModalOcp final {
   // H(x) = 1/2 x^T Q x, evaluated in modal coordinates.
   double energy(const Eigen::VectorXd& x) const;
 
-  // The cost J(u) of the problem for inputs u = u_max .* v (v: m x N) from physical initial state x0,
-  // and its gradient with respect to v (if grad != nullptr, resized to m x N).
-  double objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad = nullptr) const;
+  // The cost J(u) of the problem for inputs u = u_max .* v (v: m x N) from physical initial state x0 (and,
+  // with a force lag, the initial force force0_N; empty = zero; ignored for ideal actuators), and its
+  // gradient with respect to v (if grad != nullptr, resized to m x N).
+  double objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad = nullptr,
+                   const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
 
   // The Hessian of J with respect to v times s (m x N), into hs. Costs one forward and one adjoint sweep.
   void hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const;
@@ -117,10 +150,13 @@ class ModalOcp final {
   bool has_explicit_form() const { return explicit_hessian_.size() > 0; }
   const Eigen::MatrixXd& explicit_hessian() const;          // H, (m N) x (m N), in v
   const Eigen::MatrixXd& explicit_hessian_inverse() const;  // H^-1 (inputs with no effect get a unit diagonal)
-  // The unconstrained minimiser of J over v (no box) from physical x0, into v_unc (m N, column-major).
-  void unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc) const;
-  // The gradient of J at v = 0 from physical x0 (m N): H v + g0 is the gradient at any v.
-  void gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0) const;
+  // The unconstrained minimiser of J over v (no box) from physical x0 (and initial force force0_N, as in
+  // objective()), into v_unc (m N, column-major).
+  void unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc,
+                               const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
+  // The gradient of J at v = 0 from physical x0 (and force0_N) (m N): H v + g0 is the gradient at any v.
+  void gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0,
+                        const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
   // Wall time the explicit form took to prepare (0 if not prepared), s.
   double explicit_prepare_s() const { return explicit_prepare_s_; }
 
@@ -134,13 +170,19 @@ class ModalOcp final {
   Eigen::MatrixXd physical_weight() const { return W_physical_; }
 
  private:
-  // Forward simulation from modal state (a0, b0) under w = Phi_s v, then (if grad) the adjoint sweep.
+  // Forward simulation from modal state (a0, b0) under w = Phi_s v (with a lag: Phi_s f, f the filtered
+  // scaled forces from force0, scaled by u_max; nullptr = zero), then (if grad) the adjoint sweep.
   // constant_terms: include the -H(x0) offset of the supplied-energy cost.
   double sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
-               bool constant_terms, Eigen::MatrixXd* grad) const;
+               bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0 = nullptr) const;
+  // The scaled initial force f_{-1} / u_max (m) from force0_N (empty: zero); checks the length.
+  Eigen::VectorXd scaled_force0(const Eigen::VectorXd& force0_N) const;
+  // The lag recursion on scaled forces: F_k = a F_{k-1} + (1 - a) v_k from force0 (nullptr: zero).
+  void filter_forces(const Eigen::MatrixXd& v, const Eigen::VectorXd* force0, Eigen::MatrixXd* F) const;
+  void prepare_lag_blocks();
 
   struct Workspace {
-    Eigen::MatrixXd w, Am, Bm, Ga, Gb, PaA, PbB;
+    Eigen::MatrixXd w, Am, Bm, Ga, Gb, PaA, PbB, F;
     Eigen::VectorXd a, b;
   };
   mutable Workspace workspace_;  // makes objective() and hessian_times() not thread-safe
@@ -165,6 +207,11 @@ class ModalOcp final {
   Eigen::MatrixXd explicit_hessian_, explicit_hessian_inverse_;
   Eigen::MatrixXd unconstrained_gain_;  // K: (m N) x (2 n_modes), on modal z0
   Eigen::MatrixXd gradient_gain_;       // G: (m N) x (2 n_modes), g0 = G z0
+  // With a lag: the same gains on the scaled initial force f_{-1} / u_max ((m N) x m).
+  Eigen::MatrixXd unconstrained_force_gain_, gradient_force_gain_;
+  bool lag_ = false;
+  Eigen::VectorXd lag_a_;    // a_i = exp(-h / tau_i)
+  Eigen::ArrayXd lag_b_;     // 1 - a_i
   double explicit_prepare_s_ = 0.0;
 };
 

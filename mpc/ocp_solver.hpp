@@ -27,6 +27,9 @@
 // exact sweep against the same KKT test, and GPCG continues from it if the test fails (an active-set cycle,
 // or the iteration limit); active-set iterations count towards max_iterations.
 //
+// An actuator force lag (mpc/ocp.hpp) changes nothing here: the variables are still the commands in the box,
+// the initial force is one more affine offset beside x0.
+//
 // Cost of a call: a few hundred Hessian products on the paper's problem from a cold start, tens from a
 // warm start (GPCG). With the explicit form: one (m N) x (2 n) product, one sweep, and per active-set
 // iteration one Cholesky of the smaller of (H^-1)_AA and H_FF. OcpSolver holds no state between calls; it
@@ -79,8 +82,12 @@ class OcpSolver final {
   // fixed_inputs (empty, or one flag per input): inputs held at zero over the whole horizon, e.g. an actuator
   // out of the problem. This is the same problem as the model without that column of F_u (the cost depends on
   // the inputs only through the states, plus mu |u|^2), and it keeps the prepared explicit form usable.
+  // force0_N: with an actuator force lag (ModalOcp::has_actuator_lag()), the force acting before step 0
+  // (m, N, each within +-u_max so that the forces stay in the box; empty = zero); ignored without a lag. A
+  // fixed input's force decays from its force0_N entry, so give 0 there for "the same problem as without it".
   OcpSolution solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start = Eigen::MatrixXd(),
-                    const std::vector<bool>& fixed_inputs = {}) const;
+                    const std::vector<bool>& fixed_inputs = {},
+                    const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
 
   const ModalOcp& ocp() const { return ocp_; }
   const OcpSolverOptions& options() const { return options_; }

@@ -2,6 +2,7 @@
 // its gradient and Hessian products are exact, and OcpSolver reaches a KKT point.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "mpc/ocp.hpp"
@@ -226,6 +227,184 @@ TEST(OcpSolver, FixedInputIsTheModelWithoutThatActuator) {
       vb.row(fixed).setZero();
       EXPECT_LE((va - vb).cwiseAbs().maxCoeff(), 1e-3) << (use_explicit ? "explicit" : "GPCG");
     }
+  }
+}
+
+// ---- Cylinder force lag (mpc/ocp.hpp, docs/mpc.md "Cylinder dynamics and command delay") ----
+
+// Per-input time constants: mixed, one ideal input (tau = 0) among them.
+std::vector<double> lag_taus(int m) {
+  std::vector<double> t(static_cast<size_t>(m));
+  for (int i = 0; i < m; ++i) t[static_cast<size_t>(i)] = i == 1 ? 0.0 : 0.005 + 0.01 * (i % 4);
+  return t;
+}
+
+std::vector<OcpSpec> lag_specs(const test::SyntheticFrame& f) {
+  std::vector<OcpSpec> s;
+  for (auto cost : {ControlCost::kSuppliedEnergy, ControlCost::kQuadratic})
+    for (const auto& w : {StateWeight::hamiltonian(), StateWeight::dof_subset(f.top_dofs)}) {
+      OcpSpec spec;
+      spec.h_s = 0.01;
+      spec.n_steps = 30;
+      spec.cost = cost;
+      spec.mu = 1e-7;
+      spec.weight = w;
+      spec.actuator_time_constants_s = lag_taus(f.model.n_inputs());
+      s.push_back(spec);
+    }
+  return s;
+}
+
+// The augmented system simulated directly, independent of the modal code: each cylinder's force by the exact
+// solution of tau f' = u - f over one period (as cylinder_sim steps it, actuator_gw/cylinder_dynamics.hpp,
+// without the rate limit), held over the period; the structure by model/ph_model.hpp's midpoint step driven
+// by that force; the cost in the paper's form with the supplied energy of the force that acts, f^T y.
+struct AugmentedRun {
+  double J = 0.0;
+  Eigen::MatrixXd forces;
+};
+AugmentedRun simulate_augmented(const PhModel& model, const OcpSpec& spec, const Eigen::MatrixXd& W,
+                                const Eigen::MatrixXd& u, const Eigen::VectorXd& f_init) {
+  const auto disc = hil::model::discretise_midpoint(model, spec.h_s);
+  Eigen::VectorXd x = model.x0, f = f_init;
+  AugmentedRun r;
+  r.forces.resize(u.rows(), u.cols());
+  for (int k = 0; k < spec.n_steps; ++k) {
+    for (int i = 0; i < u.rows(); ++i) {
+      const double tau = spec.actuator_time_constants_s[static_cast<size_t>(i)];
+      const double reach = tau > 0.0 ? 1.0 - std::exp(-spec.h_s / tau) : 1.0;
+      f(i) += (u(i, k) - f(i)) * reach;
+    }
+    r.forces.col(k) = f;
+    const Eigen::VectorXd x1 = disc.step(x, f);
+    const Eigen::VectorXd xm = 0.5 * (x + x1);
+    r.J += spec.h_s * xm.dot(W * xm);
+    if (spec.cost == ControlCost::kSuppliedEnergy)
+      r.J += spec.h_s * hil::model::supplied_power(model, xm, f);  // f^T y: the force that acts
+    else
+      r.J += spec.h_s * spec.mu * u.col(k).squaredNorm();        // the command's mu |u|^2
+    x = x1;
+  }
+  return r;
+}
+
+TEST(ModalOcpLag, ObjectiveEqualsADirectSimulationOfTheAugmentedSystem) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const auto& spec : lag_specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    ASSERT_TRUE(ocp.has_actuator_lag());
+    const int m = ocp.n_inputs();
+    const Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(m, spec.n_steps, [&] { return U(rng); });
+    const Eigen::VectorXd f0 = f.model.u_max.cwiseProduct(Eigen::VectorXd::NullaryExpr(m, [&] { return U(rng); }));
+    const Eigen::MatrixXd u = f.model.u_max.asDiagonal() * v;
+    const AugmentedRun direct = simulate_augmented(f.model, spec, ocp.physical_weight(), u, f0);
+    const double tol = 1e-9 * std::max(1.0, std::abs(direct.J)) + 1e-9 * hil::model::hamiltonian(f.model, f.model.x0);
+    EXPECT_NEAR(ocp.objective(f.model.x0, v, nullptr, f0), direct.J, tol);
+    EXPECT_LE((ocp.acting_forces(v, f0) - direct.forces).cwiseAbs().maxCoeff(), 1e-9 * f.model.u_max.maxCoeff());
+    // The cost is that of the acting force: with u^T y instead (ideal actuators) it differs.
+    OcpSpec ideal = spec;
+    ideal.actuator_time_constants_s.clear();
+    if (spec.cost == ControlCost::kSuppliedEnergy) {
+      EXPECT_GT(std::abs(ModalOcp(f.model, ideal).objective(f.model.x0, v) - direct.J), 1e3 * tol);
+    }
+    // The simulate() helper (the command delay's prediction) is the same midpoint model.
+    const auto disc = hil::model::discretise_midpoint(f.model, spec.h_s);
+    Eigen::VectorXd x = f.model.x0;
+    for (int k = 0; k < 3; ++k) x = disc.step(x, direct.forces.col(k));
+    EXPECT_LE((ocp.simulate(f.model.x0, direct.forces.leftCols(3)) - x).cwiseAbs().maxCoeff(),
+              1e-9 * f.model.x0.cwiseAbs().maxCoeff());
+  }
+}
+
+TEST(ModalOcpLag, GradientHessianBlocksAndExplicitFormAreExact) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (const auto& spec : lag_specs(f)) {
+    ModalOcp ocp(f.model, spec);
+    ASSERT_TRUE(ocp.has_explicit_form());
+    const int m = ocp.n_inputs(), N = spec.n_steps;
+    const Eigen::Index nv = ocp.n_variables();
+    const Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(m, N, [&] { return U(rng); });
+    const Eigen::MatrixXd s = Eigen::MatrixXd::NullaryExpr(m, N, [&] { return U(rng); });
+    const Eigen::VectorXd f0 = 0.5 * f.model.u_max.cwiseProduct(Eigen::VectorXd::NullaryExpr(m, [&] { return U(rng); }));
+    Eigen::MatrixXd g, g2, Hs;
+    const double J = ocp.objective(f.model.x0, v, &g, f0);
+    const double J2 = ocp.objective(f.model.x0, v + s, &g2, f0);
+    ocp.hessian_times(s, &Hs);
+    const double scale = std::abs(J) + std::abs(J2) + 1.0;
+    EXPECT_NEAR(J2, J + (g.array() * s.array()).sum() + 0.5 * (s.array() * Hs.array()).sum(), 1e-9 * scale);
+    EXPECT_LE((g2 - g - Hs).cwiseAbs().maxCoeff(), 1e-9 * (Hs.cwiseAbs().maxCoeff() + g.cwiseAbs().maxCoeff()));
+    for (int k : {0, N / 2, N - 1})
+      for (int j : {0, 1, m - 1}) {
+        Eigen::MatrixXd e = Eigen::MatrixXd::Zero(m, N), He;
+        e(j, k) = 1.0;
+        ocp.hessian_times(e, &He);
+        EXPECT_LE((He.col(k) - ocp.hessian_block(k).col(j)).cwiseAbs().maxCoeff(),
+                  1e-9 * ocp.hessian_block(k).cwiseAbs().maxCoeff());
+      }
+    // Explicit form with the initial force as an affine offset: g0(x0, f0) and the unconstrained minimiser.
+    Eigen::VectorXd g0, v_unc;
+    ocp.gradient_at_zero(f.model.x0, &g0, f0);
+    ocp.unconstrained_minimiser(f.model.x0, &v_unc, f0);
+    Eigen::MatrixXd gz, gu;
+    ocp.objective(f.model.x0, Eigen::MatrixXd::Zero(m, N), &gz, f0);
+    ocp.objective(f.model.x0, Eigen::Map<const Eigen::MatrixXd>(v_unc.data(), m, N), &gu, f0);
+    EXPECT_LE((Eigen::Map<const Eigen::VectorXd>(gz.data(), nv) - g0).cwiseAbs().maxCoeff(), 1e-10 * g0.cwiseAbs().maxCoeff());
+    EXPECT_LE(gu.cwiseAbs().maxCoeff(), 1e-8 * g0.cwiseAbs().maxCoeff());
+  }
+}
+
+// tau = 0 everywhere is today's problem exactly: the same numbers to the last bit.
+TEST(ModalOcpLag, ZeroTimeConstantsAreTheIdealProblemBitForBit) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(19);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  OcpSpec ideal = specs(f).front(), zero = ideal;
+  zero.actuator_time_constants_s.assign(static_cast<size_t>(f.model.n_inputs()), 0.0);
+  ModalOcp a(f.model, ideal), b(f.model, zero);
+  EXPECT_FALSE(b.has_actuator_lag());
+  const Eigen::MatrixXd v = Eigen::MatrixXd::NullaryExpr(a.n_inputs(), ideal.n_steps, [&] { return U(rng); });
+  Eigen::MatrixXd ga, gb;
+  EXPECT_EQ(a.objective(f.model.x0, v, &ga), b.objective(f.model.x0, v, &gb, f.model.u_max));  // f0 ignored
+  EXPECT_EQ((ga - gb).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((a.explicit_hessian() - b.explicit_hessian()).cwiseAbs().maxCoeff(), 0.0);
+  const auto sa = OcpSolver(a).solve(f.model.x0), sb = OcpSolver(b).solve(f.model.x0, {}, {}, f.model.u_max);
+  EXPECT_EQ((sa.v - sb.v).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(sa.objective, sb.objective);
+  EXPECT_THROW(ModalOcp(f.model, [&] { OcpSpec s = ideal; s.actuator_time_constants_s = {0.01}; return s; }()),
+               std::invalid_argument);
+  EXPECT_THROW(ModalOcp(f.model, [&] {
+                 OcpSpec s = ideal;
+                 s.actuator_time_constants_s.assign(static_cast<size_t>(f.model.n_inputs()), -0.01);
+                 return s;
+               }()),
+               std::invalid_argument);
+}
+
+// The solution's acting forces stay within the limits from an initial force in the box (first-order lag of a
+// boxed command), on both solver paths; and the lag-aware optimum beats the ideal plan applied to the lag.
+TEST(OcpSolverLag, ForcesStayWithinLimitsAndTheLagAwarePlanIsBetter) {
+  const auto f = test::make_shear_frame();
+  const OcpSpec spec = lag_specs(f).front();
+  ModalOcp ocp(f.model, spec);
+  OcpSpec ideal_spec = spec;
+  ideal_spec.actuator_time_constants_s.clear();
+  ModalOcp ideal(f.model, ideal_spec);
+  const Eigen::VectorXd f0 = -f.model.u_max;  // at the bound, the wrong way
+  for (bool use_explicit : {true, false}) {
+    OcpSolverOptions o;
+    o.use_explicit_form = use_explicit;
+    const auto sol = OcpSolver(ocp, o).solve(f.model.x0, {}, {}, f0);
+    ASSERT_TRUE(sol.converged) << sol.status;
+    EXPECT_GT(sol.active_bounds, 0);
+    const Eigen::MatrixXd F = ocp.acting_forces(sol.v, f0);
+    for (int i = 0; i < F.rows(); ++i)
+      EXPECT_LE(F.row(i).cwiseAbs().maxCoeff(), f.model.u_max(i) * (1.0 + 1e-12));
+    const auto plan = OcpSolver(ideal, o).solve(f.model.x0);
+    EXPECT_LT(sol.objective, ocp.objective(f.model.x0, plan.v, nullptr, f0));
   }
 }
 
