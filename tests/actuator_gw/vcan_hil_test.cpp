@@ -21,6 +21,7 @@
 #include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/gateway.hpp"
 #include "actuator_gw/health_codes.hpp"
+#include "actuator_gw/socketcan_transport.hpp"
 #include "idl/dds.hpp"
 #include "tests/support/can_log.hpp"
 #include "tests/support/child_process.hpp"
