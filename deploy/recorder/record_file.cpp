@@ -71,6 +71,24 @@ void put_text(char* field, std::size_t n, std::string_view s) {
   std::memcpy(field, s.data(), len);
 }
 
+// A dataset's access properties: its own chunk cache of cache_bytes, 521 hash slots, w0 = 0.75 (HDF5's
+// default). Not w0 = 1: that evicts only chunks read or written whole in one call, and the recorder writes
+// every chunk in parts (one flush period at a time), so nothing was ever evicted but by a hash collision and
+// the cache grew past its size (measured: +1.5 MiB/min, the 32 KiB chunk buffers of the vector columns).
+hid_t access_plist(std::size_t cache_bytes) {
+  hid_t dapl = H5Pcreate(H5P_DATASET_ACCESS);
+  H5Pset_chunk_cache(dapl, 521, cache_bytes, 0.75);
+  return dapl;
+}
+
+std::size_t chunk_cache_bytes(hid_t dataset) {
+  Id dapl(H5Dget_access_plist(dataset), H5Pclose);
+  size_t slots = 0, bytes = 0;
+  double w0 = 0;
+  if (dapl < 0 || H5Pget_chunk_cache(dapl, &slots, &bytes, &w0) < 0) return 0;
+  return bytes;
+}
+
 }  // namespace
 
 std::string group_name(std::string_view key) {
@@ -82,6 +100,8 @@ std::string group_name(std::string_view key) {
 
 struct TopicWriter::Column {
   ColumnSpec spec;
+  std::string path;  // the dataset's path in the file: a slash, the group, a slash, the column
+  std::size_t cache_bytes = 0;  // its chunk cache (access_plist)
   hid_t dataset = -1;
   hid_t type = -1;  // the file's type of one element (double, or a fixed-length string)
   hsize_t width = 0;  // vector columns: the dataset's current width
@@ -104,7 +124,7 @@ struct TopicWriter::Column {
   }
 };
 
-TopicWriter::TopicWriter(std::int64_t group, const TopicSpec& spec) : key_(spec.key) {
+TopicWriter::TopicWriter(std::int64_t group, const TopicSpec& spec, int deflate_level) : key_(spec.key) {
   for (const ColumnSpec& c : spec.columns) {
     auto col = std::make_unique<Column>();
     col->spec = c;
@@ -130,17 +150,30 @@ TopicWriter::TopicWriter(std::int64_t group, const TopicSpec& spec) : key_(spec.
     Id dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
     H5Pset_chunk(dcpl, two_d ? 2 : 1, chunk);
     if (!text) H5Pset_fill_value(dcpl, H5T_NATIVE_DOUBLE, &kNaN);  // a row's missing entries read NaN
+    if (deflate_level > 0 && H5Pset_deflate(dcpl, static_cast<unsigned>(deflate_level)) < 0)
+      fail("cannot set deflate level " + std::to_string(deflate_level));
     // The chunk cache: room for the chunks a flush writes into (a band of chunks across a vector's width), no
-    // more: full chunks are evicted first (w0 = 1), so the memory stays that of one band per dataset instead of
-    // HDF5's default 1 MiB each (which low-rate columns would take many minutes to fill: a slow climb).
+    // more, so the memory stays that of one band per dataset instead of HDF5's default 1 MiB each (which
+    // low-rate columns take many minutes to fill: a slow climb). Set again after SWMR starts (reopen()).
     const std::size_t chunk_bytes = text ? kTextChunkBytes : two_d ? kVectorChunk[0] * kVectorChunk[1] * 8 : kScalarChunk * 8;
     const std::size_t cache_bytes = two_d && !text ? 16 * chunk_bytes : 2 * chunk_bytes;  // vectors: widths to 512
-    Id dapl(H5Pcreate(H5P_DATASET_ACCESS), H5Pclose);
-    H5Pset_chunk_cache(dapl, 521, cache_bytes, 1.0);
+    col->cache_bytes = cache_bytes;
+    col->path = "/" + group_name(spec.key) + "/" + c.name;
+    Id dapl(access_plist(cache_bytes), H5Pclose);
     col->dataset = H5Dcreate2(static_cast<hid_t>(group), c.name.c_str(), col->type, space, H5P_DEFAULT, dcpl, dapl);
     if (col->dataset < 0) fail("cannot create dataset '" + c.name + "' of " + spec.key);
     write_string_attribute(col->dataset, "units", c.units);
     columns_.push_back(std::move(col));
+  }
+}
+
+void TopicWriter::reopen(std::int64_t file) {
+  for (auto& c : columns_) {
+    if (H5Dclose(c->dataset) < 0) fail("cannot close '" + c->path + "'");
+    c->dataset = -1;
+    Id dapl(access_plist(c->cache_bytes), H5Pclose);
+    c->dataset = H5Dopen2(static_cast<hid_t>(file), c->path.c_str(), dapl);
+    if (c->dataset < 0) fail("cannot reopen '" + c->path + "'");
   }
 }
 
@@ -153,6 +186,12 @@ TopicWriter::Column& TopicWriter::find(std::string_view name, ColumnKind kind) {
       if (c->spec.kind != kind) throw std::logic_error("record: column '" + std::string(name) + "' of " + key_ + " has another kind");
       return *c;
     }
+  throw std::logic_error("record: no column '" + std::string(name) + "' in " + key_);
+}
+
+TopicWriter::Column& TopicWriter::find_any(std::string_view name) {
+  for (auto& c : columns_)
+    if (c->spec.name == name) return *c;
   throw std::logic_error("record: no column '" + std::string(name) + "' in " + key_);
 }
 
@@ -251,8 +290,10 @@ void TopicWriter::write_held() {
 }
 
 RecordFile::RecordFile(const std::string& path, const std::vector<TopicSpec>& topics,
-                       const std::vector<std::pair<std::string, std::string>>& attributes)
+                       const std::vector<std::pair<std::string, std::string>>& attributes, int deflate_level)
     : path_(path) {
+  if (deflate_level < 0 || deflate_level > 9)
+    throw std::invalid_argument("recorder: deflate level " + std::to_string(deflate_level) + " is not in 0..9");
   quiet_hdf5();
   const std::string where = "recorder: cannot create the record '" + path + "'";
   Id fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
@@ -278,9 +319,15 @@ RecordFile::RecordFile(const std::string& path, const std::vector<TopicSpec>& to
       Id group(H5Gcreate2(file_, group_name(spec.key).c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
       if (group < 0) fail(where + ": group for " + spec.key);
       write_string_attribute(group, "topic", spec.key);
-      topics_.emplace(spec.key, TopicWriter(group.id, spec));
+      topics_.emplace(spec.key, TopicWriter(group.id, spec, deflate_level));
     }
     if (H5Fstart_swmr_write(file_) < 0) fail(where + ": SWMR write mode");
+    // H5Fstart_swmr_write closes and reopens every open dataset with HDF5's default access properties: each
+    // one's chunk cache is then 1 MiB (measured: H5Pget_chunk_cache of H5Dget_access_plist), and a scalar
+    // column's 8 KiB chunks stayed cached until 128 of them had been written (21 minutes at 100 Hz): the
+    // recorder grew by 1.55 MiB/min over a soak. Opening them again with their own access properties keeps
+    // the caches at their bound (docs/recorder.md, "Memory and size").
+    for (auto& [key, t] : topics_) t.reopen(file_);
   } catch (...) {
     topics_.clear();
     H5Fclose(file_);
@@ -301,6 +348,10 @@ TopicWriter& RecordFile::topic(std::string_view key) {
   auto it = topics_.find(key);
   if (it == topics_.end()) throw std::out_of_range("record: no topic '" + std::string(key) + "'");
   return it->second;
+}
+
+std::size_t RecordFile::chunk_cache_bytes(std::string_view key, std::string_view column) {
+  return hil::record::chunk_cache_bytes(topic(key).find_any(column).dataset);
 }
 
 void RecordFile::flush() {

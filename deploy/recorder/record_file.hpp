@@ -63,9 +63,11 @@ class TopicWriter final {
  private:
   friend class RecordFile;
   struct Column;
-  TopicWriter(std::int64_t group, const TopicSpec& spec);  // group: an hid_t
+  TopicWriter(std::int64_t group, const TopicSpec& spec, int deflate_level);  // group: an hid_t
   Column& find(std::string_view name, ColumnKind kind);
+  Column& find_any(std::string_view name);
   void write_held();  // appends the held rows to the datasets and drops them
+  void reopen(std::int64_t file);  // closes and opens every dataset again with its own chunk cache
 
   std::string key_;
   std::vector<std::unique_ptr<Column>> columns_;
@@ -83,8 +85,10 @@ class RecordFile final {
  public:
   // Creates (replaces) path with every topic's group and datasets and the root attributes, then enters SWMR
   // write mode. Throws std::runtime_error naming the file (and HDF5's reason) when it cannot.
+  // deflate_level 1..9 compresses every chunk (HDF5's deflate filter; 0: none, the default); outside 0..9:
+  // std::invalid_argument.
   RecordFile(const std::string& path, const std::vector<TopicSpec>& topics,
-             const std::vector<std::pair<std::string, std::string>>& attributes);
+             const std::vector<std::pair<std::string, std::string>>& attributes, int deflate_level = 0);
   ~RecordFile();  // close(); errors are logged, not thrown
   RecordFile(const RecordFile&) = delete;
   RecordFile& operator=(const RecordFile&) = delete;
@@ -96,6 +100,9 @@ class RecordFile final {
   // flush(), then closes the file (clearing the SWMR mark). Further calls do nothing.
   void close();
   const std::string& path() const { return path_; }
+  // The chunk cache (bytes) the open dataset of that column has now (for tests: docs/recorder.md, "Memory and
+  // size"); throws like topic() and for an unknown column.
+  std::size_t chunk_cache_bytes(std::string_view key, std::string_view column);
 
  private:
   std::string path_;

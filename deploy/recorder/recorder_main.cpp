@@ -36,6 +36,7 @@
 #include "deploy/recorder/record_file.hpp"
 #include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
+#include "idl/json.hpp"
 #include "idl/logging.hpp"
 #include "idl/process_startup.hpp"
 #include "idl/registry.hpp"
@@ -140,15 +141,8 @@ void common(TopicWriter& tab, uint64_t stamp_ns, uint64_t seq, double wall_s) {
 std::vector<double> to_double(const std::vector<bool>& v) { return {v.begin(), v.end()}; }
 std::vector<double> to_double(const std::vector<uint8_t>& v) { return {v.begin(), v.end()}; }
 
-std::string json_escape(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '"' || c == '\\') { o += '\\'; o += c; }
-    else if (static_cast<unsigned char>(c) < 0x20) o += ' ';
-    else o += c;
-  }
-  return o;
-}
+// One answer on stdout: a JSON line (idl/json.hpp), flushed at once (the launcher waits for it).
+void answer(const hil::Json& j) { std::cout << hil::json::dump(j) << std::endl; }
 
 std::string read_text_file(const std::string& path) {
   std::ifstream f(path, std::ios::binary);
@@ -176,6 +170,10 @@ int main(int argc, char** argv) {
   app.add_option("--flush-period-s", flush_period_s,
                  "wall seconds between flushes of the record: at most what a crash loses (0.01..1)")
       ->check(CLI::Range(0.01, 1.0))->capture_default_str();
+  int deflate_level = 0;
+  app.add_option("--deflate-level", deflate_level,
+                 "compress the record's chunks with deflate at this level (1..9; 0: none); docs/recorder.md")
+      ->check(CLI::Range(0, 9))->capture_default_str();
   app.add_option("--progress-period-s", progress_period_s, "wall seconds between progress lines (0: none)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--dds-profiles", profiles, "QoS profiles file (default: HIL_DDS_PROFILES, deploy/dds/profiles.xml)");
@@ -220,7 +218,7 @@ int main(int argc, char** argv) {
     hil::dds::Writer<hil::msg::FaultCommand> w_fault(p, t::kFault);
     hil::dds::Writer<hil::msg::HealthEvent> w_health(p, t::kHealth);
 
-    hil::record::RecordFile record(out, record_topics(), attributes);
+    hil::record::RecordFile record(out, record_topics(), attributes, deflate_level);
     spdlog::info("hil-recorder: recording into {} (flushed every {} s)", out, flush_period_s);
     const auto t0 = std::chrono::steady_clock::now();
     auto wall = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
@@ -345,33 +343,33 @@ int main(int argc, char** argv) {
       }
     };
 
+    // The status answer: numbers at 6 significant digits, as std::ostream printed them before (the launcher
+    // reads wall_s, matched and rows).
     auto status_json = [&] {
-      std::ostringstream js;
-      js << "{\"sim_time_s\":" << sim_time_s << ",\"energy_J\":" << energy_J << ",\"wall_s\":" << wall()
-         << ",\"matched\":{";
+      hil::Json j;
+      j["sim_time_s"] = hil::json::significant(sim_time_s, 6);
+      j["energy_J"] = hil::json::significant(energy_J, 6);
+      j["wall_s"] = hil::json::significant(wall(), 6);
       const std::pair<const char*, int> m[] = {
           {"model/info", r_info.matched()},       {"plant/sensors", r_sensors.matched()},
           {"plant/truth", r_truth.matched()},     {"estimator/state", r_est.matched()},
           {"mpc/command", r_cmd.matched()},       {"actuators/state", r_act.matched()},
           {"mpc/diagnostics", r_diag.matched()},  {"system/health", r_health.matched() - 1},
           {"system/fault", r_fault.matched() - 1}};  // minus our own writers
-      for (size_t i = 0; i < std::size(m); ++i) js << (i ? "," : "") << '"' << m[i].first << "\":" << m[i].second;
-      js << "},\"rows\":{";
-      bool first = true;
+      j["matched"] = hil::Json::object();
+      for (const auto& [topic, count] : m) j["matched"][topic] = count;
+      j["rows"] = hil::Json::object();
       for (const TopicSpec& spec : record_topics()) {  // the topics that have rows
         const size_t rows = record.topic(spec.key).rows();
-        if (rows == 0) continue;
-        js << (first ? "" : ",") << '"' << spec.key << "\":" << rows;
-        first = false;
+        if (rows > 0) j["rows"][spec.key] = rows;
       }
-      js << "}}";
-      return js.str();
+      return j;
     };
 
     auto write = [&] {
       drain();
       record.close();
-      std::cout << "{\"written\":\"" << json_escape(out) << "\"}" << std::endl;
+      answer({{"written", out}});
     };
 
     std::string pending;
@@ -406,7 +404,7 @@ int main(int argc, char** argv) {
         line >> cmd;
         if (cmd == "status") {
           drain();
-          std::cout << status_json() << std::endl;
+          answer(status_json());
         } else if (cmd == "fault" || cmd == "fault_at") {
           drain();  // "now" is the newest plant/truth sample delivered, not the one of the last loop turn
           hil::msg::FaultCommand f;
@@ -421,8 +419,8 @@ int main(int argc, char** argv) {
           }
           line >> target >> kind >> duration;
           if (!ok || !line) {
-            std::cout << "{\"error\":\"" << cmd << ": expected " << (cmd == "fault_at" ? "T_S (>= 0) " : "")
-                      << "TARGET KIND DURATION_S [P...]\"}" << std::endl;
+            answer({{"error", cmd + ": expected " + (cmd == "fault_at" ? "T_S (>= 0) " : "") +
+                                  "TARGET KIND DURATION_S [P...]"}});
             continue;
           }
           std::vector<double> params;
@@ -434,7 +432,7 @@ int main(int argc, char** argv) {
           f.duration_s(duration);
           f.parameters(params);
           w_fault.write(f);
-          std::cout << "{\"fault_sent\":\"" << json_escape(target + " " + kind) << "\"}" << std::endl;
+          answer({{"fault_sent", target + " " + kind}});
         } else if (cmd == "health") {
           drain();
           hil::msg::HealthEvent h;
@@ -450,12 +448,12 @@ int main(int argc, char** argv) {
           h.code(code);
           h.text(text.size() > 1 ? text.substr(1) : text);
           w_health.write(h);
-          std::cout << "{\"health_sent\":true}" << std::endl;
+          answer({{"health_sent", true}});
         } else if (cmd == "stop") {
           write();
           return 0;
         } else if (!cmd.empty()) {
-          std::cout << "{\"error\":\"unknown command '" << json_escape(cmd) << "'\"}" << std::endl;
+          answer({{"error", "unknown command '" + cmd + "'"}});
         }
       }
     }

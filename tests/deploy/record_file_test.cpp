@@ -82,6 +82,44 @@ TEST(RecordFile, RowsPaddingTextAndAttributes) {
   std::filesystem::remove(path);
 }
 
+// Memory (docs/recorder.md, "Memory and size"): H5Fstart_swmr_write reopens the datasets with HDF5's default
+// 1 MiB chunk cache each, which the recorder's slow columns took many minutes to fill (a climb over a soak);
+// the writer sets its own bound again after it.
+TEST(RecordFile, ChunkCachesKeepTheirBoundInSwmrMode) {
+  const std::string path = temp_path("_cache.h5");
+  RecordFile f(path, specs(), {});
+  EXPECT_EQ(f.chunk_cache_bytes("plant/truth", "t_s"), 2u * 1024 * 8);    // two 1024-row chunks of doubles
+  EXPECT_EQ(f.chunk_cache_bytes("plant/truth", "x"), 16u * 128 * 32 * 8); // a band of 128 x 32 chunks
+  EXPECT_EQ(f.chunk_cache_bytes("system/fault", "duration_s"), 2u * 1024 * 8);
+  EXPECT_THROW(f.chunk_cache_bytes("plant/truth", "nope"), std::logic_error);
+  f.close();
+  std::filesystem::remove(path);
+}
+
+// --deflate-level: the same rows read back; a level outside 0..9 is refused.
+TEST(RecordFile, DeflateKeepsTheRows) {
+  const std::string path = temp_path("_deflate.h5");
+  EXPECT_THROW(RecordFile(path, specs(), {}, 10), std::invalid_argument);
+  {
+    RecordFile f(path, specs(), {}, 1);
+    auto& t = f.topic("plant/truth");
+    for (int k = 0; k < 3000; ++k) {
+      t.scalar("t_s", 0.001 * k);
+      t.vector("x", {1.0 * k, -2.0 * k});
+      t.end_row();
+      if (k % 500 == 499) f.flush();
+    }
+  }
+  size_t rows = 0, cols = 0;
+  auto ts = hil::record::read_column(path, "plant_truth", "t_s", &rows, &cols);
+  ASSERT_EQ(rows, 3000u);
+  EXPECT_EQ(ts[2999], 0.001 * 2999);
+  auto x = hil::record::read_column(path, "plant_truth", "x", &rows, &cols);
+  ASSERT_EQ(cols, 2u);
+  EXPECT_EQ(x[1 * 3000 + 1234], -2.0 * 1234);
+  std::filesystem::remove(path);
+}
+
 TEST(RecordFile, KilledWriterLeavesTheFlushedRows) {
   const std::string path = temp_path("_killed.h5");
   const pid_t pid = ::fork();
