@@ -1,6 +1,7 @@
 #include "plant_sim/plant_loop.hpp"
 
 #include "idl/health.hpp"
+#include "idl/json.hpp"
 #include "idl/sample_checks.hpp"
 
 #include <time.h>
@@ -47,24 +48,37 @@ double MonotonicPacer::sleep_until(uint64_t offset_ns) const {
 double MonotonicPacer::elapsed_s() const { return static_cast<double>(monotonic_ns() - epoch_ns_) / kNsPerS; }
 
 std::string PlantSummary::to_json() const {
-  std::ostringstream os;
-  os.precision(17);
-  os << "{\"ticks\":" << ticks << ",\"frames\":" << frames << ",\"frames_resent\":" << frames_resent
-     << ",\"forces_accepted\":" << forces_accepted << ",\"forces_rejected\":" << forces_rejected
-     << ",\"inputs_ignored\":" << inputs_ignored << ",\"lockstep_timeouts\":" << lockstep_timeouts
-     << ",\"commands_expired\":" << commands_expired
-     << ",\"faults_applied\":" << faults_applied << ",\"faults_rejected\":" << faults_rejected
-     << ",\"max_lateness_s\":" << max_lateness_s << ",\"mean_lateness_s\":" << mean_lateness_s
-     << ",\"simulated_s\":" << simulated_s << ",\"wall_s\":" << wall_s << ",\"real_time_factor\":" << real_time_factor
-     << ",\"initial_J\":" << initial_J << ",\"final_J\":" << final_J << ",\"supplied_J\":" << supplied_J
-     << ",\"dissipated_J\":" << dissipated_J << ",\"external_J\":" << external_J
-     << ",\"energy_residual_J\":" << energy_residual_J << ",\"t0_realtime_ns\":" << t0_realtime_ns
-     << ",\"stopped\":" << (stopped ? "true" : "false")
-     << ",\"integrator_steps\":" << integrator.steps
-     << ",\"integrator_rhs\":" << integrator.rhs_evaluations
-     << ",\"integrator_setups\":" << integrator.linear_solver_setups << ",\"integrator_restarts\":" << integrator.restarts
-     << "}";
-  return os.str();
+  // Every number as it is: nlohmann prints a double as the shortest text that reads back to the same value
+  // (was std::ostream at 17 digits: the same doubles, fewer digits where 17 were not needed).
+  hil::Json j;
+  j["ticks"] = ticks;
+  j["frames"] = frames;
+  j["frames_resent"] = frames_resent;
+  j["forces_accepted"] = forces_accepted;
+  j["forces_rejected"] = forces_rejected;
+  j["inputs_ignored"] = inputs_ignored;
+  j["lockstep_timeouts"] = lockstep_timeouts;
+  j["commands_expired"] = commands_expired;
+  j["faults_applied"] = faults_applied;
+  j["faults_rejected"] = faults_rejected;
+  j["max_lateness_s"] = max_lateness_s;
+  j["mean_lateness_s"] = mean_lateness_s;
+  j["simulated_s"] = simulated_s;
+  j["wall_s"] = wall_s;
+  j["real_time_factor"] = real_time_factor;
+  j["initial_J"] = initial_J;
+  j["final_J"] = final_J;
+  j["supplied_J"] = supplied_J;
+  j["dissipated_J"] = dissipated_J;
+  j["external_J"] = external_J;
+  j["energy_residual_J"] = energy_residual_J;
+  j["t0_realtime_ns"] = t0_realtime_ns;
+  j["stopped"] = stopped;
+  j["integrator_steps"] = integrator.steps;
+  j["integrator_rhs"] = integrator.rhs_evaluations;
+  j["integrator_setups"] = integrator.linear_solver_setups;
+  j["integrator_restarts"] = integrator.restarts;
+  return hil::json::dump(j);
 }
 
 PlantLoop::PlantLoop(const model::PhModel& model, PlantIntegrator& integrator, SensorModel& sensors,

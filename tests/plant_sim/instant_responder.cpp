@@ -15,6 +15,7 @@
 
 #include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
+#include "idl/json.hpp"
 
 int main(int argc, char** argv) {
   using namespace std::chrono_literals;
@@ -84,6 +85,6 @@ int main(int argc, char** argv) {
   }
   commands.wait_for_acknowledgments(2s);
   states.wait_for_acknowledgments(2s);
-  std::printf("{\"answered_ticks\":%zu}\n", answered.size());
+  std::printf("%s\n", hil::json::dump(hil::Json{{"answered_ticks", answered.size()}}).c_str());
   return ticks < 0 || static_cast<long>(answered.size()) >= ticks ? 0 : 1;
 }
