@@ -53,8 +53,9 @@ struct EstimationModelOptions {
   bool static_correction = false;
   // The truncated modes' response to the known forces, computed alongside the estimator (EstimationModel's
   // truncated_* members below): exact for the forces, no extra estimated state. Needs classical (e.g. Rayleigh)
-  // damping and excludes static_correction (whose shapes span part of the same space).
-  bool truncated_response = false;
+  // damping and excludes static_correction (whose shapes span part of the same space). Without forces (free
+  // decay) it changes nothing.
+  bool truncated_response = true;
   // Uncertainty of the initial guess (reset()); the estimators start as time-varying Kalman filters from it.
   //  kFlexibility (reduced models): per kept mode i, independent, displacement std initial_displacement_std_m
   //    (f_1 / f_i)^2 and velocity std initial_velocity_std_m_s (f_1 / f_i) of its M-normalised shape: a static

@@ -22,7 +22,6 @@ struct EstimatorOptions {
   EstimatorLoopConfig loop;
   EstimationModelOptions model;
   MheOptions mhe;
-  EstimatorOptions() { model.truncated_response = true; }  // the process's default (docs/estimator.md "Model")
 };
 
 // Adds the options to `app`, writing into `options` (which must outlive the parse).

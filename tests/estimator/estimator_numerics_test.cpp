@@ -214,6 +214,7 @@ TEST(EstimationModel, StiffStaticCorrectionHasAFiniteProcessNoise) {
   const hil::model::PhModel m = tower_with_two_actuators();
   EstimationModelOptions o = reduced_options(3);
   o.static_correction = true;
+  o.truncated_response = false;
   const EstimationModel em = make_estimation_model(m, o);
   EXPECT_GT(em.n(), 6);
   EXPECT_TRUE(em.Qd.allFinite());
