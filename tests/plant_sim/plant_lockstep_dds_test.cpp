@@ -1,7 +1,8 @@
 // plant_sim over real DDS: the plant_sim process and an instant responder process (tests/plant_sim/
 // instant_responder.cpp) in lockstep on their own domain. This test process records plant/truth and
 // system/health. Checks: every tick arrives once and in order, the energy account closes in the published
-// truth, a bad command is rejected with a health event, CAN mode (actuators/state) works, and two runs with
+// truth, a bad command is rejected with a health event, CAN mode (actuators/state) works (with the wind field
+// and ground motion loaded), --forces zero answers every tick and applies none, and two runs with
 // the same seed give bit-identical PlantTruth (a different seed does not).
 #include <gtest/gtest.h>
 
@@ -28,7 +29,7 @@ struct PairRun {
 };
 
 PairRun run_pair(const std::string& seed, std::vector<std::string> responder_args = {}, bool can = false,
-                 const hil::msg::FaultCommand* fault = nullptr) {
+                 const hil::msg::FaultCommand* fault = nullptr, std::vector<std::string> plant_args = {}) {
   const int domain = hil::test::unique_domain_id();
   ::setenv("HIL_DOMAIN_ID", std::to_string(domain).c_str(), 1);
   const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
@@ -40,12 +41,13 @@ PairRun run_pair(const std::string& seed, std::vector<std::string> responder_arg
   // A fault stamped in the simulated future: it takes effect at that sim time whenever it arrives before.
   // Written before the plant starts (system/fault is transient local).
   if (fault) faults.write(*fault);
-  ChildProcess plant({hil::test::bin_dir() + "/plant_sim", "--building",
-                      hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml", "--seed", seed,
-                      "--duration-s", std::to_string(kDurationS), "--wait-truth-readers", "1", "--actuators",
-                      can ? "can" : "ideal", "--lockstep-timeout-ms", "5000", "--wait-fault-writers",
-                      fault ? "1" : "0", "--json"},
-                     env);
+  std::vector<std::string> plant_argv = {hil::test::bin_dir() + "/plant_sim", "--building",
+                                         hil::test::source_dir() + "/deploy/buildings/paper-6storey.toml", "--seed", seed,
+                                         "--duration-s", std::to_string(kDurationS), "--wait-truth-readers", "1",
+                                         "--actuators", can ? "can" : "ideal", "--lockstep-timeout-ms", "5000",
+                                         "--wait-fault-writers", fault ? "1" : "0", "--json"};
+  plant_argv.insert(plant_argv.end(), plant_args.begin(), plant_args.end());
+  ChildProcess plant(plant_argv, env);
   if (fault) {
     // The plant waits for its mpc/command writer before tick 0: the responder starts only once the plant's
     // reader has acknowledged the fault, so the sample is in its history before the run begins. (Matching
@@ -88,7 +90,7 @@ bool has_code(const PairRun& r, uint32_t code) {
   return false;
 }
 
-void expect_complete(const PairRun& r) {
+void expect_complete(const PairRun& r, bool forces_act = true) {
   ASSERT_EQ(r.plant_exit, 0) << r.plant_output;
   ASSERT_EQ(r.responder_exit, 0) << r.responder_output;
   ASSERT_EQ(r.truths.size(), static_cast<size_t>(kTicks + 1)) << r.plant_output;
@@ -99,8 +101,14 @@ void expect_complete(const PairRun& r) {
   const auto& last = r.truths.back();
   const double h0 = r.truths.front().hamiltonian_J();
   const double residual = last.hamiltonian_J() + last.dissipated_J() - last.supplied_J() - last.external_J() - h0;
-  EXPECT_LT(std::abs(residual), 1e-6 * h0);
-  EXPECT_NE(last.supplied_J(), 0.0) << "the responder's forces were applied";
+  // Without force changes (--forces zero) CVODES takes long steps and a tick's truth comes from its interpolant
+  // between them: 1.7e-6 of H0 measured at the default tolerances, against about 1e-8 when forces change every tick.
+  EXPECT_LT(std::abs(residual), (forces_act ? 1e-6 : 1e-5) * h0);
+  if (forces_act) {
+    EXPECT_NE(last.supplied_J(), 0.0) << "the responder's forces were applied";
+  } else {
+    for (const auto& t : r.truths) EXPECT_EQ(t.supplied_J(), 0.0) << "--forces zero: no force acts";
+  }
   EXPECT_TRUE(has_code(r, 5000));
   EXPECT_TRUE(has_code(r, 5007));
 }
@@ -114,22 +122,32 @@ TEST(PlantLockstepDds, TwoProcessesInLockstepWithABadCommandRejected) {
   EXPECT_NE(json.find("\"lockstep_timeouts\":0,"), std::string::npos) << json;
 }
 
+// The run also carries plant_sim --forces zero (docs/plant_sim.md, "Continuous excitation"): every tick is still
+// answered and accepted, no force acts.
 TEST(PlantLockstepDds, FaultCommandOverDdsIsApplied) {
   hil::msg::FaultCommand fault;
   fault.stamp_ns(200000000);  // 0.2 s, two thirds into the run
   fault.target("plant_sim:*");
   fault.kind("sensor_dropout");
   fault.duration_s(0.05);
-  const PairRun r = run_pair("3", {}, false, &fault);
-  expect_complete(r);
+  const PairRun r = run_pair("3", {}, false, &fault, {"--forces", "zero"});
+  expect_complete(r, /*forces_act=*/false);
   EXPECT_TRUE(has_code(r, 5004)) << r.plant_output;
   EXPECT_NE(json_line(r.plant_output).find("\"faults_applied\":1,"), std::string::npos) << r.plant_output;
+  EXPECT_NE(json_line(r.plant_output).find("\"forces_accepted\":30,"), std::string::npos) << r.plant_output;
 }
 
+// The run also carries the continuous excitation's loads through the process's options (the wind field and
+// Clough-Penzien ground motion): their work is in the account, which closes (expect_complete).
 TEST(PlantLockstepDds, CanModeTakesForcesFromActuatorState) {
-  const PairRun r = run_pair("3", {}, /*can=*/true);
+  const PairRun r = run_pair("3", {}, /*can=*/true, nullptr,
+                             {"--wind-field", "--wind-components", "50", "--ground", "clough-penzien",
+                              "--ground-rms-mps2", "2", "--ground-components", "200"});
   expect_complete(r);
   EXPECT_NE(json_line(r.plant_output).find("\"forces_accepted\":30,"), std::string::npos) << r.plant_output;
+  EXPECT_NE(r.truths.back().external_J(), 0.0) << r.plant_output;
+  EXPECT_NE(r.plant_output.find("Kaimal wind field with Davenport coherence"), std::string::npos) << r.plant_output;
+  EXPECT_NE(r.plant_output.find("Clough-Penzien ground acceleration"), std::string::npos) << r.plant_output;
 }
 
 TEST(PlantLockstepDds, SameSeedGivesBitIdenticalTruth) {
