@@ -3,7 +3,10 @@
 pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-serial)
 hil_add_library(hil_record SOURCES recorder/record_file.cpp DEPS PkgConfig::HDF5 spdlog::spdlog)
 hil_add_executable(hil-recorder SOURCES recorder/recorder_main.cpp
-  DEPS hil_record hil_dds hil_process_startup hil_logging hil_model CLI11::CLI11 spdlog::spdlog)
+  DEPS hil_record hil_dds hil_process_startup hil_logging hil_model CLI11::CLI11 spdlog::spdlog nlohmann_json::nlohmann_json)
+# bench_recorder: hil-recorder's memory at the soak's rates, fed by a synthetic publisher (docs/recorder.md).
+hil_add_bench(bench_recorder SOURCES recorder/bench_recorder.cpp DEPS hil_dds CLI11::CLI11 nlohmann_json::nlohmann_json)
+add_dependencies(bench_recorder hil-recorder)
 # The versions of the libraries this build was configured with, for the record's root attribute
 # "package_versions" (every process of a run is built in the same tree against the same ones).
 set(_hil_versions "")
@@ -18,3 +21,4 @@ target_compile_definitions(hil-recorder PRIVATE "HIL_PACKAGE_VERSIONS=\"${_hil_v
 file(MAKE_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 file(CREATE_LINK ${CMAKE_SOURCE_DIR}/deploy/hil-launch ${CMAKE_BINARY_DIR}/bin/hil-launch SYMBOLIC)
 add_subdirectory(rogue)
+add_subdirectory(scaling)

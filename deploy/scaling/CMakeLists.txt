@@ -1,0 +1,5 @@
+# bench_scaling: assembly, plant, MHE, MPC and OCP costs for the 6- to 48-storey towers in one run
+# (docs/scaling.md); plot_scaling.py draws its JSON.
+hil_add_bench(bench_scaling SOURCES bench_scaling.cpp
+  DEPS hil_model hil_plant_sim hil_estimator hil_mpc_controller hil_idl_headers nlohmann_json::nlohmann_json
+       CLI11::CLI11 spdlog::spdlog)
