@@ -332,6 +332,78 @@ class EndToEndLatency(unittest.TestCase):
         self.assertTrue((self.out / "plots" / "end_to_end_latency.svg").exists())
 
 
+class SyncPeriodsLostAtMost(unittest.TestCase):
+    """sync_periods_lost_at_most on a synthetic bus log (candump -L): SYNCs on a 10 ms grid with jitter, TPDOs and
+    foreign frames between them; periods lost are counted against the grid from the last SYNC before the fault."""
+    T0 = 1_700_000_000.0
+    PERIOD = 0.01
+
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.out = Path(self.tmp.name)
+        (self.out / "can").mkdir()
+
+    def tearDown(self):
+        self.tmp.cleanup()
+
+    def write(self, skip=(), n=200):
+        """SYNC k at T0 + k period (+ up to 4 ms late for odd k), a TPDO and a foreign frame after each, and an
+        extended-id frame and an error frame whose digits read 080 at the end; the SYNCs in `skip` are missing."""
+        rng = np.random.default_rng(1)
+        lines = []
+        for k in range(n):
+            t = self.T0 + k * self.PERIOD + (rng.uniform(0, 0.004) if k % 2 else 0.0)
+            if k not in skip:
+                lines.append(f"({t:.6f}) vcan0 080#")
+            lines.append(f"({t + 0.001:.6f}) vcan0 185#0100A086010000")
+            lines.append(f"({t + 0.002:.6f}) vcan0 7FF#DEADBEEF")
+        lines.append(f"({self.T0 + n * self.PERIOD:.6f}) vcan0 00000080#00")
+        lines.append(f"({self.T0 + n * self.PERIOD:.6f}) vcan0 20000080#0000000000000000")
+        (self.out / "can" / "vcan0.log").write_text("\n".join(lines) + "\n")
+
+    def check(self, fault_at_s=None, **keys):
+        sc = scenario([{"kind": "sync_periods_lost_at_most", "period_s": "{period_s}", **keys}])
+        sc.resolved_variables = {"period_s": "0.01"}
+        sc.can_interfaces = ["vcan0"]
+        events = [] if fault_at_s is None else [{"fault": "flood", "sim_s": 0.5, "wall_s": 10.5,
+                                                 "epoch_s": self.T0 + fault_at_s}]
+        return report.evaluate(sc, {}, {"events": events, "sim_s": 2.0}, {}, out=self.out)[0]
+
+    def test_the_sync_stamps(self):
+        self.write(n=3)
+        np.testing.assert_allclose(report.bus_sync_stamps(self.out / "can" / "vcan0.log")[[0, 2]],
+                                   [self.T0, self.T0 + 0.02], atol=1e-6)
+        self.assertEqual(report.bus_sync_stamps(self.out / "can" / "vcan0.log").size, 3)
+
+    def test_jitter_loses_no_period(self):
+        self.write()
+        c = self.check()
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("0 SYNC periods lost the whole log (200 SYNCs", c["detail"])
+
+    def test_skipped_periods_are_counted_from_the_fault_on(self):
+        self.write(skip={30, 150, 151})
+        c = self.check(fault_at_s=1.0, fault="flood")
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("2 SYNC periods lost from the last SYNC before fault flood", c["detail"])
+        self.assertIn("whole log: 3 lost of 200", c["detail"])
+        self.assertRegex(c["detail"], r"max 2[6-9]\.\d ms at \+0\.520 s")  # 149 may be up to 4 ms late
+        c = self.check(fault_at_s=1.0, fault="flood", at_most=2)
+        self.assertTrue(c["passed"], c["detail"])
+        c = self.check(fault_at_s=1.6, fault="flood")  # after the missing ones
+        self.assertTrue(c["passed"], c["detail"])
+
+    def test_a_gap_across_the_fault_s_request_counts(self):
+        self.write(skip={100, 101})
+        c = self.check(fault_at_s=0.995, fault="flood")
+        self.assertIn("2 SYNC periods lost", c["detail"])
+
+    def test_no_bus_log(self):
+        c = self.check()
+        self.assertFalse(c["passed"])
+        self.assertIn("no bus log", c["detail"])
+
+
 class Goal(unittest.TestCase):
     """goal = true: evaluated and reported, but a goal not met does not fail the run."""
 

@@ -399,6 +399,8 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
                 ok, detail = _deadline_misses_within_floor(a, sc, data, result)
             elif kind == "end_to_end_latency_below_ms":
                 ok, detail = _end_to_end_latency_below(a, sc, data, result, run_dir(sc, result, out))
+            elif kind == "sync_periods_lost_at_most":
+                ok, detail = _sync_periods_lost(a, sc, fault_events, run_dir(sc, result, out))
             elif kind == "process_exit":
                 codes = result["exit_codes"].get(a["process"], [])
                 ok = bool(codes) and codes[-1] == a.get("code", 0)
@@ -898,6 +900,81 @@ def run_dir(sc, result: dict, out: Path | None = None) -> Path | None:
         return Path(v)
     logs = list((result.get("logs") or {}).values())
     return Path(logs[0]).parent.parent if logs else None
+
+
+SYNC_COB_ID = 0x080
+
+
+def bus_sync_stamps(path: Path) -> np.ndarray:
+    """The CLOCK_REALTIME stamps (s) of the SYNC frames (COB-ID 0x080, standard id, not an error frame) in a bus
+    log in candump's log format (`(1700000000.123456) vcan0 080#`)."""
+    out = []
+    with open(path, errors="replace") as f:
+        for line in f:
+            parts = line.split()
+            if len(parts) < 3 or not parts[0].startswith("("):
+                continue
+            cid = parts[2].split("#", 1)[0]
+            if len(cid) != 3:  # 8 hex digits: an extended id or an error frame
+                continue
+            try:
+                if int(cid, 16) == SYNC_COB_ID:
+                    out.append(float(parts[0].strip("()")))
+            except ValueError:
+                continue
+    return np.asarray(out, dtype=float)
+
+
+def sync_periods(stamps: np.ndarray, period_s: float) -> dict:
+    """The SYNCs of a periodic gateway against its period: the gateway sends them on a grid of its own clock
+    (late ticks are sent late, skipped ones not at all), so the periods lost over a span are the grid's
+    periods in it, round((last - first) / period) + 1, less the SYNCs seen; also the gaps' median and maximum
+    and where the largest one ends."""
+    res = {"n": int(stamps.size), "lost": 0, "median_gap_s": float("nan"), "max_gap_s": float("nan"),
+           "max_gap_at_s": float("nan")}
+    if stamps.size < 2:
+        return res
+    t = np.sort(stamps)
+    gaps = np.diff(t)
+    expected = int(round((t[-1] - t[0]) / period_s)) + 1
+    i = int(np.argmax(gaps))
+    res.update(lost=max(0, expected - int(t.size)), median_gap_s=float(np.median(gaps)), max_gap_s=float(gaps[i]),
+               max_gap_at_s=float(t[i + 1]))
+    return res
+
+
+def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tuple[bool, str]:
+    """sync_periods_lost_at_most: SYNC periods lost on the bus (the run's bus log, OUT/can/IFACE.log) from the
+    last SYNC before the fault's request (its wall time, epoch_s) to the end of the log, or over the whole log
+    without `fault`: at most at_most (default 0)."""
+    ifaces = list(getattr(sc, "can_interfaces", None) or [])
+    iface = a.get("interface") or (ifaces[0] if ifaces else None)
+    if iface is None or out is None:
+        return False, "no CAN interface or no run directory for the bus log"
+    path = Path(out) / "can" / f"{iface}.log"
+    if not path.exists():
+        return False, f"no bus log {path} (HIL_BUS_LOG=0?)"
+    period = _num(a["period_s"], sc)
+    bound = int(_num(a.get("at_most", 0), sc))
+    t = bus_sync_stamps(path)
+    whole = sync_periods(t, period)
+    where, t0 = "the whole log", None
+    if a.get("fault"):
+        fe = fault_events.get(a["fault"])
+        if fe is None or "epoch_s" not in fe:
+            return False, f"fault {a['fault']} was never injected (or has no wall-clock time)"
+        t0 = float(fe["epoch_s"])
+        before = np.nonzero(t <= t0)[0]
+        t = t[before[-1]:] if before.size else t
+        where = f"from the last SYNC before fault {a['fault']} to the end"
+    w = sync_periods(t, period)
+    if w["n"] < 2:
+        return False, f"{w['n']} SYNC frames in {path.name} ({where})"
+    at = f" at +{w['max_gap_at_s'] - t0:.3f} s" if t0 is not None else ""
+    ok = w["lost"] <= bound
+    return ok, (f"{w['lost']} SYNC periods lost {where} ({w['n']} SYNCs; gap median {1e3 * w['median_gap_s']:.2f} ms, "
+                f"max {1e3 * w['max_gap_s']:.1f} ms{at}; bound {bound}); whole log: {whole['lost']} lost of "
+                f"{whole['n'] + whole['lost']}, max gap {1e3 * whole['max_gap_s']:.1f} ms")
 
 
 def end_to_end_latency(out: Path | None, result: dict) -> dict:

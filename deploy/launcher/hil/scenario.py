@@ -254,6 +254,8 @@ ASSERT_KEYS = {
     "deadline_misses_within_floor": {"process": Key("str", required=True), "per_10000_ticks": Key("numvar",
                                                                                                   check=GE0)},
     "end_to_end_latency_below_ms": {"p99": Key("numvar", check=GT0), "max": Key("numvar", check=GT0)},
+    "sync_periods_lost_at_most": {"period_s": Key("numvar", required=True, check=GT0), "fault": Key("str"),
+                                  "interface": Key("str"), "at_most": Key("numvar", check=_rng(0, integer=True))},
 }
 ASSERT_KINDS = set(ASSERT_KEYS)
 # Assertion kinds that need at least one of these keys.
@@ -471,6 +473,8 @@ def _check_assert_references(kind: str, a: dict, wa: str, processes: list[str], 
     if "reference" in a and a["reference"] not in references:
         raise ScenarioError(f"{wa}.reference: '{a['reference']}' is not an entry of [reference] "
                             f"({', '.join(references) or 'the scenario has none'})")
+    if kind == "sync_periods_lost_at_most" and not can_interfaces:
+        raise ScenarioError(f"{wa}: sync_periods_lost_at_most reads the bus log: the scenario has no can_interfaces")
     if "interface" in a and a["interface"] not in can_interfaces:
         raise ScenarioError(f"{wa}.interface: '{a['interface']}' is not one of the scenario's can_interfaces "
                             f"({', '.join(can_interfaces) or 'none'})")
