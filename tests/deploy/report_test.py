@@ -398,6 +398,20 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         c = self.check(fault_at_s=0.995, fault="flood")
         self.assertIn("2 SYNC periods lost", c["detail"])
 
+    def test_from_the_first_new_id_after_the_request(self):
+        # SYNCs 100 and 101 lost after the request at 0.995 s, before the first new id (0x123 at 1.025 s): left out
+        self.write(skip={100, 101, 150})
+        path = self.out / "can" / "vcan0.log"
+        with open(path, "a") as f:
+            f.write(f"({self.T0 + 1.025:.6f}) vcan0 123#00\n")
+        self.assertAlmostEqual(report.first_new_id_after(path, self.T0 + 0.995), self.T0 + 1.025, places=5)
+        self.assertIsNone(report.first_new_id_after(path, self.T0 + 1.5))
+        c = self.check(fault_at_s=0.995, fault="flood", start="first_new_id")
+        self.assertIn("1 SYNC periods lost from the last SYNC before fault flood's first frame on the bus (+0.030 s",
+                      c["detail"])
+        c = self.check(fault_at_s=0.995, fault="flood")
+        self.assertIn("3 SYNC periods lost from the last SYNC before fault flood to the end", c["detail"])
+
     def test_no_bus_log(self):
         c = self.check()
         self.assertFalse(c["passed"])

@@ -905,10 +905,10 @@ def run_dir(sc, result: dict, out: Path | None = None) -> Path | None:
 SYNC_COB_ID = 0x080
 
 
-def bus_sync_stamps(path: Path) -> np.ndarray:
-    """The CLOCK_REALTIME stamps (s) of the SYNC frames (COB-ID 0x080, standard id, not an error frame) in a bus
-    log in candump's log format (`(1700000000.123456) vcan0 080#`)."""
-    out = []
+def bus_frames(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(stamps in s, COB-IDs) of the standard frames in a bus log in candump's log format
+    (`(1700000000.123456) vcan0 080#`; extended and error frames, 8 hex digits, left out)."""
+    stamps, ids = [], []
     with open(path, errors="replace") as f:
         for line in f:
             parts = line.split()
@@ -918,11 +918,27 @@ def bus_sync_stamps(path: Path) -> np.ndarray:
             if len(cid) != 3:  # 8 hex digits: an extended id or an error frame
                 continue
             try:
-                if int(cid, 16) == SYNC_COB_ID:
-                    out.append(float(parts[0].strip("()")))
+                ids.append(int(cid, 16))
+                stamps.append(float(parts[0].strip("()")))
             except ValueError:
-                continue
-    return np.asarray(out, dtype=float)
+                ids = ids[:len(stamps)]
+    return np.asarray(stamps, dtype=float), np.asarray(ids, dtype=np.int64)
+
+
+def bus_sync_stamps(path: Path) -> np.ndarray:
+    """The CLOCK_REALTIME stamps (s) of the SYNC frames (COB-ID 0x080, standard id, not an error frame) in a bus
+    log in candump's log format."""
+    t, ids = bus_frames(path)
+    return t[ids == SYNC_COB_ID]
+
+
+def first_new_id_after(path: Path, t0: float) -> float | None:
+    """The stamp of the first frame after t0 whose COB-ID was not on the bus before t0 (a flood's first frame:
+    the loop's own ids are all on the bus before it), None when there is none."""
+    t, ids = bus_frames(path)
+    seen = set(ids[t <= t0].tolist())
+    new = np.nonzero((t > t0) & ~np.isin(ids, list(seen)))[0]
+    return float(t[new[0]]) if new.size else None
 
 
 def sync_periods(stamps: np.ndarray, period_s: float) -> dict:
@@ -946,7 +962,10 @@ def sync_periods(stamps: np.ndarray, period_s: float) -> dict:
 def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tuple[bool, str]:
     """sync_periods_lost_at_most: SYNC periods lost on the bus (the run's bus log, OUT/can/IFACE.log) from the
     last SYNC before the fault's request (its wall time, epoch_s) to the end of the log, or over the whole log
-    without `fault`: at most at_most (default 0)."""
+    without `fault`: at most at_most (default 0). start = "first_new_id": from the last SYNC before the first
+    frame after the request whose id was not on the bus before it (a flood's first frame), leaving out what
+    acting on the request cost (in a guest host the agent starts the flood's generator there, and a process
+    start stalls the guest's one CPU for tens of ms)."""
     ifaces = list(getattr(sc, "can_interfaces", None) or [])
     iface = a.get("interface") or (ifaces[0] if ifaces else None)
     if iface is None or out is None:
@@ -964,9 +983,16 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
         if fe is None or "epoch_s" not in fe:
             return False, f"fault {a['fault']} was never injected (or has no wall-clock time)"
         t0 = float(fe["epoch_s"])
+        where = f"from the last SYNC before fault {a['fault']} to the end"
+        if a.get("start", "request") == "first_new_id":
+            first = first_new_id_after(path, t0)
+            if first is None:
+                return False, f"no frame with a new id on the bus after fault {a['fault']}'s request"
+            where = (f"from the last SYNC before fault {a['fault']}'s first frame on the bus "
+                     f"(+{first - t0:.3f} s after the request) to the end")
+            t0 = first
         before = np.nonzero(t <= t0)[0]
         t = t[before[-1]:] if before.size else t
-        where = f"from the last SYNC before fault {a['fault']} to the end"
     w = sync_periods(t, period)
     if w["n"] < 2:
         return False, f"{w['n']} SYNC frames in {path.name} ({where})"

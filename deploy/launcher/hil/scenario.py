@@ -255,7 +255,8 @@ ASSERT_KEYS = {
                                                                                                   check=GE0)},
     "end_to_end_latency_below_ms": {"p99": Key("numvar", check=GT0), "max": Key("numvar", check=GT0)},
     "sync_periods_lost_at_most": {"period_s": Key("numvar", required=True, check=GT0), "fault": Key("str"),
-                                  "interface": Key("str"), "at_most": Key("numvar", check=_rng(0, integer=True))},
+                                  "interface": Key("str"), "at_most": Key("numvar", check=_rng(0, integer=True)),
+                                  "start": Key("str", default="request", check=_one_of("request", "first_new_id"))},
 }
 ASSERT_KINDS = set(ASSERT_KEYS)
 # Assertion kinds that need at least one of these keys.
