@@ -32,6 +32,9 @@ hil_add_executable(actuator_gw SOURCES actuator_gw_main.cpp
 hil_add_executable(cylinder_sim SOURCES cylinder_sim_main.cpp
   DEPS hil_can_dds_io hil_can_process hil_process_startup CLI11::CLI11)
 
+# can_flood: foreign frames at a share of the bus's bit rate, one sendmmsg() per batch (the fault can_flood).
+hil_add_executable(can_flood SOURCES can_flood.cpp DEPS CLI11::CLI11)
+
 hil_add_bench(bench_gateway SOURCES bench_gateway.cpp
   DEPS hil_can_config hil_can_transport hil_dds nlohmann_json::nlohmann_json CLI11::CLI11)
 add_dependencies(bench_gateway actuator_gw cylinder_sim)

@@ -12,6 +12,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/can_process.hpp"
 #include "actuator_gw/gateway_dds_io.hpp"
 #include "actuator_gw/gateway_loop.hpp"
@@ -26,6 +27,7 @@ int main(int argc, char** argv) {
   std::optional<double> period_s;
   double heartbeat_timeout_s = 0.0;
   bool json = false;
+  bool all_can_ids = false;
   can::GatewayOptions options;
   can::GatewayLoopConfig lc;
   can::add_building_option(app, config_path);
@@ -44,6 +46,9 @@ int main(int argc, char** argv) {
   app.add_option("--bus-load-report-s", options.bus_load_report_s, "bus load health event period");
   app.add_option("--duration-s", lc.duration_s, "exit after this many seconds (0: run until a signal)");
   app.add_flag("--json", json, "print counters as one JSON line at exit");
+  app.add_flag("--all-can-ids", all_can_ids,
+               "receive every CAN id (default: only the protocol's COB-ID ranges, a kernel filter; ids outside "
+               "them neither wake the loop nor count in the bus load)");
   app.add_option("--rpdo-log", lc.rpdo_log_path,
                  "write FILE (CSV stamp_ns,seq,sent_realtime_ns) at exit: per command, when the first RPDO set "
                  "carrying it went onto the bus (CLOCK_REALTIME; the report's end-to-end latency)");
@@ -61,6 +66,7 @@ int main(int argc, char** argv) {
     can::GatewayLoop loop(config, options, lc);
     hil::dds::Process process("actuator_gw", process_options);  // signals, SCHED_FIFO, participant, health
     can::GatewayDdsIo io(process);
+    if (!all_can_ids) io.set_accept_filters(can::master_accept_filters());
     const can::GatewaySummary summary = loop.run(io);
     if (summary.end == can::GatewaySummary::End::kNotStarted) return 0;  // stopped in the lockstep start-up wait
     io.close();  // system/health's publisher thread, actuators/state and actuators/health flushed

@@ -361,6 +361,24 @@ std::string describe(const CanFrame& frame) {
   return s.str();
 }
 
+std::vector<CanIdFilter> master_accept_filters() {
+  constexpr uint32_t kRange = 0x780;  // the 7-bit node id free: a function code's 128 COB-IDs
+  return {{kCobNmt, kMaxStandardId},
+          {kCobSync, kRange},  // SYNC and EMCY (0x080 + node)
+          {kCobTpdo1Base, kRange},
+          {kCobRpdo1Base, kRange},
+          {kCobHeartbeatBase, kRange}};
+}
+
+std::vector<CanIdFilter> node_accept_filters(const std::vector<uint8_t>& node_ids) {
+  std::vector<CanIdFilter> f{{kCobNmt, kMaxStandardId}, {kCobSync, kMaxStandardId}};
+  for (const uint8_t n : node_ids) {
+    const CanIdFilter rpdo{kCobRpdo1Base + n, kMaxStandardId};
+    if (std::find(f.begin(), f.end(), rpdo) == f.end()) f.push_back(rpdo);
+  }
+  return f;
+}
+
 std::string describe(const Message& message) {
   std::ostringstream s;
   std::visit(

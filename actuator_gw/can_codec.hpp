@@ -23,6 +23,7 @@
 #include <string>
 #include <string_view>
 #include <variant>
+#include <vector>
 
 #include "actuator_gw/can_frame.hpp"
 
@@ -214,6 +215,17 @@ int32_t stroke_to_wire(double stroke_m, bool* was_limited = nullptr);
 double stroke_from_wire(int32_t stroke_um);
 
 // Human-readable one-line description (for logs and health events).
+// ---- acceptance filters (the kernel drops every other frame before it reaches the socket) ----
+// The master's (actuator_gw): every COB-ID range of the protocol, so that it still sees and reports what
+// does not belong there (another master's NMT, SYNC and RPDO1; TPDO1, heartbeat and EMCY of nodes it does not
+// know; a protocol id with a wrong DLC): NMT 0x000, SYNC and EMCY 0x080-0x0FF, TPDO1 0x180-0x1FF,
+// RPDO1 0x200-0x27F, heartbeat 0x700-0x77F. Ids outside them (a quarter of a random flood passes) never
+// wake it and are not counted in its bus load.
+std::vector<CanIdFilter> master_accept_filters();
+// A node's (cylinder_sim, for the nodes it simulates): NMT 0x000, SYNC 0x080 and RPDO1 0x200 + node id of
+// each, as a real node's controller filters.
+std::vector<CanIdFilter> node_accept_filters(const std::vector<uint8_t>& node_ids);
+
 std::string describe(const Message& message);
 std::string describe(const CanFrame& frame);  // "0x181 [8] 01 02 ..."
 std::string_view to_string(DeviceState state);

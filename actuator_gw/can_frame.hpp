@@ -30,6 +30,25 @@ struct OutgoingFrame {
   CanFrame frame;
 };
 
+// An acceptance filter on standard (11-bit) data frames, as a CAN controller's or SocketCAN's (CAN_RAW_FILTER):
+// a frame passes when (frame.id & mask) == (id & mask). Extended and remote frames never pass a filter; error
+// frames are not data frames and are not filtered (the transport's error mask decides about them).
+struct CanIdFilter {
+  uint32_t id = 0;
+  uint32_t mask = kMaxStandardId;
+  bool operator==(const CanIdFilter& other) const = default;
+};
+
+// Does `frame` pass one of `filters`? (An empty list passes every frame.) The transport leaves this to the
+// kernel; the function states the same rule for the tests.
+inline bool accepted(const CanFrame& frame, const CanIdFilter* filters, std::size_t count) {
+  if (count == 0 || frame.error) return true;
+  if (frame.extended || frame.remote) return false;
+  for (std::size_t i = 0; i < count; ++i)
+    if ((frame.id & filters[i].mask) == (filters[i].id & filters[i].mask)) return true;
+  return false;
+}
+
 // Nominal number of bits a frame occupies on the wire including worst-case bit stuffing (used for bus load):
 // standard frame 47 + 8*dlc bits before stuffing, of which 34 + 8*dlc are subject to stuffing (one stuff bit
 // at most per 4 bits after the first); extended frames 67 + 8*dlc, of which 54 + 8*dlc are stuffed.

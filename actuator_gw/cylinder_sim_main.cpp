@@ -13,9 +13,11 @@
 // line or configuration file.
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
+#include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/can_process.hpp"
 #include "actuator_gw/cylinder_sim_dds_io.hpp"
 #include "actuator_gw/cylinder_sim_loop.hpp"
@@ -29,6 +31,7 @@ int main(int argc, char** argv) {
   CLI::App app{"cylinder_sim: simulated hydraulic cylinders as CANopen nodes (see docs/actuator_gw.md)"};
   std::string config_path;
   bool no_dds = false;
+  bool all_can_ids = false;
   can::CylinderSimOptions o;
   can::add_building_option(app, config_path);
   app.add_option("--interface", o.only_interfaces, "simulate only the cylinders on these interfaces");
@@ -39,6 +42,9 @@ int main(int argc, char** argv) {
   app.add_option("--rpdo-timeout-syncs", o.rpdo_timeout_syncs, "node-side watchdog, SYNCs without RPDO (0: off)");
   app.add_option("--duration-s", o.duration_s, "exit after this many seconds (0: run until a signal)");
   app.add_flag("--no-dds", no_dds, "no DDS (no fault commands, no health events)");
+  app.add_flag("--all-can-ids", all_can_ids,
+               "receive every CAN id (default: a kernel filter on NMT, SYNC and the simulated nodes' RPDO1, as a "
+               "node's controller filters)");
   hil::dds::ProcessOptions process_options;  // --dds-profiles, --rt-priority
   hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
@@ -46,7 +52,13 @@ int main(int argc, char** argv) {
   return hil::dds::run_process("cylinder_sim", [&] {
     const can::CanConfig config = can::load_can_config(config_path);  // bad file: exit 2
     can::CylinderSimLoop loop(config, o);
-    can::SocketCanTransport bus(loop.interfaces());
+    can::SocketCanTransport::Options bus_options;
+    if (!all_can_ids) {
+      std::vector<uint8_t> nodes;
+      for (std::size_t i = 0; i < loop.size(); ++i) nodes.push_back(loop.node(i).config().node_id);
+      bus_options.accept = can::node_accept_filters(nodes);
+    }
+    can::SocketCanTransport bus(loop.interfaces(), bus_options);
     // --no-dds: no participant (the signals still stop the run); else the Process with its health reporter.
     std::unique_ptr<hil::dds::Process> process;
     if (!no_dds) process = std::make_unique<hil::dds::Process>("cylinder_sim", process_options);

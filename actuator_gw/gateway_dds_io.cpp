@@ -48,6 +48,7 @@ CanBus& GatewayDdsIo::open_bus(const std::vector<std::string>& interfaces, int m
   if (bus_) throw std::logic_error("GatewayDdsIo::open_bus: the bus is open already");
   SocketCanTransport::Options options;
   options.min_txqueuelen = min_txqueuelen;
+  options.accept = accept_;
   bus_ = std::make_unique<SocketCanTransport>(interfaces, options);
   bus_->add_wake_fd(commands_.data_available_fd());
   return *bus_;

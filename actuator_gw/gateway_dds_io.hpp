@@ -52,9 +52,14 @@ class GatewayDdsIo final : public GatewayIo {
   // The end: the health publisher flushed (it logs how many events it dropped), the writers acknowledged.
   void close();
 
+  // Acceptance filters for the bus open_bus() opens (SocketCanTransport::Options::accept; empty: every frame).
+  // actuator_gw sets master_accept_filters() (the protocol's COB-ID ranges) unless --all-can-ids.
+  void set_accept_filters(std::vector<CanIdFilter> filters) { accept_ = std::move(filters); }
+
  private:
   using HealthPublisher = AsyncPublisher<hil::msg::HealthEvent>;
   hil::dds::Process& process_;
+  std::vector<CanIdFilter> accept_;
   hil::dds::Reader<hil::msg::ActuatorCommand> commands_;
   hil::dds::RejectionWatch rejections_;
   std::unique_ptr<hil::dds::Writer<hil::msg::ActuatorState>> state_;

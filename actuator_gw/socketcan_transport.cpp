@@ -171,6 +171,17 @@ void SocketCanTransport::open(Interface& iface) {
       throw std::runtime_error("CAN interface " + iface.name + ": CAN_RAW_ERR_FILTER: " + errno_text(e));
     }
   }
+  if (!options_.accept.empty()) {
+    std::vector<struct can_filter> filters;
+    for (const auto& a : options_.accept)  // standard data frames only: EFF and RTR must be clear
+      filters.push_back({a.id & CAN_SFF_MASK, (a.mask & CAN_SFF_MASK) | CAN_EFF_FLAG | CAN_RTR_FLAG});
+    if (::setsockopt(fd, SOL_CAN_RAW, CAN_RAW_FILTER, filters.data(),
+                     static_cast<socklen_t>(filters.size() * sizeof(struct can_filter))) != 0) {
+      const int e = errno;
+      ::close(fd);
+      throw std::runtime_error("CAN interface " + iface.name + ": CAN_RAW_FILTER: " + errno_text(e));
+    }
+  }
   const int own = options_.receive_own_frames ? 1 : 0;
   ::setsockopt(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, &own, sizeof own);
   const int on = 1;

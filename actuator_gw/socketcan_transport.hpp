@@ -14,6 +14,8 @@
 // send buffer is full, other errors such as ENETDOWN). A period's burst must fit the tx queue, so at open the
 // transport reads txqueuelen (SIOCGIFTXQLEN) and, when it is below Options::min_txqueuelen, raises it
 // (SIOCSIFTXQLEN, needs CAP_NET_ADMIN); if that fails, take_warnings() says so with the command that fixes it.
+// Options::accept sets acceptance filters (CAN_RAW_FILTER), as a CAN controller's: the kernel drops every other
+// standard data frame before it reaches the socket (extended and remote frames then never pass).
 // Interface state: link_up() reads IFF_UP with SIOCGIFFLAGS. When an interface goes away or down, a send
 // fails (ENETDOWN, ENODEV) and receive() reports the error once; maintain() reopens a socket whose interface
 // was deleted and re-created. Nothing is queued inside the transport: a frame that cannot be sent now is
@@ -38,6 +40,11 @@ class SocketCanTransport final : public CanBus {
     bool receive_own_frames = false;
     // At open, an interface whose txqueuelen is below this is raised to it (0: leave it alone).
     int min_txqueuelen = 0;
+    // Acceptance filters (CAN_RAW_FILTER; empty: every frame): a standard data frame that passes none of them
+    // never reaches the socket, so it neither wakes the loop nor costs a receive. Foreign traffic at the bus's
+    // full rate otherwise wakes every process on the bus for every few frames (in the user-mode guest each
+    // wake costs a few system calls of ~0.1 ms). Error frames are not filtered (error_frames decides).
+    std::vector<CanIdFilter> accept;
   };
 
   // Opens one socket per interface name. Throws std::runtime_error naming the interface and saying what to

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <vector>
 
 namespace hil::can {
 namespace {
@@ -180,3 +181,43 @@ TEST(CanCodec, BusBitsIncludeWorstCaseStuffing) {
 
 }  // namespace
 }  // namespace hil::can
+
+// ---- acceptance filters (the transport hands them to the kernel, CAN_RAW_FILTER) ----
+namespace {
+bool passes(const std::vector<hil::can::CanIdFilter>& f, uint32_t id, bool extended = false, bool remote = false) {
+  hil::can::CanFrame frame;
+  frame.id = id;
+  frame.extended = extended;
+  frame.remote = remote;
+  return hil::can::accepted(frame, f.data(), f.size());
+}
+}  // namespace
+
+TEST(CanCodec, TheMastersFiltersPassEveryCobIdRangeOfTheProtocolAndNothingElse) {
+  const auto f = hil::can::master_accept_filters();
+  int passed = 0;
+  for (uint32_t id = 0; id <= hil::can::kMaxStandardId; ++id) {
+    const bool in_protocol = id == 0x000 || (id >= 0x080 && id <= 0x0FF) || (id >= 0x180 && id <= 0x27F) ||
+                             (id >= 0x700 && id <= 0x77F);
+    EXPECT_EQ(passes(f, id), in_protocol) << std::hex << id;
+    passed += passes(f, id);
+  }
+  EXPECT_EQ(passed, 1 + 128 + 256 + 128);  // a quarter of a random flood's ids
+  // Frames the codec decodes as foreign or malformed are still seen: another master's SYNC, NMT and RPDO1,
+  // a TPDO1 and a heartbeat of an unknown node.
+  for (uint32_t id : {0x000u, 0x080u, 0x201u, 0x1FFu, 0x77Fu}) EXPECT_TRUE(passes(f, id)) << std::hex << id;
+  EXPECT_FALSE(passes(f, 0x181, /*extended=*/true));
+  EXPECT_FALSE(passes(f, 0x181, false, /*remote=*/true));
+  hil::can::CanFrame error;
+  error.error = true;
+  error.id = 0x40;
+  EXPECT_TRUE(hil::can::accepted(error, f.data(), f.size()));  // error frames are not filtered here
+}
+
+TEST(CanCodec, ANodesFiltersPassNmtSyncAndItsOwnRpdo1Only) {
+  const auto f = hil::can::node_accept_filters({3, 5, 5});
+  EXPECT_EQ(f.size(), 4u);  // NMT, SYNC, RPDO1 of 3 and 5 (once)
+  for (uint32_t id = 0; id <= hil::can::kMaxStandardId; ++id)
+    EXPECT_EQ(passes(f, id), id == 0x000 || id == 0x080 || id == 0x203 || id == 0x205) << std::hex << id;
+  EXPECT_TRUE(hil::can::accepted(hil::can::CanFrame{}, nullptr, 0));  // no filter: every frame
+}

@@ -348,3 +348,46 @@ TEST_F(VcanHil, InjectedCylinderFaultsReachSystemHealth) {
 }
 
 }  // namespace
+
+// The transport's acceptance filters (CAN_RAW_FILTER): foreign ids never reach the socket, so a flood of them
+// neither wakes the loop nor costs a receive; the protocol's ids and error frames still arrive. Two transports
+// on vcan0 (no processes): one sends every standard id once, the filtered one receives.
+TEST(VcanTransport, AcceptFiltersKeepForeignIdsOffTheSocket) {
+  if (!vcan_present()) GTEST_SKIP() << "no vcan0: run under deploy/vcan-run";
+  using hil::can::SocketCanTransport;
+  SocketCanTransport::Options filtered;
+  filtered.accept = hil::can::master_accept_filters();
+  SocketCanTransport master({"vcan0"}, filtered);
+  SocketCanTransport::Options node_options;
+  node_options.accept = hil::can::node_accept_filters({1, 2});
+  SocketCanTransport node({"vcan0"}, node_options);
+  SocketCanTransport all({"vcan0"});
+  SocketCanTransport sender({"vcan0"});
+  std::vector<hil::can::CanFrame> frames;
+  for (uint32_t id = 0; id <= hil::can::kMaxStandardId; ++id) {
+    hil::can::CanFrame f;
+    f.id = id;
+    f.dlc = 1;
+    frames.push_back(f);
+  }
+  std::vector<uint32_t> got_master, got_node, got_all;
+  auto drain = [&] {
+    for (const auto& r : master.receive(20'000'000)) got_master.push_back(r.frame.id);
+    for (const auto& r : node.receive(0)) got_node.push_back(r.frame.id);
+    for (const auto& r : all.receive(0)) got_all.push_back(r.frame.id);
+  };
+  std::size_t sent = 0;
+  for (std::size_t i = 0; i < frames.size(); i += 64) {  // 64 at a time: the receivers drain between batches
+    sent += sender.send_batch(0, {frames.begin() + i, frames.begin() + std::min(frames.size(), i + 64)});
+    drain();
+  }
+  for (int k = 0; k < 5; ++k) drain();  // what is still queued
+  EXPECT_EQ(sent, frames.size());
+  EXPECT_EQ(got_all.size(), frames.size());  // unfiltered: every id
+  EXPECT_EQ(got_master.size(), 1u + 128u + 256u + 128u);
+  for (const uint32_t id : got_master)
+    EXPECT_TRUE(id == 0 || (id >= 0x080 && id <= 0x0FF) || (id >= 0x180 && id <= 0x27F) || (id >= 0x700 && id <= 0x77F))
+        << std::hex << id;
+  std::sort(got_node.begin(), got_node.end());
+  EXPECT_EQ(got_node, (std::vector<uint32_t>{0x000, 0x080, 0x201, 0x202}));
+}
