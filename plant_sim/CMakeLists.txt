@@ -8,8 +8,9 @@ hil_add_library(hil_plant_sim
        SUNDIALS::sunmatrixband_shared SUNDIALS::sunlinsolband_shared)
 # PlantLoop's ports on DDS (plant_dds_io.hpp), through the shared start-up (idl/process_startup.hpp).
 hil_add_library(hil_plant_dds SOURCES plant_dds_io.cpp DEPS hil_plant_sim hil_process_startup hil_dds spdlog::spdlog)
-# plant_sim's load, initial-state and force-input options (load_options.hpp), shared with the tests.
-hil_add_library(hil_plant_options SOURCES load_options.cpp DEPS hil_plant_sim CLI11::CLI11)
+# plant_sim's options (plant_options.hpp: the process's command line and its translation into PlantConfig and
+# IntegratorOptions; load_options.hpp: the load, initial-state and force-input options), shared with the tests.
+hil_add_library(hil_plant_options SOURCES load_options.cpp plant_options.cpp DEPS hil_plant_sim CLI11::CLI11)
 hil_add_executable(plant_sim SOURCES plant_sim_main.cpp
   DEPS hil_plant_dds hil_plant_options hil_plant_sim hil_process_startup hil_idl_headers CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_plant SOURCES bench_plant.cpp DEPS hil_plant_sim nlohmann_json::nlohmann_json spdlog::spdlog)

@@ -21,15 +21,6 @@
 
 namespace hil::plant {
 
-// Who must be there before tick 0 (--wait-sensor-readers, --wait-truth-readers, --wait-fault-writers,
-// --startup-timeout-s), besides one writer of the force input.
-struct PlantPeers {
-  int sensor_readers = 1;
-  int truth_readers = 0;
-  int fault_writers = 0;
-  double timeout_s = 30.0;
-};
-
 class PlantDdsIo final : public PlantIo {
  public:
   PlantDdsIo(hil::dds::Process& process, ActuatorSource source);

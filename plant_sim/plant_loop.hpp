@@ -73,6 +73,15 @@ struct PlantConfig {
   double progress_every_s = 0.0;
 };
 
+// Who must be there before tick 0 (PlantDdsIo::await_peers, plant_sim/plant_dds_io.hpp; --wait-sensor-readers,
+// --wait-truth-readers, --wait-fault-writers, --startup-timeout-s), besides one writer of the force input.
+struct PlantPeers {
+  int sensor_readers = 1;
+  int truth_readers = 0;
+  int fault_writers = 0;
+  double timeout_s = 30.0;
+};
+
 // What the loop needs from the outside. All calls come from the loop's thread.
 class PlantIo {
  public:

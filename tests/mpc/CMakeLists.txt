@@ -10,6 +10,7 @@ hil_add_test(paper_study_test SOURCES paper_study_test.cpp DEPS hil_mpc_study LA
   ASAN_SKIP PaperStudy.TopStoreyWeightPhWithdrawsMostAndQuadraticIsNotMonotone)
 hil_add_test(mpc_controller_test SOURCES mpc_controller_test.cpp DEPS hil_mpc_controller LABELS mpc UNIT)
 hil_add_test(mpc_loop_test SOURCES mpc_loop_test.cpp DEPS hil_mpc_loop LABELS mpc UNIT)
+hil_add_test(mpc_options_test SOURCES mpc_options_test.cpp DEPS hil_mpc_options LABELS mpc UNIT)
 hil_add_test(mpc_process_test SOURCES mpc_process_test.cpp DEPS hil_dds hil_model LABELS mpc dds TIMEOUT 300)
 add_dependencies(mpc_process_test mpc)
 hil_add_test(turnpike_test SOURCES turnpike_test.cpp DEPS hil_mpc_ocp LABELS mpc UNIT)
