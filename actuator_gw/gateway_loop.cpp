@@ -179,7 +179,9 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
           link_was_up[i] = up;
           batch.add(gw.on_link(i, up, now));
         }
-        if (recovered) c.commands_dropped_at_recovery += io.drop_queued_commands();
+        // In lockstep every command must be answered (the plant waits for its tick's state): the Gateway sends
+        // HOLD and the SYNC for one made before the recovery (fresh_command_required), so none is dropped.
+        if (recovered && !lockstep()) c.commands_dropped_at_recovery += io.drop_queued_commands();
       }
       batch.add(gw.tick(now));
       const uint64_t missed = ticks.advance(now);

@@ -42,7 +42,9 @@
 //             only (in lockstep the SYNCs follow the commands).
 //   links     At a due tick, at most every kLinkCheck: the bus is maintained and every interface's IFF_UP
 //             handed to the Gateway. When one came back up, the commands still queued were made before the
-//             recovery: they are dropped (counted, commands_dropped_at_recovery), never sent.
+//             recovery: in periodic mode they are dropped (counted, commands_dropped_at_recovery), never sent;
+//             in lockstep each is still answered, as HOLD with its SYNC and state (the Gateway sends no command
+//             made before a recovery), because the plant waits for every tick's actuators/state.
 //   send      Frames the bus did not take: ENOBUFS / EAGAIN are on_tx_dropped (818), any other error
 //             on_transport_error (815); both counted (frames_dropped).
 //   reports   Every health report and the bus's set-up warnings (kTxQueueShort) are published and counted

@@ -12,6 +12,7 @@
 #include <fstream>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <sstream>
 
 #include "actuator_gw/can_codec.hpp"
@@ -221,9 +222,11 @@ struct FakeBus final : CanBus {
     return t;
   }
   // Every force setpoint an RPDO1 carried on the bus.
-  std::vector<int32_t> setpoints() const {
+  // The force setpoints of every RPDO1 sent (on interface `only` when given).
+  std::vector<int32_t> setpoints(std::optional<std::size_t> only = std::nullopt) const {
     std::vector<int32_t> out;
     for (const auto& s : sent) {
+      if (only && s.second.interface_index != *only) continue;
       const DecodeResult d = decode(s.second.frame);
       if (d.ok() && std::holds_alternative<Rpdo>(*d.message)) out.push_back(std::get<Rpdo>(*d.message).force_setpoint_N);
     }
@@ -378,6 +381,34 @@ TEST(GatewayLoop, CommandsQueuedWhenALinkComesBackAreDroppedNotSent) {
   EXPECT_GT(std::count(sp.begin(), sp.end(), 300), 0);
   EXPECT_EQ(r.io.count(health::kLinkDown), 1u);
   EXPECT_EQ(r.io.count(health::kLinkUp), 1u);
+}
+
+TEST(GatewayLoop, LockstepAnswersACommandQueuedAtARecoveryWithHoldAndItsState) {
+  Harness r(lockstep());
+  // vcan0 down from 30 ms to 130 ms, as above; one command per period, and one made before the recovery
+  // that arrives while the link check of 160 ms runs.
+  r.bus.up = [](std::size_t i, int64_t now) { return i != 0 || now < kT0 + 30 * kMs || now >= kT0 + 130 * kMs; };
+  r.io.commands_every_period(25, 300.0);
+  CommandSample old;
+  old.stamp_ns = 15 * kPeriodNs;
+  old.seq = 99;
+  old.force_N = {777.0, 777.0, 777.0};
+  old.valid_until_ns = 100 * kPeriodNs;
+  auto at = std::find_if(r.io.queue.begin(), r.io.queue.end(), [](const auto& a) { return a.at_ns > kT0 + 160 * kMs; });
+  r.io.queue.insert(at, {kT0 + 160 * kMs + 150'000, old});
+  const auto s = r.run(0.3);
+  EXPECT_EQ(s.counters.commands_dropped_at_recovery, 0u);
+  EXPECT_EQ(r.io.dropped, 0u);
+  EXPECT_EQ(s.counters.commands, 26u) << "every command taken, the old one too";
+  EXPECT_EQ(s.counters.syncs, 26u) << "one SYNC per command: the plant's tick of the old one is answered";
+  // vcan0 came back: its cylinders never get the old command; vcan1 never went down: its cylinder applies it.
+  const auto sp0 = r.bus.setpoints(0);
+  EXPECT_EQ(std::count(sp0.begin(), sp0.end(), 777), 0) << "the command made before the recovery never reached vcan0";
+  EXPECT_GT(std::count(sp0.begin(), sp0.end(), 300), 0);
+  const auto sp1 = r.bus.setpoints(1);
+  EXPECT_EQ(std::count(sp1.begin(), sp1.end(), 777), 1);
+  EXPECT_TRUE(std::any_of(r.io.states.begin(), r.io.states.end(), [](const auto& st) { return st.seq == 99; }))
+      << "its state went out";
 }
 
 TEST(GatewayLoop, SendDropsAreReportedByTheirCause) {
