@@ -480,6 +480,15 @@ class Acknowledgements(Base):
         self.assertFalse(c["k"]["passed"])
         self.assertIn("the launcher could not perform it", c["k"]["detail"])
 
+    def test_a_launcher_fault_that_acts_after_the_loop_ended_fails(self):
+        late = injected("k", "kill", "floor", 4.0)
+        late["sim_s"] = 1.0  # the run's end (checks(): sim_s 1.0)
+        c = self.checks([late], [])
+        self.assertFalse(c["k"]["passed"])
+        self.assertIn("acted only after the loop had ended (simulation t = 1.000 s)", c["k"]["detail"])
+        c = self.checks([injected("k", "kill", "floor", 4.0)], [])
+        self.assertTrue(c["k"]["passed"])
+
     def test_one_acknowledgement_per_fault(self):
         sc = self.load('\n[[fault]]\nname = "g"\nat_s = 0.2\nkind = "stuck"\ntarget = "A05"\n')
         result = {"events": [injected("f", "stuck", "A05", 2.0), injected("g", "stuck", "A05", 2.5)], "sim_s": 1.0}

@@ -1,6 +1,7 @@
 # CAN-side fault scenarios: hil_add_scenario_test(... VCAN) lines (see CMakeLists.txt). Each runs the paper's
-# tower over CAN in lockstep (1 s simulated) inside deploy/vcan-run; about 2 to 3 minutes each in the
-# user-mode guest. What each must show is in the header of its file (deploy/scenarios/faults/).
+# tower over CAN in lockstep (1 s simulated), the rig (actuator_gw, cylinder_sim, vcan0) in a user-mode guest
+# host and the rest natively (docs/rig-guest.md); 20-60 s each. What each must show is in the header of its
+# file (deploy/scenarios/faults/).
 hil_add_scenario_test(cylinder_stuck deploy/scenarios/faults/cylinder-stuck.toml VCAN TIMEOUT 900)
 # The bus log of that run (OUT/can/vcan0.log, candump -L beside the record; deploy/launcher/hil/buslog.py) read
 # with python3-can, decoded with python3-canmatrix through actuator_gw/hil_cylinders.dbc and checked against

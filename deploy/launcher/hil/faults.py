@@ -17,6 +17,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Callable
 
 from .hosts import host_device, in_netns
 from .scenario import CAN_ERR_FLAG, LAUNCHER_PERFORMER, PROCESS_FAULTS, FaultSpec, Scenario, _target_mismatch
@@ -63,6 +64,50 @@ class FaultContext:
         except (RuntimeError, OSError) as e:
             events.append({"wall_s": wall, "sim_s": sim_t, "what": f"{what} FAILED: {e}"})
             print(f"hil-launch: {what} failed: {e}", file=sys.stderr)
+
+
+# A CAN fault in a guest host ([host.*] kind = "uml") runs through its agent: a few hundred ms of wall time
+# (the agent's poll, exec in the guest) during which a lockstep loop on this host goes on. Its simulation time
+# is therefore read again once the action runs in the guest, so that "sim" detection bounds count from when
+# the fault acted, not from when the launcher asked (wall bounds still count from the request: epoch_s).
+GUEST_START_TIMEOUT_S = 10.0
+
+
+def _start_in_can_ns(ctx: FaultContext, f: FaultSpec, recorder: Recorder, sim_t: float,
+                     argv: list[str] | Callable[[Path | None], list[str]], **popen) -> tuple[subprocess.Popen, float]:
+    """Start argv where f's CAN interface is; returns the process and the simulation time from which it acts:
+    in a guest, read once the job runs there (`exec --started`), else the time of the request. argv may be a
+    function of a marker file instead: the job itself creates the marker once its action has taken effect (the
+    guest shares the host's file system but /tmp), for actions that start late after the job (an exec in the
+    guest takes 100-300 ms); it gets None where there is no guest."""
+    prefix, started = ctx.in_can_ns(f.target), None
+    if f.target in ctx.guest_prefix:
+        started = ctx.log_dir / f".fault-{f.name}.started"
+        started.unlink(missing_ok=True)
+        if not callable(argv):
+            prefix = prefix[:-1] + ["--started", str(started), "--"]
+    if callable(argv):
+        argv = argv(started)
+    p = subprocess.Popen(prefix + argv, stdin=subprocess.DEVNULL, **popen)
+    if started is not None:
+        deadline = time.monotonic() + GUEST_START_TIMEOUT_S
+        while not started.exists() and p.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.01)
+        started.unlink(missing_ok=True)
+        sim_t = max(sim_t, float(recorder.ask("status")["sim_time_s"]))
+    return p, sim_t
+
+
+def _run_in_can_ns(ctx: FaultContext, f: FaultSpec, recorder: Recorder, sim_t: float,
+                   argv: list[str] | Callable[[Path | None], list[str]]) -> float:
+    """Run argv where f's CAN interface is and wait for it (a failure is a launch error); the simulation time
+    from which it acts (_start_in_can_ns)."""
+    p, sim_t = _start_in_can_ns(ctx, f, recorder, sim_t, argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                text=True)
+    out, _ = p.communicate()
+    if p.returncode != 0:
+        raise RuntimeError(f"'{shlex.join(p.args)}' failed (exit {p.returncode}): {out.strip()}")
+    return sim_t
 
 
 def _cmd(argv: list[str]):
@@ -204,7 +249,7 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
     elif f.kind == "restart":
         procs[f.target].signal(signal.SIGTERM)
     elif f.kind == "can_down":
-        _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "down"])
+        sim_t = _run_in_can_ns(ctx, f, recorder, sim_t, ["ip", "link", "set", f.target, "down"])
         ctx.later(f.duration_s, f"end of fault {f.name}: ip link set {f.target} up",
                   lambda: _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "up"]))
         what += f" for {f.duration_s} s"
@@ -212,17 +257,21 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         cls = int(f.parameters[0]) if f.parameters else 0x40
         n = int(f.parameters[1]) if len(f.parameters) > 1 else 1
         can_id = CAN_ERR_FLAG | cls
-        if ctx.in_can_ns(f.target):  # the interface is in a [host.*] namespace: cansend there
-            for _ in range(n):
-                _cmd(ctx.in_can_ns(f.target) + ["cansend", f.target, f"{can_id:08X}#0000000000000000"])
-            n = 1
+        if ctx.in_can_ns(f.target):  # the interface is in a [host.*] namespace: cansend there, one shell for all
+            send = f"cansend {shlex.quote(f.target)} {can_id:08X}#0000000000000000"
+            gap = f"sleep {f.duration_s / (n - 1):.6f}; " if n > 1 and f.duration_s > 0 else ""
+
+            def script(marker: Path | None) -> list[str]:  # the marker once the first frame is out
+                mark = f" && : > {shlex.quote(str(marker))}" if marker is not None else ""
+                return ["sh", "-c", send + mark + "".join(f"; {gap}{send}" for _ in range(1, n))]
+            sim_t = _run_in_can_ns(ctx, f, recorder, sim_t, script)
             sock = None
         else:
             sock = _error_frame_socket(f.target)
             epoch_s = time.time()  # just before the first frame (the gateway may see it before send() returns)
             sock.send(_error_frame(can_id))
         if sock is None:
-            pass
+            pass  # sent above
         elif n > 1 and f.duration_s > 0:
             threading.Thread(target=_send_error_frames, args=(sock, can_id, n, f.duration_s), daemon=True).start()
         else:
@@ -232,11 +281,10 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
         gap = f.parameters[0] if f.parameters else 1.0
         seed = int(f.parameters[1]) if len(f.parameters) > 1 else 1
         if ctx.in_can_ns(f.target):  # in a [host.*] namespace: cangen there
-            log = open(ctx.log_dir / f"fault-{f.name}.log", "ab")
-            p = subprocess.Popen(ctx.in_can_ns(f.target) + ["cangen", f.target, "-g", f"{gap:g}", "-I", "r", "-L", "r",
-                                                            "-D", "r", "-i"],
-                                 stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-            log.close()
+            with open(ctx.log_dir / f"fault-{f.name}.log", "ab") as log:
+                p, sim_t = _start_in_can_ns(ctx, f, recorder, sim_t, ["cangen", f.target, "-g", f"{gap:g}", "-I", "r",
+                                                                      "-L", "r", "-D", "r", "-i"],
+                                            stdout=log, stderr=subprocess.STDOUT)
             ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))
             what += f": cangen -g {gap:g} -I r -L r -D r for {f.duration_s} s"
         else:
@@ -358,6 +406,11 @@ def fault_acknowledgements(sc: Scenario, result: dict, health: list[dict]) -> li
             ok = fe.get("performed", True)
             detail = (f"{'performed by the launcher' if ok else 'the launcher could not perform it'} at wall "
                       f"{fe['wall_s']:.3f} s: {fe['what']}")
+            end_s = float(result.get("sim_s", math.inf))
+            if ok and not fe.get("scheduled") and fe["sim_s"] >= end_s:
+                # e.g. a bus fault in a guest host that acted only once the lockstep loop on this host was done
+                ok = False
+                detail = f"acted only after the loop had ended (simulation t = {end_s:.3f} s): {fe['what']}"
         elif who == ROGUE:
             key = (f.kind, f.target)
             rogue_seen[key] = rogue_seen.get(key, 0) + 1
