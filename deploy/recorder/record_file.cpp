@@ -158,7 +158,7 @@ TopicWriter::TopicWriter(std::int64_t group, const TopicSpec& spec, int deflate_
     const std::size_t chunk_bytes = text ? kTextChunkBytes : two_d ? kVectorChunk[0] * kVectorChunk[1] * 8 : kScalarChunk * 8;
     const std::size_t cache_bytes = two_d && !text ? 16 * chunk_bytes : 2 * chunk_bytes;  // vectors: widths to 512
     col->cache_bytes = cache_bytes;
-    col->path = "/" + group_name(spec.key) + "/" + c.name;
+    col->path.assign("/").append(group_name(spec.key)).append("/").append(c.name);  // not "/" + ...: GCC 12's -Wrestrict false positive
     Id dapl(access_plist(cache_bytes), H5Pclose);
     col->dataset = H5Dcreate2(static_cast<hid_t>(group), c.name.c_str(), col->type, space, H5P_DEFAULT, dcpl, dapl);
     if (col->dataset < 0) fail("cannot create dataset '" + c.name + "' of " + spec.key);

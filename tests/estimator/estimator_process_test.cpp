@@ -39,7 +39,7 @@ TEST(EstimatorProcess, EstimatesFromSensorFramesWithoutPlantTruth) {
   so.seed = 4;
   const auto run = hil::estimator::simulate_sensors(model, model.x0, so);
 
-  ChildProcess p({estimator_bin(), "--building", paper_building(), "--method", "mhe", "--max-duration-s", "0.3"},
+  ChildProcess p({estimator_bin(), "--building", paper_building(), "--method", "mhe", "--duration-s", "0.3"},
                  {{"HIL_DOMAIN_ID", std::to_string(domain)}});
   hil::dds::ParticipantOptions po;
   po.domain_id = domain;
@@ -158,7 +158,8 @@ TEST(EstimatorProcess, JoinsARunningLoopAndReportsSensorFaults) {
   const int spiked = 0;
   const double spike = 1000.0 * model.sensors[spiked].noise_std;
 
-  ChildProcess p({estimator_bin(), "--building", paper_building(), "--method", "mhe", "--max-duration-s", "0.4"},
+  ChildProcess p({estimator_bin(), "--building", paper_building(), "--method", "mhe",
+                  "--max-duration-s", "0.4"},  // the old name of --duration-s, an alias
                  {{"HIL_DOMAIN_ID", std::to_string(domain)}});
   hil::dds::ParticipantOptions po;
   po.domain_id = domain;
