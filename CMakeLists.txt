@@ -67,6 +67,9 @@ add_custom_target(hil_unit_tests DEPENDS ${HIL_UNIT_TEST_TARGETS})
 # Every libFuzzer target (hil_add_fuzz; only in a sanitizer build by clang): the sanitizer stage builds these too.
 get_property(HIL_FUZZER_TARGETS GLOBAL PROPERTY HIL_FUZZERS)
 add_custom_target(hil_fuzzers DEPENDS ${HIL_FUZZER_TARGETS})
+# Every benchmark (hil_add_bench): `deploy/hil build` builds them beside the default target.
+get_property(HIL_BENCH_TARGETS GLOBAL PROPERTY HIL_BENCHES)
+add_custom_target(hil_benches DEPENDS ${HIL_BENCH_TARGETS})
 # Every test marked TSAN: the ThreadSanitizer stage (deploy/hil tsan) builds only these (and their processes).
 get_property(HIL_TSAN_TEST_TARGETS GLOBAL PROPERTY HIL_TSAN_TESTS)
 add_custom_target(hil_tsan_tests DEPENDS ${HIL_TSAN_TEST_TARGETS})

@@ -2,7 +2,7 @@
 #   hil_add_library(NAME SOURCES ... DEPS ...)   a component library, includes from the project root
 #   hil_add_executable(NAME SOURCES ... DEPS ...) a process or tool, lands in build/bin
 #   hil_add_test(NAME SOURCES ... DEPS ... [LABELS ...] [TIMEOUT s])  a GoogleTest executable registered with ctest
-#   hil_add_bench(NAME SOURCES ... DEPS ...)     build/bin/bench_<component>, not run by ctest
+#   hil_add_bench(NAME SOURCES ... DEPS ... [IN_ALL])  build/bin/bench_<component>, not run by ctest (target hil_benches)
 
 function(hil_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
@@ -55,9 +55,17 @@ function(hil_add_test name)
   endif()
 endfunction()
 
+# hil_add_bench(NAME SOURCES ... DEPS ... [IN_ALL]): a benchmark joins the target hil_benches, not the default
+#   target: `deploy/hil build` builds both, `deploy/hil test` builds the default one for ctest and the benchmarks
+#   beside it (docs/testing.md, "Where CI time goes"). IN_ALL: a benchmark that scenarios run (bench_timer,
+#   the machine's timer floor) is in the default target too.
 function(hil_add_bench name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "IN_ALL" "" "SOURCES;DEPS" ${ARGN})
   hil_add_executable(${name} SOURCES ${ARG_SOURCES} DEPS ${ARG_DEPS})
+  if(NOT ARG_IN_ALL)
+    set_target_properties(${name} PROPERTIES EXCLUDE_FROM_ALL TRUE)
+  endif()
+  set_property(GLOBAL APPEND PROPERTY HIL_BENCHES ${name})
 endfunction()
 
 # hil_vcan_test(NAME): a test that boots the user-mode guest (deploy/vcan-run) holds the ctest resource lock

@@ -14,5 +14,5 @@ hil_add_library(hil_plant_options SOURCES load_options.cpp plant_options.cpp DEP
 hil_add_executable(plant_sim SOURCES plant_sim_main.cpp
   DEPS hil_plant_dds hil_plant_options hil_plant_sim hil_process_startup hil_idl_headers CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_plant SOURCES bench_plant.cpp DEPS hil_plant_sim nlohmann_json::nlohmann_json spdlog::spdlog)
-hil_add_bench(bench_timer SOURCES bench_timer.cpp
+hil_add_bench(bench_timer IN_ALL SOURCES bench_timer.cpp  # IN_ALL: real-time scenarios run it (their timer floor)
   DEPS hil_plant_sim hil_realtime nlohmann_json::nlohmann_json CLI11::CLI11)
