@@ -14,10 +14,19 @@
 // --command-delay-periods d delays each command by d periods; the measured force after each command goes to
 // the controller (set_measured_force) as actuators/state does. --actuator-model lag lets the MPC predict
 // with them (mpc/mpc_controller.hpp), ideal (the default) does not.
+// Smooth inputs (docs/mpc.md, "Smooth inputs"): --supply-form midpoint|difference, --input-rate-weight RHO,
+// --input-filter-time-constant-s TAU_F [--input-filter-in-prediction] choose the controller's smoothing (all
+// off by default); the applied commands' total variation and odd-even component are printed and in the JSON,
+// and --commands-csv FILE writes them (units of u_max, one row per period). Odd-even figures, units of u_max:
+// odd_even_*: |u_k-1 - 2 u_k + u_k+1| / 4 at every interior step; odd_even_free_*: the same where the three
+// commands are inside the box; oscillation_*: |u_k-2 - 4 u_k-1 + 6 u_k - 4 u_k+1 + u_k+2| / 16 where the five
+// commands are inside the box (the amplitude a of a (-1)^k a component exactly, zero for any cubic, so neither
+// the smooth part nor a bang-bang switch counts): the figure docs/mpc.md's "Smooth inputs" table uses.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <random>
 #include <string>
 #include <vector>
@@ -38,6 +47,7 @@ double quantile(std::vector<double> v, double q) {
 
 struct Run {
   std::vector<double> ms, iterations, sweeps;
+  std::vector<Eigen::VectorXd> commands;  // the applied commands of the last repetition, in units of u_max
   double withdrawn_J = 0.0, final_energy_J = 0.0, construct_s = 0.0;
   int not_converged = 0;
 };
@@ -81,6 +91,17 @@ int main(int argc, char** argv) {
   app.add_flag("--open-loop", open_loop, "only the open-loop optimum over the run with the plant's lag (no delay), then exit");
   bool open_loop_max = false;
   app.add_flag("--open-loop-max", open_loop_max, "with --open-loop: W = 0, the pH cost is then -withdrawn (the largest withdrawal)");
+  std::string supply_form = "midpoint", commands_csv;
+  double rate_weight = 0.0, filter_tau = 0.0;
+  bool filter_in_prediction = false;
+  app.add_option("--supply-form", supply_form, "the pH cost's supplied energy: midpoint (the paper's) or difference")
+      ->check(CLI::IsMember({"midpoint", "difference"}));
+  app.add_option("--input-rate-weight", rate_weight, "rho of the input-rate term, J per (step change / u_max)^2")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--input-filter-time-constant-s", filter_tau, "first-order low-pass of the command sent (0: none)")
+      ->check(CLI::Range(0.0, 10.0));
+  app.add_flag("--input-filter-in-prediction", filter_in_prediction, "the OCP predicts the command filter");
+  app.add_option("--commands-csv", commands_csv, "write the applied commands (u / u_max) of the last repetition");
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   const auto model = hil::model::load_model(building);
@@ -91,6 +112,10 @@ int main(int argc, char** argv) {
   cfg.mu = 1e-6;
   cfg.solve_budget_s = budget_ms * 1e-3;
   cfg.solver.kkt_tol_rel = kkt_tol;
+  cfg.supply_form = supply_form == "difference" ? hil::mpc::SupplyForm::kDifference : hil::mpc::SupplyForm::kMidpoint;
+  cfg.input_rate_weight_J = rate_weight;
+  cfg.input_filter_time_constant_s = filter_tau;
+  cfg.input_filter_in_prediction = filter_in_prediction;
   if (actuator_model == "lag") {
     cfg.actuator_time_constants_s.assign(static_cast<size_t>(model.n_inputs()), plant_tau_s);
     cfg.command_delay_periods = delay;
@@ -131,6 +156,7 @@ int main(int argc, char** argv) {
     r.construct_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
     Eigen::VectorXd x = model.x0;
     r.withdrawn_J = 0.0;
+    r.commands.clear();
     // The cylinders: F(s) after command s; the force acting over period k is F(k - d) (zero before).
     std::vector<Eigen::VectorXd> after;
     Eigen::VectorXd f = Eigen::VectorXd::Zero(model.n_inputs());
@@ -141,6 +167,7 @@ int main(int argc, char** argv) {
       r.iterations.push_back(step.solution.iterations);
       r.sweeps.push_back(step.solution.hessian_products);
       r.not_converged += !step.solution.converged;
+      r.commands.push_back(step.force_N.cwiseQuotient(model.u_max));
       f = plant_a * f + (1.0 - plant_a) * step.force_N;
       after.push_back(f);
       mpc.set_measured_force(static_cast<uint64_t>(k), f);
@@ -198,6 +225,63 @@ int main(int argc, char** argv) {
     std::printf("  speed-up of the median: %.1fx, of the p99: %.1fx\n", quantile(base.ms, 0.5) / quantile(fast.ms, 0.5),
                 quantile(base.ms, 0.99) / quantile(fast.ms, 0.99));
   }
+  // Smoothness of the applied commands (docs/mpc.md, "Benchmark (bench_mpc)"), in units of u_max: total
+  // variation sum_k |u_k+1 - u_k| per input (mean over the inputs), and the odd-even component
+  // |u_k-1 - 2 u_k + u_k+1| / 4 (= a for a pure (-1)^k a; O(h^2) for smooth inputs), max and RMS over k, i.
+  // The free-only figures leave out the steps where one of the three commands is at a bound (a bang-bang
+  // switch -1 -> +1 has |u_k-1 - 2 u_k + u_k+1| / 4 = 0.5 without any oscillation).
+  double tv = 0.0, oe_max = 0.0, oe_sq = 0.0, free_max = 0.0, free_sq = 0.0;
+  int oe_n = 0, free_n = 0;
+  const auto& u = fast.commands;
+  for (size_t k = 0; k + 1 < u.size(); ++k) tv += (u[k + 1] - u[k]).cwiseAbs().sum();
+  tv /= model.n_inputs();
+  constexpr double kAtBound = 1.0 - 1e-9;
+  for (size_t k = 1; k + 1 < u.size(); ++k) {
+    const Eigen::VectorXd e = 0.25 * (u[k - 1] - 2.0 * u[k] + u[k + 1]);
+    oe_max = std::max(oe_max, e.cwiseAbs().maxCoeff());
+    oe_sq += e.squaredNorm();
+    oe_n += static_cast<int>(e.size());
+    for (int i = 0; i < e.size(); ++i) {
+      if (std::abs(u[k - 1](i)) >= kAtBound || std::abs(u[k](i)) >= kAtBound || std::abs(u[k + 1](i)) >= kAtBound)
+        continue;
+      free_max = std::max(free_max, std::abs(e(i)));
+      free_sq += e(i) * e(i);
+      ++free_n;
+    }
+  }
+  double osc_max = 0.0, osc_sq = 0.0;
+  int osc_n = 0;
+  for (size_t k = 2; k + 2 < u.size(); ++k)
+    for (int i = 0; i < model.n_inputs(); ++i) {
+      bool inside = true;
+      for (size_t j = k - 2; j <= k + 2; ++j) inside &= std::abs(u[j](i)) < kAtBound;
+      if (!inside) continue;
+      const double e = (u[k - 2](i) - 4.0 * u[k - 1](i) + 6.0 * u[k](i) - 4.0 * u[k + 1](i) + u[k + 2](i)) / 16.0;
+      osc_max = std::max(osc_max, std::abs(e));
+      osc_sq += e * e;
+      ++osc_n;
+    }
+  const double osc_rms = osc_n > 0 ? std::sqrt(osc_sq / osc_n) : 0.0;
+  const double oe_rms = oe_n > 0 ? std::sqrt(oe_sq / oe_n) : 0.0;
+  const double free_rms = free_n > 0 ? std::sqrt(free_sq / free_n) : 0.0;
+  std::printf("  commands: total variation %.3f u_max per input, odd-even component max %.4f, RMS %.4f u_max; "
+              "inside the box (%d of %d): max %.4f, RMS %.4f u_max\n",
+              tv, oe_max, oe_rms, free_n, oe_n, free_max, free_rms);
+  std::printf("  odd-even oscillation (4th difference / 16, five commands inside the box, %d of %d): max %.5f, "
+              "RMS %.6f u_max\n",
+              osc_n, oe_n, osc_max, osc_rms);
+  if (!commands_csv.empty()) {
+    std::ofstream csv(commands_csv);
+    csv << "k";
+    for (int i = 0; i < model.n_inputs(); ++i) csv << ",u" << i;
+    csv << "\n";
+    csv.precision(9);
+    for (size_t k = 0; k < u.size(); ++k) {
+      csv << k;
+      for (int i = 0; i < u[k].size(); ++i) csv << "," << u[k](i);
+      csv << "\n";
+    }
+  }
   // The figures to the digits printf gave them before (idl/json.hpp); the baseline's 0 when skipped.
   using hil::json::significant;
   hil::Json j;
@@ -217,6 +301,18 @@ int main(int argc, char** argv) {
   j["baseline_withdrawn_J"] = skip_baseline ? 0.0 : significant(base.withdrawn_J, 8);
   j["baseline_final_energy_J"] = skip_baseline ? 0.0 : significant(base.final_energy_J, 6);
   j["reps"] = reps;
+  j["input_total_variation"] = significant(tv, 6);
+  j["odd_even_max"] = significant(oe_max, 6);
+  j["odd_even_rms"] = significant(oe_rms, 6);
+  j["odd_even_free_max"] = significant(free_max, 6);
+  j["odd_even_free_rms"] = significant(free_rms, 6);
+  j["oscillation_max"] = significant(osc_max, 6);
+  j["oscillation_rms"] = significant(osc_rms, 6);
+  j["odd_even_free_fraction"] = significant(oe_n > 0 ? static_cast<double>(free_n) / oe_n : 0.0, 4);
+  j["supply_form"] = supply_form;
+  j["input_rate_weight_J"] = rate_weight;
+  j["input_filter_time_constant_s"] = filter_tau;
+  j["input_filter_in_prediction"] = filter_in_prediction;
   j["plant_time_constant_s"] = plant_tau_s;
   j["command_delay_periods"] = delay;
   j["actuator_model"] = actuator_model;

@@ -25,6 +25,22 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   spec.cost = config_.cost;
   spec.mu = config_.mu;
   spec.actuator_time_constants_s = config_.actuator_time_constants_s;
+  spec.supply_form = config_.supply_form;
+  spec.input_rate_weight_J = config_.input_rate_weight_J;
+  const double tau_f = config_.input_filter_time_constant_s;
+  if (!(tau_f >= 0.0) || !std::isfinite(tau_f))
+    throw std::invalid_argument("mpc: the input filter's time constant must be finite and >= 0 s");
+  filter_b_ = tau_f > 0.0 ? std::exp(-config_.control_period_s / tau_f) : 0.0;
+  filter_predicted_ = tau_f > 0.0 && config_.input_filter_in_prediction;
+  if (filter_predicted_) {
+    bool lag = false;
+    for (double t : config_.actuator_time_constants_s) lag |= t > 0.0;
+    if (lag || config.command_delay_periods > 0)
+      throw std::invalid_argument("mpc: the input filter in the prediction needs ideal actuators and no command delay");
+    spec.actuator_time_constants_s.assign(static_cast<size_t>(n_inputs()), tau_f);
+  }
+  previous_plan_N_ = Eigen::VectorXd::Zero(n_inputs());
+  filter_state_N_ = Eigen::VectorXd::Zero(n_inputs());
   if (config.command_delay_periods < 0 || config.command_delay_periods > kMaxCommandDelayPeriods)
     throw std::invalid_argument("mpc: the command delay must be 0.." + std::to_string(kMaxCommandDelayPeriods) +
                                 " periods (got " + std::to_string(config.command_delay_periods) + ")");
@@ -32,6 +48,7 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   augmented_ = ocp_->has_actuator_lag() || config.command_delay_periods > 0;
   lag_a_ = ocp_->lag_factors().array();
   plan_v_ = Eigen::MatrixXd::Zero(n_inputs(), config.horizon_steps);
+  if (filter_predicted_) augmented_ = false;  // the filter's own recursion (step()), not the cylinders' history
 }
 
 void MpcController::set_actuator_health(const std::vector<bool>& healthy, const Eigen::VectorXd& measured_force_N) {
@@ -59,6 +76,7 @@ void MpcController::set_measured_force(uint64_t seq, const Eigen::VectorXd& forc
 void MpcController::record_command(const Eigen::VectorXd& force_N) {
   if (force_N.size() != n_inputs()) throw std::invalid_argument("mpc: command of wrong length");
   if (augmented_) note_command(force_N);
+  filter_state_N_ = force_N;
   ++commands_sent_;
 }
 
@@ -99,6 +117,12 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
   const auto t0 = std::chrono::steady_clock::now();
   std::vector<bool> fixed(healthy_.size());
   for (size_t i = 0; i < healthy_.size(); ++i) fixed[i] = !healthy_[i];
+  Eigen::VectorXd previous;  // the rate term's u_-1 (empty without it: the paper's call)
+  if (config_.input_rate_weight_J > 0.0) {
+    previous = previous_plan_N_;
+    for (int i = 0; i < n_inputs(); ++i)
+      if (!healthy_[static_cast<size_t>(i)]) previous(i) = 0.0;
+  }
   if (augmented_) {
     // The committed forces F(k-d) .. F(k-1) act first; the OCP starts d periods ahead with force F(k-1).
     const int d = config_.command_delay_periods;
@@ -109,9 +133,15 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
     Eigen::VectorXd f0 = force_after(k - 1);
     for (int i = 0; i < n_inputs(); ++i)
       if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
-    out.solution = solver.solve(x_start, start, fixed, f0);
+    out.solution = solver.solve(x_start, start, fixed, f0, previous);
+  } else if (filter_predicted_) {
+    // The filter acts like a lag from the last command sent.
+    Eigen::VectorXd f0 = filter_state_N_;
+    for (int i = 0; i < n_inputs(); ++i)
+      if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
+    out.solution = solver.solve(x, start, fixed, f0, previous);
   } else {
-    out.solution = solver.solve(x, start, fixed);
+    out.solution = solver.solve(x, start, fixed, {}, previous);
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (out.solution.iterations > 0) {
@@ -131,11 +161,15 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
   }
   out.force_N.resize(n_inputs());
   for (int i = 0; i < n_inputs(); ++i) {
-    double f = healthy_[static_cast<size_t>(i)] ? plan_v_(i, 0) * u_max_(i) : measured_force_N_(i);
+    const bool healthy = healthy_[static_cast<size_t>(i)];
+    double f = healthy ? plan_v_(i, 0) * u_max_(i) : measured_force_N_(i);
     if (!std::isfinite(f)) f = 0.0;
+    previous_plan_N_(i) = healthy ? std::clamp(f, -u_max_(i), u_max_(i)) : 0.0;
+    if (healthy && filter_b_ > 0.0) f = filter_b_ * filter_state_N_(i) + (1.0 - filter_b_) * f;
     out.force_N(i) = std::clamp(f, -u_max_(i), u_max_(i));
-    if (!healthy_[static_cast<size_t>(i)]) ++out.excluded_actuators;
+    if (!healthy) ++out.excluded_actuators;
   }
+  filter_state_N_ = out.force_N;
   if (augmented_) note_command(out.force_N);
   ++commands_sent_;
   return out;

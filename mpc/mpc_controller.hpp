@@ -19,6 +19,15 @@
 // Approximation, stated: the prediction treats a removed actuator's force as zero, not as the measured
 // constant; feedback corrects the difference every period.
 //
+// Smooth inputs (docs/mpc.md, "Smooth inputs"; all off by default): config.supply_form and
+// config.input_rate_weight_J are the OCP's smoothing terms (mpc/ocp.hpp); the rate term's u_-1 is the
+// previous period's planned first command (zero at the start and for an excluded actuator).
+// config.input_filter_time_constant_s = tau_f > 0 low-passes the command sent: c_k = b c_k-1 + (1 - b) u_k,
+// b = exp(-h / tau_f), c_-1 = 0 (an excluded actuator's measured force, or a recorded command, becomes the
+// filter's state). With config.input_filter_in_prediction the OCP predicts the filter (the same first-order
+// recursion as a cylinder lag, OcpSpec::actuator_time_constants_s = tau_f, from the last command sent); that
+// needs ideal actuators and no command delay in the prediction.
+//
 // Cylinder dynamics and command delay (docs/mpc.md, "Cylinder dynamics and command delay"): with
 // config.actuator_time_constants_s (a first-order force lag per cylinder, mpc/ocp.hpp) and/or
 // config.command_delay_periods = d > 0 the prediction is augmented. Commands are numbered 0, 1, ... in the
@@ -58,6 +67,11 @@ struct MpcConfig {
   // Tolerances; max_iterations is the hard cap. In the loop 1e-6 of the energy scale is ample (the plant
   // moves on after one period anyway); hil-ocp solves the paper study to 1e-9.
   OcpSolverOptions solver = [] { OcpSolverOptions o; o.kkt_tol_rel = 1e-6; return o; }();
+  // Smooth inputs (the header's prose): the OCP's smoothing terms and the command filter.
+  SupplyForm supply_form = SupplyForm::kMidpoint;
+  double input_rate_weight_J = 0.0;
+  double input_filter_time_constant_s = 0.0;
+  bool input_filter_in_prediction = false;
   // Actuator model: one force-lag time constant per input, s (empty or all 0: ideal actuators; OcpSpec),
   // and the command delay in whole control periods (0: the command of x(t_k) acts over [t_k, t_k+1)).
   std::vector<double> actuator_time_constants_s{};
@@ -122,6 +136,11 @@ class MpcController final {
   Eigen::ArrayXd lag_a_;             // exp(-h / tau_i)
   uint64_t commands_sent_ = 0;
   std::deque<Sent> history_;
+  // Smooth inputs: the previous planned first command (N; the rate term's u_-1), the command filter's factor
+  // b and state (the last command sent), and whether the OCP predicts the filter.
+  Eigen::VectorXd previous_plan_N_, filter_state_N_;
+  double filter_b_ = 0.0;
+  bool filter_predicted_ = false;
 };
 
 }  // namespace hil::mpc

@@ -154,9 +154,20 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
       break;
     }
   }
+  // Smoothing terms (header's prose).
+  if (spec.supply_form == SupplyForm::kDifference) {
+    if (spec.cost != ControlCost::kSuppliedEnergy)
+      throw std::invalid_argument("ModalOcp: the difference representation is a form of the supplied-energy cost");
+    grid_dissipation_ = true;
+    grid_a_ = h * d;  // h |R^1/2 Q x_k|^2 = h sum d_i a_i^2 at the grid points
+  }
+  if (!(spec.input_rate_weight_J >= 0.0) || !std::isfinite(spec.input_rate_weight_J))
+    throw std::invalid_argument("ModalOcp: the input-rate weight must be finite and >= 0 J (got " +
+                                std::to_string(spec.input_rate_weight_J) + ")");
+  rate_weight_ = spec.input_rate_weight_J;
   if (spec.cost == ControlCost::kSuppliedEnergy) {
     terminal_energy_ = true;
-    stage_a_ += h * d;  // |R^1/2 Q x|^2 = qdot^T D qdot = sum d_i a_i^2
+    if (!grid_dissipation_) stage_a_ += h * d;  // |R^1/2 Q x|^2 = qdot^T D qdot = sum d_i a_i^2
   } else {
     input_scale_ = spec.mu * h * u_max_.array().square();
   }
@@ -173,6 +184,7 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
   }
   Eigen::ArrayXd za = Eigen::ArrayXd::Zero(n), zb = Eigen::ArrayXd::Zero(n);  // z_{k+j}
   Eigen::ArrayXd diag_sum = Eigen::ArrayXd::Zero(n);
+  Eigen::ArrayXd grid_sum = Eigen::ArrayXd::Zero(n);  // difference form: the grid points z_{k+1} .. z_{k+L-1}
   Eigen::MatrixXd lowrank_sum = Eigen::MatrixXd::Zero(m, m);
   for (int j = 0; j < N; ++j) {
     Eigen::ArrayXd ra, rb;
@@ -193,10 +205,13 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
     }
     // j + 1 = L remaining steps: z_{k+L} = z_N.
     Eigen::ArrayXd weights = diag_sum;
+    if (grid_dissipation_) weights += grid_sum;
     if (terminal_energy_) weights += za.square() + w2 * zb.square();
     Eigen::MatrixXd blk = phi_s_.transpose() * weights.matrix().asDiagonal() * phi_s_ + lowrank_sum;
     if (input_scale_.size() > 0) blk.diagonal().array() += 2.0 * input_scale_;
+    add_smoothing_to_block(j + 1, &blk);
     diag_blocks_[static_cast<size_t>(j)] = 0.5 * (blk + blk.transpose());
+    if (grid_dissipation_) grid_sum += 2.0 * grid_a_ * za.square();
   }
   if (n_variables() <= spec.explicit_max_variables) prepare_explicit_form();
 }
@@ -210,6 +225,7 @@ void ModalOcp::prepare_lag_blocks() {
   Eigen::ArrayXXd g = phi_s_.array().rowwise() * lag_b_.transpose();  // forcing at lag 0
   const Eigen::ArrayXd a_row = lag_a_.array();
   Eigen::MatrixXd stage_sum = Eigen::MatrixXd::Zero(m, m);
+  Eigen::MatrixXd grid_sum = Eigen::MatrixXd::Zero(m, m);  // difference form, as in the ideal blocks
   for (int j = 0; j < N; ++j) {
     ra = za.colwise() * c11_ + zb.colwise() * c12_ + g.colwise() * cm1_;
     rb = za.colwise() * c21_ + zb.colwise() * c22_ + g.colwise() * cm2_;
@@ -223,13 +239,30 @@ void ModalOcp::prepare_lag_blocks() {
       stage_sum.noalias() += 2.0 * (Ga.transpose() * Ga + Gb.transpose() * Gb);
     }
     Eigen::MatrixXd blk = stage_sum;
+    if (grid_dissipation_) blk += grid_sum;
     if (terminal_energy_)
       blk.noalias() += za.matrix().transpose() * za.matrix() +
                        zb.matrix().transpose() * (w2.matrix().asDiagonal() * zb.matrix());
     if (input_scale_.size() > 0) blk.diagonal().array() += 2.0 * input_scale_;
+    add_smoothing_to_block(j + 1, &blk);
     diag_blocks_[static_cast<size_t>(j)] = 0.5 * (blk + blk.transpose());
+    if (grid_dissipation_)
+      grid_sum.noalias() += 2.0 * za.matrix().transpose() * (grid_a_.matrix().asDiagonal() * za.matrix());
     g = g.rowwise() * a_row.transpose();
   }
+}
+
+void ModalOcp::add_smoothing_to_block(int L, Eigen::MatrixXd* blk) const {
+  // rho sum |v_k - v_k-1|^2: 2 rho on the diagonal for the last step (one difference), 4 rho before it.
+  if (rate_weight_ > 0.0) blk->diagonal().array() += (L == 1 ? 2.0 : 4.0) * rate_weight_;
+}
+
+Eigen::VectorXd ModalOcp::scaled_previous(const Eigen::VectorXd& previous_command_N) const {
+  if (previous_command_N.size() == 0) return Eigen::VectorXd::Zero(n_inputs());
+  if (previous_command_N.size() != n_inputs())
+    throw std::invalid_argument("ModalOcp: the previous command has " + std::to_string(previous_command_N.size()) +
+                                " entries, expected " + std::to_string(n_inputs()));
+  return previous_command_N.cwiseQuotient(u_max_);
 }
 
 Eigen::VectorXd ModalOcp::scaled_force0(const Eigen::VectorXd& force0_N) const {
@@ -366,16 +399,23 @@ const Eigen::MatrixXd& ModalOcp::explicit_hessian_inverse() const {
 }
 
 void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc,
-                                       const Eigen::VectorXd& force0_N) const {
+                                       const Eigen::VectorXd& force0_N, const Eigen::VectorXd& previous_command_N) const {
   if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
   v_unc->noalias() = unconstrained_gain_ * to_modal(x0);
   if (lag_) v_unc->noalias() += unconstrained_force_gain_ * scaled_force0(force0_N);
+  // The rate term's offset: its gradient at v = 0 is -2 rho v_-1 on step 0, so v_unc gains 2 rho H^-1_{:,0} v_-1.
+  if (rate_weight_ > 0.0 && previous_command_N.size() > 0)
+    v_unc->noalias() +=
+        (2.0 * rate_weight_) * (explicit_hessian_inverse_.leftCols(n_inputs()) * scaled_previous(previous_command_N));
 }
 
-void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0, const Eigen::VectorXd& force0_N) const {
+void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0, const Eigen::VectorXd& force0_N,
+                                const Eigen::VectorXd& previous_command_N) const {
   if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
   g0->noalias() = gradient_gain_ * to_modal(x0);
   if (lag_) g0->noalias() += gradient_force_gain_ * scaled_force0(force0_N);
+  if (rate_weight_ > 0.0 && previous_command_N.size() > 0)
+    g0->head(n_inputs()) -= (2.0 * rate_weight_) * scaled_previous(previous_command_N);
 }
 
 Eigen::VectorXd ModalOcp::to_modal(const Eigen::VectorXd& x) const {
@@ -402,7 +442,8 @@ Eigen::VectorXd ModalOcp::from_modal(const Eigen::VectorXd& z) const {
 }
 
 double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
-                       bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0) const {
+                       bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0,
+                       const Eigen::VectorXd* prev) const {
   const int n = n_modes();
   const int N = n_steps();
   if (v.rows() != n_inputs() || v.cols() != N)
@@ -428,10 +469,33 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
   if (terminal_energy_ && constant_terms)
     for (int i = 0; i < n; ++i) J -= 0.5 * (a[i] * a[i] + w2[i] * b[i] * b[i]);
   double stage = 0.0;
+  const double* ga_w = grid_dissipation_ ? grid_a_.data() : nullptr;
+  if (grid_dissipation_) {
+    ws.Ag.resize(n, N);  // the grid states a_k, k < N, for the adjoint
+    if (constant_terms)
+      for (int i = 0; i < n; ++i) J += ga_w[i] * a[i] * a[i];  // h |R^1/2 Q x_0|^2
+  }
   for (int k = 0; k < N; ++k) {
     const double* wk = ws.w.col(k).data();
     double* am = ws.Am.col(k).data();
     double* bm = ws.Bm.col(k).data();
+    if (grid_dissipation_) {
+      // The difference form: the dissipation at the grid states x_1 .. x_{N-1} (x_0's is the constant above).
+      double* ag = ws.Ag.col(k).data();
+      const bool counted = k + 1 < N;
+      for (int i = 0; i < n; ++i) {
+        const double x = c11[i] * a[i] + c12[i] * b[i] + cm1[i] * wk[i];
+        const double y = c21[i] * a[i] + c22[i] * b[i] + cm2[i] * wk[i];
+        am[i] = x;
+        bm[i] = y;
+        stage += sa[i] * x * x + sb[i] * y * y;
+        ag[i] = a[i];
+        a[i] = 2.0 * x - a[i];
+        b[i] = 2.0 * y - b[i];
+        if (counted) stage += ga_w[i] * a[i] * a[i];
+      }
+      continue;
+    }
     for (int i = 0; i < n; ++i) {
       const double x = c11[i] * a[i] + c12[i] * b[i] + cm1[i] * wk[i];
       const double y = c21[i] * a[i] + c22[i] * b[i] + cm2[i] * wk[i];
@@ -452,6 +516,12 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
   if (terminal_energy_)
     for (int i = 0; i < n; ++i) J += 0.5 * (a[i] * a[i] + w2[i] * b[i] * b[i]);
   if (input_scale_.size() > 0) J += (v.array().square().colwise() * input_scale_).sum();
+  if (rate_weight_ > 0.0) {
+    double rate = 0.0;
+    for (int k = 0; k < N; ++k)
+      rate += k > 0 ? (v.col(k) - v.col(k - 1)).squaredNorm() : (prev ? (v.col(0) - *prev).squaredNorm() : v.col(0).squaredNorm());
+    J += rate_weight_ * rate;
+  }
   if (!grad) return J;
 
   // Stage gradient with respect to z_mid, G = 2 S z_mid; only the low-rank part needs a product.
@@ -489,6 +559,10 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
       lb[i] = c12[i] * ma + c22[i] * mb - lb[i];
       la[i] = la_new;
     }
+    if (grid_dissipation_ && k > 0) {  // d/da_k of h d a_k^2 at the grid state x_k
+      const double* ag = ws.Ag.col(k).data();
+      for (int i = 0; i < n; ++i) la[i] += 2.0 * ga_w[i] * ag[i];
+    }
   }
   grad->resize(n_inputs(), N);
   grad->noalias() = phi_s_.transpose() * ws.w;
@@ -508,20 +582,36 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
     }
   }
   if (input_scale_.size() > 0) grad->array() += 2.0 * (v.array().colwise() * input_scale_);
+  if (rate_weight_ > 0.0) {
+    const double r2 = 2.0 * rate_weight_;
+    for (int k = 0; k < N; ++k) {
+      if (k > 0) {
+        grad->col(k) += r2 * (v.col(k) - v.col(k - 1));
+      } else if (prev) {
+        grad->col(0) += r2 * (v.col(0) - *prev);
+      } else {
+        grad->col(0) += r2 * v.col(0);
+      }
+      if (k + 1 < N) grad->col(k) -= r2 * (v.col(k + 1) - v.col(k));
+    }
+  }
   return J;
 }
 
 double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad,
-                           const Eigen::VectorXd& force0_N) const {
+                           const Eigen::VectorXd& force0_N, const Eigen::VectorXd& previous_command_N) const {
   if (x0.size() != 2 * n_modes())
     throw std::invalid_argument("ModalOcp: x0 has " + std::to_string(x0.size()) + " entries, expected " +
                                 std::to_string(2 * n_modes()));
   const Eigen::VectorXd z0 = to_modal(x0);
+  Eigen::VectorXd prev;
+  if (rate_weight_ > 0.0) prev = scaled_previous(previous_command_N);
+  const Eigen::VectorXd* prev_p = rate_weight_ > 0.0 ? &prev : nullptr;
   if (lag_) {
     const Eigen::VectorXd f0 = scaled_force0(force0_N);
-    return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, &f0);
+    return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, &f0, prev_p);
   }
-  return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad);
+  return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, nullptr, prev_p);
 }
 
 void ModalOcp::hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const {
@@ -534,6 +624,8 @@ Eigen::MatrixXd ModalOcp::adjoint_trajectory(const Eigen::VectorXd& x0, const Ei
   // physical coordinates (dJ/dx = T^T dJ/dz with a = V^T p, b = V^T M q) and subtract Q x_k, the adjoint of
   // H(x_k) (the least-squares form is the paper's cost plus H(x_N) - H(x_0)). Per unit time: the discrete
   // gradient is h times the continuous one, which the cost-to-go derivative already is (no 1/h needed).
+  if (has_smoothing())
+    throw std::logic_error("ModalOcp::adjoint_trajectory: the paper's cost only (no smoothing terms)");
   const int n = n_modes();
   const int N = n_steps();
   const Eigen::VectorXd z0 = to_modal(x0);

@@ -45,6 +45,18 @@
 // least-squares form above holds with f in place of u. The quadratic cost's mu |u_k|^2 stays on the command.
 // Limits: f_k is a convex combination of f_{k-1} and u_k (0 <= a_i < 1), so a boxed command keeps a force
 // that starts in the box, |f_{-1,i}| <= u_max_i, in the box at every step; the box on u is the only constraint.
+//
+// Smoothing terms (docs/mpc.md, "Smooth inputs"; both off by default, and then the code path and every number
+// are the paper's problem's bit for bit):
+//   * OcpSpec::supply_form = kDifference (pH cost only): the supplied energy in its difference representation
+//     (Sarkar, Singh, Schaller, Worthmann, IEEE L-CSS 9, 2025): the stage cost of step k is
+//     H(x_{k+1}) - H(x_k) + h |R^1/2 Q x_k|^2, the dissipation sampled at the grid state x_k instead of the
+//     midpoint, so J = H(x_N) - H(x_0) + h sum_{k<N} (x_{k+1/2}^T W x_{k+1/2} + |R^1/2 Q x_k|^2). The
+//     midpoint form is blind to the odd-even state x_k ~ (-1)^k xi (its midpoints vanish); this one is not.
+//   * OcpSpec::input_rate_weight_J = rho > 0: + rho sum_{k<N} sum_i ((u_k,i - u_k-1,i) / u_max_i)^2, on the
+//     commands, with u_-1 the previous command (argument previous_command_N, zero when empty).
+
+#include <string>
 
 #include <string>
 #include <vector>
@@ -80,6 +92,12 @@ enum class ControlCost {
   kQuadratic,       // mu |u|^2
 };
 
+// How the pH cost's supplied energy is written on the grid (see the header's prose).
+enum class SupplyForm {
+  kMidpoint,    // h sum u_k^T y_{k+1/2}: the paper's (dissipation at the midpoints)
+  kDifference,  // sum H(x_{k+1}) - H(x_k) + h |R^1/2 Q x_k|^2 (dissipation at the grid points)
+};
+
 struct OcpSpec {
   double h_s = 1.0 / 300.0;  // step of the midpoint grid
   int n_steps = 300;         // N; the horizon is T = N h
@@ -91,6 +109,9 @@ struct OcpSpec {
   // First-order force lag per input (see the header's prose), s, each finite and >= 0. Empty or all zero:
   // ideal actuators, the force acting over step k is u_k (the paper's problem, unchanged).
   std::vector<double> actuator_time_constants_s{};
+  // Smoothing terms (header's prose); the defaults are the paper's problem.
+  SupplyForm supply_form = SupplyForm::kMidpoint;  // kDifference: only with kSuppliedEnergy
+  double input_rate_weight_J = 0.0;  // rho >= 0, J per (step change / u_max)^2 per input
 };
 
 // Relative size of the off-diagonal part of V^T D V above which the model is rejected as not classically
@@ -137,8 +158,12 @@ class ModalOcp final {
   // The cost J(u) of the problem for inputs u = u_max .* v (v: m x N) from physical initial state x0 (and,
   // with a force lag, the initial force force0_N; empty = zero; ignored for ideal actuators), and its
   // gradient with respect to v (if grad != nullptr, resized to m x N).
+  // previous_command_N: u_-1 of the input-rate term (m, N; empty = zero; ignored when rho = 0).
   double objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad = nullptr,
-                   const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
+                   const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
+                   const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
+  // True when a smoothing term is on (supply_form kDifference or rho > 0).
+  bool has_smoothing() const { return grid_dissipation_ || rate_weight_ > 0.0; }
 
   // The Hessian of J with respect to v times s (m x N), into hs. Costs one forward and one adjoint sweep.
   void hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const;
@@ -153,17 +178,21 @@ class ModalOcp final {
   // The unconstrained minimiser of J over v (no box) from physical x0 (and initial force force0_N, as in
   // objective()), into v_unc (m N, column-major).
   void unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc,
-                               const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
-  // The gradient of J at v = 0 from physical x0 (and force0_N) (m N): H v + g0 is the gradient at any v.
+                               const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
+                               const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
+  // The gradient of J at v = 0 from physical x0 (and force0_N, previous_command_N) (m N): H v + g0 is the
+  // gradient at any v.
   void gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0,
-                        const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
+                        const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
+                        const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
   // Wall time the explicit form took to prepare (0 if not prepared), s.
   double explicit_prepare_s() const { return explicit_prepare_s_; }
 
   // The continuous adjoint of the paper's optimality system (eq. (OC_2)) recovered from the discrete one
   // at the grid points, in physical coordinates: lambda_k (n_state x (N+1)) for inputs v from x0.
   // Convention as in the paper: lambda' = -QBu - 2Wx + Q(J+R) lambda, lambda(T) = 0 for the pH cost in
-  // the paper's form, switching function s = B^T (Q x + lambda).
+  // the paper's form, switching function s = B^T (Q x + lambda). The paper's cost only: throws
+  // std::logic_error when a smoothing term is on.
   Eigen::MatrixXd adjoint_trajectory(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v) const;
 
   // The physical W of x^T W x (n_state x n_state), for documentation, tests and the Ipopt reference.
@@ -173,8 +202,14 @@ class ModalOcp final {
   // Forward simulation from modal state (a0, b0) under w = Phi_s v (with a lag: Phi_s f, f the filtered
   // scaled forces from force0, scaled by u_max; nullptr = zero), then (if grad) the adjoint sweep.
   // constant_terms: include the -H(x0) offset of the supplied-energy cost.
+  // prev: the scaled previous command u_-1 / u_max of the rate term (nullptr = zero).
   double sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
-               bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0 = nullptr) const;
+               bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0 = nullptr,
+               const Eigen::VectorXd* prev = nullptr) const;
+  // The scaled previous command (empty: zero); checks the length.
+  Eigen::VectorXd scaled_previous(const Eigen::VectorXd& previous_command_N) const;
+  // The smoothing terms' additions to a diagonal Hessian block with L remaining steps.
+  void add_smoothing_to_block(int L, Eigen::MatrixXd* blk) const;
   // The scaled initial force f_{-1} / u_max (m) from force0_N (empty: zero); checks the length.
   Eigen::VectorXd scaled_force0(const Eigen::VectorXd& force0_N) const;
   // The lag recursion on scaled forces: F_k = a F_{k-1} + (1 - a) v_k from force0 (nullptr: zero).
@@ -182,7 +217,7 @@ class ModalOcp final {
   void prepare_lag_blocks();
 
   struct Workspace {
-    Eigen::MatrixXd w, Am, Bm, Ga, Gb, PaA, PbB, F;
+    Eigen::MatrixXd w, Am, Bm, Ga, Gb, PaA, PbB, F, Ag;
     Eigen::VectorXd a, b;
   };
   mutable Workspace workspace_;  // makes objective() and hessian_times() not thread-safe
@@ -213,6 +248,9 @@ class ModalOcp final {
   Eigen::VectorXd lag_a_;    // a_i = exp(-h / tau_i)
   Eigen::ArrayXd lag_b_;     // 1 - a_i
   double explicit_prepare_s_ = 0.0;
+  bool grid_dissipation_ = false;  // supply_form kDifference
+  Eigen::ArrayXd grid_a_;          // h d_i: the grid-point dissipation weight on a
+  double rate_weight_ = 0.0;       // rho
 };
 
 }  // namespace hil::mpc

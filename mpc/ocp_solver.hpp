@@ -28,7 +28,8 @@
 // or the iteration limit); active-set iterations count towards max_iterations.
 //
 // An actuator force lag (mpc/ocp.hpp) changes nothing here: the variables are still the commands in the box,
-// the initial force is one more affine offset beside x0.
+// the initial force is one more affine offset beside x0; so is the previous command of an input-rate term
+// (the smoothing terms of mpc/ocp.hpp change only H, its blocks and the offsets).
 //
 // Cost of a call: a few hundred Hessian products on the paper's problem from a cold start, tens from a
 // warm start (GPCG). With the explicit form: one (m N) x (2 n) product, one sweep, and per active-set
@@ -85,9 +86,12 @@ class OcpSolver final {
   // force0_N: with an actuator force lag (ModalOcp::has_actuator_lag()), the force acting before step 0
   // (m, N, each within +-u_max so that the forces stay in the box; empty = zero); ignored without a lag. A
   // fixed input's force decays from its force0_N entry, so give 0 there for "the same problem as without it".
+  // previous_command_N: u_-1 of an input-rate term (ModalOcp, OcpSpec::input_rate_weight_J; m, N; empty =
+  // zero; ignored without it).
   OcpSolution solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start = Eigen::MatrixXd(),
                     const std::vector<bool>& fixed_inputs = {},
-                    const Eigen::VectorXd& force0_N = Eigen::VectorXd()) const;
+                    const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
+                    const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
 
   const ModalOcp& ocp() const { return ocp_; }
   const OcpSolverOptions& options() const { return options_; }

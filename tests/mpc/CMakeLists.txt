@@ -9,6 +9,8 @@ hil_add_test(ipopt_reference_test SOURCES ipopt_reference_test.cpp DEPS hil_mpc_
 hil_add_test(paper_study_test SOURCES paper_study_test.cpp DEPS hil_mpc_study LABELS mpc UNIT
   ASAN_SKIP PaperStudy.TopStoreyWeightPhWithdrawsMostAndQuadraticIsNotMonotone)
 hil_add_test(mpc_controller_test SOURCES mpc_controller_test.cpp DEPS hil_mpc_controller LABELS mpc UNIT)
+# Smooth inputs (docs/mpc.md): the input-rate term, the difference form of the supplied energy, the command filter.
+hil_add_test(smooth_inputs_test SOURCES smooth_inputs_test.cpp DEPS hil_mpc_controller LABELS mpc UNIT)
 hil_add_test(mpc_loop_test SOURCES mpc_loop_test.cpp DEPS hil_mpc_loop LABELS mpc UNIT)
 hil_add_test(mpc_options_test SOURCES mpc_options_test.cpp DEPS hil_mpc_options LABELS mpc UNIT)
 hil_add_test(mpc_process_test SOURCES mpc_process_test.cpp DEPS hil_dds hil_model LABELS mpc dds TIMEOUT 300)
