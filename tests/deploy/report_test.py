@@ -10,6 +10,7 @@ report interprets (bus load, acknowledgements of an injected fault), taken from 
 import dataclasses
 import importlib.util
 import json
+import math
 import sys
 import tempfile
 import types
@@ -224,6 +225,37 @@ class DeadlineMissesWithinFloor(unittest.TestCase):
         c = self.check(0)
         self.assertFalse(c["passed"])
         self.assertIn("no bench_timer summary of process 'timer_floor'", c["detail"])
+
+
+class MemoryGrowthAtMost(unittest.TestCase):
+    @staticmethod
+    def series(mib_per_min, start_kB=30_000, seconds=120):
+        # a start-up climb of 5 MiB in the first 10 s (not counted: only the second half is), then the slope
+        return [[float(t), start_kB + (5 * 1024 if t >= 10 else 512 * t) + mib_per_min * 1024 * t / 60.0]
+                for t in range(seconds)]
+
+    def check(self, memory, **extra):
+        return run([{"kind": "memory_growth_at_most", "mib_per_min": 0.1, **extra}], {}, memory_kB=memory)[0]
+
+    def test_flat_passes_and_a_leak_fails(self):
+        c = self.check({"hil-recorder": self.series(0.0), "mpc": self.series(0.05)})
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("hil-recorder +0.000", c["detail"])
+        c = self.check({"hil-recorder": self.series(1.5), "mpc": self.series(0.0)})
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("hil-recorder +1.500", c["detail"])
+
+    def test_one_process_by_name(self):
+        memory = {"hil-recorder": self.series(1.5), "mpc": self.series(0.0)}
+        self.assertTrue(self.check(memory, process="mpc")["passed"])
+        c = self.check(memory, process="estimator")  # not sampled (e.g. in a guest host): fails, says so
+        self.assertFalse(c["passed"])
+        self.assertIn("estimator no samples", c["detail"])
+
+    def test_the_same_slope_as_the_memory_table(self):
+        s = self.series(0.7)
+        self.assertAlmostEqual(report.memory_growth_mib_per_min(s), 0.7, places=6)
+        self.assertTrue(math.isnan(report.memory_growth_mib_per_min(s[:3])))
 
 
 class HealthEventsAtMost(unittest.TestCase):

@@ -397,6 +397,8 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
                 ok, detail = _tpdo_missing(a, sc, data)
             elif kind == "deadline_misses_within_floor":
                 ok, detail = _deadline_misses_within_floor(a, sc, data, result)
+            elif kind == "memory_growth_at_most":
+                ok, detail = _memory_growth_at_most(a, sc, result)
             elif kind == "end_to_end_latency_below_ms":
                 ok, detail = _end_to_end_latency_below(a, sc, data, result, run_dir(sc, result, out))
             elif kind == "sync_periods_lost_at_most":
@@ -471,6 +473,34 @@ def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
         bounds.append(f"count {cb:g}")
     return bool(ok), (f"{n} of {m} cylinder-periods without TPDO ({100 * frac:.2f} %), worst cylinder {wname} "
                       f"{int(per_cyl[worst])} (t >= {after:g} s, {st.shape[0]} samples; bound {', '.join(bounds)})")
+
+
+def memory_growth_mib_per_min(series) -> float:
+    """A process's VmRSS growth over the second half of its samples ([[wall s, kB], ...]): the least-squares
+    slope in MiB/min, where a leak shows after the start-up's allocations; NaN with fewer than 3 samples there."""
+    a = np.asarray(series, dtype=float)
+    if a.ndim != 2 or a.shape[0] < 3:
+        return float("nan")
+    half = a[a[:, 0] >= a[0, 0] + 0.5 * (a[-1, 0] - a[0, 0])]
+    if half.shape[0] < 3 or np.ptp(half[:, 0]) <= 0:
+        return float("nan")
+    return float(np.polyfit(half[:, 0] / 60.0, half[:, 1] / 1024.0, 1)[0])
+
+
+def _memory_growth_at_most(a: dict, sc, result: dict) -> tuple[bool, str]:
+    """Every sampled process (or the one named) grew by at most mib_per_min over the second half of the run.
+    Processes in a guest host are not sampled (their VmRSS is the guest's); a named process without samples
+    fails."""
+    bound = _num(a["mib_per_min"], sc)
+    mem = result.get("memory_kB", {})
+    names = [a["process"]] if a.get("process") else sorted(mem)
+    rows, ok = [], bool(names)
+    for name in names:
+        slope = memory_growth_mib_per_min(mem.get(name, []))
+        good = not math.isnan(slope) and slope <= bound
+        ok &= good
+        rows.append(f"{name} {'no samples' if math.isnan(slope) else f'{slope:+.3f}'}")
+    return ok, f"growth over the second half, MiB/min (bound {bound:g}): " + (", ".join(rows) or "no process sampled")
 
 
 def _deadline_misses_within_floor(a: dict, sc, data: dict, result: dict) -> tuple[bool, str]:
@@ -1106,9 +1136,7 @@ def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list
                "| process | start | end | max | growth over the second half |", "|---|---|---|---|---|"]
         for name, series in mem.items():
             a = np.asarray(series, dtype=float)
-            half = a[a[:, 0] >= a[0, 0] + 0.5 * (a[-1, 0] - a[0, 0])]
-            slope = (np.polyfit(half[:, 0] / 60.0, half[:, 1] / 1024.0, 1)[0]
-                     if half.shape[0] >= 3 and np.ptp(half[:, 0]) > 0 else float("nan"))
+            slope = memory_growth_mib_per_min(series)
             md.append(f"| {name} | {a[0, 1] / 1024:.1f} MiB | {a[-1, 1] / 1024:.1f} MiB | {a[:, 1].max() / 1024:.1f} MiB | "
                       f"{'-' if np.isnan(slope) else f'{slope:+.3f} MiB/min'} ({a.shape[0]} samples) |")
         md.append("")

@@ -253,6 +253,7 @@ ASSERT_KEYS = {
                              "after_s": _AFTER},
     "deadline_misses_within_floor": {"process": Key("str", required=True), "per_10000_ticks": Key("numvar",
                                                                                                   check=GE0)},
+    "memory_growth_at_most": {"mib_per_min": Key("numvar", required=True, check=GE0), "process": Key("str")},
     "end_to_end_latency_below_ms": {"p99": Key("numvar", check=GT0), "max": Key("numvar", check=GT0)},
     "sync_periods_lost_at_most": {"period_s": Key("numvar", required=True, check=GT0), "fault": Key("str"),
                                   "interface": Key("str"), "at_most": Key("numvar", check=_rng(0, integer=True)),
