@@ -5,11 +5,46 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "model/reduction.hpp"
+
 namespace hil::mpc {
 
 namespace {
 // Commands kept for the augmented prediction beyond the delay (late measurements still find theirs).
 constexpr size_t kHistorySpare = 16;
+
+// The state weight of the full model in the reduced coordinates x_r = (p_r, q_r) = (eta', eta) (M_r = I):
+// p = M Phi p_r and q = Phi q_r, so x^T W x = p_r^T (Phi^T M Wp M Phi) p_r + q_r^T (Phi^T Wq Phi) q_r. W = Q maps
+// to Q_r exactly (H_r(x_r) = H(V x_r)); a DOF subset S gives Wp_r = Phi_S^T M_SS Phi_S, Wq_r = Phi_S^T K_SS Phi_S.
+StateWeight reduced_weight(const StateWeight& w, const hil::model::PhModel& full, const Eigen::MatrixXd& Phi) {
+  switch (w.kind) {
+    case StateWeight::Kind::kZero:
+    case StateWeight::Kind::kHamiltonian:
+      return w;
+    case StateWeight::Kind::kDofSubset: {
+      const int n = full.n_dof(), s = static_cast<int>(w.dofs.size());
+      if (s == 0) throw std::invalid_argument("mpc: the DOF-subset weight has no DOFs");
+      Eigen::MatrixXd Mss(s, s), Kss(s, s), Phi_s(s, Phi.cols());
+      for (int i = 0; i < s; ++i) {
+        if (w.dofs[i] < 0 || w.dofs[i] >= n)
+          throw std::invalid_argument("mpc: weighted DOF " + std::to_string(w.dofs[i]) + " is out of range 0.." +
+                                      std::to_string(n - 1));
+        Phi_s.row(i) = Phi.row(w.dofs[i]);
+        for (int j = 0; j < s; ++j) Mss(i, j) = full.M(w.dofs[i], w.dofs[j]), Kss(i, j) = full.K(w.dofs[i], w.dofs[j]);
+      }
+      return StateWeight::state_blocks(Phi_s.transpose() * Mss * Phi_s, Phi_s.transpose() * Kss * Phi_s);
+    }
+    case StateWeight::Kind::kStateBlocks: {
+      const int n = full.n_dof();
+      if (w.Wp.rows() != n || w.Wp.cols() != n || w.Wq.rows() != n || w.Wq.cols() != n)
+        throw std::invalid_argument("mpc: the state-block weight needs Wp and Wq of size " + std::to_string(n) + " x " +
+                                    std::to_string(n));
+      const Eigen::MatrixXd MPhi = full.M * Phi;
+      return StateWeight::state_blocks(MPhi.transpose() * w.Wp * MPhi, Phi.transpose() * w.Wq * Phi);
+    }
+  }
+  return w;
+}
 }  // namespace
 
 MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& config)
@@ -22,6 +57,24 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   spec.h_s = config_.control_period_s;
   spec.n_steps = config_.horizon_steps;
   spec.weight = config_.weight;
+  if (config.prediction_modes < 0)
+    throw std::invalid_argument("mpc: prediction_modes must be >= 0 (0: the full model), got " +
+                                std::to_string(config.prediction_modes));
+  if (config.prediction_modes > 0) {
+    hil::model::ReductionOptions ro;
+    ro.n_modes = std::min(config.prediction_modes, model.n_dof());
+    ro.static_correction = config.prediction_static_correction;
+    hil::model::ReducedModel red = hil::model::reduce_modal(model, ro);
+    spec.weight = reduced_weight(config_.weight, model, red.Phi);
+    lift_ = std::move(red.V);
+    projection_ = red.W.transpose();
+    prediction_ = std::move(red.model);
+    prediction_eigenmodes_ = red.n_modes;
+    prediction_static_shapes_ = red.n_static;
+    reduced_ = true;
+  }
+  if (config.explicit_max_variables < 0) throw std::invalid_argument("mpc: explicit_max_variables must be >= 0");
+  spec.explicit_max_variables = config.explicit_max_variables;
   spec.cost = config_.cost;
   spec.mu = config_.mu;
   spec.actuator_time_constants_s = config_.actuator_time_constants_s;
@@ -44,7 +97,7 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   if (config.command_delay_periods < 0 || config.command_delay_periods > kMaxCommandDelayPeriods)
     throw std::invalid_argument("mpc: the command delay must be 0.." + std::to_string(kMaxCommandDelayPeriods) +
                                 " periods (got " + std::to_string(config.command_delay_periods) + ")");
-  ocp_ = std::make_unique<ModalOcp>(model_, spec);  // prepared now, not in the first period
+  ocp_ = std::make_unique<ModalOcp>(prediction_model(), spec);  // prepared now, not in the first period
   augmented_ = ocp_->has_actuator_lag() || config.command_delay_periods > 0;
   lag_a_ = ocp_->lag_factors().array();
   plan_v_ = Eigen::MatrixXd::Zero(n_inputs(), config.horizon_steps);
@@ -89,6 +142,17 @@ void MpcController::note_command(const Eigen::VectorXd& command_N) {
   while (history_.size() > static_cast<size_t>(config_.command_delay_periods) + kHistorySpare) history_.pop_front();
 }
 
+Eigen::VectorXd MpcController::prediction_state(const Eigen::VectorXd& x) const {
+  if (x.size() != n_state())
+    throw std::invalid_argument("mpc: state of length " + std::to_string(x.size()) + ", expected " +
+                                std::to_string(n_state()));
+  return reduced_ ? Eigen::VectorXd(projection_ * x) : x;
+}
+
+Eigen::MatrixXd MpcController::prediction_basis() const {
+  return reduced_ ? lift_ : Eigen::MatrixXd::Identity(n_state(), n_state());
+}
+
 Eigen::VectorXd MpcController::force_after(int64_t seq) const {
   const int64_t first = static_cast<int64_t>(commands_sent_) - static_cast<int64_t>(history_.size());
   if (seq < first || seq < 0) return Eigen::VectorXd::Zero(n_inputs());
@@ -101,6 +165,7 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
                                 std::to_string(n_state()));
   const ModalOcp& ocp = *ocp_;
   MpcStep out;
+  const Eigen::VectorXd x_pred = prediction_state(x);  // W^T x on the reduced prediction model, else x
 
   // Iteration budget from the median measured cost of one outer iteration.
   OcpSolverOptions opt = config_.solver;
@@ -129,7 +194,7 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
     const int64_t k = static_cast<int64_t>(commands_sent_);
     Eigen::MatrixXd committed(n_inputs(), d);
     for (int j = 0; j < d; ++j) committed.col(j) = force_after(k - d + j);
-    const Eigen::VectorXd x_start = ocp.simulate(x, committed);
+    const Eigen::VectorXd x_start = ocp.simulate(x_pred, committed);
     Eigen::VectorXd f0 = force_after(k - 1);
     for (int i = 0; i < n_inputs(); ++i)
       if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
@@ -139,9 +204,9 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
     Eigen::VectorXd f0 = filter_state_N_;
     for (int i = 0; i < n_inputs(); ++i)
       if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
-    out.solution = solver.solve(x, start, fixed, f0, previous);
+    out.solution = solver.solve(x_pred, start, fixed, f0, previous);
   } else {
-    out.solution = solver.solve(x, start, fixed, {}, previous);
+    out.solution = solver.solve(x_pred, start, fixed, {}, previous);
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (out.solution.iterations > 0) {

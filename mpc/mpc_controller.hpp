@@ -39,6 +39,18 @@
 // F(k-d) .. F(k-1) (ModalOcp::simulate), and solves the lagged OCP from there with initial force F(k-1)
 // (excluded actuators: 0, as above). Without any measurement the recursion runs on the commands alone
 // (exact for the lag model). Without lag and delay none of this runs: the step is the paper's problem.
+//
+// Reduced prediction model (docs/mpc.md, "Reduced prediction model"; config.prediction_modes = r > 0): the OCP
+// is prepared on the model library's modal reduction (model/reduction.hpp, reduce_modal) with r modes and, by
+// default, the static correction (the static shapes K^-1 F_u of every actuator and the initial state's shapes,
+// Rayleigh-Ritz re-diagonalised). The Galerkin projection on M-orthonormal shapes Phi keeps the structure:
+// J_r skew, R_r = diag(Phi^T D Phi, 0) positive semidefinite, Q_r = diag(I, Phi^T K Phi), B_r = [Phi^T F_u; 0],
+// so the reduced model is port-Hamiltonian and passive, its H_r(x_r) = H(V x_r) and its collocated output
+// y_r = B_r^T Q_r x_r = F_u^T Phi eta' is the supplied energy's output in the cost; W = Q_r (a DOF-subset or
+// state-block weight is mapped to x_r by V). The state handed to step() (full estimate or truth, n_state) is
+// projected on the kept shapes by the M-orthogonal projection x_r = W^T x (prediction_state()); the command,
+// the limits and the actuators are those of the full model. prediction_modes = 0 (the default): the full
+// model, as before; r >= n_dof keeps every mode (the same problem in modal coordinates, for tests).
 
 #include <cstdint>
 #include <deque>
@@ -76,6 +88,13 @@ struct MpcConfig {
   // and the command delay in whole control periods (0: the command of x(t_k) acts over [t_k, t_k+1)).
   std::vector<double> actuator_time_constants_s{};
   int command_delay_periods = 0;
+  // Prediction model (the header's prose): 0 = the full model; r > 0 = the r lowest modes (at most n_dof), with
+  // the static correction when prediction_static_correction (adds at most m + 2 shapes).
+  int prediction_modes = 0;
+  bool prediction_static_correction = true;
+  // OcpSpec::explicit_max_variables: the explicit form (H, H^-1, K; 3 (m N)^2 doubles) is prepared when m N is at
+  // most this (0: never). A longer horizon (the paper tower at 1 s, m N = 2800) may raise it.
+  int explicit_max_variables = OcpSpec{}.explicit_max_variables;
 };
 
 struct MpcStep {
@@ -115,9 +134,26 @@ class MpcController final {
   int n_inputs() const { return static_cast<int>(u_max_.size()); }
   int n_state() const { return model_.n_state(); }
 
+  // The prediction model (above): reduced() when config.prediction_modes > 0. prediction_model() is the model the
+  // OCP is prepared on (the full model when not reduced); prediction_state(x) the state the OCP starts from
+  // (W^T x, or x); prediction_basis() V (n_state x n_prediction_state: x ~ V x_r; identity when not reduced).
+  bool reduced() const { return reduced_; }
+  const hil::model::PhModel& prediction_model() const { return reduced_ ? prediction_ : model_; }
+  int n_prediction_state() const { return prediction_model().n_state(); }
+  Eigen::VectorXd prediction_state(const Eigen::VectorXd& x) const;
+  Eigen::MatrixXd prediction_basis() const;
+  // Kept eigenmodes and static-correction shapes of the reduced model (n_dof and 0 when not reduced).
+  int prediction_eigenmodes() const { return reduced_ ? prediction_eigenmodes_ : model_.n_dof(); }
+  int prediction_static_shapes() const { return reduced_ ? prediction_static_shapes_ : 0; }
+  const ModalOcp& ocp() const { return *ocp_; }
+
  private:
   hil::model::PhModel model_;
   MpcConfig config_;
+  bool reduced_ = false;
+  hil::model::PhModel prediction_;   // the reduced model (when reduced_)
+  Eigen::MatrixXd lift_, projection_;// V (n_state x n_r) and W^T (n_r x n_state)
+  int prediction_eigenmodes_ = 0, prediction_static_shapes_ = 0;
   Eigen::VectorXd u_max_;
   std::vector<bool> healthy_;
   Eigen::VectorXd measured_force_N_;

@@ -155,4 +155,140 @@ TEST(MpcControllerLag, MeasuredForceIsTheInitialForceAndIdealIgnoresIt) {
   EXPECT_EQ(b.commands_sent(), 4u);
 }
 
+// Reduced prediction model (mpc/mpc_controller.hpp, docs/mpc.md "Reduced prediction model").
+struct LoopRun {
+  std::vector<Eigen::VectorXd> forces;
+  double withdrawn = 0.0;
+};
+LoopRun run_loop(const hil::model::PhModel& model, MpcController& mpc, int steps) {
+  const double h = mpc.config().control_period_s;
+  const auto plant = hil::model::discretise_midpoint(model, h);  // the full plant
+  Eigen::VectorXd x = model.x0;
+  LoopRun r;
+  for (int k = 0; k < steps; ++k) {
+    const auto step = mpc.step(x);
+    r.forces.push_back(step.force_N);
+    const Eigen::VectorXd x1 = plant.step(x, step.force_N);
+    r.withdrawn -= hil::model::midpoint_step_energy(model, h, x, x1, step.force_N).supplied_J;
+    x = x1;
+  }
+  return r;
+}
+
+TEST(MpcControllerReduced, AllModesReproduceTheFullPrediction) {
+  const auto frame = hil::mpc::test::make_shear_frame();
+  const auto& model = frame.model;
+  const int m = model.n_inputs();
+  for (int variant = 0; variant < 3; ++variant) {
+    MpcConfig full = config();
+    full.solver.kkt_tol_rel = 1e-11;
+    if (variant == 1) full.weight = hil::mpc::StateWeight::dof_subset(frame.top_dofs);
+    if (variant == 2) {  // the augmented prediction: lag and delay go through the same projection
+      full.actuator_time_constants_s.assign(static_cast<size_t>(m), 0.02);
+      full.command_delay_periods = 1;
+    }
+    MpcConfig all = full;
+    all.prediction_modes = model.n_dof();
+    MpcController a(model, full), b(model, all);
+    EXPECT_FALSE(a.reduced());
+    ASSERT_TRUE(b.reduced());
+    EXPECT_EQ(b.n_prediction_state(), model.n_state());
+    EXPECT_EQ(b.prediction_static_shapes(), 0);  // nothing truncated: no static correction
+    // The same first plan (the same OCP in other coordinates) ...
+    const auto sa = a.step(model.x0), sb = b.step(model.x0);
+    EXPECT_NEAR(sa.solution.objective, sb.solution.objective, 1e-8 * std::abs(sa.solution.objective)) << variant;
+    EXPECT_LT((sa.solution.u_N - sb.solution.u_N).cwiseAbs().maxCoeff(), 1e-6 * model.u_max.maxCoeff()) << variant;
+    // ... and the same closed loop.
+    MpcController a2(model, full), b2(model, all);
+    const auto ra = run_loop(model, a2, 20), rb = run_loop(model, b2, 20);
+    for (size_t k = 0; k < ra.forces.size(); ++k)
+      ASSERT_LT((ra.forces[k] - rb.forces[k]).cwiseAbs().maxCoeff(), 1e-5 * model.u_max.maxCoeff())
+          << "variant " << variant << " step " << k;
+    EXPECT_NEAR(ra.withdrawn, rb.withdrawn, 1e-6 * std::abs(ra.withdrawn));
+  }
+}
+
+TEST(MpcControllerReduced, ProjectionOfAModalStateIsExact) {
+  const auto frame = hil::mpc::test::make_shear_frame();
+  const auto& model = frame.model;
+  for (bool static_correction : {false, true}) {
+    MpcConfig c = config();
+    c.prediction_modes = 3;
+    c.prediction_static_correction = static_correction;
+    MpcController mpc(model, c);
+    ASSERT_TRUE(mpc.reduced());
+    EXPECT_EQ(mpc.prediction_eigenmodes(), 3);
+    const int nr = mpc.n_prediction_state();
+    EXPECT_EQ(nr, 2 * (3 + mpc.prediction_static_shapes()));
+    if (static_correction) EXPECT_GT(mpc.prediction_static_shapes(), 0);
+    const Eigen::MatrixXd V = mpc.prediction_basis();
+    ASSERT_EQ(V.rows(), model.n_state());
+    ASSERT_EQ(V.cols(), nr);
+    // A state in the kept shapes' span projects back to its coordinates, exactly (W^T V = I) ...
+    const Eigen::VectorXd z = Eigen::VectorXd::LinSpaced(nr, -1.0, 2.0).array().sin().matrix() * 1e-3;
+    const Eigen::VectorXd x = V * z;
+    EXPECT_LT((mpc.prediction_state(x) - z).cwiseAbs().maxCoeff(), 1e-12 * z.cwiseAbs().maxCoeff() * 1e3);
+    // ... with the same energy (H_r(z) = H(V z)).
+    const double H = hil::model::hamiltonian(model, x);
+    EXPECT_NEAR(hil::model::hamiltonian(mpc.prediction_model(), z), H, 1e-10 * H);
+    // The static correction represents the initial (design load) state exactly.
+    if (static_correction) {
+      const Eigen::VectorXd back = V * mpc.prediction_state(model.x0);
+      EXPECT_LT((back - model.x0).norm(), 1e-9 * model.x0.norm());
+    }
+    EXPECT_THROW(mpc.prediction_state(Eigen::VectorXd::Zero(model.n_state() - 1)), std::invalid_argument);
+  }
+  MpcConfig bad = config();
+  bad.prediction_modes = -1;
+  EXPECT_THROW(MpcController(model, bad), std::invalid_argument);
+}
+
+TEST(MpcControllerReduced, ReducedModelIsPortHamiltonianAndPassive) {
+  const auto frame = hil::mpc::test::make_shear_frame();
+  const auto& model = frame.model;
+  MpcConfig c = config();
+  c.prediction_modes = 4;
+  MpcController mpc(model, c);
+  const auto& r = mpc.prediction_model();
+  const int n = r.n_state();
+  ASSERT_EQ(r.J.rows(), n);
+  EXPECT_LT((r.J + r.J.transpose()).cwiseAbs().maxCoeff(), 1e-14);  // J skew
+  EXPECT_LT((r.R - r.R.transpose()).cwiseAbs().maxCoeff(), 1e-12 * r.R.cwiseAbs().maxCoeff());
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eR(0.5 * (r.R + r.R.transpose()));
+  EXPECT_GE(eR.eigenvalues().minCoeff(), -1e-12 * eR.eigenvalues().cwiseAbs().maxCoeff());  // R psd
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eQ(0.5 * (r.Q + r.Q.transpose()));
+  EXPECT_GT(eQ.eigenvalues().minCoeff(), 0.0);  // Q positive definite: H_r a storage function
+  // The collocated output: y_r = B_r^T Q_r x_r is F_u^T q' of the lifted state.
+  const Eigen::MatrixXd V = mpc.prediction_basis();
+  const Eigen::VectorXd z = Eigen::VectorXd::LinSpaced(n, 0.5, -1.5) * 1e-3;
+  EXPECT_LT((hil::model::output(r, z) - hil::model::output(model, V * z)).cwiseAbs().maxCoeff(),
+            1e-10 * hil::model::output(model, V * z).cwiseAbs().maxCoeff());
+  // Passive: with u = 0 the energy never grows; the discrete balance dH = h (u^T y - |R^1/2 Q x|^2) holds.
+  const auto d = hil::model::discretise_midpoint(r, 0.01);
+  Eigen::VectorXd x = mpc.prediction_state(model.x0);
+  const Eigen::VectorXd u = 0.3 * model.u_max;
+  for (int k = 0; k < 50; ++k) {
+    const Eigen::VectorXd x0 = x, free = d.step(x0, Eigen::VectorXd::Zero(model.n_inputs()));
+    EXPECT_LE(hil::model::hamiltonian(r, free), hil::model::hamiltonian(r, x0) * (1.0 + 1e-12));
+    x = d.step(x0, u);
+    const auto e = hil::model::midpoint_step_energy(r, 0.01, x0, x, u);
+    const double dH = hil::model::hamiltonian(r, x) - hil::model::hamiltonian(r, x0);
+    EXPECT_NEAR(dH, e.supplied_J - e.dissipated_J, 1e-9 * std::max(1.0, hil::model::hamiltonian(r, x0)));
+    EXPECT_GE(e.dissipated_J, 0.0);
+  }
+}
+
+TEST(MpcControllerReduced, ClosedLoopOnTheFullPlantWithdrawsNearlyAsMuch) {
+  const auto frame = hil::mpc::test::make_shear_frame();
+  const auto& model = frame.model;
+  MpcController full(model, config());
+  MpcConfig c = config();
+  c.prediction_modes = 4;
+  MpcController reduced(model, c);
+  const auto rf = run_loop(model, full, 50), rr = run_loop(model, reduced, 50);
+  for (const auto& f : rr.forces)
+    for (int i = 0; i < model.n_inputs(); ++i) ASSERT_LE(std::abs(f(i)), model.u_max(i));
+  EXPECT_GT(rr.withdrawn, 0.9 * rf.withdrawn);
+}
+
 }  // namespace
