@@ -39,6 +39,18 @@ void add_mpc_options(CLI::App& app, MpcOptions& o) {
   hil::dds::add_reader_wait_options(app, o.reader_wait, "--wait-command-readers", "mpc/command",
                                     "plant_sim or actuator_gw, the estimator, hil-recorder");
   app.add_flag("--json", o.json, "print a JSON summary as the last line");
+  app.add_option("--supply-form", o.supply_form,
+                 "the pH cost's supplied energy on the grid: midpoint (the paper's) or difference (H(x_k+1) - H(x_k) "
+                 "+ the dissipation at the grid state: docs/mpc.md, Smooth inputs)")
+      ->check(CLI::IsMember({"midpoint", "difference"}));
+  app.add_option("--input-rate-weight", o.input_rate_weight_J,
+                 "rho of the input-rate term rho sum ((u_k - u_k-1) / u_max)^2, J (0: none)")
+      ->check(CLI::Range(0.0, 1e6));
+  app.add_option("--input-filter-time-constant-s", o.input_filter_tau_s,
+                 "first-order low-pass of the command sent, time constant (0: none)")
+      ->check(CLI::Range(0.0, 10.0));
+  app.add_flag("--input-filter-in-prediction", o.input_filter_in_prediction,
+               "the prediction models the command filter (ideal actuators and no command delay only)");
 }
 
 bool prediction_has_lag(const MpcOptions& o, const hil::model::Building& building) {
@@ -62,6 +74,10 @@ MpcConfig make_mpc_config(const MpcOptions& o, const hil::model::Building& build
   cfg.weight = o.weight == "hamiltonian" ? StateWeight::hamiltonian()
                                          : StateWeight::dof_subset(hil::model::dofs_at_top_level(model));
   cfg.solve_budget_s = o.budget_ms * 1e-3;
+  cfg.supply_form = o.supply_form == "difference" ? SupplyForm::kDifference : SupplyForm::kMidpoint;
+  cfg.input_rate_weight_J = o.input_rate_weight_J;
+  cfg.input_filter_time_constant_s = o.input_filter_tau_s;
+  cfg.input_filter_in_prediction = o.input_filter_in_prediction;
   return cfg;
 }
 
@@ -88,6 +104,11 @@ std::string describe_mpc(const MpcOptions& o, const MpcConfig& cfg, bool lag, in
     << n_state << ", budget " << o.budget_ms << " ms, actuators "
     << (lag ? "lag (tau " + describe_taus(cfg.actuator_time_constants_s) + ")" : std::string("ideal"))
     << ", command delay " << o.delay_periods << " periods"
+    << (o.supply_form == "difference" ? ", supplied energy in the difference form" : "")
+    << (o.input_rate_weight_J > 0.0 ? ", input-rate weight " + std::to_string(o.input_rate_weight_J) + " J" : "")
+    << (o.input_filter_tau_s > 0.0 ? ", command filter " + std::to_string(o.input_filter_tau_s * 1e3) + " ms" +
+                                         (o.input_filter_in_prediction ? " (predicted)" : "")
+                                   : "")
     << (o.state_source == "truth" ? " [state from plant/truth: test mode]" : "");
   return s.str();
 }

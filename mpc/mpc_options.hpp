@@ -36,6 +36,11 @@ struct MpcOptions {
   std::optional<double> actuator_tau_s; // --actuator-time-constant-s
   int delay_periods = 0;                // --command-delay-periods
   bool json = false;
+  // Smooth inputs (docs/mpc.md, "Smooth inputs"; all off by default, the paper's problem).
+  std::string supply_form = "midpoint";  // --supply-form midpoint | difference
+  double input_rate_weight_J = 0.0;      // --input-rate-weight
+  double input_filter_tau_s = 0.0;       // --input-filter-time-constant-s
+  bool input_filter_in_prediction = false;  // --input-filter-in-prediction
   MpcLoopConfig loop;                   // --duration-s, --idle-exit-s (state_from_truth: make_loop_config)
   hil::dds::ReaderWait reader_wait{.health_code = kHealthMpcReadersMissing};  // --wait-command-readers, --startup-timeout-s
 };
