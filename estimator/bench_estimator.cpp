@@ -12,6 +12,7 @@
 
 #include "idl/cli_parse.hpp"
 #include "idl/json.hpp"
+#include "estimator/estimator_options.hpp"
 #include "estimator/kalman_filter.hpp"
 #include "estimator/mhe.hpp"
 #include "estimator/simulation.hpp"
@@ -45,11 +46,14 @@ int main(int argc, char** argv) {
   app.add_option("--window", mo.window, "MHE window in frames");
   app.add_option("--frames-per-estimate", frames_per_estimate, "sensor frames per control period");
   app.add_option("--max-passes", mo.max_iterations, "MHE reweighting passes per solve");
+  hil::estimator::UnknownLoadCli unknown_load;
+  hil::estimator::add_unknown_load_options(app, unknown_load);  // default none: the figures as before
   bool skip_dense = false;
   app.add_flag("--skip-dense", skip_dense, "measure only the default (sparse) linear solver");
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
 
   eo.initial_prior = hil::estimator::parse_initial_prior(initial_prior);
+  eo.unknown_load = unknown_load.resolve();
   const auto model = hil::model::load_model(building);
   const auto em = hil::estimator::make_estimation_model(model, eo);
   struct Result { std::string solver; double median_ms, p99_ms; };

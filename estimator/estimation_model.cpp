@@ -1,8 +1,11 @@
 #include "estimator/estimation_model.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <unsupported/Eigen/MatrixFunctions>
 
@@ -114,6 +117,174 @@ EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name
   throw std::invalid_argument("initial prior '" + name + "' is unknown; use flexibility or uniform");
 }
 
+EstimationModelOptions::UnknownLoad::Kind parse_unknown_load(const std::string& name) {
+  using Kind = EstimationModelOptions::UnknownLoad::Kind;
+  if (name == "none") return Kind::kNone;
+  if (name == "modes") return Kind::kModes;
+  if (name == "storeys") return Kind::kStoreys;
+  if (name == "ground") return Kind::kGround;
+  throw std::invalid_argument("unknown load '" + name + "' is unknown; use none, modes, storeys or ground");
+}
+
+const char* unknown_load_name(EstimationModelOptions::UnknownLoad::Kind kind) {
+  using Kind = EstimationModelOptions::UnknownLoad::Kind;
+  switch (kind) {
+    case Kind::kNone: return "none";
+    case Kind::kModes: return "modes";
+    case Kind::kStoreys: return "storeys";
+    case Kind::kGround: return "ground";
+  }
+  return "?";
+}
+
+EstimationModelOptions::UnknownLoad unknown_load_defaults(EstimationModelOptions::UnknownLoad::Kind kind) {
+  using Kind = EstimationModelOptions::UnknownLoad::Kind;
+  EstimationModelOptions::UnknownLoad u;
+  u.kind = kind;
+  if (kind == Kind::kModes) {
+    u.count = 2;
+    u.rate_psd = 1e10;   // N^2/s
+    u.initial_std = 1e4; // N
+  } else if (kind == Kind::kStoreys) {
+    u.count = 0;         // one per storey level
+    u.rate_psd = 1e6;    // N^2/s per node
+    u.initial_std = 1e3; // N per node
+  } else if (kind == Kind::kGround) {
+    u.count = 1;
+    u.rate_psd = 1e2;    // (m/s^2)^2/s
+    u.initial_std = 1.0; // m/s^2
+  }
+  return u;
+}
+
+namespace {
+
+// The nodal patterns of the unknown loads (EstimationModelOptions::UnknownLoad), n_dof x n_l.
+Eigen::MatrixXd unknown_load_patterns(const model::PhModel& full, const EstimationModelOptions::UnknownLoad& o,
+                                      int kept_modes) {
+  using Kind = EstimationModelOptions::UnknownLoad::Kind;
+  const int n_dof = full.n_dof();
+  if (o.kind == Kind::kModes) {
+    if (o.count < 1 || o.count > kept_modes)
+      throw std::invalid_argument("estimation model of '" + full.name + "': unknown_load modes needs a count of 1.." +
+                                  std::to_string(kept_modes) + " (the kept modes), got " + std::to_string(o.count));
+    const model::ModalBasis modes = model::modal_analysis(full);
+    Eigen::MatrixXd P = full.M * modes.Phi.leftCols(o.count);
+    for (int i = 0; i < o.count; ++i) P.col(i).normalize();
+    return P;
+  }
+  if (o.kind == Kind::kStoreys) {
+    // The windward facade for a wind along the direction (as plant_sim's windward_facade_nodes,
+    // plant_sim/excitation.hpp): the nodes above the lowest whose coordinate along it is the smallest, with a
+    // free DOF along it; one pattern per height (1 mm), a unit force on each of its nodes.
+    if (o.direction < 0 || o.direction > 1)
+      throw std::invalid_argument("estimation model: unknown_load storeys direction must be 0 (x) or 1 (y)");
+    if (static_cast<int>(full.dofs.size()) != n_dof || full.nodes.empty())
+      throw std::invalid_argument("estimation model of '" + full.name +
+                                  "': unknown_load storeys needs the model's node coordinates and DOF labels");
+    double zmin = full.nodes[0].z(), cmin = full.nodes[0][o.direction];
+    for (const auto& p : full.nodes) {
+      zmin = std::min(zmin, p.z());
+      cmin = std::min(cmin, p[o.direction]);
+    }
+    std::map<long, std::vector<int>> by_height;  // height in mm -> DOFs
+    for (int i = 0; i < n_dof; ++i) {
+      const auto& d = full.dofs[static_cast<size_t>(i)];
+      const auto& p = full.nodes[static_cast<size_t>(d.node)];
+      if (d.component == o.direction && p.z() > zmin + 1e-6 && std::abs(p[o.direction] - cmin) < 1e-6)
+        by_height[std::lround((p.z() - zmin) * 1e3)].push_back(i);
+    }
+    if (by_height.empty())
+      throw std::invalid_argument("estimation model of '" + full.name + "': no windward facade nodes found");
+    Eigen::MatrixXd P = Eigen::MatrixXd::Zero(n_dof, static_cast<Eigen::Index>(by_height.size()));
+    int j = 0;
+    for (const auto& [z_mm, dofs] : by_height) {
+      for (int dof : dofs) P(dof, j) = 1.0;
+      ++j;
+    }
+    return P;
+  }
+  // kGround: -M r.
+  if (o.direction < 0 || o.direction > 2)
+    throw std::invalid_argument("estimation model: unknown_load ground direction must be 0 (x), 1 (y) or 2 (z)");
+  if (static_cast<int>(full.dofs.size()) != n_dof)
+    throw std::invalid_argument("estimation model of '" + full.name +
+                                "': unknown_load ground needs the model's DOF labels (an imported model has none)");
+  Eigen::VectorXd r = Eigen::VectorXd::Zero(n_dof);
+  for (int i = 0; i < n_dof; ++i)
+    if (full.dofs[static_cast<size_t>(i)].component == o.direction) r(i) = 1.0;
+  if (r.sum() == 0.0)
+    throw std::invalid_argument("estimation model of '" + full.name + "': no free DOF along the ground direction");
+  return -(full.M * r);
+}
+
+// Augments the balanced model by the unknown-load states (docs/estimator.md "Unknown loads"). basis: the
+// reduction's Phi (n_dof x r) or empty for the full model; A_work: the unbalanced continuous dynamics whose
+// midpoint discretisation is em.Ad, on x_r = (p_r, eta) or (p, q).
+void add_unknown_loads(EstimationModel& em, const model::PhModel& full, const EstimationModelOptions& options,
+                       const Eigen::MatrixXd& basis, const Eigen::MatrixXd& A_work) {
+  const auto& o = options.unknown_load;
+  const double h = options.sample_period_s;
+  if (!(o.rate_psd > 0.0) || !std::isfinite(o.rate_psd) || !(o.initial_std > 0.0) || !(o.time_constant_s >= 0.0))
+    throw std::invalid_argument("estimation model: unknown_load needs rate_psd > 0, initial_std > 0 and "
+                                "time_constant_s >= 0");
+  const Eigen::MatrixXd P = unknown_load_patterns(full, o, em.n_modes);
+  const int nl = static_cast<int>(P.cols());
+  const int n = em.n();
+  const int nr = static_cast<int>(A_work.rows());
+  // Continuous input of the loads on the unbalanced state: the momenta get basis^T P d.
+  Eigen::MatrixXd Bc = Eigen::MatrixXd::Zero(nr, nl);
+  Bc.topRows(nr / 2) = basis.size() ? Eigen::MatrixXd(basis.transpose() * P) : P;
+  // Midpoint rule with the load held over the step, as for the known forces: (I - h/2 A)^-1 h Bc.
+  const Eigen::MatrixXd Bd =
+      (Eigen::MatrixXd::Identity(nr, nr) - 0.5 * h * A_work).partialPivLu().solve(h * Bc);
+  const double a = o.time_constant_s > 0.0 ? std::exp(-h / o.time_constant_s) : 1.0;
+  const double q = o.time_constant_s > 0.0 ? 0.5 * o.rate_psd * o.time_constant_s * (1.0 - a * a) : o.rate_psd * h;
+  const double stationary = o.time_constant_s > 0.0 ? std::sqrt(0.5 * o.rate_psd * o.time_constant_s) : 0.0;
+  const double t_l = std::sqrt(q);  // balanced: unit noise per step
+  const double sd0 = std::max(o.initial_std, stationary) / t_l;
+  const Eigen::VectorXd& t = em.state_scale;
+  const int m = n + nl;
+  auto grow = [&](Eigen::MatrixXd& X, int rows, int cols) {
+    Eigen::MatrixXd Y = Eigen::MatrixXd::Zero(rows, cols);
+    Y.topLeftCorner(X.rows(), X.cols()) = X;
+    X = std::move(Y);
+  };
+  grow(em.A, m, m);
+  em.A.topRightCorner(n, nl) = t.cwiseInverse().asDiagonal() * Bc * t_l;
+  if (o.time_constant_s > 0.0) em.A.bottomRightCorner(nl, nl).diagonal().setConstant(-1.0 / o.time_constant_s);
+  grow(em.Ad, m, m);
+  em.Ad.topRightCorner(n, nl) = t.cwiseInverse().asDiagonal() * Bd * t_l;
+  em.Ad.bottomRightCorner(nl, nl).diagonal().setConstant(a);
+  grow(em.Bd, m, em.Bd.cols());
+  grow(em.V, em.V.rows(), m);
+  if (basis.size() && o.truncated_static) {
+    // What the reduced basis misses of the loads' static response, K^-1 P - Phi (Phi^T K Phi)^-1 Phi^T P:
+    // the truncated modes' share, quasi-static (they are stiff against the loads' frequencies), in the full
+    // state's displacements and so in the readings. Zero for kModes (M phi_i is M-orthogonal to them).
+    const Eigen::MatrixXd KP = full.K.ldlt().solve(P);
+    const Eigen::MatrixXd Kr = basis.transpose() * full.K * basis;
+    const Eigen::MatrixXd S = KP - basis * Kr.ldlt().solve(basis.transpose() * P);
+    em.V.block(em.n_dof, n, em.n_dof, nl) = S * t_l;
+    em.load_static_share = S;
+  }
+  grow(em.C, em.C.rows(), m);
+  em.C.rightCols(nl) = full.C * em.V.rightCols(nl);
+  grow(em.Wt, m, em.Wt.cols());
+  grow(em.Qd, m, m);
+  em.Qd.bottomRightCorner(nl, nl).diagonal().setOnes();
+  grow(em.P0, m, m);
+  em.P0.bottomRightCorner(nl, nl).diagonal().setConstant(sd0 * sd0);
+  Eigen::VectorXd scale(m);
+  scale << t, Eigen::VectorXd::Constant(nl, t_l);
+  em.state_scale = scale;
+  em.n_loads = nl;
+  em.load_patterns = P;
+  em.load_scale = Eigen::VectorXd::Constant(nl, t_l);
+}
+
+}  // namespace
+
 EstimationModel make_estimation_model(const model::PhModel& full, const EstimationModelOptions& options) {
   const int n_dof = full.n_dof();
   const int n_full = full.n_state();
@@ -153,6 +324,7 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
   em.reduced = reduce;
   model::PhModel work;
   Eigen::MatrixXd Qc;  // continuous process-noise density on the estimator's state
+  Eigen::MatrixXd basis;  // the reduction's Phi (empty: the full model), for the unknown loads
   if (reduce) {
     model::ReductionOptions ro;
     ro.n_modes = options.reduced_modes;
@@ -173,6 +345,7 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
     Qc = Eigen::MatrixXd::Zero(2 * r, 2 * r);
     Qc.topLeftCorner(r, r) = options.process_noise_N2s * red.Phi.transpose() * red.Phi;
     if (options.truncated_response) em.truncated = truncated_modes(full, r, options.sample_period_s);
+    if (options.unknown_load.kind != EstimationModelOptions::UnknownLoad::Kind::kNone) basis = red.Phi;
   } else {
     em.n_modes = n_dof;
     em.mode_frequencies_hz = model::natural_frequencies_hz(full);
@@ -240,6 +413,8 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
     em.P0 = em.Wt * P0_full * em.Wt.transpose();
   }
   em.P0 = 0.5 * (em.P0 + em.P0.transpose());
+  if (options.unknown_load.kind != EstimationModelOptions::UnknownLoad::Kind::kNone)
+    add_unknown_loads(em, full, options, basis, work.A());
   Eigen::LLT<Eigen::MatrixXd> check(em.Qd);
   if (check.info() != Eigen::Success)
     throw std::invalid_argument("estimation model: the process-noise covariance Qd is not positive definite "

@@ -67,7 +67,48 @@ struct EstimationModelOptions {
   InitialPrior initial_prior = InitialPrior::kFlexibility;
   double initial_displacement_std_m = 0.1;
   double initial_velocity_std_m_s = 0.1;
+
+  // Unknown loads (input disturbance states; docs/estimator.md "Unknown loads"). kNone (the default) leaves
+  // the model exactly as without this option. Otherwise the estimator's state is augmented by n_l load
+  // states d acting through fixed nodal patterns P (n_dof x n_l), f = P d, like the known forces (held over a
+  // sample period, midpoint rule), driven by white noise: a random walk d[k+1] = d[k] + w_d (time_constant_s
+  // = 0) or a first-order Gauss-Markov process d' = -d / tau + w (time_constant_s = tau > 0).
+  //  kModes: d_i is a force on mode i of the lowest `count` modes, the nodal pattern M phi_i scaled to unit
+  //    Euclidean norm (d_i in N): it acts on mode i alone, so the kept modes carry all of it and the truncated
+  //    modes none (the augmented model is exact for such a load). For any spatially smooth load (wind):
+  //    its generalised forces on the lowest modes.
+  //  kStoreys: one state per storey level, the force on each node of the windward facade at that height along
+  //    `direction` (d_j in N per node): the pattern plant_sim's --wind-field loads (plant_sim/excitation.hpp).
+  //  kGround: one state, the ground acceleration a_g (m/s^2) along `direction`, pattern -M r (r = 1 on every
+  //    DOF of that translation), the load plant_sim's --ground applies.
+  // The truncated modes' share of a load (truncated_static, reduced models): quasi-static, the static response
+  // K^-1 P d less the kept basis' Phi (Phi^T K Phi)^-1 Phi^T P d, added to the full state's displacements and
+  // to the readings (no extra state; the truncated modes are stiff against the loads' frequencies). The
+  // local deformation a facade load causes is mostly there.
+  // rate_psd: two-sided PSD of the noise that drives d (random walk: E[(d[k+1] - d[k])^2] = rate_psd h), in
+  // N^2/s (kModes) or (m/s^2)^2/s (kGround). initial_std: std of d at reset() (the guess is d = 0); for the
+  // Gauss-Markov process the stationary std sqrt(rate_psd tau / 2) if that is larger.
+  struct UnknownLoad {
+    enum class Kind { kNone, kModes, kStoreys, kGround };
+    Kind kind = Kind::kNone;
+    int count = 2;                  // kModes
+    int direction = 0;              // kStoreys: 0 x, 1 y; kGround: 0 x, 1 y, 2 z
+    // Reduced modal models: the loads' static response beyond the kept basis in the full state and the
+    // readings (below).
+    bool truncated_static = true;
+    double rate_psd = 1e10;
+    double time_constant_s = 0.0;
+    double initial_std = 1e4;
+  };
+  UnknownLoad unknown_load;
 };
+
+// "none" | "modes" | "storeys" | "ground"; throws std::invalid_argument otherwise.
+EstimationModelOptions::UnknownLoad::Kind parse_unknown_load(const std::string& name);
+const char* unknown_load_name(EstimationModelOptions::UnknownLoad::Kind kind);
+// The kind's defaults (count, rate_psd, initial_std; random walk), measured on the paper tower
+// (docs/estimator.md "Unknown loads").
+EstimationModelOptions::UnknownLoad unknown_load_defaults(EstimationModelOptions::UnknownLoad::Kind kind);
 
 // "flexibility" | "uniform"; throws std::invalid_argument otherwise.
 EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name);
@@ -97,6 +138,19 @@ struct EstimationModel {
   Eigen::VectorXd model_error_std;      // n_sensors, the reduced model's error on x0 (see make_estimation_model)
   Eigen::VectorXd mode_frequencies_hz;  // n_modes natural frequencies of the kept modes (undamped)
   std::vector<std::string> sensor_names;
+
+  // Unknown loads (EstimationModelOptions::unknown_load): the last n_loads entries of the estimator's state are
+  // the load states d_s, balanced like the rest (d = load_scale .* d_s, in the pattern's unit). V has zero
+  // rows for them (the full state holds no load); V's load columns hold their truncated static share (below).
+  // Empty without them.
+  int n_loads = 0;
+  Eigen::MatrixXd load_patterns;  // n_dof x n_loads: nodal force per unit load
+  Eigen::VectorXd load_scale;     // n_loads
+  Eigen::MatrixXd load_static_share;  // n_dof x n_loads: the truncated share of the static response (or empty)
+  // The loads (pattern units) of an estimator state; empty without them.
+  Eigen::VectorXd loads(const Eigen::VectorXd& x_s) const {
+    return n_loads ? Eigen::VectorXd(load_scale.cwiseProduct(x_s.tail(n_loads))) : Eigen::VectorXd();
+  }
 
   // The truncated modes' forced response (EstimationModelOptions::truncated_response; empty otherwise). The
   // modes the reduction drops, i = 1..rt, each x_t,i = (v_i, eta_i) (modal velocity and displacement, q = Phi_t eta),

@@ -49,14 +49,16 @@ int main(int argc, char** argv) {
     mo.linear_solver = est::parse_linear_solver(opt.linear_solver);
     lc.input_source = est::parse_input_source(input_source);
     eo.initial_prior = est::parse_initial_prior(opt.initial_prior);
+    eo.unknown_load = opt.unknown_load.resolve();
     eo.sample_period_s = 1.0 / lc.sensor_rate_hz;
     const auto model = hil::model::load_model(building);
     const auto em = est::make_estimation_model(model, eo);
     auto estimator = est::make_estimator(lc.method, em, mo);
     for (const auto& s : model.sensors) lc.sensor_names.push_back(s.name);
     lc.force_max_N.assign(model.u_max.data(), model.u_max.data() + model.u_max.size());
-    const std::string what = fmt::format("{} on '{}': reduced state {} of {}, {} sensors, {} actuators, window {}",
-                                         lc.method, model.name, em.n(), em.n_full, em.n_sensors(), em.n_inputs(), mo.window);
+    std::string what = fmt::format("{} on '{}': reduced state {} of {}, {} sensors, {} actuators, window {}",
+                                   lc.method, model.name, em.n(), em.n_full, em.n_sensors(), em.n_inputs(), mo.window);
+    if (em.n_loads) what += fmt::format(", {} unknown-load states ({})", em.n_loads, opt.unknown_load.kind);
     spdlog::info("estimator: {}", what);
     est::EstimatorLoop loop(*estimator, lc);
 

@@ -1,5 +1,7 @@
 #include "estimator/estimator_options.hpp"
 
+#include <stdexcept>
+
 namespace hil::estimator {
 
 void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
@@ -30,7 +32,39 @@ void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
   // --duration-s like every process; --max-duration-s, its old name, stays an alias.
   app.add_option("--duration-s,--max-duration-s", o.loop.max_duration_s,
                  "stop after this much simulation time (0: run until signalled)");
+  add_unknown_load_options(app, o.unknown_load);
   app.add_flag("--list-topics", o.list_topics, "print the topics read and written, then exit");
+}
+
+void add_unknown_load_options(CLI::App& app, UnknownLoadCli& o) {
+  app.add_option("--unknown-load", o.kind,
+                 "none | modes | storeys | ground: unknown-load states estimated with the state (docs/estimator.md "
+                 "\"Unknown loads\")")
+      ->check(CLI::IsMember({"none", "modes", "storeys", "ground"}));
+  app.add_option("--unknown-load-count", o.count, "modes: the lowest this many modes' forces (0: the default)");
+  app.add_option("--unknown-load-direction", o.direction, "storeys (wind): x | y; ground: x | y | z")->check(CLI::IsMember({"x", "y", "z"}));
+  app.add_option("--unknown-load-rate-psd", o.rate_psd,
+                 "PSD of the noise driving the loads, N^2/s (modes, storeys) or (m/s^2)^2/s (ground); 0: the default");
+  app.add_option("--unknown-load-time-constant-s", o.time_constant_s,
+                 "> 0: first-order Gauss-Markov loads with this time constant; 0: random walk");
+  app.add_option("--unknown-load-truncated-static", o.truncated_static,
+                 "on | off: the loads' quasi-static response in the truncated modes, in the state and the readings");
+  app.add_option("--unknown-load-initial-std", o.initial_std,
+                 "std of the loads at the start, N or m/s^2; 0: the default");
+}
+
+EstimationModelOptions::UnknownLoad UnknownLoadCli::resolve() const {
+  EstimationModelOptions::UnknownLoad u = unknown_load_defaults(parse_unknown_load(kind));
+  if (count != 0) u.count = count;
+  if (direction == "x") u.direction = 0;
+  else if (direction == "y") u.direction = 1;
+  else if (direction == "z") u.direction = 2;
+  else throw std::invalid_argument("--unknown-load-direction '" + direction + "': use x, y or z");
+  if (rate_psd != 0.0) u.rate_psd = rate_psd;
+  if (initial_std != 0.0) u.initial_std = initial_std;
+  u.time_constant_s = time_constant_s;
+  u.truncated_static = truncated_static;
+  return u;
 }
 
 }  // namespace hil::estimator

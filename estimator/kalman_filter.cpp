@@ -67,6 +67,7 @@ Estimate SteadyStateKalmanFilter::estimate() {
   Estimate e;
   e.x_reduced = x_;
   e.x_full = model_.to_full(x_) + model_.truncated_full(xt_);
+  e.loads = model_.loads(x_);
   e.std_dev = steady_ ? std_dev_full_ : model_.full_std_dev(Pf_);
   e.residual = last_residual_;
   e.solve_us = busy_us_;

@@ -329,6 +329,7 @@ Estimate MovingHorizonEstimator::estimate() {
   if (count_ == 0) {
     e.x_reduced = prior_mean_;
     e.x_full = model_.to_full(prior_mean_) + model_.truncated_full(xt_);
+    e.loads = model_.loads(prior_mean_);
     return e;
   }
   const auto t0 = std::chrono::steady_clock::now();
@@ -369,6 +370,7 @@ Estimate MovingHorizonEstimator::estimate() {
   const auto last = static_cast<size_t>(count_ - 1);
   e.x_reduced = x_[last];
   e.x_full = model_.to_full(e.x_reduced) + model_.truncated_full(xt_);
+  e.loads = model_.loads(e.x_reduced);
   double sum = 0.0;
   int valid = 0;
   for (int i = 0; i < model_.n_sensors(); ++i) {

@@ -19,6 +19,10 @@ SimulatedRun simulate_sensors(const model::PhModel& full, const Eigen::VectorXd&
   std::normal_distribution<double> gauss(0.0, 1.0);
   std::uniform_real_distribution<double> uniform(0.0, 1.0);
 
+  // The external load through the midpoint rule: x_{k+1} += (I - h/2 A)^-1 h [f; 0].
+  Eigen::PartialPivLU<Eigen::MatrixXd> implicit;
+  if (o.external_force_N)
+    implicit.compute(Eigen::MatrixXd::Identity(full.n_state(), full.n_state()) - 0.5 * o.sample_period_s * full.A());
   SimulatedRun run;
   Eigen::VectorXd x = x0;
   Eigen::VectorXd u = Eigen::VectorXd::Zero(full.n_inputs());
@@ -27,6 +31,15 @@ SimulatedRun simulate_sensors(const model::PhModel& full, const Eigen::VectorXd&
       if (o.input_force_N > 0.0 && (k - 1) % hold == 0)
         for (int a = 0; a < u.size(); ++a) u(a) = o.input_force_N * (2.0 * uniform(rng) - 1.0);
       x = d.step(x, u);
+      if (o.external_force_N) {
+        const Eigen::VectorXd f = o.external_force_N((k - 0.5) * o.sample_period_s);
+        if (f.size() != full.n_dof())
+          throw std::invalid_argument("simulate_sensors: external_force_N returned " + std::to_string(f.size()) +
+                                      " entries, the model has " + std::to_string(full.n_dof()) + " DOFs");
+        Eigen::VectorXd b = Eigen::VectorXd::Zero(full.n_state());
+        b.head(full.n_dof()) = o.sample_period_s * f;
+        x += implicit.solve(b);
+      }
     }
     Frame f;
     f.y = full.C * x;

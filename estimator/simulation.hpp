@@ -10,6 +10,7 @@
 // The same seed gives the same run (std::mt19937_64, its distributions drawn in a fixed order).
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -31,6 +32,10 @@ struct SimulationOptions {
   // input_force_N] (0: free decay). They drive the truth and are reported in Frame::u_N.
   double input_force_N = 0.0;
   double input_hold_s = 0.01;
+  // An unknown external load (not in Frame::u_N): nodal forces f(t) (n_dof, N), held over each step at its
+  // value at the step's midpoint time; empty: none. E.g. plant_sim's wind field or ground motion
+  // (plant_sim/excitation.hpp) as pattern * signals(t).
+  std::function<Eigen::VectorXd(double t_s)> external_force_N;
 };
 
 struct SimulatedRun {

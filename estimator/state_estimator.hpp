@@ -31,6 +31,7 @@ struct Frame {
 struct Estimate {
   Eigen::VectorXd x_reduced;  // estimator state (reduced coordinates)
   Eigen::VectorXd x_full;     // V x_reduced: the full state (p, q) for the MPC
+  Eigen::VectorXd loads;      // the unknown loads' estimate (EstimationModel::loads; empty without them)
   Eigen::VectorXd std_dev;    // per full-state entry: sqrt(diag(V P V^T)), P the filtered covariance
   double residual = 0.0;      // RMS of the whitened residuals (y - C x)/noise_std of the latest frame's valid sensors
   double solve_us = 0.0;      // wall time spent in this estimate() (MHE: the solve; KF: the updates since the last call)

@@ -44,6 +44,26 @@ TEST(EstimatorOptions, ModelOptions) {
   EXPECT_THROW(parse({"--truncated-response", "maybe"}), CLI::ParseError);
 }
 
+TEST(EstimatorOptions, UnknownLoadOffByDefaultAndTheKindsDefaults) {
+  using Kind = hil::estimator::EstimationModelOptions::UnknownLoad::Kind;
+  EXPECT_EQ(parse({}).unknown_load.resolve().kind, Kind::kNone);
+  const auto storeys = parse({"--unknown-load", "storeys", "--unknown-load-direction", "y"}).unknown_load.resolve();
+  EXPECT_EQ(storeys.kind, Kind::kStoreys);
+  EXPECT_EQ(storeys.direction, 1);
+  EXPECT_EQ(storeys.rate_psd, hil::estimator::unknown_load_defaults(Kind::kStoreys).rate_psd);
+  EXPECT_TRUE(storeys.truncated_static);
+  const auto ground = parse({"--unknown-load", "ground", "--unknown-load-rate-psd", "50", "--unknown-load-time-constant-s",
+                             "0.5", "--unknown-load-initial-std", "2", "--unknown-load-truncated-static", "off"})
+                          .unknown_load.resolve();
+  EXPECT_EQ(ground.kind, Kind::kGround);
+  EXPECT_EQ(ground.rate_psd, 50.0);
+  EXPECT_EQ(ground.time_constant_s, 0.5);
+  EXPECT_EQ(ground.initial_std, 2.0);
+  EXPECT_FALSE(ground.truncated_static);
+  EXPECT_EQ(parse({"--unknown-load", "modes", "--unknown-load-count", "3"}).unknown_load.resolve().count, 3);
+  EXPECT_THROW(parse({"--unknown-load", "wind"}), CLI::ParseError);
+}
+
 TEST(EstimatorOptions, DurationAndItsOldName) {
   EXPECT_EQ(parse({"--duration-s", "2.5"}).loop.max_duration_s, 2.5);
   EXPECT_EQ(parse({"--max-duration-s", "1.5"}).loop.max_duration_s, 1.5);
