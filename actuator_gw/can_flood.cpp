@@ -1,6 +1,7 @@
 // can_flood: foreign traffic at a given share of a CAN bus's bit rate, for the fault can_flood.
 //
-//   can_flood IFACE [--duration-s 1] [--load-percent 100] [--bitrate 1000000] [--seed 1] [--batch-ms 2]
+//   can_flood IFACE [--duration-s 1] [--load-percent 100] [--bitrate 1000000] [--frames-per-s N] [--seed 1]
+//             [--batch-ms 2] [--started-file PATH]
 //
 // Random standard frames (11-bit id 0x000-0x7FF, DLC 0-8, random data; seeded), paced so that their bits on
 // the wire (frame_bits_on_wire, worst-case stuffing) fill load_percent of the bit rate: every batch_ms the
@@ -10,7 +11,10 @@
 // frame (cangen's): in the user-mode guest a system call costs about 0.1 ms, so cangen -g 0 reaches only a few
 // thousand frames/s there and takes the rig's CPU to do it, which a foreign node on a real bus does not.
 // The socket receives nothing (an empty CAN_RAW_FILTER). At the end (duration, SIGTERM or SIGINT) it prints
-// one line: frames sent and refused, their rate and the bus load they stand for.
+// one line: frames sent and refused, their rate and the bus load they stand for. --frames-per-s N paces by
+// frames instead (N a second, whatever their length; the launcher's can_flood with a gap: 1000 / gap_ms).
+// --started-file PATH: created once the first frames are out (the launcher times the fault from then: a
+// process start in the user-mode guest takes 100-300 ms).
 #include <errno.h>
 #include <linux/can.h>
 #include <linux/can/raw.h>
@@ -48,13 +52,17 @@ int64_t now_ns() {
 int main(int argc, char** argv) {
   CLI::App app{"can_flood: random standard CAN frames at a share of the bus's bit rate (see the file's header)"};
   std::string iface;
-  double duration_s = 1.0, load_percent = 100.0, bitrate = 1e6, batch_ms = 2.0;
+  double duration_s = 1.0, load_percent = 100.0, bitrate = 1e6, batch_ms = 2.0, frames_per_s = 0.0;
   uint32_t seed = 1;
+  std::string started_file;
   app.add_option("interface", iface, "CAN interface (e.g. vcan0)")->required();
   app.add_option("--duration-s", duration_s, "flood this long (wall seconds; 0: until SIGTERM)")->check(CLI::NonNegativeNumber);
   app.add_option("--load-percent", load_percent, "share of the bit rate the frames fill")->check(CLI::Range(0.0, 100.0));
   app.add_option("--bitrate", bitrate, "the bus's bit rate (bit/s)")->check(CLI::PositiveNumber);
+  app.add_option("--frames-per-s", frames_per_s, "pace by frames instead of bits (0: by --load-percent)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--seed", seed, "seed of the random frames");
+  app.add_option("--started-file", started_file, "create this file once the first frames are out");
   app.add_option("--batch-ms", batch_ms, "one sendmmsg() per this many ms")->check(CLI::Range(0.1, 100.0));
   CLI11_PARSE(app, argc, argv);
 
@@ -114,9 +122,14 @@ int main(int argc, char** argv) {
     const int64_t t = now_ns();
     if (t_end > 0 && t >= t_end) break;
     const double owed_bits = bits_per_ns * static_cast<double>(t - t0);
+    const double owed_frames = frames_per_s * 1e-9 * static_cast<double>(t - t0);
+    auto owed = [&](std::size_t n, double batch_bits) {
+      return frames_per_s > 0 ? static_cast<double>(sent + n) + 1.0 <= owed_frames
+                              : bits_sent + batch_bits + bits_of(next) <= owed_bits;
+    };
     std::size_t n = 0;
     double batch_bits = 0.0;
-    while (n < kMaxBatch && bits_sent + batch_bits + bits_of(next) <= owed_bits) {
+    while (n < kMaxBatch && owed(n, batch_bits)) {
       batch_bits += bits_of(next);
       frames[n] = next;
       iov[n] = {&frames[n], sizeof frames[n]};
@@ -132,6 +145,10 @@ int main(int argc, char** argv) {
       const std::size_t ok = r > 0 ? static_cast<std::size_t>(r) : 0;
       for (std::size_t i = 0; i < ok; ++i) bits_sent += bits_of(frames[i]);
       sent += ok;
+      if (ok > 0 && !started_file.empty()) {
+        if (FILE* f = std::fopen(started_file.c_str(), "w")) std::fclose(f);
+        started_file.clear();
+      }
       // What the kernel refused (tx queue full) is dropped: its bits stay owed, so the rate holds on average.
       refused += n - ok;
     }

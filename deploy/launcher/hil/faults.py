@@ -280,13 +280,27 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
     elif f.kind == "can_flood":
         gap = f.parameters[0] if f.parameters else 1.0
         seed = int(f.parameters[1]) if len(f.parameters) > 1 else 1
-        if ctx.in_can_ns(f.target):  # in a [host.*] namespace: cangen there
-            with open(ctx.log_dir / f"fault-{f.name}.log", "ab") as log:
-                p, sim_t = _start_in_can_ns(ctx, f, recorder, sim_t, ["cangen", f.target, "-g", f"{gap:g}", "-I", "r",
-                                                                      "-L", "r", "-D", "r", "-i"],
+        if ctx.in_can_ns(f.target):  # in a [host.*] namespace or guest host: can_flood there
+            # can_flood (actuator_gw/can_flood.cpp) sends a batch per sendmmsg(): gap 0 fills the bus's bit rate
+            # (1 Mbit/s, about 10 500 random frames/s), a gap paces one frame per gap_ms. cangen writes one frame
+            # per system call: in the user-mode guest a few thousand frames/s, and it takes the rig's CPU to do so.
+            argv = [str(Path(ctx.sc.resolved_variables.get("bin", "build/bin")) / "can_flood"), f.target,
+                    "--duration-s", f"{f.duration_s:g}", "--seed", str(seed)]
+            if gap > 0:
+                argv += ["--frames-per-s", f"{1e3 / gap:g}"]
+            log_path = ctx.log_dir / f"fault-{f.name}.log"
+            with open(log_path, "ab") as log:  # the marker once the first frames are out
+                p, sim_t = _start_in_can_ns(ctx, f, recorder, sim_t,
+                                            lambda marker: argv + (["--started-file", str(marker)] if marker else []),
                                             stdout=log, stderr=subprocess.STDOUT)
-            ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", lambda: _stop_process(p))
-            what += f": cangen -g {gap:g} -I r -L r -D r for {f.duration_s} s"
+
+            def stop_flood(p=p, log_path=log_path):
+                _stop_process(p)
+                lines = log_path.read_text(errors="replace").strip().splitlines()
+                return f": {lines[-1]}" if lines and lines[-1].startswith("can_flood") else ""
+            ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", stop_flood)
+            what += (f": can_flood {'at the bus rate (1 Mbit/s)' if gap == 0 else f'one frame every {gap:g} ms'}, "
+                     f"random 11-bit ids, lengths and data (seed {seed}), for {f.duration_s} s")
         else:
             flood = Flood(f.target, gap, seed, f.duration_s)
             ctx.later(f.duration_s, f"end of fault {f.name}: flood on {f.target} stopped", flood.stop)

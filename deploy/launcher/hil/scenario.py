@@ -33,9 +33,10 @@ PROCESS_FAULTS = {"kill", "sigstop", "restart"}
 #                     socket (as cansend IFACE 20000040#... does), spread over duration_s (default: at once). vcan passes them on to every reader that asked
 #                     for error frames (CAN_RAW_ERR_FILTER), as a controller's own error frames would be.
 #   can_flood         target: a CAN interface; parameters [gap_ms, seed] (default 1, 1): garbage frames (random
-#                     11-bit ids, lengths and data from a seeded generator, written to a raw CAN socket; cangen
-#                     -I r -L r -D r when the interface is in a [host.*] namespace) every gap_ms (0: as fast as
-#                     the socket takes them) for duration_s (> 0) wall s
+#                     11-bit ids, lengths and data from a seeded generator, written to a raw CAN socket) every
+#                     gap_ms (0: as fast as the socket takes them) for duration_s (> 0) wall s; where the
+#                     interface is in a [host.*] namespace or guest, can_flood there (one sendmmsg per batch;
+#                     gap 0: the bus's full rate, 1 Mbit/s)
 #   command_loss      target: a process with host = a [host.*] namespace; parameters [loss_percent] (default 10):
 #                     that share of its outgoing UDP user-data packets (RTPS user traffic: odd destination
 #                     ports; discovery uses the even ones) dropped at random, for duration_s wall s (0: to the
@@ -257,7 +258,8 @@ ASSERT_KEYS = {
     "end_to_end_latency_below_ms": {"p99": Key("numvar", check=GT0), "max": Key("numvar", check=GT0)},
     "sync_periods_lost_at_most": {"period_s": Key("numvar", required=True, check=GT0), "fault": Key("str"),
                                   "interface": Key("str"), "at_most": Key("numvar", check=_rng(0, integer=True)),
-                                  "start": Key("str", default="request", check=_one_of("request", "first_new_id"))},
+                                  "start": Key("str", default="request", check=_one_of("request", "first_new_id")),
+                                  "beyond_background": Key("bool")},
 }
 ASSERT_KINDS = set(ASSERT_KEYS)
 # Assertion kinds that need at least one of these keys.
