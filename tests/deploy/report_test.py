@@ -444,6 +444,21 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         c = self.check(fault_at_s=0.995, fault="flood")
         self.assertIn("3 SYNC periods lost from the last SYNC before fault flood to the end", c["detail"])
 
+    def test_beyond_the_background_rate_before_the_request(self):
+        # 4 of the 151 grid periods before the request lost (2.6 %): the 50-period window may lose 2 (1.3, rounded up)
+        self.write(skip={30, 60, 90, 120, 160, 170})
+        c = self.check(fault_at_s=1.5, fault="flood", beyond_background=True)
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("2 SYNC periods lost", c["detail"])
+        self.assertIn("bound 2 = at_most + 2 (the background: 4 lost of 151 before the request)", c["detail"])
+        self.write(skip={30, 60, 90, 120, 160, 170, 180})
+        c = self.check(fault_at_s=1.5, fault="flood", beyond_background=True)
+        self.assertFalse(c["passed"], c["detail"])
+        self.write(skip={160, 170})  # none lost before: none allowed
+        c = self.check(fault_at_s=1.5, fault="flood", beyond_background=True)
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("at_most + 0", c["detail"])
+
     def test_no_bus_log(self):
         c = self.check()
         self.assertFalse(c["passed"])

@@ -995,7 +995,10 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
     without `fault`: at most at_most (default 0). start = "first_new_id": from the last SYNC before the first
     frame after the request whose id was not on the bus before it (a flood's first frame), leaving out what
     acting on the request cost (in a guest host the agent starts the flood's generator there, and a process
-    start stalls the guest's one CPU for tens of ms)."""
+    start stalls the guest's one CPU for tens of ms). beyond_background = true: the periods the window loses
+    beyond the rate the log lost before the fault's request (lost / grid periods there, rounded up over the
+    window's periods): what the fault cost, not the machine (another process at a higher priority, a loaded
+    host), as deadline_misses_within_floor does for the plant."""
     ifaces = list(getattr(sc, "can_interfaces", None) or [])
     iface = a.get("interface") or (ifaces[0] if ifaces else None)
     if iface is None or out is None:
@@ -1005,7 +1008,7 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
         return False, f"no bus log {path} (HIL_BUS_LOG=0?)"
     period = _num(a["period_s"], sc)
     bound = int(_num(a.get("at_most", 0), sc))
-    t = bus_sync_stamps(path)
+    t = all_t = bus_sync_stamps(path)
     whole = sync_periods(t, period)
     where, t0 = "the whole log", None
     if a.get("fault"):
@@ -1027,10 +1030,19 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
     if w["n"] < 2:
         return False, f"{w['n']} SYNC frames in {path.name} ({where})"
     at = f" at +{w['max_gap_at_s'] - t0:.3f} s" if t0 is not None else ""
+    background = ""
+    if a.get("beyond_background") and a.get("fault"):
+        b = sync_periods(all_t[all_t <= float(fault_events[a["fault"]]["epoch_s"])], period)
+        grid = b["n"] + b["lost"]
+        if grid < 100:
+            return False, f"only {b['n']} SYNCs before fault {a['fault']}'s request: no background rate"
+        allowed = math.ceil(b["lost"] / grid * (w["n"] + w["lost"]) - 1e-9)
+        bound += allowed
+        background = f" = at_most + {allowed} (the background: {b['lost']} lost of {grid} before the request)"
     ok = w["lost"] <= bound
     return ok, (f"{w['lost']} SYNC periods lost {where} ({w['n']} SYNCs; gap median {1e3 * w['median_gap_s']:.2f} ms, "
-                f"max {1e3 * w['max_gap_s']:.1f} ms{at}; bound {bound}); whole log: {whole['lost']} lost of "
-                f"{whole['n'] + whole['lost']}, max gap {1e3 * whole['max_gap_s']:.1f} ms")
+                f"max {1e3 * w['max_gap_s']:.1f} ms{at}; bound {bound}{background}); whole log: {whole['lost']} lost "
+                f"of {whole['n'] + whole['lost']}, max gap {1e3 * whole['max_gap_s']:.1f} ms")
 
 
 def end_to_end_latency(out: Path | None, result: dict) -> dict:
