@@ -46,7 +46,7 @@ double quantile(std::vector<double> v, double q) {
 }
 
 struct Run {
-  std::vector<double> ms, iterations, sweeps;
+  std::vector<double> ms, warm_ms, iterations, sweeps;  // warm_ms: without each repetition's cold first period
   std::vector<Eigen::VectorXd> commands;  // the applied commands of the last repetition, in units of u_max
   double withdrawn_J = 0.0, final_energy_J = 0.0, construct_s = 0.0;
   int not_converged = 0;
@@ -164,6 +164,7 @@ int main(int argc, char** argv) {
       const auto t0 = std::chrono::steady_clock::now();
       const auto step = mpc.step(observe(x));
       r.ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      if (k > 0) r.warm_ms.push_back(r.ms.back());
       r.iterations.push_back(step.solution.iterations);
       r.sweeps.push_back(step.solution.hessian_products);
       r.not_converged += !step.solution.converged;
@@ -287,6 +288,8 @@ int main(int argc, char** argv) {
   hil::Json j;
   j["median_ms"] = significant(quantile(fast.ms, 0.5), 6);
   j["p99_ms"] = significant(quantile(fast.ms, 0.99), 6);
+  j["warm_median_ms"] = significant(quantile(fast.warm_ms, 0.5), 6);
+  j["warm_p99_ms"] = significant(quantile(fast.warm_ms, 0.99), 6);
   j["horizon_steps"] = cfg.horizon_steps;
   j["n_inputs"] = model.n_inputs();
   j["n_state"] = model.n_state();
