@@ -1,6 +1,7 @@
 #include "mpc/mpc_options.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <sstream>
 
@@ -51,6 +52,19 @@ void add_mpc_options(CLI::App& app, MpcOptions& o) {
       ->check(CLI::Range(0.0, 10.0));
   app.add_flag("--input-filter-in-prediction", o.input_filter_in_prediction,
                "the prediction models the command filter (ideal actuators and no command delay only)");
+  app.add_option("--prediction-modes", o.prediction_modes,
+                 "the OCP's prediction model: full, or the r lowest modes (with the static correction unless "
+                 "--prediction-static-correction false); docs/mpc.md, Reduced prediction model")
+      ->check([](const std::string& v) -> std::string {
+        if (v == "full") return "";
+        const bool digits = !v.empty() && v.size() < 7 && std::all_of(v.begin(), v.end(), ::isdigit);
+        return digits && std::stoi(v) > 0 ? "" : "'full' or a mode count > 0";
+      });
+  app.add_option("--prediction-static-correction", o.prediction_static_correction,
+                 "with --prediction-modes r: the actuators' static shapes in the reduced model");
+  app.add_option("--explicit-max-variables", o.explicit_max_variables,
+                 "prepare the explicit form when m N is at most this (0: never; 3 (m N)^2 doubles of memory)")
+      ->check(CLI::Range(0, 10000));
 }
 
 bool prediction_has_lag(const MpcOptions& o, const hil::model::Building& building) {
@@ -78,6 +92,9 @@ MpcConfig make_mpc_config(const MpcOptions& o, const hil::model::Building& build
   cfg.input_rate_weight_J = o.input_rate_weight_J;
   cfg.input_filter_time_constant_s = o.input_filter_tau_s;
   cfg.input_filter_in_prediction = o.input_filter_in_prediction;
+  cfg.prediction_modes = o.prediction_modes == "full" ? 0 : std::stoi(o.prediction_modes);
+  cfg.prediction_static_correction = o.prediction_static_correction;
+  cfg.explicit_max_variables = o.explicit_max_variables;
   return cfg;
 }
 
@@ -109,6 +126,9 @@ std::string describe_mpc(const MpcOptions& o, const MpcConfig& cfg, bool lag, in
     << (o.input_filter_tau_s > 0.0 ? ", command filter " + std::to_string(o.input_filter_tau_s * 1e3) + " ms" +
                                          (o.input_filter_in_prediction ? " (predicted)" : "")
                                    : "")
+    << (o.prediction_modes != "full" ? ", prediction " + o.prediction_modes + " modes" +
+                                           (o.prediction_static_correction ? " + static correction" : "")
+                                     : "")
     << (o.state_source == "truth" ? " [state from plant/truth: test mode]" : "");
   return s.str();
 }

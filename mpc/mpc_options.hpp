@@ -41,6 +41,10 @@ struct MpcOptions {
   double input_rate_weight_J = 0.0;      // --input-rate-weight
   double input_filter_tau_s = 0.0;       // --input-filter-time-constant-s
   bool input_filter_in_prediction = false;  // --input-filter-in-prediction
+  // The prediction model (docs/mpc.md, "Reduced prediction model"): full, or r modes (MpcConfig::prediction_modes).
+  std::string prediction_modes = "full";    // --prediction-modes full | r
+  bool prediction_static_correction = true;  // --prediction-static-correction true | false
+  int explicit_max_variables = OcpSpec{}.explicit_max_variables;  // --explicit-max-variables
   MpcLoopConfig loop;                   // --duration-s, --idle-exit-s (state_from_truth: make_loop_config)
   hil::dds::ReaderWait reader_wait{.health_code = kHealthMpcReadersMissing};  // --wait-command-readers, --startup-timeout-s
 };

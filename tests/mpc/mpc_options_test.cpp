@@ -191,6 +191,31 @@ TEST(MpcOptions, SmoothInputOptions) {
   EXPECT_THROW(parse({"--input-filter-time-constant-s", "-0.01"}), CLI::ParseError);
 }
 
+TEST(MpcOptions, PredictionModelOptions) {
+  const hil::mpc::MpcConfig d = hil::mpc::make_mpc_config(parse({}), paper_building(), paper_model());
+  EXPECT_EQ(d.prediction_modes, 0);  // the full model
+  EXPECT_TRUE(d.prediction_static_correction);
+  EXPECT_EQ(d.explicit_max_variables, hil::mpc::OcpSpec{}.explicit_max_variables);
+  const MpcOptions o = parse({"--prediction-modes", "10", "--explicit-max-variables", "2800"});
+  const hil::mpc::MpcConfig c = hil::mpc::make_mpc_config(o, paper_building(), paper_model());
+  EXPECT_EQ(c.prediction_modes, 10);
+  EXPECT_TRUE(c.prediction_static_correction);
+  EXPECT_EQ(c.explicit_max_variables, 2800);
+  EXPECT_NE(hil::mpc::describe_mpc(o, c, false, 28, 304).find("prediction 10 modes + static correction"),
+            std::string::npos);
+  EXPECT_EQ(hil::mpc::describe_mpc(parse({}), d, false, 28, 304).find("prediction"), std::string::npos);
+  EXPECT_FALSE(hil::mpc::make_mpc_config(parse({"--prediction-modes", "5", "--prediction-static-correction", "false"}),
+                                         paper_building(), paper_model())
+                   .prediction_static_correction);
+  EXPECT_EQ(hil::mpc::make_mpc_config(parse({"--prediction-modes", "full"}), paper_building(), paper_model())
+                .prediction_modes,
+            0);
+  EXPECT_THROW(parse({"--prediction-modes", "0"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--prediction-modes", "ten"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--prediction-modes", "-3"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--explicit-max-variables", "-1"}), CLI::ParseError);
+}
+
 TEST(MpcOptions, RejectsBadValues) {
   EXPECT_THROW(parse({"--building", "no/such/building.toml"}), CLI::ParseError);
   EXPECT_NO_THROW(parse({"--building", paper_building_path()}));
