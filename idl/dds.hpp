@@ -203,6 +203,13 @@ class DataAvailableSignal final : public eprosima::fastdds::dds::DataReaderListe
   int fd_ = -1;
 };
 
+// Samples a reader will never deliver, Fast DDS's totals since the reader was made: lost (a writer sent a GAP
+// for them: its history had dropped them before they reached this reader) and rejected (the reader's history
+// or resource limits refused them).
+struct ReaderLoss {
+  int32_t lost = 0, rejected = 0;
+};
+
 template <class T>
 class Reader final {
  public:
@@ -239,6 +246,15 @@ class Reader final {
   }
   bool wait_for_writers(int count, std::chrono::milliseconds timeout) const;
   const std::string& topic_name() const { return topic_name_; }
+
+  // Samples this reader will never deliver (ReaderLoss).
+  ReaderLoss loss() const {
+    eprosima::fastdds::dds::SampleLostStatus l;
+    eprosima::fastdds::dds::SampleRejectedStatus r;
+    reader_->get_sample_lost_status(l);
+    reader_->get_sample_rejected_status(r);
+    return {l.total_count, static_cast<int32_t>(r.total_count)};
+  }
 
   // The descriptor that becomes readable when this reader has new data (DataAvailableSignal); made on the
   // first call. Samples that arrived before are not signalled: take() once after asking for it.

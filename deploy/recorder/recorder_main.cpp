@@ -343,6 +343,12 @@ int main(int argc, char** argv) {
       }
     };
 
+    auto losses = [&] {
+      return std::vector<std::pair<std::string_view, hil::dds::ReaderLoss>>{
+          {t::kModelInfo, r_info.loss()}, {t::kSensors, r_sensors.loss()},    {t::kTruth, r_truth.loss()},
+          {t::kEstimate, r_est.loss()},   {t::kCommand, r_cmd.loss()},        {t::kActuatorState, r_act.loss()},
+          {t::kMpcDiagnostics, r_diag.loss()}, {t::kHealth, r_health.loss()}, {t::kFault, r_fault.loss()}};
+    };
     // The status answer: numbers at 6 significant digits, as std::ostream printed them before (the launcher
     // reads wall_s, matched and rows).
     auto status_json = [&] {
@@ -358,6 +364,11 @@ int main(int argc, char** argv) {
           {"system/fault", r_fault.matched() - 1}};  // minus our own writers
       j["matched"] = hil::Json::object();
       for (const auto& [topic, count] : m) j["matched"][topic] = count;
+      // Samples DDS will never deliver to the recorder (lost: skipped by a writer's GAP; rejected: by this
+      // reader's limits), per topic with any: the launcher puts them beside record_complete (docs/recorder.md).
+      j["lost"] = hil::Json::object();
+      for (const auto& [topic, loss] : losses())
+        if (loss.lost + loss.rejected > 0) j["lost"][std::string(topic)] = {{"lost", loss.lost}, {"rejected", loss.rejected}};
       j["rows"] = hil::Json::object();
       for (const TopicSpec& spec : record_topics()) {  // the topics that have rows
         const size_t rows = record.topic(spec.key).rows();
@@ -368,6 +379,10 @@ int main(int argc, char** argv) {
 
     auto write = [&] {
       drain();
+      for (const auto& [topic, loss] : losses())
+        if (loss.lost + loss.rejected > 0)
+          spdlog::warn("hil-recorder: {}: {} sample(s) that DDS never delivered ({} lost, {} rejected)", topic,
+                       loss.lost + loss.rejected, loss.lost, loss.rejected);
       record.close();
       answer({{"written", out}});
     };

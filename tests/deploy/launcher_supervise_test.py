@@ -115,6 +115,8 @@ class Processes(unittest.TestCase):
         m.sample({"p": sp}, 2.0)
         self.assertEqual([w for w, _ in m.series["p"]], [1.0, 2.0])
         self.assertGreater(m.series["p"][0][1], 0)
+        m.sample({"p": sp}, 3.0, {"hil-recorder": os.getpid()})  # a process that is not a scenario's (the recorder)
+        self.assertEqual([w for w, _ in m.series["hil-recorder"]], [3.0])
         self.assertGreater(supervise.rss_kB(os.getpid()), 1000)
         self.assertIsNone(supervise.rss_kB(2 ** 22 + 12345))
 

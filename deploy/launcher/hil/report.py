@@ -344,6 +344,10 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
                 ok = bool(contiguous and reaches)
                 detail = (f"{seq.size} samples on {a['topic']}, seq contiguous: {bool(contiguous)}, "
                           f"last t = {t.max() if t.size else float('nan'):.3f} s (until {until:.3f} s)")
+                loss = result.get("dds_lost", {}).get(a["topic"])
+                if loss:  # the recorder's reader says why (hil-recorder's status "lost")
+                    detail += (f"; DDS never delivered {loss.get('lost', 0)} (lost: a writer's GAP) and rejected "
+                               f"{loss.get('rejected', 0)} (the reader's limits) of them to the recorder")
             elif kind == "health_event_after_fault":
                 fe = fault_events.get(a["fault"])
                 if fe is None:

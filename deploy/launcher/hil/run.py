@@ -187,7 +187,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                                        "what": f"restart {sp.spec.name} (exit {rc}, restart {sp.restarts})"})
                         sp.start()
             shm.sample([sp.host_pid() for sp in procs.values() if sp.host_pid() is not None])
-            memory.sample(procs, now)
+            memory.sample(procs, now, {"hil-recorder": recorder.proc.pid} if recorder.proc.poll() is None else None)
             if clock.poll() is not None:
                 events.append({"wall_s": now, "sim_s": sim_t, "what": f"{clock.spec.name} exited {clock.poll()}"})
                 break
@@ -238,6 +238,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         "epoch_offset_s": epoch_offset_s,
         "version": report_mod.build_version(bin_dir),  # {"version", "commit"} of the executables run
         "bus_logs": bus_summary,
+        "dds_lost": recorder.lost,  # samples DDS never delivered to the record, per topic
         "shm_cleaned": shm_cleaned,
     }
     (out / "run.json").write_text(json.dumps(result, indent=2))

@@ -68,6 +68,7 @@ class Recorder:
                  args: list[str] | None = None):
         self.log = open(log_dir / "recorder.log", "wb")
         prefix = in_netns(netns)
+        self.lost: dict[str, dict] = {}
         self.proc = subprocess.Popen(prefix + [str(bin_dir / "hil-recorder"), "--out", str(out), "--progress-period-s", "0"]
                                      + (args or []),
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=self.log, env=env,
@@ -82,7 +83,9 @@ class Recorder:
         return json.loads(answer)
 
     def stop(self) -> bool:
+        """Ends the record; lost is then what DDS never delivered to it, per topic (the last status's "lost")."""
         try:
+            self.lost = self.ask("status").get("lost", {})
             self.ask("stop")
             self.proc.wait(30)
             return self.proc.returncode == 0
@@ -141,16 +144,19 @@ class MemorySampler:
         self.next_sample = 0.0
         self.series: dict[str, list[list[float]]] = {}
 
-    def sample(self, procs: dict, wall_s: float):
+    def sample(self, procs: dict, wall_s: float, others: dict[str, int] | None = None):
+        """procs: the scenario's processes (Supervised; a guest host's have no host pid and are left out);
+        others: more processes by name and pid (the recorder, which is not a scenario process)."""
         now = time.monotonic()
         if now < self.next_sample:
             return
         self.next_sample = now + self.period_s
-        for name, sp in procs.items():
-            if sp.host_pid() is not None and sp.poll() is None:
-                kb = rss_kB(sp.host_pid())
-                if kb is not None:
-                    self.series.setdefault(name, []).append([round(wall_s, 3), kb])
+        pids = {name: sp.host_pid() for name, sp in procs.items() if sp.host_pid() is not None and sp.poll() is None}
+        pids.update(others or {})
+        for name, pid in pids.items():
+            kb = rss_kB(pid)
+            if kb is not None:
+                self.series.setdefault(name, []).append([round(wall_s, 3), kb])
 
 
 class ShmTracker:
