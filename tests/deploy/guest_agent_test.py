@@ -119,6 +119,36 @@ class AgentTest(unittest.TestCase):
         self.assertEqual((self.ctrl / "jobs" / "bad.exit").read_text(), "126")
 
 
+class KillSessionTest(unittest.TestCase):
+    """guest_host.kill_session: a guest's vcan-run whose `timeout` made a process group of its own (so the
+    guest's kernel was not in vcan-run's group) is ended with every group below it."""
+
+    def test_a_descendant_in_a_group_of_its_own_is_killed_too(self):
+        from hil.guest_host import kill_session
+        with tempfile.TemporaryDirectory() as tmp:
+            pidfile = Path(tmp) / "pid"
+            # bash (session leader) -> timeout (its own process group) -> sh -> sleep
+            p = subprocess.Popen(["bash", "-c", f"timeout 60 sh -c 'echo $$ > {pidfile}; sleep 60'; sleep 60"],
+                                 start_new_session=True)
+            deadline = time.monotonic() + 10
+            while not (pidfile.exists() and pidfile.read_text().strip()) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            inner = int(pidfile.read_text())
+            self.assertNotEqual(os.getpgid(inner), os.getpgid(p.pid))  # the case a killpg of p's group misses
+            kill_session(p.pid)
+            p.wait(5)
+            deadline = time.monotonic() + 5
+            while Path(f"/proc/{inner}").exists() and time.monotonic() < deadline:
+                try:
+                    if open(f"/proc/{inner}/stat").read().split(")")[1].split()[0] == "Z":
+                        break  # a zombie until init reaps it: ended
+                except OSError:
+                    break
+                time.sleep(0.05)
+            alive = Path(f"/proc/{inner}").exists() and open(f"/proc/{inner}/stat").read().split(")")[1].split()[0] != "Z"
+            self.assertFalse(alive, "the process in timeout's group survived")
+
+
 class AliveTest(unittest.TestCase):
     def test_agent_ends_its_jobs_when_the_launcher_is_gone(self):
         with tempfile.TemporaryDirectory() as tmp:

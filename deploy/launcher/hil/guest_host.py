@@ -41,6 +41,43 @@ def uml_available() -> str | None:
     return None
 
 
+def _children(pid: int) -> list[int]:
+    """The processes whose parent is pid (from /proc)."""
+    out = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                stat = f.read()
+        except OSError:
+            continue
+        if int(stat[stat.rindex(")") + 2:].split()[1]) == pid:
+            out.append(int(d))
+    return out
+
+
+def kill_session(pid: int):
+    """SIGKILL to the process group of pid (the guest's vcan-run, started in a session of its own) and to the
+    process groups its descendants made for themselves: vcan-run's `timeout` puts itself and the guest's kernel
+    (user-mode linux) in a group of its own, which a kill of vcan-run's group alone missed, so a guest whose
+    launcher gave up waiting ran on, orphaned (at SCHED_FIFO with [host.*] rt_priority)."""
+    groups, todo = {pid}, [pid]
+    while todo:  # descendants first (a killed parent's children are reparented and no longer found)
+        p = todo.pop()
+        for c in _children(p):
+            todo.append(c)
+            try:
+                groups.add(os.getpgid(c))
+            except OSError:
+                pass
+    for g in groups:
+        try:
+            os.killpg(g, signal.SIGKILL)
+        except OSError:
+            pass
+
+
 class GuestHost:
     """One booted guest: boot() waits until its agent is ready; shutdown() ends its jobs and powers it off."""
 
@@ -109,7 +146,7 @@ class GuestHost:
         try:
             self.proc.wait(grace_s)
         except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
+            kill_session(self.proc.pid)
             self.proc.wait(10)
         shutil.rmtree(self.ctrl, ignore_errors=True)
 
