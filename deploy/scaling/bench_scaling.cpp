@@ -17,6 +17,16 @@
 //   OCP           the paper's open-loop problem (T = 1 s, h = 1/300 s, N = 300, W = Q, pH cost, KKT 1e-9;
 //                 mpc/ocp_solver.hpp) from x0: preparation (ModalOcp) and solve
 //
+// --at-scale: instead of the table above, "the controller at scale" (docs/scaling.md): for each --at-scale-case
+// (a building, a horizon and the explicit form's limit; default the paper tower at 0.5 s and 1 s, at 1 s also with
+// the limit 2800, and the 24-storey tower at 0.5 s) and each --prediction-modes entry ("full", or r: the reduced
+// prediction model with r modes and static correction, MpcConfig::prediction_modes; r-nostatic without), the
+// MpcController at the mpc process's defaults (100 Hz, pH cost, W = Q, KKT 1e-6;
+// a 1 s solve budget, so the step's whole cost is measured) in closed loop from x0 against the FULL midpoint plant
+// (as bench_mpc) for --at-scale-duration-s: preparation, cold step, warm step median and p99 (thread CPU time),
+// the energy withdrawn from the plant (-sum of the supplied energy h u^T y_{k+1/2} of the full model) and its loss
+// against full order in the same case.
+//
 // Every figure is CPU time of the bench's one thread (the real-time factor: simulated s per CPU s), so that other
 // load on a shared machine changes them little; wall time would be higher by the machine's load.
 // The cheap figures (assembly, modal) repeat interleaved over the buildings, so that a change of the machine's
@@ -378,11 +388,223 @@ void measure_ocp(Bench& bench, std::vector<Size>& sizes, const Settings& s) {
   }
 }
 
+struct AtScaleCase {
+  std::string building, prediction;
+  int storeys = 0, n_state = 0, n_inputs = 0, horizon_steps = 0, prediction_states = 0, eigenmodes = 0,
+      static_shapes = 0, steps = 0, not_converged = 0;
+  double horizon_s = 0, prepare_s = NAN, cold_ms = NAN, warm_median_ms = NAN, warm_p99_ms = NAN, warm_max_ms = NAN,
+         withdrawn_J = NAN, loss_rel = NAN, final_energy_J = NAN, initial_energy_J = NAN, median_sweeps = NAN;
+  bool explicit_form = false;
+  int explicit_max = 0;
+};
+
+// One --at-scale-case: a building, a horizon and the explicit form's limit (-1: the default).
+struct AtScaleSpec {
+  size_t building = 0;  // index into the sizes
+  double horizon_s = 0.5;
+  int explicit_max = -1;
+};
+
+std::vector<AtScaleCase> measure_at_scale(const std::vector<Size>& sizes, const std::vector<AtScaleSpec>& specs,
+                                          const std::vector<std::string>& predictions, double duration_s) {
+  std::vector<AtScaleCase> out;
+  for (const auto& spec : specs) {
+    const auto& z = sizes[spec.building];
+    const auto& model = z.model;
+    const double h = 0.01;
+    const auto plant = hil::model::discretise_midpoint(model, h);  // the full plant
+    const double horizon_s = spec.horizon_s;
+    const int explicit_max = spec.explicit_max;
+    {
+      double full_withdrawn = NAN;
+      for (const auto& pred : predictions) {
+        AtScaleCase c;
+        c.building = model.name;
+        c.prediction = pred;
+        c.storeys = z.storeys;
+        c.n_state = model.n_state();
+        c.n_inputs = model.n_inputs();
+        c.horizon_s = horizon_s;
+        hil::mpc::MpcConfig cfg;  // the mpc process's defaults: 100 Hz, pH cost, W = Q, KKT 1e-6 ...
+        cfg.control_period_s = h;
+        cfg.horizon_steps = std::max(1, static_cast<int>(std::lround(horizon_s / h)));
+        cfg.solve_budget_s = 1.0;  // ... but no budget cut: the step's full cost
+        cfg.prediction_modes = pred == "full" ? 0 : std::stoi(pred);
+        cfg.prediction_static_correction = pred.find("-nostatic") == std::string::npos;
+        if (explicit_max >= 0) cfg.explicit_max_variables = explicit_max;
+        c.explicit_max = cfg.explicit_max_variables;
+        c.horizon_steps = cfg.horizon_steps;
+        std::fprintf(stderr, "bench_scaling: at scale: %s, horizon %.2f s, prediction %s\n", model.name.c_str(),
+                     horizon_s, pred.c_str());
+        double c0 = thread_cpu_s();
+        hil::mpc::MpcController mpc(model, cfg);
+        c.prepare_s = thread_cpu_s() - c0;
+        c.prediction_states = mpc.n_prediction_state();
+        c.eigenmodes = mpc.prediction_eigenmodes();
+        c.static_shapes = mpc.prediction_static_shapes();
+        c.explicit_form = mpc.ocp().has_explicit_form();
+        Eigen::VectorXd x = model.x0;
+        c.initial_energy_J = hil::model::hamiltonian(model, x);
+        double withdrawn = 0.0;
+        std::vector<double> warm, sweeps;
+        c.steps = static_cast<int>(std::lround(duration_s / h));
+        for (int k = 0; k < c.steps; ++k) {
+          c0 = thread_cpu_s();
+          const auto step = mpc.step(x);
+          const double ms = 1e3 * (thread_cpu_s() - c0);
+          if (k == 0)
+            c.cold_ms = ms;
+          else
+            warm.push_back(ms), sweeps.push_back(step.solution.hessian_products);
+          c.not_converged += !step.solution.converged;
+          const Eigen::VectorXd x1 = plant.step(x, step.force_N);
+          withdrawn -= hil::model::midpoint_step_energy(model, h, x, x1, step.force_N).supplied_J;
+          x = x1;
+        }
+        c.withdrawn_J = withdrawn;
+        c.final_energy_J = hil::model::hamiltonian(model, x);
+        c.warm_median_ms = median(warm);
+        c.warm_p99_ms = quantile(warm, 0.99);
+        c.warm_max_ms = quantile(warm, 1.0);
+        c.median_sweeps = median(sweeps);
+        if (pred == "full") full_withdrawn = withdrawn;
+        c.loss_rel = std::isfinite(full_withdrawn) ? 1.0 - withdrawn / full_withdrawn : NAN;
+        out.push_back(c);
+      }
+    }
+  }
+  return out;
+}
+
 std::string cell(double v) {
   if (!std::isfinite(v)) return "-";
   char b[32];
   std::snprintf(b, sizeof b, std::abs(v) >= 100 ? "%.0f" : std::abs(v) >= 10 ? "%.1f" : std::abs(v) >= 1 ? "%.2f" : "%.3g", v);
   return b;
+}
+
+// The --at-scale run: its table (Markdown, as docs/scaling.md quotes it) and one JSON line.
+int run_at_scale(const std::string& dir, const std::vector<std::string>& case_texts,
+                 const std::vector<std::string>& predictions, double duration_s, const std::string& json_path) {
+  const auto t_start = Clock::now();
+  std::vector<Size> sizes;
+  std::vector<AtScaleSpec> specs;
+  try {
+    for (const auto& text : case_texts) {
+      // BUILDING[:HORIZON_S[:EXPLICIT_MAX]]; BUILDING a file, or a name in deploy/buildings/ without .toml.
+      std::vector<std::string> f;
+      size_t a = 0;
+      for (size_t b; (b = text.find(':', a)) != std::string::npos; a = b + 1) f.push_back(text.substr(a, b - a));
+      f.push_back(text.substr(a));
+      if (f.size() > 3 || f[0].empty()) throw hil::InputError("--at-scale-case '" + text + "': BUILDING[:HORIZON_S[:EXPLICIT_MAX]]");
+      AtScaleSpec spec;
+      try {
+        if (f.size() > 1) spec.horizon_s = std::stod(f[1]);
+        if (f.size() > 2) spec.explicit_max = std::stoi(f[2]);
+      } catch (const std::exception&) {
+        throw hil::InputError("--at-scale-case '" + text + "': the horizon and the limit must be numbers");
+      }
+      if (!(spec.horizon_s >= 0.01 && spec.horizon_s <= 10.0) || spec.explicit_max < -1)
+        throw hil::InputError("--at-scale-case '" + text + "': horizon 0.01..10 s, limit >= -1");
+      const std::string path = f[0].find('/') != std::string::npos || f[0].ends_with(".toml") ? f[0] : dir + f[0] + ".toml";
+      size_t i = 0;
+      while (i < sizes.size() && sizes[i].path != path) ++i;
+      if (i == sizes.size()) {
+        Size z;
+        z.path = path;
+        z.building = hil::model::parse_building_file(path);
+        z.storeys = storeys_of(z.building);
+        z.model = hil::model::assemble_model(z.building);
+        sizes.push_back(std::move(z));
+      }
+      spec.building = i;
+      specs.push_back(spec);
+    }
+  } catch (const hil::InputError& e) {
+    std::fprintf(stderr, "bench_scaling: %s\n", e.what());
+    return 2;
+  }
+  const auto cases = measure_at_scale(sizes, specs, predictions, duration_s);
+  const double total_s = seconds_since(t_start);
+  std::printf("bench_scaling --at-scale: %zu cases in one run, %.0f s wall (%.0f %% of it on this thread's CPU); thread "
+              "CPU time; closed loop %.2f s from x0 against the full midpoint plant; loss = 1 - withdrawn / withdrawn "
+              "at full order\n",
+              cases.size(), total_s, 100.0 * thread_cpu_s() / total_s, duration_s);
+  std::printf("| building | horizon | solver | prediction model | states | preparation [s] | cold [ms] | warm median [ms] | "
+              "warm p99 [ms] | withdrawn [J] | loss |\n|---|---|---|---|---|---|---|---|---|---|---|\n");
+  hil::Json j;
+  j["bench"] = "scaling_at_scale";
+  j["seconds"] = hil::json::rounded(total_s, 1);
+  j["cpu_share"] = hil::json::rounded(thread_cpu_s() / total_s, 3);
+  j["duration_s"] = duration_s;
+  j["cases"] = hil::Json::array();
+  using hil::json::significant;
+  for (const auto& c : cases) {
+    char pred[96];
+    if (c.prediction == "full")
+      std::snprintf(pred, sizeof pred, "full (%d modes)", c.eigenmodes);
+    else if (c.static_shapes > 0)
+      std::snprintf(pred, sizeof pred, "%d modes + %d static", c.eigenmodes, c.static_shapes);
+    else
+      std::snprintf(pred, sizeof pred, "%d modes, no static correction", c.eigenmodes);
+    char loss[32];
+    if (c.prediction == "full" || !std::isfinite(c.loss_rel))
+      std::snprintf(loss, sizeof loss, "-");
+    else
+      std::snprintf(loss, sizeof loss, "%.2g %%", 100.0 * c.loss_rel);
+    char solver[64];
+    std::snprintf(solver, sizeof solver, "%s (m N = %d%s)", c.explicit_form ? "explicit" : "GPCG",
+                  c.horizon_steps * c.n_inputs, c.explicit_max != hil::mpc::OcpSpec{}.explicit_max_variables
+                                                    ? (", limit " + std::to_string(c.explicit_max)).c_str() : "");
+    std::printf("| %d storeys (%d states, %d act.) | %.2f s (N = %d) | %s | %s | %d | %s | %s | %s | %s | %.1f | %s |\n",
+                c.storeys, c.n_state, c.n_inputs, c.horizon_s, c.horizon_steps, solver, pred, c.prediction_states,
+                cell(c.prepare_s).c_str(), cell(c.cold_ms).c_str(), cell(c.warm_median_ms).c_str(),
+                cell(c.warm_p99_ms).c_str(), c.withdrawn_J, loss);
+    hil::Json e;
+    e["building"] = c.building;
+    e["storeys"] = c.storeys;
+    e["n_state"] = c.n_state;
+    e["n_inputs"] = c.n_inputs;
+    e["horizon_s"] = c.horizon_s;
+    e["horizon_steps"] = c.horizon_steps;
+    e["variables"] = c.horizon_steps * c.n_inputs;
+    e["explicit_form"] = c.explicit_form;
+    e["explicit_max_variables"] = c.explicit_max;
+    e["prediction"] = c.prediction;
+    e["prediction_states"] = c.prediction_states;
+    e["eigenmodes"] = c.eigenmodes;
+    e["static_shapes"] = c.static_shapes;
+    e["prepare_s"] = significant(c.prepare_s, 4);
+    e["cold_ms"] = significant(c.cold_ms, 4);
+    e["warm_median_ms"] = significant(c.warm_median_ms, 4);
+    e["warm_p99_ms"] = significant(c.warm_p99_ms, 4);
+    e["warm_max_ms"] = significant(c.warm_max_ms, 4);
+    e["median_sweeps"] = c.median_sweeps;
+    e["steps"] = c.steps;
+    e["not_converged"] = c.not_converged;
+    e["initial_energy_J"] = significant(c.initial_energy_J, 8);
+    e["withdrawn_J"] = significant(c.withdrawn_J, 8);
+    e["final_energy_J"] = significant(c.final_energy_J, 6);
+    e["loss_rel"] = std::isfinite(c.loss_rel) ? hil::Json(significant(c.loss_rel, 4)) : hil::Json();
+    j["cases"].push_back(e);
+  }
+  for (const auto& c : cases)
+    std::printf("  %d storeys, %.2f s, limit %d, %s: m N = %d (%s), median %.0f sweeps per warm step, warm max %.3g ms, "
+                "%d of %d steps not converged, H %.4g -> %.4g J\n",
+                c.storeys, c.horizon_s, c.explicit_max, c.prediction.c_str(), c.horizon_steps * c.n_inputs,
+                c.explicit_form ? "explicit form + active set" : "GPCG", c.median_sweeps, c.warm_max_ms,
+                c.not_converged, c.steps, c.initial_energy_J, c.final_energy_J);
+  const std::string line = hil::json::dump(j);
+  std::printf("%s\n", line.c_str());
+  if (!json_path.empty()) {
+    std::ofstream out(json_path);
+    out << line << "\n";
+    if (!out) {
+      std::fprintf(stderr, "bench_scaling: cannot write %s\n", json_path.c_str());
+      return 1;
+    }
+  }
+  return 0;
 }
 
 }  // namespace
@@ -406,6 +628,32 @@ int main(int argc, char** argv) {
   app.add_option("--mpc-duration-s", s.mpc_duration_s, "closed-loop seconds per MPC run")->capture_default_str();
   app.add_option("--skip", skip, "leave out: plant, mhe, mpc, ocp")->check(CLI::IsMember({"plant", "mhe", "mpc", "ocp"}));
   app.add_option("--json", json_path, "also write the JSON object to this file");
+  bool at_scale = false;
+  std::vector<std::string> at_scale_cases{"paper-6storey:0.5", "paper-6storey:1.0", "paper-6storey:1.0:2800",
+                                          "tower-24:0.5"};
+  std::vector<std::string> predictions{"full", "40", "20", "10"};
+  double at_scale_duration_s = 3.0;
+  app.add_flag("--at-scale", at_scale,
+               "instead of the scaling table: the controller at scale (full against reduced prediction models)");
+  app.add_option("--at-scale-case", at_scale_cases,
+                 "with --at-scale: BUILDING[:HORIZON_S[:EXPLICIT_MAX]] (a file or a name in deploy/buildings/; horizon "
+                 "default 0.5 s at 100 Hz; the explicit form's limit m N, default 2400)")->capture_default_str();
+  app.add_option("--prediction-modes", predictions,
+                 "with --at-scale: prediction models, 'full' (first: the loss's reference) or a mode count r (with "
+                 "static correction) or r-nostatic (without)")
+      ->check([](const std::string& v) -> std::string {
+        if (v == "full") return "";
+        try {
+          size_t end = 0;
+          const int r = std::stoi(v, &end);
+          if (end != v.size() && v.substr(end) != "-nostatic") return "'full', r or r-nostatic";
+          return r > 0 ? "" : "a mode count must be > 0";
+        } catch (...) {
+          return "'full' or a mode count";
+        }
+      })->capture_default_str();
+  app.add_option("--at-scale-duration-s", at_scale_duration_s, "with --at-scale: closed-loop seconds per case")
+      ->check(CLI::Range(0.02, 60.0))->capture_default_str();
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   spdlog::set_level(spdlog::level::warn);
   // One allocator state for every size: glibc's dynamic mmap threshold would otherwise rise after the largest
@@ -417,6 +665,8 @@ int main(int argc, char** argv) {
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
 
   const auto t_start = Clock::now();
+  if (at_scale)
+    return run_at_scale(dir, at_scale_cases, predictions, at_scale_duration_s, json_path);
   std::vector<Size> sizes;
   try {
     for (const auto& p : buildings) {
