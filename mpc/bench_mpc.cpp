@@ -15,6 +15,7 @@
 // the controller (set_measured_force) as actuators/state does. --actuator-model lag lets the MPC predict
 // with them (mpc/mpc_controller.hpp), ideal (the default) does not.
 // Smooth inputs (docs/mpc.md, "Smooth inputs"): --supply-form midpoint|difference, --input-rate-weight RHO,
+// --input-acceleration-weight RHO2,
 // --input-filter-time-constant-s TAU_F [--input-filter-in-prediction] choose the controller's smoothing (all
 // off by default); the applied commands' total variation and odd-even component are printed and in the JSON,
 // and --commands-csv FILE writes them (units of u_max, one row per period). Odd-even figures, units of u_max:
@@ -92,11 +93,14 @@ int main(int argc, char** argv) {
   bool open_loop_max = false;
   app.add_flag("--open-loop-max", open_loop_max, "with --open-loop: W = 0, the pH cost is then -withdrawn (the largest withdrawal)");
   std::string supply_form = "midpoint", commands_csv;
-  double rate_weight = 0.0, filter_tau = 0.0;
+  double rate_weight = 0.0, accel_weight = 0.0, filter_tau = 0.0;
   bool filter_in_prediction = false;
   app.add_option("--supply-form", supply_form, "the pH cost's supplied energy: midpoint (the paper's) or difference")
       ->check(CLI::IsMember({"midpoint", "difference"}));
   app.add_option("--input-rate-weight", rate_weight, "rho of the input-rate term, J per (step change / u_max)^2")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--input-acceleration-weight", accel_weight,
+                 "rho2 of the input-acceleration term, J per (second difference / u_max)^2")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--input-filter-time-constant-s", filter_tau, "first-order low-pass of the command sent (0: none)")
       ->check(CLI::Range(0.0, 10.0));
@@ -114,6 +118,7 @@ int main(int argc, char** argv) {
   cfg.solver.kkt_tol_rel = kkt_tol;
   cfg.supply_form = supply_form == "difference" ? hil::mpc::SupplyForm::kDifference : hil::mpc::SupplyForm::kMidpoint;
   cfg.input_rate_weight_J = rate_weight;
+  cfg.input_acceleration_weight_J = accel_weight;
   cfg.input_filter_time_constant_s = filter_tau;
   cfg.input_filter_in_prediction = filter_in_prediction;
   if (actuator_model == "lag") {
@@ -314,6 +319,7 @@ int main(int argc, char** argv) {
   j["odd_even_free_fraction"] = significant(oe_n > 0 ? static_cast<double>(free_n) / oe_n : 0.0, 4);
   j["supply_form"] = supply_form;
   j["input_rate_weight_J"] = rate_weight;
+  j["input_acceleration_weight_J"] = accel_weight;
   j["input_filter_time_constant_s"] = filter_tau;
   j["input_filter_in_prediction"] = filter_in_prediction;
   j["plant_time_constant_s"] = plant_tau_s;

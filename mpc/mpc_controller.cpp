@@ -80,6 +80,7 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   spec.actuator_time_constants_s = config_.actuator_time_constants_s;
   spec.supply_form = config_.supply_form;
   spec.input_rate_weight_J = config_.input_rate_weight_J;
+  spec.input_acceleration_weight_J = config_.input_acceleration_weight_J;
   const double tau_f = config_.input_filter_time_constant_s;
   if (!(tau_f >= 0.0) || !std::isfinite(tau_f))
     throw std::invalid_argument("mpc: the input filter's time constant must be finite and >= 0 s");
@@ -183,7 +184,7 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
   std::vector<bool> fixed(healthy_.size());
   for (size_t i = 0; i < healthy_.size(); ++i) fixed[i] = !healthy_[i];
   Eigen::VectorXd previous;  // the rate term's u_-1 (empty without it: the paper's call)
-  if (config_.input_rate_weight_J > 0.0) {
+  if (config_.input_rate_weight_J > 0.0 || config_.input_acceleration_weight_J > 0.0) {
     previous = previous_plan_N_;
     for (int i = 0; i < n_inputs(); ++i)
       if (!healthy_[static_cast<size_t>(i)]) previous(i) = 0.0;

@@ -20,8 +20,9 @@
 // constant; feedback corrects the difference every period.
 //
 // Smooth inputs (docs/mpc.md, "Smooth inputs"; all off by default): config.supply_form and
-// config.input_rate_weight_J are the OCP's smoothing terms (mpc/ocp.hpp); the rate term's u_-1 is the
-// previous period's planned first command (zero at the start and for an excluded actuator).
+// config.input_rate_weight_J, config.input_acceleration_weight_J are the OCP's smoothing terms (mpc/ocp.hpp);
+// the rate and acceleration terms' u_-1 is the previous period's planned first command (zero at the start and
+// for an excluded actuator).
 // config.input_filter_time_constant_s = tau_f > 0 low-passes the command sent: c_k = b c_k-1 + (1 - b) u_k,
 // b = exp(-h / tau_f), c_-1 = 0 (an excluded actuator's measured force, or a recorded command, becomes the
 // filter's state). With config.input_filter_in_prediction the OCP predicts the filter (the same first-order
@@ -82,6 +83,7 @@ struct MpcConfig {
   // Smooth inputs (the header's prose): the OCP's smoothing terms and the command filter.
   SupplyForm supply_form = SupplyForm::kMidpoint;
   double input_rate_weight_J = 0.0;
+  double input_acceleration_weight_J = 0.0;
   double input_filter_time_constant_s = 0.0;
   bool input_filter_in_prediction = false;
   // Actuator model: one force-lag time constant per input, s (empty or all 0: ideal actuators; OcpSpec),

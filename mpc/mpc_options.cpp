@@ -47,6 +47,9 @@ void add_mpc_options(CLI::App& app, MpcOptions& o) {
   app.add_option("--input-rate-weight", o.input_rate_weight_J,
                  "rho of the input-rate term rho sum ((u_k - u_k-1) / u_max)^2, J (0: none)")
       ->check(CLI::Range(0.0, 1e6));
+  app.add_option("--input-acceleration-weight", o.input_acceleration_weight_J,
+                 "rho2 of the input-acceleration term rho2 sum ((u_k+1 - 2 u_k + u_k-1) / u_max)^2, J (0: none)")
+      ->check(CLI::Range(0.0, 1e6));
   app.add_option("--input-filter-time-constant-s", o.input_filter_tau_s,
                  "first-order low-pass of the command sent, time constant (0: none)")
       ->check(CLI::Range(0.0, 10.0));
@@ -90,6 +93,7 @@ MpcConfig make_mpc_config(const MpcOptions& o, const hil::model::Building& build
   cfg.solve_budget_s = o.budget_ms * 1e-3;
   cfg.supply_form = o.supply_form == "difference" ? SupplyForm::kDifference : SupplyForm::kMidpoint;
   cfg.input_rate_weight_J = o.input_rate_weight_J;
+  cfg.input_acceleration_weight_J = o.input_acceleration_weight_J;
   cfg.input_filter_time_constant_s = o.input_filter_tau_s;
   cfg.input_filter_in_prediction = o.input_filter_in_prediction;
   cfg.prediction_modes = o.prediction_modes == "full" ? 0 : std::stoi(o.prediction_modes);
@@ -123,6 +127,9 @@ std::string describe_mpc(const MpcOptions& o, const MpcConfig& cfg, bool lag, in
     << ", command delay " << o.delay_periods << " periods"
     << (o.supply_form == "difference" ? ", supplied energy in the difference form" : "")
     << (o.input_rate_weight_J > 0.0 ? ", input-rate weight " + std::to_string(o.input_rate_weight_J) + " J" : "")
+    << (o.input_acceleration_weight_J > 0.0
+            ? ", input-acceleration weight " + std::to_string(o.input_acceleration_weight_J) + " J"
+            : "")
     << (o.input_filter_tau_s > 0.0 ? ", command filter " + std::to_string(o.input_filter_tau_s * 1e3) + " ms" +
                                          (o.input_filter_in_prediction ? " (predicted)" : "")
                                    : "")

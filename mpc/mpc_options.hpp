@@ -39,6 +39,7 @@ struct MpcOptions {
   // Smooth inputs (docs/mpc.md, "Smooth inputs"; all off by default, the paper's problem).
   std::string supply_form = "midpoint";  // --supply-form midpoint | difference
   double input_rate_weight_J = 0.0;      // --input-rate-weight
+  double input_acceleration_weight_J = 0.0;  // --input-acceleration-weight
   double input_filter_tau_s = 0.0;       // --input-filter-time-constant-s
   bool input_filter_in_prediction = false;  // --input-filter-in-prediction
   // The prediction model (docs/mpc.md, "Reduced prediction model"): full, or r modes (MpcConfig::prediction_modes).

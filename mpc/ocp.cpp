@@ -165,6 +165,10 @@ ModalOcp::ModalOcp(const hil::model::PhModel& model, const OcpSpec& spec) : spec
     throw std::invalid_argument("ModalOcp: the input-rate weight must be finite and >= 0 J (got " +
                                 std::to_string(spec.input_rate_weight_J) + ")");
   rate_weight_ = spec.input_rate_weight_J;
+  if (!(spec.input_acceleration_weight_J >= 0.0) || !std::isfinite(spec.input_acceleration_weight_J))
+    throw std::invalid_argument("ModalOcp: the input-acceleration weight must be finite and >= 0 J (got " +
+                                std::to_string(spec.input_acceleration_weight_J) + ")");
+  accel_weight_ = spec.input_acceleration_weight_J;
   if (spec.cost == ControlCost::kSuppliedEnergy) {
     terminal_energy_ = true;
     if (!grid_dissipation_) stage_a_ += h * d;  // |R^1/2 Q x|^2 = qdot^T D qdot = sum d_i a_i^2
@@ -255,6 +259,13 @@ void ModalOcp::prepare_lag_blocks() {
 void ModalOcp::add_smoothing_to_block(int L, Eigen::MatrixXd* blk) const {
   // rho sum |v_k - v_k-1|^2: 2 rho on the diagonal for the last step (one difference), 4 rho before it.
   if (rate_weight_ > 0.0) blk->diagonal().array() += (L == 1 ? 2.0 : 4.0) * rate_weight_;
+  // rho2 sum_{k<N-1} |v_k+1 - 2 v_k + v_k-1|^2: step j = N - L enters e_j-1 (1), e_j (-2), e_j+1 (1) where
+  // they exist (0 <= index <= N - 2).
+  if (accel_weight_ > 0.0) {
+    const int N = n_steps(), j = N - L;
+    const double c = (j >= 1 && j - 1 <= N - 2 ? 1.0 : 0.0) + (j <= N - 2 ? 4.0 : 0.0) + (j + 1 <= N - 2 ? 1.0 : 0.0);
+    blk->diagonal().array() += 2.0 * c * accel_weight_;
+  }
 }
 
 Eigen::VectorXd ModalOcp::scaled_previous(const Eigen::VectorXd& previous_command_N) const {
@@ -407,6 +418,13 @@ void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorX
   if (rate_weight_ > 0.0 && previous_command_N.size() > 0)
     v_unc->noalias() +=
         (2.0 * rate_weight_) * (explicit_hessian_inverse_.leftCols(n_inputs()) * scaled_previous(previous_command_N));
+  // The acceleration term's offset: its gradient at v = 0 is -4 rho2 v_-1 on step 0 and 2 rho2 v_-1 on step 1.
+  if (accel_weight_ > 0.0 && previous_command_N.size() > 0) {
+    const int m = n_inputs();
+    const Eigen::VectorXd p = scaled_previous(previous_command_N);
+    v_unc->noalias() += (4.0 * accel_weight_) * (explicit_hessian_inverse_.leftCols(m) * p);
+    if (n_steps() > 1) v_unc->noalias() -= (2.0 * accel_weight_) * (explicit_hessian_inverse_.middleCols(m, m) * p);
+  }
 }
 
 void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0, const Eigen::VectorXd& force0_N,
@@ -416,6 +434,12 @@ void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0, 
   if (lag_) g0->noalias() += gradient_force_gain_ * scaled_force0(force0_N);
   if (rate_weight_ > 0.0 && previous_command_N.size() > 0)
     g0->head(n_inputs()) -= (2.0 * rate_weight_) * scaled_previous(previous_command_N);
+  if (accel_weight_ > 0.0 && previous_command_N.size() > 0 && n_steps() > 1) {
+    const int m = n_inputs();
+    const Eigen::VectorXd p = scaled_previous(previous_command_N);
+    g0->head(m) -= (4.0 * accel_weight_) * p;
+    g0->segment(m, m) += (2.0 * accel_weight_) * p;
+  }
 }
 
 Eigen::VectorXd ModalOcp::to_modal(const Eigen::VectorXd& x) const {
@@ -522,6 +546,17 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
       rate += k > 0 ? (v.col(k) - v.col(k - 1)).squaredNorm() : (prev ? (v.col(0) - *prev).squaredNorm() : v.col(0).squaredNorm());
     J += rate_weight_ * rate;
   }
+  // rho2 sum |e_k|^2, e_k = v_k+1 - 2 v_k + v_k-1, k = 0 .. N-2, v_-1 = prev (zero without it).
+  if (accel_weight_ > 0.0 && N > 1) {
+    double acc = 0.0;
+    for (int k = 0; k + 1 < N; ++k) {
+      Eigen::VectorXd e = v.col(k + 1) - 2.0 * v.col(k);
+      if (k > 0) e += v.col(k - 1);
+      else if (prev) e += *prev;
+      acc += e.squaredNorm();
+    }
+    J += accel_weight_ * acc;
+  }
   if (!grad) return J;
 
   // Stage gradient with respect to z_mid, G = 2 S z_mid; only the low-rank part needs a product.
@@ -595,6 +630,17 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
       if (k + 1 < N) grad->col(k) -= r2 * (v.col(k + 1) - v.col(k));
     }
   }
+  if (accel_weight_ > 0.0 && N > 1) {
+    const double a2 = 2.0 * accel_weight_;
+    for (int k = 0; k + 1 < N; ++k) {
+      Eigen::VectorXd e = v.col(k + 1) - 2.0 * v.col(k);
+      if (k > 0) e += v.col(k - 1);
+      else if (prev) e += *prev;
+      grad->col(k + 1) += a2 * e;
+      grad->col(k) -= 2.0 * a2 * e;
+      if (k > 0) grad->col(k - 1) += a2 * e;
+    }
+  }
   return J;
 }
 
@@ -605,8 +651,8 @@ double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, 
                                 std::to_string(2 * n_modes()));
   const Eigen::VectorXd z0 = to_modal(x0);
   Eigen::VectorXd prev;
-  if (rate_weight_ > 0.0) prev = scaled_previous(previous_command_N);
-  const Eigen::VectorXd* prev_p = rate_weight_ > 0.0 ? &prev : nullptr;
+  if (uses_previous()) prev = scaled_previous(previous_command_N);
+  const Eigen::VectorXd* prev_p = uses_previous() ? &prev : nullptr;
   if (lag_) {
     const Eigen::VectorXd f0 = scaled_force0(force0_N);
     return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, &f0, prev_p);

@@ -55,6 +55,9 @@
 //     midpoint form is blind to the odd-even state x_k ~ (-1)^k xi (its midpoints vanish); this one is not.
 //   * OcpSpec::input_rate_weight_J = rho > 0: + rho sum_{k<N} sum_i ((u_k,i - u_k-1,i) / u_max_i)^2, on the
 //     commands, with u_-1 the previous command (argument previous_command_N, zero when empty).
+//   * OcpSpec::input_acceleration_weight_J = rho2 > 0: + rho2 sum_{k<N-1} sum_i ((u_k+1,i - 2 u_k,i + u_k-1,i)
+//     / u_max_i)^2, the second difference (u_-1 as above): it charges an odd-even component 4x more than the
+//     rate term does, a ramp not at all.
 
 #include <string>
 
@@ -112,6 +115,7 @@ struct OcpSpec {
   // Smoothing terms (header's prose); the defaults are the paper's problem.
   SupplyForm supply_form = SupplyForm::kMidpoint;  // kDifference: only with kSuppliedEnergy
   double input_rate_weight_J = 0.0;  // rho >= 0, J per (step change / u_max)^2 per input
+  double input_acceleration_weight_J = 0.0;  // rho2 >= 0, J per (second difference / u_max)^2 per input
 };
 
 // Relative size of the off-diagonal part of V^T D V above which the model is rejected as not classically
@@ -163,7 +167,7 @@ class ModalOcp final {
                    const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
                    const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
   // True when a smoothing term is on (supply_form kDifference or rho > 0).
-  bool has_smoothing() const { return grid_dissipation_ || rate_weight_ > 0.0; }
+  bool has_smoothing() const { return grid_dissipation_ || rate_weight_ > 0.0 || accel_weight_ > 0.0; }
 
   // The Hessian of J with respect to v times s (m x N), into hs. Costs one forward and one adjoint sweep.
   void hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const;
@@ -251,6 +255,8 @@ class ModalOcp final {
   bool grid_dissipation_ = false;  // supply_form kDifference
   Eigen::ArrayXd grid_a_;          // h d_i: the grid-point dissipation weight on a
   double rate_weight_ = 0.0;       // rho
+  double accel_weight_ = 0.0;      // rho2
+  bool uses_previous() const { return rate_weight_ > 0.0 || accel_weight_ > 0.0; }
 };
 
 }  // namespace hil::mpc

@@ -176,18 +176,21 @@ TEST(MpcOptions, SmoothInputOptions) {
   const hil::mpc::MpcConfig d = hil::mpc::make_mpc_config(parse({}), paper_building(), paper_model());
   EXPECT_EQ(d.supply_form, hil::mpc::SupplyForm::kMidpoint);
   EXPECT_EQ(d.input_rate_weight_J, 0.0);
+  EXPECT_EQ(d.input_acceleration_weight_J, 0.0);
   EXPECT_EQ(d.input_filter_time_constant_s, 0.0);
   EXPECT_FALSE(d.input_filter_in_prediction);
-  const MpcOptions o = parse({"--supply-form", "difference", "--input-rate-weight", "10",
+  const MpcOptions o = parse({"--supply-form", "difference", "--input-rate-weight", "10", "--input-acceleration-weight", "4",
                               "--input-filter-time-constant-s", "0.02", "--input-filter-in-prediction"});
   const hil::mpc::MpcConfig c = hil::mpc::make_mpc_config(o, paper_building(), paper_model());
   EXPECT_EQ(c.supply_form, hil::mpc::SupplyForm::kDifference);
   EXPECT_EQ(c.input_rate_weight_J, 10.0);
+  EXPECT_EQ(c.input_acceleration_weight_J, 4.0);
   EXPECT_EQ(c.input_filter_time_constant_s, 0.02);
   EXPECT_TRUE(c.input_filter_in_prediction);
   EXPECT_NE(hil::mpc::describe_mpc(o, c, false, 28, 304).find("input-rate weight 10"), std::string::npos);
   EXPECT_THROW(parse({"--supply-form", "trapezoid"}), CLI::ParseError);
   EXPECT_THROW(parse({"--input-rate-weight", "-1"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--input-acceleration-weight", "-1"}), CLI::ParseError);
   EXPECT_THROW(parse({"--input-filter-time-constant-s", "-0.01"}), CLI::ParseError);
 }
 

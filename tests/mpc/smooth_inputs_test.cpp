@@ -101,6 +101,49 @@ TEST(SmoothInputs, RatePenaltyAddsExactlyRhoTimesTheSquaredSteps) {
                std::invalid_argument);
 }
 
+// sum_{k<N-1} |v_k+1 - 2 v_k + v_k-1|^2 with v_-1 = prev (scaled).
+double acceleration_sum(const Eigen::MatrixXd& v, const Eigen::VectorXd& prev) {
+  double s = 0.0;
+  for (Eigen::Index k = 0; k + 1 < v.cols(); ++k)
+    s += (v.col(k + 1) - 2.0 * v.col(k) + (k > 0 ? Eigen::VectorXd(v.col(k - 1)) : prev)).squaredNorm();
+  return s;
+}
+
+TEST(SmoothInputs, AccelerationPenaltyAddsExactlyRho2TimesTheSquaredSecondDifferences) {
+  const auto f = test::make_shear_frame();
+  std::mt19937 rng(43);
+  OcpSpec plain = base_spec(f), acc = plain, both = plain;
+  acc.input_acceleration_weight_J = 1.5;
+  both.input_acceleration_weight_J = 1.5;
+  both.input_rate_weight_J = 0.7;
+  ModalOcp a(f.model, plain), b(f.model, acc), c(f.model, both);
+  EXPECT_TRUE(b.has_smoothing());
+  const int m = a.n_inputs();
+  const Eigen::MatrixXd v = random_inputs(m, plain.n_steps, rng);
+  const Eigen::VectorXd prev_v = 0.6 * random_inputs(m, 1, rng);
+  const Eigen::VectorXd prev_N = f.model.u_max.cwiseProduct(prev_v);
+  const double J0 = a.objective(f.model.x0, v), tol = 1e-10 * std::max(1.0, std::abs(J0));
+  EXPECT_NEAR(b.objective(f.model.x0, v, nullptr, {}, prev_N) - J0, 1.5 * acceleration_sum(v, prev_v), tol);
+  EXPECT_NEAR(b.objective(f.model.x0, v) - J0, 1.5 * acceleration_sum(v, Eigen::VectorXd::Zero(m)), tol);
+  EXPECT_NEAR(c.objective(f.model.x0, v, nullptr, {}, prev_N) - J0,
+              1.5 * acceleration_sum(v, prev_v) + 0.7 * rate_sum(v, prev_v), tol);
+  // A ramp costs nothing but its start from u_-1; an odd-even component 16 a^2 per step.
+  Eigen::MatrixXd ramp(m, plain.n_steps), alt(m, plain.n_steps);
+  for (int k = 0; k < plain.n_steps; ++k) {
+    ramp.col(k).setConstant(0.01 * (k + 1));
+    alt.col(k).setConstant(k % 2 == 0 ? 0.1 : -0.1);
+  }
+  EXPECT_NEAR(b.objective(f.model.x0, ramp, nullptr, {}, Eigen::VectorXd::Zero(m)) - a.objective(f.model.x0, ramp), 0.0,
+              tol);
+  EXPECT_NEAR(b.objective(f.model.x0, alt, nullptr, {}, Eigen::VectorXd::Constant(m, -0.1).cwiseProduct(f.model.u_max)) -
+                  a.objective(f.model.x0, alt),
+              1.5 * 0.16 * m * (plain.n_steps - 1), tol);
+  expect_exact_derivatives(b, f.model, {}, prev_N, rng);
+  expect_exact_derivatives(c, f.model, {}, prev_N, rng);
+  EXPECT_THROW(ModalOcp(f.model, [&] { OcpSpec s = base_spec(f); s.input_acceleration_weight_J = -1.0; return s; }()),
+               std::invalid_argument);
+}
+
 // The difference representation: simulated with model/ph_model.hpp's midpoint step (no modal code), its cost
 // is sum_k [H(x_k+1) - H(x_k) + h |R^1/2 Q x_k|^2] + h sum_k x_k+1/2^T W x_k+1/2 on the trajectory, i.e. the
 // energy change plus the dissipation at the grid states; it differs from the midpoint form by exactly the
