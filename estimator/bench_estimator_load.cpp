@@ -41,6 +41,7 @@ struct Figures {
   double rms_v = 0.0, peak_v = 0.0;                        // velocity error, m/s
   double load_rms_error = -1.0;                            // ground: RMS of a_g's estimate error, m/s^2
   double median_ms = 0.0;
+  double mean_passes = 0.0;                                // MHE: reweighting passes per estimate
   int n_state = 0;
 };
 }  // namespace
@@ -152,6 +153,7 @@ int main(int argc, char** argv) {
         if (k % static_cast<size_t>(frames_per_estimate) != 0) continue;
         const auto e = estimator->estimate();
         ms.push_back(e.solve_us * 1e-3);
+        f.mean_passes += e.iterations;
         if (run.t_s[k] < from_s) continue;
         const Eigen::VectorXd dq = e.x_full.tail(n_dof) - run.x_true[k].tail(n_dof);
         const Eigen::VectorXd dv = Minv * (e.x_full.head(n_dof) - run.x_true[k].head(n_dof));
@@ -175,12 +177,14 @@ int main(int argc, char** argv) {
       f.rms_v = std::sqrt(sv / std::max(count, 1));
       if (sl > 0.0) f.load_rms_error = std::sqrt(sl / count);
       f.median_ms = quantile(ms, 0.5);
+      f.mean_passes /= std::max<size_t>(ms.size(), 1);
       const char* kind = est::unknown_load_name(c.kind);
       std::printf("%-3s unknown-load %-6s count %d psd %-8.3g tau %-5.3g states %2d: displacement RMS %.4g m peak %.4g m "
-                  "(%.2f s) max %.4g m, velocity RMS %.4g m/s peak %.4g m/s, solve median %.3f ms",
+                  "(%.2f s) max %.4g m, velocity RMS %.4g m/s peak %.4g m/s, solve median %.3f ms, %.2f passes",
                   m.c_str(), kind, c.kind == est::EstimationModelOptions::UnknownLoad::Kind::kNone ? 0 : c.count,
                   c.kind == est::EstimationModelOptions::UnknownLoad::Kind::kNone ? 0.0 : c.rate_psd, c.time_constant_s,
-                  f.n_state, f.rms_m, f.peak_m, f.peak_t_s, f.max_abs_m, f.rms_v, f.peak_v, f.median_ms);
+                  f.n_state, f.rms_m, f.peak_m, f.peak_t_s, f.max_abs_m, f.rms_v, f.peak_v, f.median_ms,
+                  m == "mhe" ? f.mean_passes : 0.0);
       if (f.load_rms_error >= 0.0) std::printf(", a_g error RMS %.3g m/s^2", f.load_rms_error);
       std::printf("\n");
       std::fflush(stdout);
@@ -198,6 +202,7 @@ int main(int argc, char** argv) {
       r["velocity_rms_mps"] = f.rms_v;
       r["velocity_peak_mps"] = f.peak_v;
       r["solve_median_ms"] = f.median_ms;
+      if (m == "mhe") r["mean_passes"] = f.mean_passes;
       if (f.load_rms_error >= 0.0) r["ground_acceleration_rms_error_mps2"] = f.load_rms_error;
       rows.push_back(r);
     }
