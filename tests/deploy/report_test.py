@@ -149,7 +149,31 @@ class RecordComplete(unittest.TestCase):
         self.assertTrue(c["passed"], c["detail"])
         data["plant_truth"]["seq"] = np.delete(np.arange(t.size), 7)  # a gap
         data["plant_truth"]["t_s"] = np.delete(t, 7)
-        self.assertFalse(run([a], data)[0]["passed"])
+        c = run([a], data)[0]
+        self.assertFalse(c["passed"])
+        self.assertIn("1 missing", c["detail"])
+
+    def test_a_duplicate_fails_unless_allowed_and_a_gap_fails_always(self):
+        t = np.arange(0, 31) * 0.01
+        seq = np.insert(np.arange(t.size), 12, 12)  # tick 12 twice (a restarted estimator's first estimate)
+        data = {"estimator_state": {"t_s": np.insert(t, 12, t[12]), "seq": seq}}
+        a = {"kind": "record_complete", "topic": "estimator/state", "until_s": 0.3}
+        c = run([a], data)[0]
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("1 duplicates", c["detail"])
+        c = run([{**a, "duplicates": True}], data)[0]
+        self.assertTrue(c["passed"], c["detail"])
+        data["estimator_state"]["seq"] = np.delete(seq, 20)
+        data["estimator_state"]["t_s"] = np.delete(data["estimator_state"]["t_s"], 20)
+        self.assertFalse(run([{**a, "duplicates": True}], data)[0]["passed"])
+
+    def test_what_dds_lost_is_in_the_detail(self):
+        t = np.arange(0, 31) * 0.01
+        data = {"plant_truth": {"t_s": np.delete(t, 5), "seq": np.delete(np.arange(t.size), 5)}}
+        a = {"kind": "record_complete", "topic": "plant/truth", "until_s": 0.3}
+        c = run([a], data, dds_lost={"plant/truth": {"lost": 1, "rejected": 0}})[0]
+        self.assertFalse(c["passed"])
+        self.assertIn("DDS never delivered 1", c["detail"])
 
 
 class TpdoMissingAtMost(unittest.TestCase):

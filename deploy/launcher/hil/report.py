@@ -333,16 +333,23 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
                     ok = bool(excess <= 0) and not np.isnan(f).any()
                     detail = f"{f.shape[0]} samples, max |f| - limit = {excess:.3g} N, NaN: {bool(np.isnan(f).any())}"
             elif kind == "record_complete":
-                # Every sample from seq 0 to the end (no gap, no duplicate) and the record reaches until_s.
+                # Every sample from seq 0 to the end (no gap, no duplicate unless `duplicates` allows them: a
+                # restarted process may publish again the tick its killed predecessor had published) and the
+                # record reaches until_s.
                 key = a["topic"].replace("/", "_")
                 tab = data.get(key, {})
                 seq = _col(tab, "seq")
                 t = _col(tab, "t_s")
                 until = _num(a.get("until_s", 0.0), sc)
-                contiguous = seq.size > 0 and np.array_equal(np.sort(seq), np.arange(seq.size))
+                distinct = np.unique(seq)
+                dups = int(seq.size - distinct.size)
+                contiguous = seq.size > 0 and np.array_equal(distinct, np.arange(distinct.size)) and (
+                    dups == 0 or bool(a.get("duplicates", False)))
                 reaches = t.size > 0 and t.max() >= until - TIME_TOLERANCE_S
                 ok = bool(contiguous and reaches)
-                detail = (f"{seq.size} samples on {a['topic']}, seq contiguous: {bool(contiguous)}, "
+                missing = int(distinct[-1] + 1 - distinct.size) if distinct.size else 0
+                detail = (f"{seq.size} samples on {a['topic']}, seq contiguous: {bool(contiguous)} ({missing} missing, "
+                          f"{dups} duplicate{'s allowed' if a.get('duplicates') else 's'}), "
                           f"last t = {t.max() if t.size else float('nan'):.3f} s (until {until:.3f} s)")
                 loss = result.get("dds_lost", {}).get(a["topic"])
                 if loss:  # the recorder's reader says why (hil-recorder's status "lost")

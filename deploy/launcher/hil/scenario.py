@@ -235,7 +235,7 @@ ASSERT_KEYS = {
     "energy_balance_closes": {"tolerance_rel": Key("float", check=GE0)},
     "energy_decreasing": {},
     "record_complete": {"topic": Key("str", required=True, check=_topics(SEQ_TOPICS)),
-                        "until_s": Key("numvar", check=GE0)},
+                        "until_s": Key("numvar", check=GE0), "duplicates": Key("bool")},
     "health_event_after_fault": {"fault": Key("str", required=True), "code": _CODE, "source": _SOURCE,
                                  "text_contains": _TEXT, "within_s": _WITHIN,
                                  "clock": Key("str", default="sim", check=_one_of("sim", "wall"))},
