@@ -291,4 +291,21 @@ TEST(MpcControllerReduced, ClosedLoopOnTheFullPlantWithdrawsNearlyAsMuch) {
   EXPECT_GT(rr.withdrawn, 0.9 * rf.withdrawn);
 }
 
+TEST(MpcControllerReduced, ExplicitFormLimitIsTheConfigs) {
+  const auto frame = hil::mpc::test::make_shear_frame();
+  const auto& model = frame.model;
+  MpcConfig c = config();  // m N = 12 x 20 = 240: explicit by default
+  c.prediction_modes = 4;
+  c.solver.kkt_tol_rel = 1e-11;
+  MpcController with(model, c);
+  EXPECT_TRUE(with.ocp().has_explicit_form());
+  c.explicit_max_variables = 0;
+  MpcController without(model, c);
+  EXPECT_FALSE(without.ocp().has_explicit_form());
+  const auto a = with.step(model.x0), b = without.step(model.x0);
+  EXPECT_LT((a.force_N - b.force_N).cwiseAbs().maxCoeff(), 1e-5 * model.u_max.maxCoeff());
+  c.explicit_max_variables = -1;
+  EXPECT_THROW(MpcController(model, c), std::invalid_argument);
+}
+
 }  // namespace
