@@ -1,6 +1,6 @@
 # estimator: the moving-horizon estimator on Ceres and its Kalman-filter baseline (library hil_estimator),
 # the estimator process's protocol (library hil_estimator_loop: EstimatorLoop behind EstimatorIo, no DDS),
-# the estimator process, bench_estimator and bench_estimator_load.
+# the estimator process, bench_estimator (bench_estimator_load, which needs plant_sim's loads, is in deploy/scaling).
 hil_add_library(hil_estimator
   SOURCES estimation_model.cpp steady_state_gain.cpp kalman_filter.cpp mhe.cpp simulation.cpp
   DEPS hil_model Ceres::ceres Eigen3::Eigen)
@@ -12,6 +12,3 @@ hil_add_executable(estimator SOURCES estimator_main.cpp estimator_dds_io.cpp
   DEPS hil_estimator_options hil_estimator_loop hil_process_startup hil_dds CLI11::CLI11 spdlog::spdlog)
 hil_add_bench(bench_estimator SOURCES bench_estimator.cpp
   DEPS hil_estimator hil_estimator_options hil_idl_headers nlohmann_json::nlohmann_json CLI11::CLI11)
-# The error under continuous excitation with and without unknown-load states; plant_sim's loads and their options.
-hil_add_bench(bench_estimator_load SOURCES bench_estimator_load.cpp
-  DEPS hil_estimator_options hil_plant_options hil_plant_sim hil_idl_headers nlohmann_json::nlohmann_json CLI11::CLI11)

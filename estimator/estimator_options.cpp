@@ -38,8 +38,8 @@ void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
 
 void add_unknown_load_options(CLI::App& app, UnknownLoadCli& o) {
   app.add_option("--unknown-load", o.kind,
-                 "none | modes | storeys | ground: unknown-load states estimated with the state (docs/estimator.md "
-                 "\"Unknown loads\")")
+                 "none | modes | storeys | ground: unknown-load states estimated with the state "
+                 "(docs/estimator.md, \"Unknown loads\")")
       ->check(CLI::IsMember({"none", "modes", "storeys", "ground"}));
   app.add_option("--unknown-load-count", o.count, "modes: the lowest this many modes' forces (0: the default)");
   app.add_option("--unknown-load-direction", o.direction, "storeys (wind): x | y; ground: x | y | z")->check(CLI::IsMember({"x", "y", "z"}));

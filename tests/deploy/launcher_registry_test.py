@@ -130,7 +130,8 @@ class Built(unittest.TestCase):
         self.assertLessEqual(others, set(scenario.TARGET_TYPES))
 
     def test_every_shipped_scenario_passes_its_checks(self):
-        files = [p for p in sorted((ROOT / "deploy/scenarios").rglob("*.toml")) if p.name != "paper-comparison.toml"]
+        # comparison files (hil-compare: a [comparison] table, e.g. paper-comparison.toml) are not scenarios
+        files = [p for p in sorted((ROOT / "deploy/scenarios").rglob("*.toml")) if "[comparison]" not in p.read_text()]
         self.assertGreater(len(files), 10)
         for p in files:
             with self.subTest(scenario=p.name):
