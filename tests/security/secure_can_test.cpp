@@ -170,6 +170,20 @@ TEST_F(SecureCan, OnlyTheAuthorisedWriterReachesTheBusAndEveryAttemptIsReported)
       },
       90s))
       << "the authorised command never reached the cylinders\n" << events_text() << authorised->output();
+  // The bus must carry the force for a while before the writer stops: its first state answers the first RPDO
+  // or two, and a slow guest (periodic loop late, periods skipped) sent fewer than the five counted below.
+  int states_with_force = 0;
+  uint64_t last_seq = ~uint64_t{0};
+  collect_until(
+      [&] {
+        if (last_state_.force_N().size() == 3 && std::abs(last_state_.force_N()[0] - kAuthorisedForce_N) < 1.0 &&
+            last_state_.seq() != last_seq) {
+          last_seq = last_state_.seq();
+          ++states_with_force;
+        }
+        return states_with_force >= 10;
+      },
+      30s);
   authorised->signal(SIGTERM);
   authorised->wait(10s);
   stop_candump();

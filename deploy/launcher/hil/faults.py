@@ -249,7 +249,11 @@ def inject(f: FaultSpec, procs: dict, recorder: Recorder, events: list, wall: fl
     elif f.kind == "restart":
         procs[f.target].signal(signal.SIGTERM)
     elif f.kind == "can_down":
-        sim_t = _run_in_can_ns(ctx, f, recorder, sim_t, ["ip", "link", "set", f.target, "down"])
+        down = ["ip", "link", "set", f.target, "down"]
+
+        def down_then_mark(marker: Path | None) -> list[str]:  # the marker once the link is down
+            return down if marker is None else ["sh", "-c", f"{shlex.join(down)} && : > {shlex.quote(str(marker))}"]
+        sim_t = _run_in_can_ns(ctx, f, recorder, sim_t, down_then_mark)
         ctx.later(f.duration_s, f"end of fault {f.name}: ip link set {f.target} up",
                   lambda: _cmd(ctx.in_can_ns(f.target) + ["ip", "link", "set", f.target, "up"]))
         what += f" for {f.duration_s} s"
