@@ -359,13 +359,12 @@ TEST(GatewayLoop, PeriodicReportsLostPeriodsAndKeepsTheGrid) {
   EXPECT_EQ(s.counters.ticks + s.counters.periods_missed, 50u);
 }
 
-TEST(GatewayLoop, CommandsQueuedWhenALinkComesBackAreDroppedNotSent) {
-  Harness r;
-  // vcan0 down from 30 ms to 130 ms: link checks (every 50 ms, at ticks) at 10, 60, 110, 160 ms see it.
+// vcan0 down from 30 ms to 130 ms (link checks, every 50 ms at ticks, at 10, 60, 110, 160 ms see it), one
+// command of 300 N per period, and a command of 777 N (seq 99) that arrives while the link check of 160 ms runs
+// (its system calls take 100 us each): it was made before the recovery.
+void flap_vcan0_with_a_command_from_before_the_recovery(Harness& r) {
   r.bus.up = [](std::size_t i, int64_t now) { return i != 0 || now < kT0 + 30 * kMs || now >= kT0 + 130 * kMs; };
   r.io.commands_every_period(25, 300.0);
-  // A command that arrives while the link check of 160 ms runs (its system calls take 100 us each): it was
-  // made before the recovery.
   CommandSample old;
   old.stamp_ns = 15 * kPeriodNs;
   old.seq = 99;
@@ -373,6 +372,11 @@ TEST(GatewayLoop, CommandsQueuedWhenALinkComesBackAreDroppedNotSent) {
   old.valid_until_ns = 100 * kPeriodNs;
   auto at = std::find_if(r.io.queue.begin(), r.io.queue.end(), [](const auto& a) { return a.at_ns > kT0 + 160 * kMs; });
   r.io.queue.insert(at, {kT0 + 160 * kMs + 150'000, old});
+}
+
+TEST(GatewayLoop, CommandsQueuedWhenALinkComesBackAreDroppedNotSent) {
+  Harness r;
+  flap_vcan0_with_a_command_from_before_the_recovery(r);
   const auto s = r.run(0.25);
   EXPECT_EQ(s.counters.commands_dropped_at_recovery, 1u);
   EXPECT_EQ(r.io.dropped, 1u);
@@ -385,17 +389,7 @@ TEST(GatewayLoop, CommandsQueuedWhenALinkComesBackAreDroppedNotSent) {
 
 TEST(GatewayLoop, LockstepAnswersACommandQueuedAtARecoveryWithHoldAndItsState) {
   Harness r(lockstep());
-  // vcan0 down from 30 ms to 130 ms, as above; one command per period, and one made before the recovery
-  // that arrives while the link check of 160 ms runs.
-  r.bus.up = [](std::size_t i, int64_t now) { return i != 0 || now < kT0 + 30 * kMs || now >= kT0 + 130 * kMs; };
-  r.io.commands_every_period(25, 300.0);
-  CommandSample old;
-  old.stamp_ns = 15 * kPeriodNs;
-  old.seq = 99;
-  old.force_N = {777.0, 777.0, 777.0};
-  old.valid_until_ns = 100 * kPeriodNs;
-  auto at = std::find_if(r.io.queue.begin(), r.io.queue.end(), [](const auto& a) { return a.at_ns > kT0 + 160 * kMs; });
-  r.io.queue.insert(at, {kT0 + 160 * kMs + 150'000, old});
+  flap_vcan0_with_a_command_from_before_the_recovery(r);
   const auto s = r.run(0.3);
   EXPECT_EQ(s.counters.commands_dropped_at_recovery, 0u);
   EXPECT_EQ(r.io.dropped, 0u);

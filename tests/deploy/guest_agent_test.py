@@ -90,19 +90,6 @@ class AgentTest(unittest.TestCase):
         self.assertEqual(r.returncode, 5)
         self.assertEqual(r.stdout.strip(), "hello from the guest")
 
-    def test_exec_started_file_appears_while_the_job_runs(self):
-        started = Path(self.tmp.name) / "started"
-        p = subprocess.Popen([sys.executable, str(AGENT), "exec", str(self.ctrl), "--started", str(started), "--",
-                              "sleep", "30"])
-        deadline = time.monotonic() + 10
-        while not started.exists():
-            self.assertLess(time.monotonic(), deadline, "exec never wrote its --started file")
-            time.sleep(0.02)
-        self.assertIsNone(p.poll(), "the file came before the job ended, not after")
-        self.assertTrue(any(n.endswith(".pid") for n in os.listdir(self.ctrl / "jobs")))
-        p.terminate()
-        self.assertEqual(p.wait(10), 128 + signal.SIGTERM)
-
     def test_exec_forwards_sigterm_to_the_job(self):
         p = subprocess.Popen([sys.executable, str(AGENT), "exec", str(self.ctrl), "--", "sleep", "30"])
         deadline = time.monotonic() + 10

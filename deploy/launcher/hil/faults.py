@@ -74,33 +74,28 @@ GUEST_START_TIMEOUT_S = 10.0
 
 
 def _start_in_can_ns(ctx: FaultContext, f: FaultSpec, recorder: Recorder, sim_t: float,
-                     argv: list[str] | Callable[[Path | None], list[str]], **popen) -> tuple[subprocess.Popen, float]:
-    """Start argv where f's CAN interface is; returns the process and the simulation time from which it acts:
-    in a guest, read once the job runs there (`exec --started`), else the time of the request. argv may be a
-    function of a marker file instead: the job itself creates the marker once its action has taken effect (the
-    guest shares the host's file system but /tmp), for actions that start late after the job (an exec in the
-    guest takes 100-300 ms); it gets None where there is no guest."""
-    prefix, started = ctx.in_can_ns(f.target), None
+                     argv: Callable[[Path | None], list[str]], **popen) -> tuple[subprocess.Popen, float]:
+    """Start argv(marker) where f's CAN interface is; returns the process and the simulation time from which
+    it acts. In a guest host the job creates the marker file once its action has taken effect (the guest shares
+    the host's file system but /tmp; an exec in the guest takes 100-300 ms), and the simulation time is read
+    then; elsewhere argv gets None and the time is that of the request."""
+    prefix, marker = ctx.in_can_ns(f.target), None
     if f.target in ctx.guest_prefix:
-        started = ctx.log_dir / f".fault-{f.name}.started"
-        started.unlink(missing_ok=True)
-        if not callable(argv):
-            prefix = prefix[:-1] + ["--started", str(started), "--"]
-    if callable(argv):
-        argv = argv(started)
-    p = subprocess.Popen(prefix + argv, stdin=subprocess.DEVNULL, **popen)
-    if started is not None:
+        marker = ctx.log_dir / f".fault-{f.name}.started"
+        marker.unlink(missing_ok=True)
+    p = subprocess.Popen(prefix + argv(marker), stdin=subprocess.DEVNULL, **popen)
+    if marker is not None:
         deadline = time.monotonic() + GUEST_START_TIMEOUT_S
-        while not started.exists() and p.poll() is None and time.monotonic() < deadline:
+        while not marker.exists() and p.poll() is None and time.monotonic() < deadline:
             time.sleep(0.01)
-        started.unlink(missing_ok=True)
+        marker.unlink(missing_ok=True)
         sim_t = max(sim_t, float(recorder.ask("status")["sim_time_s"]))
     return p, sim_t
 
 
 def _run_in_can_ns(ctx: FaultContext, f: FaultSpec, recorder: Recorder, sim_t: float,
-                   argv: list[str] | Callable[[Path | None], list[str]]) -> float:
-    """Run argv where f's CAN interface is and wait for it (a failure is a launch error); the simulation time
+                   argv: Callable[[Path | None], list[str]]) -> float:
+    """Run argv(marker) where f's CAN interface is and wait for it (a failure is a launch error); the simulation time
     from which it acts (_start_in_can_ns)."""
     p, sim_t = _start_in_can_ns(ctx, f, recorder, sim_t, argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                 text=True)

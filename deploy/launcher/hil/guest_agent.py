@@ -7,9 +7,6 @@ one control directory CTRL (outside /tmp: the guest mounts a tmpfs of its own th
   guest_agent.py serve CTRL            inside the guest (started by deploy/vcan-run): runs jobs until CTRL/stop
   guest_agent.py exec CTRL -- ARGV...  on the host: runs ARGV in the guest, waits, passes its output and exit
                                        status on; SIGTERM / SIGINT are forwarded to the job
-  guest_agent.py exec CTRL --started FILE -- ARGV...
-                                       the same, and writes FILE once the job runs in the guest (the launcher
-                                       times a flood in the guest from then)
 
 Files of CTRL (each written to a temporary name and renamed, so a reader never sees half a file):
   ready           the agent is up (JSON: pid, interfaces of the guest); written once
@@ -205,7 +202,7 @@ class GuestJob:
         return self.poll()
 
 
-def exec_main(ctrl: Path, argv: list[str], started: Path | None = None) -> int:
+def exec_main(ctrl: Path, argv: list[str]) -> int:
     if not (ctrl / "ready").exists():
         print(f"guest_agent exec: no agent serves {ctrl} (no {ctrl / 'ready'})", file=sys.stderr)
         return 125
@@ -217,10 +214,7 @@ def exec_main(ctrl: Path, argv: list[str], started: Path | None = None) -> int:
         signal.signal(s, lambda sig, _f: (forwarded.append(sig), job.signal(sig)))
     rc = None
     while rc is None:
-        rc = job.wait(0.02 if started is not None else 0.5)
-        if started is not None and (rc is not None or job.pid() is not None):
-            write_atomic(started, "")  # the job runs in the guest (or has already ended)
-            started = None
+        rc = job.wait(0.5)
     sys.stdout.write(log.read_text(errors="replace"))
     log.unlink(missing_ok=True)
     return rc if rc >= 0 else 128 - rc
@@ -231,8 +225,6 @@ def main(argv: list[str]) -> int:
         return Agent(Path(argv[1])).serve()
     if len(argv) >= 4 and argv[0] == "exec" and argv[2] == "--":
         return exec_main(Path(argv[1]), argv[3:])
-    if len(argv) >= 6 and argv[0] == "exec" and argv[2] == "--started" and argv[4] == "--":
-        return exec_main(Path(argv[1]), argv[5:], Path(argv[3]))
     print(__doc__, file=sys.stderr)
     return 2
 

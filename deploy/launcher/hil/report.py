@@ -973,13 +973,16 @@ def bus_sync_stamps(path: Path) -> np.ndarray:
     return t[ids == SYNC_COB_ID]
 
 
-def first_new_id_after(path: Path, t0: float) -> float | None:
-    """The stamp of the first frame after t0 whose COB-ID was not on the bus before t0 (a flood's first frame:
-    the loop's own ids are all on the bus before it), None when there is none."""
-    t, ids = bus_frames(path)
+def _first_new_id(t: np.ndarray, ids: np.ndarray, t0: float) -> float | None:
     seen = set(ids[t <= t0].tolist())
     new = np.nonzero((t > t0) & ~np.isin(ids, list(seen)))[0]
     return float(t[new[0]]) if new.size else None
+
+
+def first_new_id_after(path: Path, t0: float) -> float | None:
+    """The stamp of the first frame after t0 whose COB-ID was not on the bus before t0 (a flood's first frame:
+    the loop's own ids are all on the bus before it), None when there is none."""
+    return _first_new_id(*bus_frames(path), t0)
 
 
 def sync_periods(stamps: np.ndarray, period_s: float) -> dict:
@@ -1019,7 +1022,8 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
         return False, f"no bus log {path} (HIL_BUS_LOG=0?)"
     period = _num(a["period_s"], sc)
     bound = int(_num(a.get("at_most", 0), sc))
-    t = all_t = bus_sync_stamps(path)
+    frames_t, frames_id = bus_frames(path)  # read once: a soak's log is tens of MB
+    t = all_t = frames_t[frames_id == SYNC_COB_ID]
     whole = sync_periods(t, period)
     where, t0 = "the whole log", None
     if a.get("fault"):
@@ -1029,7 +1033,7 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
         t0 = float(fe["epoch_s"])
         where = f"from the last SYNC before fault {a['fault']} to the end"
         if a.get("start", "request") == "first_new_id":
-            first = first_new_id_after(path, t0)
+            first = _first_new_id(frames_t, frames_id, t0)
             if first is None:
                 return False, f"no frame with a new id on the bus after fault {a['fault']}'s request"
             where = (f"from the last SYNC before fault {a['fault']}'s first frame on the bus "
