@@ -6,18 +6,13 @@
 #include <vector>
 
 #include "estimator/estimator_options.hpp"
+#include "tests/support/parse_options.hpp"
 
 namespace {
 using hil::estimator::EstimatorOptions;
 
-// Parses args (without the program name); throws CLI::ParseError as CLI11 does.
 EstimatorOptions parse(std::vector<std::string> args) {
-  CLI::App app{"test"};
-  EstimatorOptions o;
-  hil::estimator::add_estimator_options(app, o);
-  std::reverse(args.begin(), args.end());  // CLI11's vector form takes the arguments in reverse order
-  app.parse(args);
-  return o;
+  return hil::test::parse_options<EstimatorOptions>(hil::estimator::add_estimator_options, std::move(args));
 }
 
 TEST(EstimatorOptions, Defaults) {

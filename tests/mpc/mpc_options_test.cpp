@@ -12,28 +12,20 @@
 #include "actuator_gw/cylinder_dynamics.hpp"
 #include "model/building.hpp"
 #include "mpc/mpc_options.hpp"
+#include "tests/model/test_paths.hpp"
+#include "tests/support/parse_options.hpp"
 
 namespace {
 using hil::mpc::MpcOptions;
 
-// Parses args (without the program name); throws CLI::ParseError as CLI11 does.
 MpcOptions parse(std::vector<std::string> args) {
-  CLI::App app{"test"};
-  MpcOptions o;
-  hil::mpc::add_mpc_options(app, o);
-  std::reverse(args.begin(), args.end());  // CLI11's vector form takes the arguments in reverse order
-  app.parse(args);
-  return o;
+  return hil::test::parse_options<MpcOptions>(hil::mpc::add_mpc_options, std::move(args));
 }
 
-std::string paper_building_path() {
-  const char* src = std::getenv("HIL_SOURCE_DIR");
-  return std::string(src ? src : ".") + "/deploy/buildings/paper-6storey.toml";
-}
 
 // The paper's tower, parsed once (its actuators have no time_constant_s) and assembled.
 const hil::model::Building& paper_building() {
-  static const hil::model::Building b = hil::model::parse_building_file(paper_building_path());
+  static const hil::model::Building b = hil::model::parse_building_file(hil::test::paper_building());
   return b;
 }
 const hil::model::PhModel& paper_model() {
@@ -221,7 +213,7 @@ TEST(MpcOptions, PredictionModelOptions) {
 
 TEST(MpcOptions, RejectsBadValues) {
   EXPECT_THROW(parse({"--building", "no/such/building.toml"}), CLI::ParseError);
-  EXPECT_NO_THROW(parse({"--building", paper_building_path()}));
+  EXPECT_NO_THROW(parse({"--building", hil::test::paper_building()}));
   EXPECT_THROW(parse({"--actuator-model", "fast"}), CLI::ParseError);
   EXPECT_THROW(parse({"--actuator-time-constant-s", "-0.001"}), CLI::ParseError);
   EXPECT_THROW(parse({"--actuator-time-constant-s", "11"}), CLI::ParseError);

@@ -13,18 +13,13 @@
 #include <unistd.h>
 
 #include "plant_sim/plant_options.hpp"
+#include "tests/support/parse_options.hpp"
 
 namespace {
 using hil::plant::PlantOptions;
 
-// Parses args (without the program name); throws CLI::ParseError as CLI11 does.
 PlantOptions parse(std::vector<std::string> args) {
-  CLI::App app{"test"};
-  PlantOptions o;
-  hil::plant::add_plant_options(app, o);
-  std::reverse(args.begin(), args.end());  // CLI11's vector form takes the arguments in reverse order
-  app.parse(args);
-  return o;
+  return hil::test::parse_options<PlantOptions>(hil::plant::add_plant_options, std::move(args));
 }
 
 TEST(PlantOptions, Defaults) {
