@@ -69,6 +69,18 @@
 #include "plant_sim/sensors.hpp"
 
 namespace {
+// The run's JSON as the last line of stdout and, with --json, into that file; the exit code.
+int emit_json(const hil::Json& j, const std::string& json_path) {
+  const std::string line = hil::json::dump(j);
+  std::printf("%s\n", line.c_str());
+  if (json_path.empty()) return 0;
+  std::ofstream out(json_path);
+  out << line << "\n";
+  if (out) return 0;
+  std::fprintf(stderr, "bench_scaling: cannot write %s\n", json_path.c_str());
+  return 1;
+}
+
 
 using Clock = std::chrono::steady_clock;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -594,17 +606,7 @@ int run_at_scale(const std::string& dir, const std::vector<std::string>& case_te
                 c.storeys, c.horizon_s, c.explicit_max, c.prediction.c_str(), c.horizon_steps * c.n_inputs,
                 c.explicit_form ? "explicit form + active set" : "GPCG", c.median_sweeps, c.warm_max_ms,
                 c.not_converged, c.steps, c.initial_energy_J, c.final_energy_J);
-  const std::string line = hil::json::dump(j);
-  std::printf("%s\n", line.c_str());
-  if (!json_path.empty()) {
-    std::ofstream out(json_path);
-    out << line << "\n";
-    if (!out) {
-      std::fprintf(stderr, "bench_scaling: cannot write %s\n", json_path.c_str());
-      return 1;
-    }
-  }
-  return 0;
+  return emit_json(j, json_path);
 }
 
 }  // namespace
@@ -745,15 +747,5 @@ int main(int argc, char** argv) {
     e["exponent"] = fit ? hil::Json(hil::json::rounded(fit->first, 3)) : hil::Json();
     j["figures"].push_back(e);
   }
-  const std::string line = hil::json::dump(j);
-  std::printf("%s\n", line.c_str());
-  if (!json_path.empty()) {
-    std::ofstream out(json_path);
-    out << line << "\n";
-    if (!out) {
-      std::fprintf(stderr, "bench_scaling: cannot write %s\n", json_path.c_str());
-      return 1;
-    }
-  }
-  return 0;
+  return emit_json(j, json_path);
 }
