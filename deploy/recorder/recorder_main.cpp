@@ -343,11 +343,19 @@ int main(int argc, char** argv) {
       }
     };
 
-    auto losses = [&] {
-      return std::vector<std::pair<std::string_view, hil::dds::ReaderLoss>>{
-          {t::kModelInfo, r_info.loss()}, {t::kSensors, r_sensors.loss()},    {t::kTruth, r_truth.loss()},
-          {t::kEstimate, r_est.loss()},   {t::kCommand, r_cmd.loss()},        {t::kActuatorState, r_act.loss()},
-          {t::kMpcDiagnostics, r_diag.loss()}, {t::kHealth, r_health.loss()}, {t::kFault, r_fault.loss()}};
+    // Each reader's topic, its matched writers (our own writers not counted) and what DDS never delivered to it.
+    struct ReaderStatus {
+      std::string_view topic;
+      int matched;
+      hil::dds::ReaderLoss loss;
+    };
+    auto readers = [&] {
+      auto of = [](const auto& r, int own_writers = 0) {
+        return ReaderStatus{r.topic_name(), r.matched() - own_writers, r.loss()};
+      };
+      return std::vector<ReaderStatus>{of(r_info),   of(r_sensors), of(r_truth),     of(r_est),
+                                       of(r_cmd),    of(r_act),     of(r_diag),      of(r_health, 1),
+                                       of(r_fault, 1)};
     };
     // The status answer: numbers at 6 significant digits, as std::ostream printed them before (the launcher
     // reads wall_s, matched and rows).
@@ -356,19 +364,15 @@ int main(int argc, char** argv) {
       j["sim_time_s"] = hil::json::significant(sim_time_s, 6);
       j["energy_J"] = hil::json::significant(energy_J, 6);
       j["wall_s"] = hil::json::significant(wall(), 6);
-      const std::pair<const char*, int> m[] = {
-          {"model/info", r_info.matched()},       {"plant/sensors", r_sensors.matched()},
-          {"plant/truth", r_truth.matched()},     {"estimator/state", r_est.matched()},
-          {"mpc/command", r_cmd.matched()},       {"actuators/state", r_act.matched()},
-          {"mpc/diagnostics", r_diag.matched()},  {"system/health", r_health.matched() - 1},
-          {"system/fault", r_fault.matched() - 1}};  // minus our own writers
+      // lost: samples DDS will never deliver to the recorder (a writer's GAP; rejected: this reader's limits), per
+      // topic with any: the launcher puts them beside record_complete (docs/recorder.md).
       j["matched"] = hil::Json::object();
-      for (const auto& [topic, count] : m) j["matched"][topic] = count;
-      // Samples DDS will never deliver to the recorder (lost: skipped by a writer's GAP; rejected: by this
-      // reader's limits), per topic with any: the launcher puts them beside record_complete (docs/recorder.md).
       j["lost"] = hil::Json::object();
-      for (const auto& [topic, loss] : losses())
-        if (loss.lost + loss.rejected > 0) j["lost"][std::string(topic)] = {{"lost", loss.lost}, {"rejected", loss.rejected}};
+      for (const ReaderStatus& r : readers()) {
+        const std::string topic(r.topic);
+        j["matched"][topic] = r.matched;
+        if (r.loss.lost + r.loss.rejected > 0) j["lost"][topic] = {{"lost", r.loss.lost}, {"rejected", r.loss.rejected}};
+      }
       j["rows"] = hil::Json::object();
       for (const TopicSpec& spec : record_topics()) {  // the topics that have rows
         const size_t rows = record.topic(spec.key).rows();
@@ -379,10 +383,10 @@ int main(int argc, char** argv) {
 
     auto write = [&] {
       drain();
-      for (const auto& [topic, loss] : losses())
-        if (loss.lost + loss.rejected > 0)
-          spdlog::warn("hil-recorder: {}: {} sample(s) that DDS never delivered ({} lost, {} rejected)", topic,
-                       loss.lost + loss.rejected, loss.lost, loss.rejected);
+      for (const ReaderStatus& r : readers())
+        if (r.loss.lost + r.loss.rejected > 0)
+          spdlog::warn("hil-recorder: {}: {} sample(s) that DDS never delivered ({} lost, {} rejected)", r.topic,
+                       r.loss.lost + r.loss.rejected, r.loss.lost, r.loss.rejected);
       record.close();
       answer({{"written", out}});
     };
