@@ -38,7 +38,7 @@ for line in sys.stdin:
     log.flush()
     cmd = line.split()
     if cmd[0] == "status":
-        t += 0.01
+        t += 0.0 if os.environ.get("HIL_FAKE_STALL") else 0.01
         print(json.dumps({"wall_s": 0.0, "sim_time_s": round(t, 6), "energy_J": 1.0,
                           "matched": {"plant/truth": 1}}))
     elif cmd[0] == "stop":
@@ -171,6 +171,29 @@ class OneRun(Base):
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
             self.assertEqual(run.run(sc, self.dir / "out", self.bin), 1)
         self.assertIn("FAIL clock ok: plant_sim exit codes [0]", err.getvalue())
+        # A failed run ends with each process's last log lines (all a CI log may keep of it).
+        self.assertIn("hil-launch: fake-run failed; the end of each process's log:", err.getvalue())
+        self.assertRegex(err.getvalue(), r"hil-launch:   plant_sim: --- start: .*plant_sim")
+
+    def test_a_stalled_simulation_time_is_reported_once_with_the_logs(self):
+        os.environ["HIL_FAKE_STALL"] = "1"  # the fake recorder's simulation time stays at 0
+        self.addCleanup(os.environ.pop, "HIL_FAKE_STALL", None)
+        self.addCleanup(setattr, run, "STALL_REPORT_S", run.STALL_REPORT_S)
+        run.STALL_REPORT_S = 0.5
+        self.scenario.write_text(SCENARIO.split("[[fault]]")[0] + SCENARIO[SCENARIO.index("[[assert]]"):])
+        sc = load_scenario(self.scenario, Registry.load(FIXTURE))
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()) as err:
+            run.run(sc, self.dir / "out", self.bin)  # the clock (plant_sim) exits after 3 s
+        stalls = [r for r in err.getvalue().splitlines() if "has not advanced" in r]
+        self.assertEqual(len(stalls), 1, err.getvalue())
+        self.assertRegex(stalls[0], r"simulation time has not advanced from 0\.000 s for [0-9]+ s \(wall\)")
+        self.assertIn("hil-launch:   victim: --- start:", err.getvalue())
+
+    def test_log_tail_keeps_the_last_lines_and_cuts_long_ones(self):
+        log = self.dir / "x.log"
+        log.write_text("a\n\nb\n" + "c" * 300 + "\n")
+        self.assertEqual(run.log_tail(log, 2), ["b", "c" * 240 + " ..."])
+        self.assertEqual(run.log_tail(self.dir / "missing.log", 3), [])
 
 
 class CommandLine(Base):

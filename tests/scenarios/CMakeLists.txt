@@ -38,12 +38,16 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/dds_faults.cmake)
 set(default_scenario ${PROJECT_SOURCE_DIR}/deploy/scenarios/can-estimator.toml)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${default_scenario})
 file(READ ${default_scenario} text)
+# Its wall-clock bound is 180 s instead of the main job's 900 (it takes 25 s): one CI run stalled here, the
+# plant waiting out its 20 s lockstep timeout at every tick, and used up 915 s before it failed; ctest's one
+# retry (deploy/hil test) then costs minutes, not a quarter of an hour.
 string(REPLACE "[scenario]\n" "[scenario]\nsecurity = true\n" secure_text "${text}")
-if(secure_text STREQUAL text)
-  message(FATAL_ERROR "${default_scenario}: no [scenario] line to add security = true to")
+string(REGEX REPLACE "\ntimeout_s = [0-9]+\n" "\ntimeout_s = 180\n" secure_text "${secure_text}")
+if(secure_text STREQUAL text OR NOT secure_text MATCHES "\ntimeout_s = 180\n")
+  message(FATAL_ERROR "${default_scenario}: no [scenario] line to add security = true to, or no timeout_s line")
 endif()
 file(WRITE ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml "${secure_text}")
-hil_add_scenario_test(can_estimator_secure ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml VCAN TIMEOUT 1200)
+hil_add_scenario_test(can_estimator_secure ${CMAKE_CURRENT_BINARY_DIR}/can-estimator-secure.toml VCAN TIMEOUT 300)
 
 # The paper's comparison in closed loop (deploy/scenarios/paper-comparison.toml): pH cost against the quadratic
 # cost with mu = 1e-6 and 1e-8, each a run of ideal-estimator.toml, beside hil-ocp's open-loop optima. Passes

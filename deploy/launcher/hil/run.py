@@ -39,6 +39,33 @@ def progress(text: str):
         sys.stderr.flush()
 
 
+# A run whose simulation time has not advanced for this long (wall clock, after discovery) is reported,
+# once per stall, with each process's last log line: a CI log that shows only the start of a long failed run
+# still says where it stopped (issue 17: a lockstep run in a user-mode guest once stepped 20 s per tick).
+STALL_REPORT_S = 30.0
+
+
+def log_tail(path: Path, lines: int, width: int = 240) -> list[str]:
+    """The last `lines` non-empty lines of a log (each cut to `width` characters); [] if it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 64 * 1024))
+            text = f.read().decode("utf-8", "replace")
+    except OSError:
+        return []
+    rows = [r.rstrip() for r in text.splitlines() if r.strip()]
+    return [r if len(r) <= width else r[:width] + " ..." for r in rows[-lines:]]
+
+
+def report_logs(procs: dict, what: str, lines: int):
+    """Prints, for each process, the end of its log (stderr): where a stalled or failed run stopped."""
+    print(f"hil-launch: {what}; the end of each process's log:", file=sys.stderr)
+    for name, sp in procs.items():
+        for row in log_tail(sp.log_path, lines):
+            print(f"hil-launch:   {name}: {row}", file=sys.stderr)
+
+
 def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     out.mkdir(parents=True, exist_ok=True)
     log_dir = out / "logs"
@@ -164,10 +191,16 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                     raise RuntimeError(f"fault {f.name}: the recorder refused it: {answer['error']}")
         clock = next(p for p in procs.values() if p.spec.role == "clock")
         last_progress = 0.0
+        moved_at, moved_t, stall_reported = time.monotonic() - t_start, -1.0, False
         while True:
             st = recorder.ask("status")
             sim_t, energy = st["sim_time_s"], st["energy_J"]
             now = time.monotonic() - t_start
+            if sim_t != moved_t:
+                moved_at, moved_t, stall_reported = now, sim_t, False
+            elif not stall_reported and now - moved_at >= STALL_REPORT_S:
+                stall_reported = True
+                report_logs(procs, f"simulation time has not advanced from {sim_t:.3f} s for {now - moved_at:.0f} s (wall)", 2)
             while pending and sim_t >= pending[0].at_s:
                 f = pending.pop(0)
                 inject(f, procs, recorder, events, now, sim_t, faults)
@@ -248,6 +281,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
         if not c["passed"]:
             print(f"hil-launch: {'goal not met' if c.get('goal') else 'FAIL'} {c['name']}: {c['detail']}",
                   file=sys.stderr)
+    if not ok:
+        report_logs(procs, f"{sc.name} failed", 6)
     strict = [c for c in checks if not c.get("goal")]
     goals = [c for c in checks if c.get("goal")]
     print(f"hil-launch: {sc.name}: {'PASS' if ok else 'FAIL'} "
