@@ -9,11 +9,13 @@
 // line or configuration file.
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
 #include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/can_process.hpp"
+#include "actuator_gw/cylinder_group.hpp"
 #include "actuator_gw/gateway_dds_io.hpp"
 #include "actuator_gw/gateway_loop.hpp"
 #include "idl/cli_parse.hpp"
@@ -30,7 +32,12 @@ int main(int argc, char** argv) {
   bool all_can_ids = false;
   can::GatewayOptions options;
   can::GatewayLoopConfig lc;
+  std::vector<std::string> interfaces;
   can::add_building_option(app, config_path);
+  app.add_option("--interface", interfaces,
+                 "drive only the building's cylinders on these interfaces (one gateway of several): their forces "
+                 "from mpc/command, their state on actuators/state at the building's width, the other cylinders "
+                 "marked not carried (docs/actuator_gw.md, \"Several gateways\"; default: every interface)");
   app.add_option("--cylinders", cylinders, "can: cylinders on CAN; ideal: no CAN, commands are the forces")
       ->check(CLI::IsMember({"can", "ideal"}));
   app.add_option("--period-s", period_s, "control period (default: the file's, else 0.01 s)");
@@ -63,11 +70,15 @@ int main(int argc, char** argv) {
     options.heartbeat_timeout_s = heartbeat_timeout_s > 0.0
                                       ? heartbeat_timeout_s
                                       : can::GatewayOptions::kDefaultHeartbeatTimeoutFactor * config.heartbeat_period_s;
-    can::GatewayLoop loop(config, options, lc);
+    std::optional<can::CylinderGroup> group;  // --interface: one gateway of several
+    if (!interfaces.empty()) group.emplace(config, interfaces);  // an interface without cylinders: exit 2
+    can::GatewayLoop loop(group ? group->config() : config, options, lc);
     hil::dds::Process process("actuator_gw", process_options);  // signals, SCHED_FIFO, participant, health
     can::GatewayDdsIo io(process);
     if (!all_can_ids) io.set_accept_filters(can::master_accept_filters());
-    const can::GatewaySummary summary = loop.run(io);
+    std::optional<can::GroupGatewayIo> group_io;
+    if (group) group_io.emplace(io, *group);
+    const can::GatewaySummary summary = group_io ? loop.run(*group_io) : loop.run(io);
     if (summary.end == can::GatewaySummary::End::kNotStarted) return 0;  // stopped in the lockstep start-up wait
     io.close();  // system/health's publisher thread, actuators/state and actuators/health flushed
     const bool can_mode = lc.cylinders == can::GatewayLoopConfig::Cylinders::kCan;

@@ -101,6 +101,11 @@ std::string Gateway::started_text() const {
 
 std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int64_t now_ns) {
   const std::string subject = "command";
+  if (!sample.rejected.empty()) {
+    report(HealthSeverity::kError, health::kCommandRejected, subject + "/length",
+           "mpc/command seq " + std::to_string(sample.seq) + " rejected: " + sample.rejected, now_ns);
+    return {};
+  }
   if (sample.force_N.size() != cylinders_.size()) {
     report(HealthSeverity::kError, health::kCommandRejected, subject + "/length",
            "mpc/command seq " + std::to_string(sample.seq) + " rejected: " + std::to_string(sample.force_N.size()) +

@@ -13,6 +13,10 @@ IdealCylinders::IdealCylinders(const CanConfig& config) : force_N_(config.cylind
 
 std::optional<StateSample> IdealCylinders::apply(const CommandSample& command, std::string* why) {
   const auto& f = command.force_N;
+  if (!command.rejected.empty()) {
+    if (why) *why = "mpc/command seq " + std::to_string(command.seq) + " rejected: " + command.rejected;
+    return std::nullopt;
+  }
   if (f.size() != force_N_.size() || !std::all_of(f.begin(), f.end(), [](double x) { return std::isfinite(x); })) {
     if (why) *why = "mpc/command seq " + std::to_string(command.seq) + " rejected (length or non-finite force)";
     return std::nullopt;

@@ -28,7 +28,7 @@ hil_add_library(hil_dds
 hil_add_library(hil_realtime SOURCES realtime.cpp DEPS spdlog::spdlog)
 
 # Validation of received samples (pure functions on the generated types; fuzzed in tests/fuzz).
-hil_add_library(hil_sample_checks SOURCES sample_checks.cpp DEPS hil_idl_types)
+hil_add_library(hil_sample_checks SOURCES sample_checks.cpp actuator_state_merge.cpp DEPS hil_idl_types)
 
 # The log set-up of every process (idl/logging.hpp): stderr, SPDLOG_LEVEL.
 hil_add_library(hil_logging SOURCES logging.cpp DEPS spdlog::spdlog)

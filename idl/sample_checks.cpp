@@ -62,11 +62,20 @@ std::optional<std::string> check_actuator_state(const msg::ActuatorState& s, std
   if (auto e = check_length("status", s.status().size(), n_actuators)) return e;
   if (auto e = check_finite("force_N", s.force_N())) return e;
   if (auto e = check_finite("stroke_m", s.stroke_m())) return e;
+  std::size_t carried = 0;
   for (std::size_t i = 0; i < n_actuators; ++i) {
     const unsigned st = s.status()[i];
     if ((st & kStatusDeviceStateMask) > kMaxDeviceState || (st & kStatusReservedBits) != 0)
       return cat("status[", i, "] = 0x", std::hex, st, " is not a valid status byte");
+    if (!actuator_status_not_carried(static_cast<uint8_t>(st))) {
+      ++carried;
+      continue;
+    }
+    if (st != kStatusNotCarried || s.force_N()[i] != 0.0 || s.stroke_m()[i] != 0.0)
+      return cat("status[", i, "] = 0x", std::hex, st, std::dec, " (not carried) with force ", s.force_N()[i],
+                 " N and stroke ", s.stroke_m()[i], " m: a cylinder not carried is exactly 0x08, 0 N, 0 m");
   }
+  if (n_actuators > 0 && carried == 0) return std::string("no cylinder carried (every status is 0x08, not carried)");
   return std::nullopt;
 }
 

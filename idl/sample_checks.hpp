@@ -29,8 +29,9 @@ std::optional<std::string> check_actuator_command(const msg::ActuatorCommand& c,
                                                   double limit_tolerance = 0.0);
 
 // actuators/state: force_N, stroke_m and status all of length n_actuators, forces and strokes finite, every
-// status byte well formed: bits 0..2 a device state 0..kMaxDeviceState (NOT_READY .. FAULT_DISABLED), bits
-// 3..5 zero, bit 6 node lost, bit 7 no TPDO (idl/actuator_status.hpp).
+// status byte well formed: bits 0..2 a device state 0..kMaxDeviceState (NOT_READY .. FAULT_DISABLED), bit 3
+// not carried (then exactly 0x08 with force 0 and stroke 0: another gateway's cylinder), bits 4..5 zero, bit 6
+// node lost, bit 7 no TPDO (idl/actuator_status.hpp); at least one cylinder carried.
 std::optional<std::string> check_actuator_state(const msg::ActuatorState& s, std::size_t n_actuators);
 
 // A state vector (plant/truth's x, estimator/state's x): length n_state, all finite.

@@ -17,6 +17,8 @@
 
 #include "actuator_gw/can_codec.hpp"
 #include "actuator_gw/cylinder_node.hpp"
+#include "actuator_gw/cylinder_group.hpp"
+#include "idl/actuator_status.hpp"
 #include "idl/json.hpp"
 #include "idl/registry.hpp"
 
@@ -480,6 +482,56 @@ TEST(GatewayLoop, TheTxQueueAnInterfaceNeeds) {
   EXPECT_EQ(min_txqueuelen(c, {"vcan0", "vcan1"}), 64) << "(28 + 1) x 2 = 58, at least 64";
   for (auto& s : c.cylinders) s.interface = "vcan0";
   EXPECT_EQ(min_txqueuelen(c, {"vcan0"}), 82) << "(40 + 1) x 2";
+}
+
+// One gateway of two (actuator_gw --interface vcan0): the building's command at full width, only A and B on
+// the bus, the state at full width with C not carried (docs/actuator_gw.md, "Several gateways").
+TEST(GatewayLoop, AGatewayOfOneInterfaceGroupDrivesOnlyItsCylindersAndPublishesThemAtFullWidth) {
+  const CanConfig building = two_buses();
+  const CylinderGroup group(building, {"vcan0"});
+  EXPECT_EQ(group.width(), 3u);
+  EXPECT_EQ(group.indices(), (std::vector<std::size_t>{0, 1}));
+  EXPECT_EQ(group.describe(), "interface vcan0: 2 of 3 cylinders");
+  FakeIo io;
+  FakeBus bus{io, group.config()};
+  bus.names = {"vcan0"};  // the group's only interface
+  bus.tx.resize(1);
+  bus.txq.resize(1);
+  io.bus = &bus;
+  io.commands_every_period(5, 400.0);                  // {400, -400, 400}: A 400 N, B -400 N
+  io.queue[2].command.force_N = {1.0, 2.0};            // the width of the group, not the building's: rejected
+  io.queue[3].command.force_N = {1.0, 2.0, 3.0, 4.0};  // wider than the building: rejected
+  GroupGatewayIo gio(io, group);
+  GatewayLoopConfig lc;
+  lc.duration_s = 0.05;
+  GatewayLoop loop(group.config(), lockstep(), lc);
+  const auto s = loop.run(gio);
+  EXPECT_EQ(io.opened_interfaces, (std::vector<std::string>{"vcan0"}));
+  EXPECT_EQ(io.started, "actuator_gw started: 2 cylinders on 1 interface(s); NMT start sent (interface vcan0: 2 of 3 cylinders)");
+  EXPECT_EQ(bus.syncs(1), 0u) << "nothing on vcan1";
+  const auto sp = bus.setpoints(0);
+  ASSERT_FALSE(sp.empty());
+  for (int32_t f : sp) EXPECT_TRUE(f == 400 || f == -400 || f == 0) << f;  // 0: HOLD frames
+  EXPECT_EQ(io.count(health::kCommandRejected), 1u) << "the second within the same second is rate-limited";
+  bool named_widths = false;
+  for (const auto& h : io.health)
+    if (h.code == health::kCommandRejected && h.text.find("2 forces for the building's 3 cylinders") != std::string::npos)
+      named_widths = true;
+  EXPECT_TRUE(named_widths);
+  ASSERT_FALSE(io.states.empty());
+  for (const auto& st : io.states) {
+    ASSERT_EQ(st.force_N.size(), 3u);
+    EXPECT_EQ(st.status[2], hil::dds::kStatusNotCarried);
+    EXPECT_EQ(st.force_N[2], 0.0);
+    EXPECT_EQ(st.stroke_m[2], 0.0);
+    EXPECT_FALSE(hil::dds::actuator_status_not_carried(st.status[0]));
+    EXPECT_FALSE(hil::dds::actuator_status_not_carried(st.status[1]));
+  }
+  EXPECT_EQ(io.states.front().force_N[0], 400.0);
+  EXPECT_EQ(io.states.front().force_N[1], -400.0);
+  EXPECT_EQ(s.counters.commands, 5u);
+  EXPECT_THROW(CylinderGroup(building, {"vcan7"}), CanConfigError);
+  EXPECT_THROW(CylinderGroup(building, {}), CanConfigError);
 }
 
 }  // namespace

@@ -87,9 +87,15 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
           [](const ActuatorState& s) {
             if (s.force_N().size() != kActuators || s.stroke_m().size() != kActuators || s.status().size() != kActuators)
               return false;
-            for (uint8_t st : s.status())
-              if ((st & 0x07) > 4 || (st & 0x38)) return false;
-            return all_finite(s.force_N()) && all_finite(s.stroke_m());
+            if (!all_finite(s.force_N()) || !all_finite(s.stroke_m())) return false;
+            bool carried = false;
+            for (std::size_t i = 0; i < s.status().size(); ++i) {
+              const uint8_t st = s.status()[i];
+              if ((st & 0x07) > 4 || (st & 0x30)) return false;
+              if (!(st & 0x08)) carried = true;
+              else if (st != 0x08 || s.force_N()[i] != 0.0 || s.stroke_m()[i] != 0.0) return false;
+            }
+            return carried;
           });
       break;
     case 2:

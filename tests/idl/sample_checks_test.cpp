@@ -54,7 +54,7 @@ TEST(SampleChecks, ActuatorState) {
   s.status({1, 5});  // device state 5 does not exist
   ASSERT_TRUE(check_actuator_state(s, 2));
   EXPECT_NE(check_actuator_state(s, 2)->find("status[1]"), std::string::npos);
-  s.status({0x08, 1});  // a reserved bit
+  s.status({0x08, 1});  // not carried, but with a force (1 N): invalid (a not-carried entry is 0 N)
   EXPECT_TRUE(check_actuator_state(s, 2));
   s.status({1, 1});
   s.stroke_m({0.0, INFINITY});
