@@ -6,7 +6,12 @@
      stall the loop. Consumers discard what is stale by stamp, seq and valid_until. The histories that a
      late-matching reader (the recorder across a guest host's tap) must still find whole hold 1000 samples:
      plant/truth and actuators/state (with 100, a recorder that matched the gateway's writer after tick 100
-     of a 1 s run lost actuators/state seq 0: can_closed_loop_test, once in a loaded ctest). -->
+     of a 1 s run lost actuators/state seq 0: can_closed_loop_test, once in a loaded ctest).
+     Every reliable writer sends its periodic HEARTBEAT every 50 ms (Fast DDS's default: 3 s). A sample lost on
+     the way (a user-mode guest's tap link can drop packets when the guest is slow) is repaired at the next
+     heartbeat, so in lockstep each loss cost up to 3 s of wall time: with 10 % of the UDP packets between the
+     host and the rig's guest dropped, the secure default scenario took 126 s of plant wall time with 3 s and
+     7.6 s with 50 ms; with 30 % dropped 15 s (docs/architecture.md, "QoS"). -->
 <dds xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
   <profiles>
     <transport_descriptors>
@@ -39,6 +44,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="model/info">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1</depth></historyQos></topic>
@@ -56,6 +62,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="plant/sensors">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
@@ -73,6 +80,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="plant/truth">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
@@ -89,6 +97,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="estimator/state">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
@@ -106,6 +115,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="mpc/command">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
@@ -122,6 +132,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="actuators/state">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>1000</depth></historyQos></topic>
@@ -138,6 +149,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>VOLATILE</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="mpc/diagnostics">
       <topic><historyQos><kind>KEEP_LAST</kind><depth>100</depth></historyQos></topic>
@@ -163,6 +175,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="system/health">
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
@@ -185,6 +198,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="actuators/health">
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
@@ -202,6 +216,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="system/fault">
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
@@ -220,6 +235,7 @@
         <data_sharing><kind>OFF</kind></data_sharing>
         <durability><kind>TRANSIENT_LOCAL</kind></durability>
       </qos>
+      <times><heartbeatPeriod><sec>0</sec><nanosec>50000000</nanosec></heartbeatPeriod></times>
     </data_writer>
     <data_reader profile_name="test/echo">
       <topic><historyQos><kind>KEEP_ALL</kind></historyQos></topic>
