@@ -36,6 +36,9 @@ def bridge_address(sc: Scenario) -> str:
     return f"{ip}/{net.prefixlen}"
 
 
+TAP_TXQUEUELEN = 10000  # a guest host's tap device: packets queued towards the guest
+
+
 def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
     """The scenario's network, all inside network namespaces the launcher creates (no address is set outside
     them): the launcher's own namespace PREFIX-lan holds a bridge with an address in the [host.*] network, and
@@ -62,6 +65,9 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
                 tap = f"{prefix}t{i}"
                 _ip("ip", "tuntap", "add", "dev", tap, "mode", "tap", netns=lan)
                 _ip("ip", "link", "set", tap, "master", br, netns=lan)
+                # Room for 10 000 packets towards the guest (the default is 1000): a guest that is slow to read
+                # its link for a moment then loses nothing (docs/architecture.md, "QoS").
+                _ip("ip", "link", "set", tap, "txqueuelen", str(TAP_TXQUEUELEN), netns=lan)
                 _ip("ip", "link", "set", tap, "up", netns=lan)
                 netns["tap:" + h] = tap
                 continue
