@@ -5,6 +5,7 @@
 #include <linux/can.h>
 #include <linux/can/error.h>
 #include <linux/can/raw.h>
+#include <linux/sock_diag.h>
 #include <net/if.h>
 #include <poll.h>
 #include <sys/ioctl.h>
@@ -142,8 +143,26 @@ void SocketCanTransport::count_drop(Interface& iface, int e, std::size_t frames)
 }
 
 void SocketCanTransport::close(Interface& iface) {
-  if (iface.fd >= 0) ::close(iface.fd);
+  if (iface.fd >= 0) {
+    if (options_.count_rx_drops) {  // keep what this socket counted across a reopen
+      refresh_rx_drops();
+      iface.dropped_before = iface.rx.dropped;
+    }
+    ::close(iface.fd);
+  }
   iface.fd = -1;
+}
+
+void SocketCanTransport::refresh_rx_drops() {
+  for (auto& iface : interfaces_) {
+    if (iface.fd < 0) continue;
+    uint32_t info[SK_MEMINFO_VARS] = {};
+    socklen_t len = sizeof info;
+    if (::getsockopt(iface.fd, SOL_SOCKET, SO_MEMINFO, info, &len) == 0 && len > SK_MEMINFO_DROPS * sizeof(uint32_t)) {
+      const uint32_t now = iface.dropped_before + info[SK_MEMINFO_DROPS];
+      if (now > iface.rx.dropped) iface.rx.dropped = now;
+    }
+  }
 }
 
 void SocketCanTransport::open(Interface& iface) {
@@ -163,8 +182,10 @@ void SocketCanTransport::open(Interface& iface) {
                              " type vcan; ip link set up " + iface.name + ") or run under deploy/vcan-run");
   }
   if (options_.error_frames) {
-    const can_err_mask_t mask = CAN_ERR_TX_TIMEOUT | CAN_ERR_LOSTARB | CAN_ERR_CRTL | CAN_ERR_PROT | CAN_ERR_TRX |
-                                CAN_ERR_ACK | CAN_ERR_BUSOFF | CAN_ERR_BUSERROR | CAN_ERR_RESTARTED;
+    const can_err_mask_t mask =
+        options_.error_mask != 0 ? (options_.error_mask & CAN_ERR_MASK)
+                                 : (CAN_ERR_TX_TIMEOUT | CAN_ERR_LOSTARB | CAN_ERR_CRTL | CAN_ERR_PROT | CAN_ERR_TRX |
+                                    CAN_ERR_ACK | CAN_ERR_BUSOFF | CAN_ERR_BUSERROR | CAN_ERR_RESTARTED);
     if (::setsockopt(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &mask, sizeof mask) != 0) {
       const int e = errno;
       ::close(fd);
@@ -189,6 +210,21 @@ void SocketCanTransport::open(Interface& iface) {
     const int e = errno;
     ::close(fd);
     throw std::runtime_error("CAN interface " + iface.name + ": SO_TIMESTAMPNS: " + errno_text(e));
+  }
+  if (options_.rcvbuf_bytes > 0) {  // as candump -r: forced (as root), else as far as rmem_max allows
+    const int want = options_.rcvbuf_bytes;
+    if (::setsockopt(fd, SOL_SOCKET, SO_RCVBUFFORCE, &want, sizeof want) != 0)
+      ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &want, sizeof want);
+  }
+  if (options_.rcvbuf_bytes > 0 || options_.count_rx_drops) {
+    int got = 0;
+    socklen_t len = sizeof got;
+    if (::getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &got, &len) == 0) iface.rx.rcvbuf_bytes = got;
+  }
+  if (options_.count_rx_drops && ::setsockopt(fd, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof on) != 0) {
+    const int e = errno;
+    ::close(fd);
+    throw std::runtime_error("CAN interface " + iface.name + ": SO_RXQ_OVFL: " + errno_text(e));
   }
   struct sockaddr_can addr;
   std::memset(&addr, 0, sizeof addr);
@@ -265,7 +301,7 @@ std::vector<ReceivedFrame> SocketCanTransport::receive(int64_t timeout_ns, std::
     constexpr unsigned kBatch = 64;
     struct can_frame k[kBatch];
     struct iovec iov[kBatch];
-    alignas(struct cmsghdr) char control[kBatch][CMSG_SPACE(sizeof(struct timespec))];
+    alignas(struct cmsghdr) char control[kBatch][CMSG_SPACE(sizeof(struct timespec)) + CMSG_SPACE(sizeof(uint32_t))];
     struct mmsghdr msgs[kBatch];
     for (;;) {
       std::memset(msgs, 0, sizeof msgs);
@@ -295,8 +331,15 @@ std::vector<ReceivedFrame> SocketCanTransport::receive(int64_t timeout_ns, std::
             struct timespec t;
             std::memcpy(&t, CMSG_DATA(c), sizeof t);
             r.rx_stamp_ns = static_cast<int64_t>(t.tv_sec) * 1000000000LL + t.tv_nsec;
+          } else if (c->cmsg_level == SOL_SOCKET && c->cmsg_type == SO_RXQ_OVFL) {
+            uint32_t dropped = 0;  // the socket's drops so far (attached once there are any)
+            std::memcpy(&dropped, CMSG_DATA(c), sizeof dropped);
+            auto& rx = interfaces_[index].rx;
+            if (interfaces_[index].dropped_before + dropped > rx.dropped)
+              rx.dropped = interfaces_[index].dropped_before + dropped;
           }
         }
+        ++interfaces_[index].rx.received;
         frames.push_back(r);
       }
       if (static_cast<unsigned>(n) < kBatch) break;

@@ -45,6 +45,20 @@ class SocketCanTransport final : public CanBus {
     // full rate otherwise wakes every process on the bus for every few frames (in the user-mode guest each
     // wake costs a few system calls of ~0.1 ms). Error frames are not filtered (error_frames decides).
     std::vector<CanIdFilter> accept;
+    // Error classes received when error_frames is set (CAN_RAW_ERR_FILTER); 0: the classes listed above. The
+    // bus logger (actuator_gw/can_log.cpp) asks for every class (CAN_ERR_MASK), as candump's #FFFFFFFF.
+    uint32_t error_mask = 0;
+    // The socket's receive buffer in bytes (0: the kernel's default): SO_RCVBUFFORCE (needs CAP_NET_ADMIN),
+    // else SO_RCVBUF (capped by net.core.rmem_max), as candump -r. What the kernel granted: rx_stats().
+    int rcvbuf_bytes = 0;
+    // Count the frames the kernel dropped because the receive buffer was full (SO_RXQ_OVFL): rx_stats().
+    bool count_rx_drops = false;
+  };
+  // Receive side of one interface (with Options::count_rx_drops / rcvbuf_bytes).
+  struct RxStats {
+    uint64_t received = 0;       // frames receive() returned
+    uint32_t dropped = 0;        // frames the kernel dropped for a full receive buffer (SO_RXQ_OVFL)
+    int rcvbuf_bytes = -1;       // SO_RCVBUF as read back after open (the kernel doubles what was asked)
   };
 
   // Opens one socket per interface name. Throws std::runtime_error naming the interface and saying what to
@@ -85,6 +99,10 @@ class SocketCanTransport final : public CanBus {
   std::vector<std::size_t> maintain() override;
 
   const TxStats& tx_stats(std::size_t interface_index) const override { return interfaces_.at(interface_index).tx; }
+  // Receive counters; `dropped` is the latest SO_RXQ_OVFL count the kernel attached to a frame, or the
+  // socket's drop counter (SO_MEMINFO) when refresh_rx_drops() read it later (drops after the last frame).
+  const RxStats& rx_stats(std::size_t interface_index) const { return interfaces_.at(interface_index).rx; }
+  void refresh_rx_drops();
   const TxQueueInfo& tx_queue(std::size_t interface_index) const override {
     return interfaces_.at(interface_index).txq;
   }
@@ -103,6 +121,8 @@ class SocketCanTransport final : public CanBus {
     int ifindex = 0;
     TxStats tx;
     TxQueueInfo txq;
+    RxStats rx;
+    uint32_t dropped_before = 0;  // drops counted by sockets of this interface closed by maintain()
   };
   void open(Interface& iface);
   void close(Interface& iface);

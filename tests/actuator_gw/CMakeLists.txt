@@ -12,6 +12,8 @@ hil_add_fuzz(can_codec
 hil_add_test(cylinder_node_test SOURCES cylinder_node_test.cpp DEPS hil_cylinder UNIT)
 hil_add_test(gateway_test SOURCES gateway_test.cpp DEPS hil_gateway hil_cylinder UNIT)
 hil_add_test(frame_batch_test SOURCES frame_batch_test.cpp DEPS hil_can_loop UNIT)
+# The bus log's lines (can_log, actuator_gw/can_log_format.hpp) as candump -L writes them.
+hil_add_test(can_log_format_test SOURCES can_log_format_test.cpp DEPS hil_can_log UNIT)
 hil_add_test(tick_schedule_test SOURCES tick_schedule_test.cpp DEPS hil_can_loop UNIT)
 
 # vcan HIL tests: the real processes on a real vcan, through deploy/vcan-run (native vcan or user-mode-linux).

@@ -42,6 +42,14 @@ hil_vcan_test(launcher_signal_can_test)
 # decoded by python3-canmatrix) and where the launcher's bus logs start (deploy/launcher/hil/buslog.py).
 add_test(NAME dbc_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/dbc_test.py)
 set_tests_properties(dbc_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# The bus logger can_log (actuator_gw/can_log.cpp) on a real vcan beside candump -L: the same lines for known
+# frames (data, remote, extended, DLC 0..8, error frames) and a burst, every frame counted, the kernel's drops
+# reported (deploy/vcan-run: one guest boot, about 15 s).
+add_test(NAME can_log_vcan_test
+  COMMAND ${CMAKE_SOURCE_DIR}/deploy/vcan-run /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/can_log_vcan_test.py)
+set_tests_properties(can_log_vcan_test PROPERTIES LABELS "deploy;vcan" TIMEOUT 120
+                     ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin;VCAN_RUN_INTERFACES=vcan0")
+hil_vcan_test(can_log_vcan_test)
 # deploy/packages.txt is what the code uses: Python imports, CMake finds, the tools the scripts run (docs/testing.md).
 add_test(NAME packages_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/packages_test.py)
 set_tests_properties(packages_test PROPERTIES LABELS "deploy" TIMEOUT 60)

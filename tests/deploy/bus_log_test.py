@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """bus_log_test OUT BUILDING: the bus log of a CAN run (OUT/can/*.log, candump's log format, written by the
-launcher: deploy/launcher/hil/buslog.py) decoded with Debian's CAN libraries against the run's record.
+launcher's can_log: deploy/launcher/hil/buslog.py) decoded with Debian's CAN libraries against the run's record.
 
 python3-can reads the log (can.CanutilsLogReader), python3-canmatrix decodes every frame with the project's DBC
 (actuator_gw/hil_cylinders.dbc). Checked:
@@ -93,7 +93,10 @@ class BusLogTest(unittest.TestCase):
             s = self.run_json["bus_logs"][iface]
             self.assertEqual(s["file"], f"can/{iface}.log")
             self.assertEqual(s["frames"], len(self.frames[iface]))
-            self.assertEqual(s["candump_exit"], 0, "candump did not end cleanly on SIGTERM")
+            self.assertEqual(s["exit"], 0, f"the bus logger ({s['logger']}) did not end cleanly on SIGTERM")
+            if s["logger"] == "can_log":  # its own count, and no frame dropped by the kernel
+                self.assertEqual(s["logged"], s["frames"])
+                self.assertEqual(s["dropped"], 0)
 
     def test_every_frame_is_in_the_dbc_with_its_dlc(self):
         for iface, frames in self.frames.items():

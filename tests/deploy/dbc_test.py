@@ -15,6 +15,7 @@ import contextlib
 import importlib.util
 import io
 import logging
+import os
 import re
 import sys
 import tempfile
@@ -121,7 +122,7 @@ class BusLogPlacementTest(unittest.TestCase):
                                          {"rig": g}, out, out)
             self.assertEqual(started, [("vcan0", None, g), ("vcan1", "hilT-pc", None), ("vcan2", None, None)])
             self.assertEqual(logs["vcan1"].path, out / "can" / "vcan1.log")
-            self.assertEqual(logs["vcan1"].log_path, out / "candump-vcan1.log")
+            self.assertEqual(logs["vcan1"].log_path, out / f"{logs['vcan1'].tool}-vcan1.log")
             self.assertFalse((out / "can" / "vcan9.log").exists())
 
     def test_candump_records_data_and_error_frames_in_log_format_at_low_priority(self):
@@ -131,10 +132,35 @@ class BusLogPlacementTest(unittest.TestCase):
         self.assertIn("-D", argv)
         self.assertEqual(argv[-1], "vcan0,0:0,#FFFFFFFF")
 
+    def test_can_log_records_the_same_frames_at_low_priority_and_counts_them(self):
+        argv = buslog.can_log_argv(Path("/b/can_log"), "vcan0", Path("/o/logs/can_log-vcan0.json"))
+        self.assertEqual(argv[:4], ["nice", "-n", "19", "/b/can_log"])
+        self.assertEqual(argv[4], "vcan0")
+        self.assertEqual(argv[argv.index("--rcvbuf") + 1], str(buslog.RCVBUF_BYTES))
+        self.assertEqual(argv[argv.index("--stats") + 1], "/o/logs/can_log-vcan0.json")
+
+    def test_can_log_is_the_logger_where_it_is_built_candump_the_fallback(self):
+        with tempfile.TemporaryDirectory() as d:
+            d = Path(d)
+            with unittest.mock.patch.dict(os.environ, {"HIL_BUS_LOGGER": ""}):
+                self.assertEqual(buslog.choose_logger(d), ("candump", None))  # not built
+                (d / "can_log").write_text("#!/bin/sh\n")
+                (d / "can_log").chmod(0o755)
+                self.assertEqual(buslog.choose_logger(d), ("can_log", d / "can_log"))
+                b = buslog.BusLog("vcan0", d, d / "logs", bin_dir=d)
+                self.assertEqual((b.tool, b.log_path.name, b.stats_path.name),
+                                 ("can_log", "can_log-vcan0.log", "can_log-vcan0.json"))
+                self.assertEqual(b.stats(), {})
+                b.stats_path.parent.mkdir()
+                b.stats_path.write_text('{"frames": 3, "dropped": 0}')
+                self.assertEqual(b.stats(), {"frames": 3, "dropped": 0})
+            with unittest.mock.patch.dict(os.environ, {"HIL_BUS_LOGGER": "candump"}):
+                self.assertEqual(buslog.choose_logger(d), ("candump", None))  # on request
+
     def test_a_missing_interface_is_a_clear_error(self):
         with tempfile.TemporaryDirectory() as d:
             b = buslog.BusLog("hilnosuch0", Path(d), Path(d))
-            with self.assertRaisesRegex(RuntimeError, "bus log of hilnosuch0: candump exited"):
+            with self.assertRaisesRegex(RuntimeError, f"bus log of hilnosuch0: {b.tool} exited"):
                 b.start(timeout_s=5)
 
 

@@ -146,8 +146,8 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             events.append({"wall_s": time.monotonic() - t_start, "sim_s": 0.0,
                            "what": f"guest host {h} booted ({boot_s:.1f} s; {spec['address']}, "
                                    f"{', '.join(g.can_interfaces) or 'no CAN'})"})
-        # The bus log: candump on every CAN interface, before any process is on the bus (OUT/can/IFACE.log).
-        bus_logs = start_bus_logs(sc.can_interfaces, netns, guests, out, log_dir)
+        # The bus log: can_log on every CAN interface, before any process is on the bus (OUT/can/IFACE.log).
+        bus_logs = start_bus_logs(sc.can_interfaces, netns, guests, out, log_dir, bin_dir)
         # The recorder stamps what it receives with its own wall clock (from its start): the offset to the
         # launcher's puts health events and faults on one time axis in the report.
         # Ask first, then read the launcher's clock: the answer waits for the recorder's start-up (its clock
