@@ -1,4 +1,5 @@
 #include "idl/dds.hpp"
+#include "idl/reader_profiles.hpp"
 
 #include <sys/eventfd.h>
 #include <unistd.h>
@@ -42,6 +43,11 @@ void load_profiles_once(const std::string& file) {
     throw std::runtime_error("DDS QoS profiles: cannot load '" + file + "' (not valid Fast DDS XML)");
   }
   loaded[file] = true;
+}
+
+std::string& reader_profile_prefix() {
+  static std::string prefix;
+  return prefix;
 }
 
 // XML profile name of a topic's writer/reader: the topic name itself.
@@ -225,10 +231,15 @@ fdds::DataWriter* Participant::create_writer(fdds::Topic* topic) {
   return writer;
 }
 
+void set_reader_profile_prefix(const std::string& prefix) { reader_profile_prefix() = prefix; }
+
 fdds::DataReader* Participant::create_reader(fdds::Topic* topic) {
   fdds::DataReaderQos qos;
-  const auto profile = profile_for(topic->get_name());
-  if (subscriber_->get_datareader_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
+  auto profile = profile_for(topic->get_name());
+  const std::string own = reader_profile_prefix() + profile;  // idl/reader_profiles.hpp
+  if (own != profile && subscriber_->get_datareader_qos_from_profile(own, qos) == ReturnCode_t::RETCODE_OK)
+    profile = own;
+  else if (subscriber_->get_datareader_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
     throw std::runtime_error("DDS QoS profiles: no data_reader profile '" + profile + "' in " + profiles_file_);
   auto* reader = subscriber_->create_datareader(topic, qos);
   if (!reader) {

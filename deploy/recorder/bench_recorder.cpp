@@ -7,11 +7,15 @@
 // recorder. Prints one line per sample ("t_s rss_kB file_bytes") on stderr and one JSON line on stdout:
 // RSS at start, after 1 min, at the end, and the slope over the second half (least squares, MiB/min; the
 // launcher's "Memory" table computes it the same way, deploy/launcher/hil/report.py), the recorder's CPU
-// time over the run as a percentage of one core, and the file's size and rate.
+// time over the run as a percentage of one core, and the file's size and rate; whether the recorder kept up: per
+// topic the samples published, the rows in the record, the seqs missing from it, and the recorder's last status
+// "lost" (docs/recorder.md, "Keeping up"). The 48-storey tower's sizes: --n-state 2320 --n-sensors 394
+// --n-actuators 140.
 //   build/bin/bench_recorder --duration-s 300 --out /var/tmp/rec/record.h5
 //   build/bin/bench_recorder --duration-s 120 --out /var/tmp/rec/record.h5 --wrap "heaptrack -o /var/tmp/rec/ht"
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -28,6 +32,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "deploy/recorder/record_file.hpp"
 #include "idl/child_process.hpp"
 #include "idl/cli_parse.hpp"
 #include "idl/dds.hpp"
@@ -155,6 +160,7 @@ int main(int argc, char** argv) {
   double next_sample = 0;
   std::vector<double> values(n_sensors), x(n_state), sd(n_state), force(n_actuators);
   std::vector<bool> valid(n_sensors, true);
+  uint64_t n_sensors_published = 0, n_truth_published = 0;
   for (uint64_t k = 0;; ++k) {  // k: simulated milliseconds, paced at wall time
     const double w = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (w >= next_sample) {
@@ -175,6 +181,7 @@ int main(int argc, char** argv) {
     sf.values(values);
     sf.valid(valid);
     w_sensors.write(sf);
+    ++n_sensors_published;
     if (k % 10 == 0) {
       for (int i = 0; i < n_state; ++i) x[i] = std::cos(1e-3 * k + i), sd[i] = 1e-3 * (1 + i);
       for (int i = 0; i < n_actuators; ++i) force[i] = 100.0 * std::sin(1e-2 * k + i);
@@ -184,6 +191,7 @@ int main(int argc, char** argv) {
       tr.x(x);
       tr.hamiltonian_J(1.0 / (1 + k));
       w_truth.write(tr);
+      ++n_truth_published;
       hil::msg::StateEstimate se;
       se.stamp_ns(stamp);
       se.seq(k / 10);
@@ -230,7 +238,10 @@ int main(int argc, char** argv) {
     }
     cpu_s = (utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
   }
-  rec.write_stdin("stop\n");
+  // Every sample written must reach the recorder before it is asked (reliable writers: wait for the acks).
+  w_sensors.wait_for_acknowledgments(30s);
+  w_truth.wait_for_acknowledgments(30s);
+  rec.write_stdin("status\nstop\n");
   const int rc = rec.wait(120s);
 
   std::vector<double> hx, hy;
@@ -252,6 +263,31 @@ int main(int argc, char** argv) {
   j["recorder_cpu_percent"] = hil::json::rounded(100.0 * cpu_s / duration_s, 1);
   j["file_bytes"] = ec ? 0 : static_cast<unsigned long long>(bytes);
   j["file_MB_per_s"] = hil::json::rounded((ec ? 0.0 : bytes / 1e6) / duration_s, 2);
+  // Kept up? Rows and seqs missing per topic against what was published, and the recorder's last "lost".
+  auto missing = [&](const char* group, uint64_t published) {
+    hil::Json m;
+    m["published"] = published;
+    try {
+      size_t rows = 0, cols = 0;
+      const std::vector<double> seq = hil::record::read_column(out, group, "seq", &rows, &cols);
+      std::vector<bool> seen(published, false);
+      for (double v : seq)
+        if (v >= 0 && v < static_cast<double>(published)) seen[static_cast<size_t>(v)] = true;
+      m["rows"] = rows;
+      m["missing"] = static_cast<uint64_t>(std::count(seen.begin(), seen.end(), false));
+    } catch (const std::exception& e) {
+      m["error"] = e.what();
+    }
+    return m;
+  };
+  j["plant_sensors"] = missing("plant_sensors", n_sensors_published);
+  j["plant_truth"] = missing("plant_truth", n_truth_published);
+  j["lost"] = hil::Json::object();
+  {
+    std::istringstream log(rec.output());
+    for (std::string line; std::getline(log, line);)
+      if (line.rfind("{", 0) == 0 && line.find("\"lost\"") != std::string::npos) j["lost"] = hil::Json::parse(line)["lost"];
+  }
   std::cout << hil::json::dump(j) << std::endl;
   if (rc != 0) std::cerr << "bench_recorder: the recorder exited " << rc << "; its log:\n" << rec.output();
   return rc == 0 ? 0 : 1;

@@ -9,3 +9,6 @@ hil_add_bench(bench_scaling SOURCES bench_scaling.cpp
 hil_add_bench(bench_estimator_load SOURCES bench_estimator_load.cpp
   DEPS hil_estimator hil_estimator_options hil_plant_options hil_plant_sim hil_idl_headers nlohmann_json::nlohmann_json
        CLI11::CLI11)
+# discovery_peer: one participant that times the discovery of N peers on test/discovery (docs/scaling.md,
+# "Discovery and load"; deploy/scenarios/discovery-12.toml starts a dozen across two hosts).
+hil_add_executable(discovery_peer SOURCES discovery_peer.cpp DEPS hil_dds CLI11::CLI11 nlohmann_json::nlohmann_json)

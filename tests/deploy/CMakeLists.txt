@@ -1,5 +1,8 @@
 hil_add_test(recorder_test SOURCES recorder_test.cpp DEPS hil_record hil_dds hil_model LABELS deploy TIMEOUT 120)
 add_dependencies(recorder_test hil-recorder)
+# hil-recorder's logic without DDS: the bounded queue (drops counted, order kept), the reader thread's sync and
+# stop (nothing queued at stop is lost), rows, the protocol's commands (deploy/recorder/recorder_core.hpp).
+hil_add_test(recorder_core_test SOURCES recorder_core_test.cpp DEPS hil_recorder_core LABELS deploy TIMEOUT 60)
 # The record's HDF5 writer alone: rows, padding, text, attributes, a writer killed between flushes.
 hil_add_test(record_file_test SOURCES record_file_test.cpp DEPS hil_record LABELS deploy UNIT)
 hil_add_test(launcher_test SOURCES launcher_test.cpp LABELS deploy TIMEOUT 600)
