@@ -81,6 +81,12 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   spec.supply_form = config_.supply_form;
   spec.input_rate_weight_J = config_.input_rate_weight_J;
   spec.input_acceleration_weight_J = config_.input_acceleration_weight_J;
+  spec.load_prediction = config_.load_prediction;
+  spec.load_reference = config_.load_reference;
+  const double tau_l = config_.load_filter_time_constant_s;
+  if (!(tau_l >= 0.0) || !std::isfinite(tau_l))
+    throw std::invalid_argument("mpc: the load filter's time constant must be finite and >= 0 s");
+  load_b_ = tau_l > 0.0 ? std::exp(-config_.control_period_s / tau_l) : 0.0;
   const double tau_f = config_.input_filter_time_constant_s;
   if (!(tau_f >= 0.0) || !std::isfinite(tau_f))
     throw std::invalid_argument("mpc: the input filter's time constant must be finite and >= 0 s");
@@ -103,6 +109,33 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   lag_a_ = ocp_->lag_factors().array();
   plan_v_ = Eigen::MatrixXd::Zero(n_inputs(), config.horizon_steps);
   if (filter_predicted_) augmented_ = false;  // the filter's own recursion (step()), not the cylinders' history
+  if (config_.load_prediction) load_N_ = Eigen::VectorXd::Zero(prediction_model().n_dof());
+}
+
+void MpcController::observe_load(const Eigen::VectorXd& x_pred, std::optional<uint64_t> stamp_ns) {
+  // The pair (previous state, this state) is one period apart when no other command went out between them
+  // (a rejected state's repeated command) and, with stamps, they are one period apart.
+  bool adjacent = load_have_prev_ && commands_sent_ == load_prev_commands_ + 1;
+  if (adjacent && stamp_ns && load_prev_stamp_) {
+    const double period_ns = config_.control_period_s * 1e9;
+    const double dt = static_cast<double>(*stamp_ns) - static_cast<double>(*load_prev_stamp_);
+    adjacent = std::abs(dt - period_ns) <= 0.5 * period_ns;
+  }
+  if (adjacent) {
+    // The force that acted over the period: the last command sent (the filter's output when there is one), or
+    // with a lag or delay the augmented prediction's F(k-1-d).
+    const int64_t k = static_cast<int64_t>(commands_sent_);
+    const Eigen::VectorXd acting = augmented_ ? force_after(k - 1 - config_.command_delay_periods) : filter_state_N_;
+    const Eigen::VectorXd raw = ocp_->load_residual(load_prev_x_, acting, x_pred);
+    if (raw.allFinite()) {
+      load_N_ = load_updates_ == 0 ? raw : Eigen::VectorXd(load_b_ * load_N_ + (1.0 - load_b_) * raw);
+      ++load_updates_;
+    }
+  }
+  load_prev_x_ = x_pred;
+  load_prev_stamp_ = stamp_ns;
+  load_prev_commands_ = commands_sent_;
+  load_have_prev_ = true;
 }
 
 void MpcController::set_actuator_health(const std::vector<bool>& healthy, const Eigen::VectorXd& measured_force_N) {
@@ -160,13 +193,15 @@ Eigen::VectorXd MpcController::force_after(int64_t seq) const {
   return history_[static_cast<size_t>(seq - first)].force_after_N;
 }
 
-MpcStep MpcController::step(const Eigen::VectorXd& x) {
+MpcStep MpcController::step(const Eigen::VectorXd& x, std::optional<uint64_t> stamp_ns) {
   if (x.size() != n_state())
     throw std::invalid_argument("mpc: state of length " + std::to_string(x.size()) + ", expected " +
                                 std::to_string(n_state()));
   const ModalOcp& ocp = *ocp_;
   MpcStep out;
   const Eigen::VectorXd x_pred = prediction_state(x);  // W^T x on the reduced prediction model, else x
+  if (config_.load_prediction) observe_load(x_pred, stamp_ns);
+  const Eigen::VectorXd& load = load_N_;  // empty without the option: the paper's prediction
 
   // Iteration budget from the median measured cost of one outer iteration.
   OcpSolverOptions opt = config_.solver;
@@ -195,19 +230,19 @@ MpcStep MpcController::step(const Eigen::VectorXd& x) {
     const int64_t k = static_cast<int64_t>(commands_sent_);
     Eigen::MatrixXd committed(n_inputs(), d);
     for (int j = 0; j < d; ++j) committed.col(j) = force_after(k - d + j);
-    const Eigen::VectorXd x_start = ocp.simulate(x_pred, committed);
+    const Eigen::VectorXd x_start = ocp.simulate(x_pred, committed, load);
     Eigen::VectorXd f0 = force_after(k - 1);
     for (int i = 0; i < n_inputs(); ++i)
       if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
-    out.solution = solver.solve(x_start, start, fixed, f0, previous);
+    out.solution = solver.solve(x_start, start, fixed, f0, previous, load);
   } else if (filter_predicted_) {
     // The filter acts like a lag from the last command sent.
     Eigen::VectorXd f0 = filter_state_N_;
     for (int i = 0; i < n_inputs(); ++i)
       if (!healthy_[static_cast<size_t>(i)]) f0(i) = 0.0;
-    out.solution = solver.solve(x_pred, start, fixed, f0, previous);
+    out.solution = solver.solve(x_pred, start, fixed, f0, previous, load);
   } else {
-    out.solution = solver.solve(x_pred, start, fixed, {}, previous);
+    out.solution = solver.solve(x_pred, start, fixed, {}, previous, load);
   }
   const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (out.solution.iterations > 0) {

@@ -52,10 +52,24 @@
 // projected on the kept shapes by the M-orthogonal projection x_r = W^T x (prediction_state()); the command,
 // the limits and the actuators are those of the full model. prediction_modes = 0 (the default): the full
 // model, as before; r >= n_dof keeps every mode (the same problem in modal coordinates, for tests).
+//
+// Persistent loads (docs/mpc.md, "Persistent loads"; config.load_prediction, off by default: the paper's
+// prediction, which has no load). The prediction model is the structure alone; under wind or ground motion the
+// states move by a load it does not have, and from a deflected state it predicts the spring-back. With the
+// option a load observer estimates the load from each pair of consecutive states: the generalised force that
+// closes the prediction model's momentum equation over the period under the force that acted
+// (ModalOcp::load_residual; the acting force: the command sent, or with a lag or delay the force F(k-1-d) of
+// the augmented prediction), low-passed with config.load_filter_time_constant_s (0: the last period's), and the
+// OCP predicts with it held constant over the horizon, its cost measured about config.load_reference (mpc/ocp.hpp:
+// kZero, the unloaded shape: the plan holds against the load; kLoadedEquilibrium: the shifted pH system, the
+// plan damps about the loaded shape). A pair is used only when it is one control period apart: with a stamp
+// (step()'s stamp_ns) one period +- half a period, and no rejected state (record_command()) between; otherwise
+// the estimate is kept. Until the first pair the load is zero.
 
 #include <cstdint>
 #include <deque>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -97,6 +111,10 @@ struct MpcConfig {
   // OcpSpec::explicit_max_variables: the explicit form (H, H^-1, K; 3 (m N)^2 doubles) is prepared when m N is at
   // most this (0: never). A longer horizon (the paper tower at 1 s, m N = 2800) may raise it.
   int explicit_max_variables = OcpSpec{}.explicit_max_variables;
+  // Persistent loads (the header's prose): the load observer and the prediction with its estimate.
+  bool load_prediction = false;
+  LoadReference load_reference = LoadReference::kZero;
+  double load_filter_time_constant_s = 0.0;  // >= 0; 0: each period's estimate as it is
 };
 
 struct MpcStep {
@@ -115,7 +133,9 @@ class MpcController final {
   MpcController& operator=(const MpcController&) = delete;
 
   // One control period from state estimate x (n_state). Throws std::invalid_argument on a wrong length.
-  MpcStep step(const Eigen::VectorXd& x);
+  // stamp_ns: the state's stamp (the load observer uses only pairs one period apart; none: consecutive calls
+  // are taken as consecutive periods).
+  MpcStep step(const Eigen::VectorXd& x, std::optional<uint64_t> stamp_ns = std::nullopt);
 
   // healthy(i) false: actuator i leaves the problem and is commanded measured_force_N(i).
   void set_actuator_health(const std::vector<bool>& healthy, const Eigen::VectorXd& measured_force_N);
@@ -148,6 +168,10 @@ class MpcController final {
   int prediction_eigenmodes() const { return reduced_ ? prediction_eigenmodes_ : model_.n_dof(); }
   int prediction_static_shapes() const { return reduced_ ? prediction_static_shapes_ : 0; }
   const ModalOcp& ocp() const { return *ocp_; }
+  // The load observer's estimate (the prediction model's generalised force, n_dof of prediction_model(); zero
+  // until the first pair of states, empty without config.load_prediction) and how many pairs it used.
+  const Eigen::VectorXd& load_estimate() const { return load_N_; }
+  uint64_t load_updates() const { return load_updates_; }
 
  private:
   hil::model::PhModel model_;
@@ -179,6 +203,15 @@ class MpcController final {
   Eigen::VectorXd previous_plan_N_, filter_state_N_;
   double filter_b_ = 0.0;
   bool filter_predicted_ = false;
+  // Load observer: the estimate, its filter factor, the previous state (prediction coordinates), its stamp and
+  // the commands_sent_ it was answered with.
+  void observe_load(const Eigen::VectorXd& x_pred, std::optional<uint64_t> stamp_ns);
+  Eigen::VectorXd load_N_, load_prev_x_;
+  double load_b_ = 0.0;
+  std::optional<uint64_t> load_prev_stamp_;
+  uint64_t load_prev_commands_ = 0;
+  bool load_have_prev_ = false;
+  uint64_t load_updates_ = 0;
 };
 
 }  // namespace hil::mpc

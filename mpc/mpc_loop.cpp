@@ -221,7 +221,7 @@ void MpcLoop::answer(MpcIo& io, const Queued& state) {
   } else {
     const Eigen::VectorXd x =
         Eigen::Map<const Eigen::VectorXd>(state.x.data(), static_cast<Eigen::Index>(state.x.size()));
-    const MpcStep step = controller_.step(x);
+    const MpcStep step = controller_.step(x, stamp);  // the stamp: the load observer's pairs
     force = step.force_N;
     solve_ms_.push_back(step.solution.solve_s * 1e3);
     diag.solve_us(static_cast<uint32_t>(step.solution.solve_s * 1e6));

@@ -68,6 +68,17 @@ void add_mpc_options(CLI::App& app, MpcOptions& o) {
   app.add_option("--explicit-max-variables", o.explicit_max_variables,
                  "prepare the explicit form when m N is at most this (0: never; 3 (m N)^2 doubles of memory)")
       ->check(CLI::Range(0, 10000));
+  app.add_option("--load-prediction", o.load_prediction,
+                 "a persistent load in the prediction: none (the paper's), or estimated (from each pair of consecutive "
+                 "states, held over the horizon); docs/mpc.md, Persistent loads")
+      ->check(CLI::IsMember({"none", "estimated"}));
+  app.add_option("--load-reference", o.load_reference,
+                 "with --load-prediction estimated: the cost about zero (the unloaded shape: holds against the load) "
+                 "or equilibrium (the energy about the loaded equilibrium: damps about it)")
+      ->check(CLI::IsMember({"zero", "equilibrium"}));
+  app.add_option("--load-filter-time-constant-s", o.load_filter_tau_s,
+                 "low-pass of the load estimate, time constant (0: each period's own)")
+      ->check(CLI::Range(0.0, 10.0));
 }
 
 bool prediction_has_lag(const MpcOptions& o, const hil::model::Building& building) {
@@ -99,6 +110,9 @@ MpcConfig make_mpc_config(const MpcOptions& o, const hil::model::Building& build
   cfg.prediction_modes = o.prediction_modes == "full" ? 0 : std::stoi(o.prediction_modes);
   cfg.prediction_static_correction = o.prediction_static_correction;
   cfg.explicit_max_variables = o.explicit_max_variables;
+  cfg.load_prediction = o.load_prediction == "estimated";
+  cfg.load_reference = o.load_reference == "equilibrium" ? LoadReference::kLoadedEquilibrium : LoadReference::kZero;
+  cfg.load_filter_time_constant_s = o.load_filter_tau_s;
   return cfg;
 }
 
@@ -136,6 +150,10 @@ std::string describe_mpc(const MpcOptions& o, const MpcConfig& cfg, bool lag, in
     << (o.prediction_modes != "full" ? ", prediction " + o.prediction_modes + " modes" +
                                            (o.prediction_static_correction ? " + static correction" : "")
                                      : "")
+    << (o.load_prediction == "estimated"
+            ? ", load estimated and predicted (reference " + o.load_reference +
+                  (o.load_filter_tau_s > 0.0 ? ", filter " + std::to_string(o.load_filter_tau_s * 1e3) + " ms" : "") + ")"
+            : "")
     << (o.state_source == "truth" ? " [state from plant/truth: test mode]" : "");
   return s.str();
 }

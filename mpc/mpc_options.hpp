@@ -46,6 +46,10 @@ struct MpcOptions {
   std::string prediction_modes = "full";    // --prediction-modes full | r
   bool prediction_static_correction = true;  // --prediction-static-correction true | false
   int explicit_max_variables = OcpSpec{}.explicit_max_variables;  // --explicit-max-variables
+  // Persistent loads (docs/mpc.md, "Persistent loads"; off by default: the paper's prediction).
+  std::string load_prediction = "none";       // --load-prediction none | estimated
+  std::string load_reference = "zero";        // --load-reference zero | equilibrium
+  double load_filter_tau_s = 0.0;             // --load-filter-time-constant-s
   MpcLoopConfig loop;                   // --duration-s, --idle-exit-s (state_from_truth: make_loop_config)
   hil::dds::ReaderWait reader_wait{.health_code = kHealthMpcReadersMissing};  // --wait-command-readers, --startup-timeout-s
 };

@@ -307,16 +307,20 @@ Eigen::MatrixXd ModalOcp::acting_forces(const Eigen::MatrixXd& v, const Eigen::V
   return u_max_.asDiagonal() * F;
 }
 
-Eigen::VectorXd ModalOcp::simulate(const Eigen::VectorXd& x0, const Eigen::MatrixXd& forces_N) const {
+Eigen::VectorXd ModalOcp::simulate(const Eigen::VectorXd& x0, const Eigen::MatrixXd& forces_N,
+                                   const Eigen::VectorXd& load_N) const {
   if (x0.size() != 2 * n_modes() || forces_N.rows() != n_inputs())
     throw std::invalid_argument("ModalOcp::simulate: x0 needs " + std::to_string(2 * n_modes()) +
                                 " entries and the forces " + std::to_string(n_inputs()) + " rows");
+  if (load_N.size() != 0 && load_N.size() != n_modes())
+    throw std::invalid_argument("ModalOcp::simulate: the load needs " + std::to_string(n_modes()) + " entries");
   if (forces_N.cols() == 0) return x0;
   const int n = n_modes();
   const Eigen::VectorXd z0 = to_modal(x0);
+  const Eigen::ArrayXd g = load_N.size() > 0 ? Eigen::ArrayXd(V_.transpose() * load_N) : Eigen::ArrayXd::Zero(n);
   Eigen::ArrayXd a = z0.head(n).array(), b = z0.tail(n).array();
   for (Eigen::Index k = 0; k < forces_N.cols(); ++k) {
-    const Eigen::ArrayXd w = (phi_s_ * forces_N.col(k).cwiseQuotient(u_max_)).array();
+    const Eigen::ArrayXd w = (phi_s_ * forces_N.col(k).cwiseQuotient(u_max_)).array() + g;
     const Eigen::ArrayXd am = c11_ * a + c12_ * b + cm1_ * w;
     const Eigen::ArrayXd bm = c21_ * a + c22_ * b + cm2_ * w;
     a = 2.0 * am - a;
@@ -395,6 +399,20 @@ void ModalOcp::prepare_explicit_form() {
     unconstrained_force_gain_.noalias() = -explicit_hessian_inverse_ * Gf;
     gradient_force_gain_ = std::move(Gf);
   }
+  if (spec_.load_prediction) {
+    // The gradient at v = 0 per unit modal load: the shifted start b~0 = -e_i / w_i^2 (and the kZero linear term).
+    Eigen::MatrixXd Gl(nv, n);
+    Eigen::VectorXd e_i = Eigen::VectorXd::Zero(n);
+    for (int i = 0; i < n; ++i) {
+      e_i[i] = 1.0;
+      const LoadShift sh = load_shift(e_i);
+      sweep(zero, -sh.b_star, v0, false, &grad, nullptr, nullptr, sh.linear ? &sh.lin_b : nullptr);
+      Gl.col(i) = Eigen::Map<const Eigen::VectorXd>(grad.data(), nv);
+      e_i[i] = 0.0;
+    }
+    unconstrained_load_gain_.noalias() = -explicit_hessian_inverse_ * Gl;
+    gradient_load_gain_ = std::move(Gl);
+  }
   explicit_hessian_ = std::move(H);
   explicit_prepare_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -410,9 +428,11 @@ const Eigen::MatrixXd& ModalOcp::explicit_hessian_inverse() const {
 }
 
 void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc,
-                                       const Eigen::VectorXd& force0_N, const Eigen::VectorXd& previous_command_N) const {
+                                       const Eigen::VectorXd& force0_N, const Eigen::VectorXd& previous_command_N,
+                                       const Eigen::VectorXd& load_N) const {
   if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
   v_unc->noalias() = unconstrained_gain_ * to_modal(x0);
+  if (load_N.size() > 0) v_unc->noalias() += unconstrained_load_gain_ * modal_load(load_N);
   if (lag_) v_unc->noalias() += unconstrained_force_gain_ * scaled_force0(force0_N);
   // The rate term's offset: its gradient at v = 0 is -2 rho v_-1 on step 0, so v_unc gains 2 rho H^-1_{:,0} v_-1.
   if (rate_weight_ > 0.0 && previous_command_N.size() > 0)
@@ -428,9 +448,10 @@ void ModalOcp::unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorX
 }
 
 void ModalOcp::gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0, const Eigen::VectorXd& force0_N,
-                                const Eigen::VectorXd& previous_command_N) const {
+                                const Eigen::VectorXd& previous_command_N, const Eigen::VectorXd& load_N) const {
   if (!has_explicit_form()) throw std::logic_error("ModalOcp: the explicit form was not prepared (m N too large or H singular)");
   g0->noalias() = gradient_gain_ * to_modal(x0);
+  if (load_N.size() > 0) g0->noalias() += gradient_load_gain_ * modal_load(load_N);
   if (lag_) g0->noalias() += gradient_force_gain_ * scaled_force0(force0_N);
   if (rate_weight_ > 0.0 && previous_command_N.size() > 0)
     g0->head(n_inputs()) -= (2.0 * rate_weight_) * scaled_previous(previous_command_N);
@@ -467,7 +488,7 @@ Eigen::VectorXd ModalOcp::from_modal(const Eigen::VectorXd& z) const {
 
 double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
                        bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0,
-                       const Eigen::VectorXd* prev) const {
+                       const Eigen::VectorXd* prev, const Eigen::VectorXd* lin_b) const {
   const int n = n_modes();
   const int N = n_steps();
   if (v.rows() != n_inputs() || v.cols() != N)
@@ -531,6 +552,7 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
     }
   }
   J += stage;
+  if (lin_b) J += lin_b->dot(ws.Bm.rowwise().sum());  // the load's linear term on the midpoint displacements
   const bool lowrank = Pa_.size() > 0;
   if (lowrank) {
     ws.PaA.noalias() = Pa_ * ws.Am;
@@ -589,6 +611,7 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
         ma += ga[i];
         mb += gb[i];
       }
+      if (lin_b) mb += (*lin_b)[i];
       gw[i] = cm1[i] * ma + cm2[i] * mb;
       const double la_new = c11[i] * ma + c21[i] * mb - la[i];
       lb[i] = c12[i] * ma + c22[i] * mb - lb[i];
@@ -645,7 +668,8 @@ double ModalOcp::sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, con
 }
 
 double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad,
-                           const Eigen::VectorXd& force0_N, const Eigen::VectorXd& previous_command_N) const {
+                           const Eigen::VectorXd& force0_N, const Eigen::VectorXd& previous_command_N,
+                           const Eigen::VectorXd& load_N) const {
   if (x0.size() != 2 * n_modes())
     throw std::invalid_argument("ModalOcp: x0 has " + std::to_string(x0.size()) + " entries, expected " +
                                 std::to_string(2 * n_modes()));
@@ -653,11 +677,86 @@ double ModalOcp::objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, 
   Eigen::VectorXd prev;
   if (uses_previous()) prev = scaled_previous(previous_command_N);
   const Eigen::VectorXd* prev_p = uses_previous() ? &prev : nullptr;
+  if (load_N.size() > 0) {
+    // The loaded prediction from x0 is the unloaded one from x0 - x*, plus x* (header's prose).
+    const LoadShift sh = load_shift(modal_load(load_N));
+    const Eigen::VectorXd b0 = z0.tail(n_modes()) - sh.b_star;
+    const Eigen::VectorXd* lin = sh.linear ? &sh.lin_b : nullptr;
+    if (lag_) {
+      const Eigen::VectorXd f0 = scaled_force0(force0_N);
+      return sweep(z0.head(n_modes()), b0, v, true, grad, &f0, prev_p, lin) + sh.constant;
+    }
+    return sweep(z0.head(n_modes()), b0, v, true, grad, nullptr, prev_p, lin) + sh.constant;
+  }
   if (lag_) {
     const Eigen::VectorXd f0 = scaled_force0(force0_N);
     return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, &f0, prev_p);
   }
   return sweep(z0.head(n_modes()), z0.tail(n_modes()), v, true, grad, nullptr, prev_p);
+}
+
+Eigen::VectorXd ModalOcp::modal_load(const Eigen::VectorXd& load_N) const {
+  if (!spec_.load_prediction)
+    throw std::invalid_argument("ModalOcp: a load in the prediction needs OcpSpec::load_prediction");
+  if (load_N.size() != n_modes())
+    throw std::invalid_argument("ModalOcp: the load has " + std::to_string(load_N.size()) + " entries, expected " +
+                                std::to_string(n_modes()));
+  return V_.transpose() * load_N;
+}
+
+ModalOcp::LoadShift ModalOcp::load_shift(const Eigen::VectorXd& g) const {
+  LoadShift sh;
+  sh.b_star.resize(n_modes());
+  for (int i = 0; i < n_modes(); ++i) {
+    if (!(omega2_[i] > 0.0))
+      throw std::invalid_argument("ModalOcp: a load needs every mode stiff (mode " + std::to_string(i) +
+                                  " has w^2 = 0: no loaded equilibrium)");
+    sh.b_star[i] = g[i] / omega2_[i];
+  }
+  if (spec_.load_reference == LoadReference::kZero) {
+    // x^T W x = x~^T W x~ + 2 x*^T W x~ + x*^T W x*, x* = (0, b*): only the b part of the stage weight.
+    Eigen::VectorXd Sb = stage_b_.matrix().cwiseProduct(sh.b_star);
+    double c = sh.b_star.dot(Sb);
+    if (Pb_.size() > 0) {
+      const Eigen::VectorXd Pbb = Pb_ * sh.b_star;
+      Sb.noalias() += Pb_.transpose() * Pbb;
+      c += Pbb.squaredNorm();
+    }
+    sh.lin_b = 2.0 * Sb;
+    sh.constant = n_steps() * c;
+    sh.linear = true;
+  }
+  return sh;
+}
+
+Eigen::VectorXd ModalOcp::loaded_equilibrium(const Eigen::VectorXd& load_N) const {
+  if (load_N.size() != n_modes())
+    throw std::invalid_argument("ModalOcp: the load has " + std::to_string(load_N.size()) + " entries, expected " +
+                                std::to_string(n_modes()));
+  const int n = n_modes();
+  Eigen::VectorXd z = Eigen::VectorXd::Zero(2 * n);
+  const Eigen::VectorXd g = V_.transpose() * load_N;
+  for (int i = 0; i < n; ++i) {
+    if (!(omega2_[i] > 0.0))
+      throw std::invalid_argument("ModalOcp: mode " + std::to_string(i) + " has w^2 = 0: no loaded equilibrium");
+    z[n + i] = g[i] / omega2_[i];
+  }
+  return from_modal(z);
+}
+
+Eigen::VectorXd ModalOcp::load_residual(const Eigen::VectorXd& x0, const Eigen::VectorXd& force_N,
+                                        const Eigen::VectorXd& x1) const {
+  const int n = n_modes();
+  if (x0.size() != 2 * n || x1.size() != 2 * n || force_N.size() != n_inputs())
+    throw std::invalid_argument("ModalOcp::load_residual: states need " + std::to_string(2 * n) +
+                                " entries and the force " + std::to_string(n_inputs()));
+  const Eigen::VectorXd z0 = to_modal(x0), z1 = to_modal(x1);
+  const Eigen::ArrayXd a0 = z0.head(n).array(), b0 = z0.tail(n).array();
+  const Eigen::ArrayXd a1 = z1.head(n).array(), b1 = z1.tail(n).array();
+  const Eigen::ArrayXd wu = (phi_s_ * force_N.cwiseQuotient(u_max_)).array();
+  const Eigen::ArrayXd g = (a1 - a0) / spec_.h_s + damping_.array() * 0.5 * (a0 + a1) +
+                           omega2_.array() * 0.5 * (b0 + b1) - wu;
+  return VtM_.transpose() * g.matrix();  // f = M V g (V^T f = g)
 }
 
 void ModalOcp::hessian_times(const Eigen::MatrixXd& s, Eigen::MatrixXd* hs) const {

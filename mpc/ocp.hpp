@@ -58,6 +58,24 @@
 //   * OcpSpec::input_acceleration_weight_J = rho2 > 0: + rho2 sum_{k<N-1} sum_i ((u_k+1,i - 2 u_k,i + u_k-1,i)
 //     / u_max_i)^2, the second difference (u_-1 as above): it charges an odd-even component 4x more than the
 //     rate term does, a ramp not at all.
+//
+// Persistent load (docs/mpc.md, "Persistent loads"; OcpSpec::load_prediction, off by default, and then every
+// number is the paper's problem's bit for bit): the prediction takes a constant generalised force f (n_dof, N, on
+// the momentum equation: x' = (J - R) Q x + B u + [f; 0], midpoint rule as the inputs), the argument load_N. Its
+// loaded equilibrium is x* = (0, K^-1 f) (at rest; a fixed point of the midpoint step too), and x~ = x - x* obeys
+// the unloaded model: the shifted system is port-Hamiltonian with the same J, R, Q, B, its energy is
+// H(x - x*) (the energy about the loaded equilibrium) and its output y~ = B^T Q x~ = y (p* = 0), so the
+// actuators' supplied energy is unchanged: h sum u_k^T y_{k+1/2} = H(x~_N) - H(x~_0) + h sum |R^1/2 Q x~|^2
+// exactly on the grid (the load's own work f^T (q_N - q_0) is not the actuators'). Two references
+// (OcpSpec::load_reference):
+//   * kZero: the cost as stated, h sum (x^T W x + u^T y) (or + mu |u|^2) on the loaded prediction: the state
+//     weight about x = 0 (the unloaded shape), so the plan holds the structure against the load (holding costs
+//     no supplied energy: y = 0 at rest); by the identity above it equals the unloaded problem's cost from x~_0
+//     plus a term linear in the shifted midpoint states, 2 h sum x*^T W x~_{k+1/2}, plus N h x*^T W x*;
+//   * kLoadedEquilibrium: the paper's cost of the shifted system, h sum ((x - x*)^T W (x - x*) + u^T y): the
+//     energy measured about the loaded equilibrium, the unloaded problem from x~_0 = x0 - x*. It damps about
+//     the loaded shape and does not fight the load.
+// load_residual() is the load estimate of one observed step (the controller's load observer, mpc_controller.hpp).
 
 #include <string>
 
@@ -96,6 +114,12 @@ enum class ControlCost {
 };
 
 // How the pH cost's supplied energy is written on the grid (see the header's prose).
+// What the state weight and the terminal energy are measured about under a predicted load (the header's prose).
+enum class LoadReference {
+  kZero,               // x = 0: the cost as stated on the loaded prediction (the plan holds against the load)
+  kLoadedEquilibrium,  // x* = (0, K^-1 f): the shifted pH system's cost (the plan damps about the loaded shape)
+};
+
 enum class SupplyForm {
   kMidpoint,    // h sum u_k^T y_{k+1/2}: the paper's (dissipation at the midpoints)
   kDifference,  // sum H(x_{k+1}) - H(x_k) + h |R^1/2 Q x_k|^2 (dissipation at the grid points)
@@ -116,6 +140,10 @@ struct OcpSpec {
   SupplyForm supply_form = SupplyForm::kMidpoint;  // kDifference: only with kSuppliedEnergy
   double input_rate_weight_J = 0.0;  // rho >= 0, J per (step change / u_max)^2 per input
   double input_acceleration_weight_J = 0.0;  // rho2 >= 0, J per (second difference / u_max)^2 per input
+  // A constant load in the prediction (header's prose): the calls' load_N is accepted (and its gains are
+  // prepared in the explicit form) only with this on; off: the paper's problem.
+  bool load_prediction = false;
+  LoadReference load_reference = LoadReference::kZero;
 };
 
 // Relative size of the off-diagonal part of V^T D V above which the model is rejected as not classically
@@ -149,7 +177,19 @@ class ModalOcp final {
   // The midpoint model driven by given acting forces (m x d, N, one column per step, held over the step)
   // from physical x0: the physical state after those d steps (x0 itself for d = 0). For the command delay:
   // the state at which the first free command starts to act.
-  Eigen::VectorXd simulate(const Eigen::VectorXd& x0, const Eigen::MatrixXd& forces_N) const;
+  // load_N (n_dof, N; empty = none): the constant load of the header's prose added over every step.
+  Eigen::VectorXd simulate(const Eigen::VectorXd& x0, const Eigen::MatrixXd& forces_N,
+                           const Eigen::VectorXd& load_N = Eigen::VectorXd()) const;
+  // The loaded equilibrium x* = (0, K^-1 f) of a load f (n_dof, N), physical (n_state). Throws for a mode of zero
+  // stiffness or a wrong length.
+  Eigen::VectorXd loaded_equilibrium(const Eigen::VectorXd& load_N) const;
+  // The load of one observed step: the generalised force f (n_dof, N) that closes the momentum equation of the
+  // midpoint step from x0 to x1 under the acting forces force_N (m, N) held over the step,
+  //   f = (p1 - p0) / h + K q_{1/2} + D M^-1 p_{1/2} - F_u force_N,
+  // exact for a step of this model under a constant load (simulate(x0, force, f) -> x1 gives f back); for a
+  // real structure the period's mean load plus the midpoint rule's error on the step.
+  Eigen::VectorXd load_residual(const Eigen::VectorXd& x0, const Eigen::VectorXd& force_N,
+                                const Eigen::VectorXd& x1) const;
 
   // Modal coordinates of a physical state x = (p, q): (eta_dot, eta) stacked as [a; b].
   Eigen::VectorXd to_modal(const Eigen::VectorXd& x) const;
@@ -163,9 +203,12 @@ class ModalOcp final {
   // with a force lag, the initial force force0_N; empty = zero; ignored for ideal actuators), and its
   // gradient with respect to v (if grad != nullptr, resized to m x N).
   // previous_command_N: u_-1 of the input-rate term (m, N; empty = zero; ignored when rho = 0).
+  // load_N: the predicted constant load (n_dof, N; empty = none; needs OcpSpec::load_prediction), the cost
+  // measured as OcpSpec::load_reference says.
   double objective(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v, Eigen::MatrixXd* grad = nullptr,
                    const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
-                   const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
+                   const Eigen::VectorXd& previous_command_N = Eigen::VectorXd(),
+                   const Eigen::VectorXd& load_N = Eigen::VectorXd()) const;
   // True when a smoothing term is on (supply_form kDifference or rho > 0).
   bool has_smoothing() const { return grid_dissipation_ || rate_weight_ > 0.0 || accel_weight_ > 0.0; }
 
@@ -183,12 +226,14 @@ class ModalOcp final {
   // objective()), into v_unc (m N, column-major).
   void unconstrained_minimiser(const Eigen::VectorXd& x0, Eigen::VectorXd* v_unc,
                                const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
-                               const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
+                               const Eigen::VectorXd& previous_command_N = Eigen::VectorXd(),
+                               const Eigen::VectorXd& load_N = Eigen::VectorXd()) const;
   // The gradient of J at v = 0 from physical x0 (and force0_N, previous_command_N) (m N): H v + g0 is the
   // gradient at any v.
   void gradient_at_zero(const Eigen::VectorXd& x0, Eigen::VectorXd* g0,
                         const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
-                        const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
+                        const Eigen::VectorXd& previous_command_N = Eigen::VectorXd(),
+                        const Eigen::VectorXd& load_N = Eigen::VectorXd()) const;
   // Wall time the explicit form took to prepare (0 if not prepared), s.
   double explicit_prepare_s() const { return explicit_prepare_s_; }
 
@@ -207,9 +252,21 @@ class ModalOcp final {
   // scaled forces from force0, scaled by u_max; nullptr = zero), then (if grad) the adjoint sweep.
   // constant_terms: include the -H(x0) offset of the supplied-energy cost.
   // prev: the scaled previous command u_-1 / u_max of the rate term (nullptr = zero).
+  // lin_b: a linear term sum_k lin_b^T b_{k+1/2} on the modal midpoint displacements (nullptr = none; the load's
+  // kZero reference).
   double sweep(const Eigen::VectorXd& a0, const Eigen::VectorXd& b0, const Eigen::MatrixXd& v,
                bool constant_terms, Eigen::MatrixXd* grad, const Eigen::VectorXd* force0 = nullptr,
-               const Eigen::VectorXd* prev = nullptr) const;
+               const Eigen::VectorXd* prev = nullptr, const Eigen::VectorXd* lin_b = nullptr) const;
+  // The modal load g = V^T f (n_modes) of load_N (n_dof); checks the length and OcpSpec::load_prediction.
+  Eigen::VectorXd modal_load(const Eigen::VectorXd& load_N) const;
+  // For a modal load g: the shifted modal start b~0 = b0 - g / w^2 (a is unshifted), and with the kZero reference
+  // the linear term lin_b = 2 S_b b* and the constant N b*^T S_b b* (S_b: the stage weight on b, b* = g / w^2).
+  struct LoadShift {
+    Eigen::VectorXd b_star, lin_b;
+    double constant = 0.0;
+    bool linear = false;
+  };
+  LoadShift load_shift(const Eigen::VectorXd& g) const;
   // The scaled previous command (empty: zero); checks the length.
   Eigen::VectorXd scaled_previous(const Eigen::VectorXd& previous_command_N) const;
   // The smoothing terms' additions to a diagonal Hessian block with L remaining steps.
@@ -248,6 +305,8 @@ class ModalOcp final {
   Eigen::MatrixXd gradient_gain_;       // G: (m N) x (2 n_modes), g0 = G z0
   // With a lag: the same gains on the scaled initial force f_{-1} / u_max ((m N) x m).
   Eigen::MatrixXd unconstrained_force_gain_, gradient_force_gain_;
+  // With load_prediction: the same gains on the modal load g ((m N) x n_modes).
+  Eigen::MatrixXd unconstrained_load_gain_, gradient_load_gain_;
   bool lag_ = false;
   Eigen::VectorXd lag_a_;    // a_i = exp(-h / tau_i)
   Eigen::ArrayXd lag_b_;     // 1 - a_i

@@ -37,7 +37,7 @@ Vec project(const Vec& v) { return v.cwiseMax(kLower).cwiseMin(kUpper); }
 // return value the number of iterations.
 // pinned[i]: variable i is held at 0 (a fixed input) and never released.
 int active_set_iterations(const ModalOcp& ocp, const Eigen::VectorXd& x0, const Eigen::VectorXd& force0_N,
-                          const Eigen::VectorXd& previous_N, const Vec& v_unc, std::vector<signed char>& bound,
+                          const Eigen::VectorXd& previous_N, const Eigen::VectorXd& load_N, const Vec& v_unc, std::vector<signed char>& bound,
                           const std::vector<char>& pinned, int max_iterations, Vec& v) {
   const Eigen::Index nv = v_unc.size();
   const Eigen::MatrixXd& Hinv = ocp.explicit_hessian_inverse();
@@ -81,7 +81,7 @@ int active_set_iterations(const ModalOcp& ocp, const Eigen::VectorXd& x0, const 
     } else {
       // Mostly active: minimise over the free variables with a Cholesky of H_FF.
       const Eigen::MatrixXd& H = ocp.explicit_hessian();
-      if (g0.size() == 0) ocp.gradient_at_zero(x0, &g0, force0_N, previous_N);
+      if (g0.size() == 0) ocp.gradient_at_zero(x0, &g0, force0_N, previous_N, load_N);
       Vec vb = Vec::Zero(nv);
       for (Eigen::Index a : A) vb[a] = bound[static_cast<size_t>(a)];
       const Vec gb = H * vb + g0;  // gradient at the bound values with the free variables at 0
@@ -137,7 +137,7 @@ OcpSolver::OcpSolver(const ModalOcp& ocp, OcpSolverOptions options) : ocp_(ocp),
 
 OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start,
                              const std::vector<bool>& fixed_inputs, const Eigen::VectorXd& force0_N,
-                             const Eigen::VectorXd& previous_N) const {
+                             const Eigen::VectorXd& previous_N, const Eigen::VectorXd& load_N) const {
   const auto t_start = std::chrono::steady_clock::now();
   const double cpu_start = thread_cpu_s();
   const int m = ocp_.n_inputs(), N = ocp_.n_steps();
@@ -170,7 +170,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
       throw std::invalid_argument("OcpSolver: x0 has " + std::to_string(x0.size()) + " entries, expected " +
                                   std::to_string(2 * ocp_.n_modes()));
     Vec v_unc;
-    ocp_.unconstrained_minimiser(x0, &v_unc, force0_N, previous_N);
+    ocp_.unconstrained_minimiser(x0, &v_unc, force0_N, previous_N, load_N);
     std::vector<signed char> bound(static_cast<size_t>(nv), 0);
     const bool cold = v_start.size() == 0;
     for (Eigen::Index i = 0; i < nv; ++i) {
@@ -180,7 +180,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
     }
     Vec v_as = v;
     sol.active_set_iterations = active_set_iterations(
-        ocp_, x0, force0_N, previous_N, v_unc, bound, pinned, std::min(options_.max_active_set_iterations, options_.max_iterations), v_as);
+        ocp_, x0, force0_N, previous_N, load_N, v_unc, bound, pinned, std::min(options_.max_active_set_iterations, options_.max_iterations), v_as);
     if (v_as.allFinite()) v = project(v_as);
   }
   Eigen::MatrixXd Gm(m, N), Sm(m, N), HSm(m, N);
@@ -192,7 +192,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   };
 
   Vm = Eigen::Map<const Eigen::MatrixXd>(v.data(), m, N);
-  double q = ocp_.objective(x0, Vm, &Gm, force0_N, previous_N);
+  double q = ocp_.objective(x0, Vm, &Gm, force0_N, previous_N, load_N);
   ++sol.hessian_products;
   Vec g = Map(Gm.data(), nv);
 
@@ -360,7 +360,7 @@ OcpSolution OcpSolver::solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v
   // needed when GPCG did not move (the first sweep was at this v).
   Vm = Eigen::Map<const Eigen::MatrixXd>(v.data(), m, N);
   if (moved) {
-    sol.objective = ocp_.objective(x0, Vm, &Gm, force0_N, previous_N);
+    sol.objective = ocp_.objective(x0, Vm, &Gm, force0_N, previous_N, load_N);
     ++sol.hessian_products;
     g = Map(Gm.data(), nv);
   } else {

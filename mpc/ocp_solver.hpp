@@ -88,10 +88,12 @@ class OcpSolver final {
   // fixed input's force decays from its force0_N entry, so give 0 there for "the same problem as without it".
   // previous_command_N: u_-1 of an input-rate term (ModalOcp, OcpSpec::input_rate_weight_J; m, N; empty =
   // zero; ignored without it).
+  // load_N: the constant load of the prediction (ModalOcp, OcpSpec::load_prediction; n_dof, N; empty = none).
   OcpSolution solve(const Eigen::VectorXd& x0, const Eigen::MatrixXd& v_start = Eigen::MatrixXd(),
                     const std::vector<bool>& fixed_inputs = {},
                     const Eigen::VectorXd& force0_N = Eigen::VectorXd(),
-                    const Eigen::VectorXd& previous_command_N = Eigen::VectorXd()) const;
+                    const Eigen::VectorXd& previous_command_N = Eigen::VectorXd(),
+                    const Eigen::VectorXd& load_N = Eigen::VectorXd()) const;
 
   const ModalOcp& ocp() const { return ocp_; }
   const OcpSolverOptions& options() const { return options_; }

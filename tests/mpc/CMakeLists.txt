@@ -11,6 +11,8 @@ hil_add_test(paper_study_test SOURCES paper_study_test.cpp DEPS hil_mpc_study LA
 hil_add_test(mpc_controller_test SOURCES mpc_controller_test.cpp DEPS hil_mpc_controller LABELS mpc UNIT)
 # Smooth inputs (docs/mpc.md): the input-rate term, the difference form of the supplied energy, the command filter.
 hil_add_test(smooth_inputs_test SOURCES smooth_inputs_test.cpp DEPS hil_mpc_controller LABELS mpc UNIT)
+# Persistent loads (docs/mpc.md): the prediction with a constant load, its references, the load observer.
+hil_add_test(load_prediction_test SOURCES load_prediction_test.cpp DEPS hil_mpc_controller LABELS mpc UNIT)
 hil_add_test(mpc_loop_test SOURCES mpc_loop_test.cpp DEPS hil_mpc_loop LABELS mpc UNIT)
 hil_add_test(mpc_options_test SOURCES mpc_options_test.cpp DEPS hil_mpc_options LABELS mpc UNIT)
 hil_add_test(mpc_process_test SOURCES mpc_process_test.cpp DEPS hil_dds hil_model LABELS mpc dds TIMEOUT 300)
