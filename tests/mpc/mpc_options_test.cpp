@@ -211,6 +211,28 @@ TEST(MpcOptions, PredictionModelOptions) {
   EXPECT_THROW(parse({"--explicit-max-variables", "-1"}), CLI::ParseError);
 }
 
+TEST(MpcOptions, PersistentLoadOptions) {
+  const hil::mpc::MpcConfig d = hil::mpc::make_mpc_config(parse({}), paper_building(), paper_model());
+  EXPECT_FALSE(d.load_prediction);  // off: the paper's prediction
+  EXPECT_EQ(d.load_reference, hil::mpc::LoadReference::kZero);
+  EXPECT_EQ(d.load_filter_time_constant_s, 0.0);
+  EXPECT_EQ(hil::mpc::describe_mpc(parse({}), d, false, 28, 304).find("load"), std::string::npos);
+  const MpcOptions o = parse({"--load-prediction", "estimated", "--load-reference", "equilibrium",
+                              "--load-filter-time-constant-s", "0.05"});
+  const hil::mpc::MpcConfig c = hil::mpc::make_mpc_config(o, paper_building(), paper_model());
+  EXPECT_TRUE(c.load_prediction);
+  EXPECT_EQ(c.load_reference, hil::mpc::LoadReference::kLoadedEquilibrium);
+  EXPECT_DOUBLE_EQ(c.load_filter_time_constant_s, 0.05);
+  EXPECT_NE(hil::mpc::describe_mpc(o, c, false, 28, 304).find("load estimated and predicted (reference equilibrium"),
+            std::string::npos);
+  EXPECT_EQ(hil::mpc::make_mpc_config(parse({"--load-prediction", "estimated"}), paper_building(), paper_model())
+                .load_reference,
+            hil::mpc::LoadReference::kZero);
+  EXPECT_THROW(parse({"--load-prediction", "known"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--load-reference", "mean"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--load-filter-time-constant-s", "-1"}), CLI::ParseError);
+}
+
 TEST(MpcOptions, RejectsBadValues) {
   EXPECT_THROW(parse({"--building", "no/such/building.toml"}), CLI::ParseError);
   EXPECT_NO_THROW(parse({"--building", hil::test::paper_building()}));
