@@ -6,6 +6,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "idl/actuator_status.hpp"
 #include "idl/health.hpp"
 #include "idl/json.hpp"
 #include "idl/sample_checks.hpp"
@@ -71,10 +72,38 @@ void EstimatorLoop::reject(EstimatorIo& io, uint64_t& count, uint64_t stamp_ns, 
 }
 
 void EstimatorLoop::accept_state(EstimatorIo& io, const hil::msg::ActuatorState& state) {
-  if (auto why = hil::dds::check_actuator_state(state, static_cast<size_t>(n_inputs_)))
+  if (auto why = hil::dds::check_actuator_state(state, static_cast<size_t>(n_inputs_))) {
     reject(io, summary_.inputs_rejected, state.stamp_ns(), kHealthInputRejected, "actuators/state rejected: " + *why);
-  else
+    return;
+  }
+  const bool partial = std::any_of(state.status().begin(), state.status().end(),
+                                   [](uint8_t st) { return hil::dds::actuator_status_not_carried(st); });
+  if (!partial) {  // one gateway of the whole building
     measured_.add(state.stamp_ns(), state.force_N());
+    return;
+  }
+  if (!merger_) {
+    const double ms = config_.gateway_timeout_ms > 0 ? config_.gateway_timeout_ms
+                      : config_.input_wait_ms > 0   ? 0.5 * config_.input_wait_ms
+                                                    : 500.0;
+    merger_.emplace(static_cast<std::size_t>(n_inputs_), static_cast<int64_t>(ms * 1e6));
+  }
+  merger_->add(state, std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count());
+  take_merged(io);
+}
+
+// The merged states of several gateways that are ready (complete, or past the gateway timeout) become inputs.
+void EstimatorLoop::take_merged(EstimatorIo& io) {
+  if (!merger_) return;
+  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count();
+  for (const auto& m : merger_->ready(now)) measured_.add(m.stamp_ns(), m.force_N());
+  for (const auto& e : merger_->take_events()) {
+    if (e.kind != hil::dds::ActuatorStateMerger::Event::Kind::kConflict) continue;
+    reject(io, summary_.inputs_rejected, e.stamp_ns, kHealthInputRejected,
+           "actuators/state: " + std::to_string(e.actuators.size()) +
+               " cylinder(s) carried by two samples of one stamp with other values (two gateways claim them?); "
+               "the first value kept");
+  }
 }
 
 void EstimatorLoop::accept_command(EstimatorIo& io, const hil::msg::ActuatorCommand& command) {
@@ -131,6 +160,7 @@ void EstimatorLoop::wait_for_input(EstimatorIo& io, bool use_measured, uint64_t 
     if (use_measured) {
       hil::msg::ActuatorState state;
       if (io.next_actuator_state(state, slice)) accept_state(io, state);
+      else take_merged(io);  // a partial stamp past the gateway timeout
     } else {
       hil::msg::ActuatorCommand command;
       if (io.next_command(command, slice)) accept_command(io, command);
@@ -149,6 +179,7 @@ EstimatorSummary EstimatorLoop::run(EstimatorIo& io) {
   summary_ = {};
   measured_ = {};
   commanded_ = {};
+  merger_.reset();
   have_seq_ = published_any_ = degraded_ = any_outlier_report_ = false;
   next_seq_ = first_frame_seq_ = valid_run_ = last_outlier_report_ns_ = 0;
 

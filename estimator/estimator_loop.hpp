@@ -37,6 +37,12 @@
 //   wait     Lockstep (input_wait_ms > 0, stamp > 0): the frame waits up to input_wait_ms for a force of its
 //            control tick (stamped at the last tick before the frame) on the chosen source; a wait that times
 //            out is counted (input_waits_timed_out) and the latest force is used.
+//   gateways Several gateways (actuator_gw --interface; docs/actuator_gw.md, "Several gateways"): an
+//            actuators/state sample that does not carry every cylinder is merged with the other gateways' of its
+//            stamp (idl/actuator_state_merge.hpp); the merged force of the stamp is the input once every
+//            cylinder not lost is in, or gateway_timeout_ms after its first part (the missing cylinders at
+//            0 N, as plant_sim applies them; lost until carried again). Run it with plant_sim's
+//            --gateway-timeout-s and an input wait longer than it. A sample carrying every cylinder: as before.
 //   gap      A frame whose seq is beyond the next expected one: the lost frames are filled with all-invalid
 //            frames carrying this frame's input (the estimator predicts over them); counted in lost_frames.
 //            A frame whose seq is before the next expected one (old or duplicate) is dropped.
@@ -61,6 +67,7 @@
 #include "estimator/force_history.hpp"
 #include "estimator/health_codes.hpp"
 #include "estimator/state_estimator.hpp"
+#include "idl/actuator_state_merge.hpp"
 #include "idl/hil_types.h"
 
 namespace hil::estimator {
@@ -76,6 +83,7 @@ struct EstimatorLoopConfig {
   double max_duration_s = 0.0;  // stop after the frame at this simulation time (0: until stopped)
   double input_wait_ms = 0.0;   // lockstep: the wait for a frame's force input (0: never wait; real time)
   InputSource input_source = InputSource::kAuto;
+  double gateway_timeout_ms = 0.0;  // several gateways (above): 0 = half of input_wait_ms (500 ms without a wait)
   std::vector<std::string> sensor_names;  // for the health texts; a sensor without a name is "#<index>"
   std::vector<double> force_max_N;        // n_inputs, the plant's force limits (mpc/command check)
 };
@@ -168,6 +176,8 @@ class EstimatorLoop final {
   // The state of one run.
   EstimatorSummary summary_;
   ForceHistory measured_, commanded_;
+  std::optional<hil::dds::ActuatorStateMerger> merger_;  // partial actuators/state of several gateways
+  void take_merged(EstimatorIo& io);
   bool have_seq_ = false;       // a frame has been added
   uint64_t next_seq_ = 0;       // the seq expected next
   uint64_t first_frame_seq_ = 0;

@@ -29,6 +29,11 @@ void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
   app.add_option("--input-wait-ms", o.loop.input_wait_ms,
                  "lockstep: wait up to this long for the force input of a frame's control period before using the "
                  "latest one (0: never wait; real time)");
+  app.add_option("--gateway-timeout-ms", o.loop.gateway_timeout_ms,
+                 "actuators/state from several gateways (actuator_gw --interface): a stamp waits at most this for the "
+                 "missing gateways' part, then their cylinders count 0 N (as plant_sim --gateway-timeout-s applies "
+                 "them; 0: half of --input-wait-ms)")
+      ->check(CLI::NonNegativeNumber);
   // --duration-s like every process; --max-duration-s, its old name, stays an alias.
   app.add_option("--duration-s,--max-duration-s", o.loop.max_duration_s,
                  "stop after this much simulation time (0: run until signalled)");

@@ -58,6 +58,8 @@ MpcLoop::MpcLoop(const hil::model::PhModel& model, MpcController& controller, Mp
   mode_tag_ = config_.state_from_truth ? " [state from plant/truth: test mode]" : "";
   status_ok_.assign(m_, true);
   reported_faulty_.assign(m_, false);
+  state_stopped_.assign(m_, false);
+  last_carried_ns_.assign(m_, 0);
   healthy_.assign(m_, true);
   why_out_.assign(m_, std::string());
   measured_ = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(m_));
@@ -103,11 +105,24 @@ void MpcLoop::update_availability(MpcIo& io) {
                "actuators/state sample rejected: " + *why + "; actuator health unchanged");
       continue;
     }
+    if (!newest_actuator_state_ns_) last_carried_ns_.assign(m_, as.stamp_ns());  // a cylinder never carried: from here
+    newest_actuator_state_ns_ = std::max(newest_actuator_state_ns_.value_or(0), as.stamp_ns());
     for (size_t i = 0; i < m_; ++i) {
+      if (hil::dds::actuator_status_not_carried(as.status()[i])) continue;  // another gateway's cylinder
+      last_carried_ns_[i] = std::max(last_carried_ns_[i], as.stamp_ns());
       const bool ok = !hil::dds::actuator_status_faulty(as.status()[i]);
       if (!ok && status_ok_[i]) why_out_[i] = "faulty on actuators/state";
       status_ok_[i] = ok;
       measured_(static_cast<Eigen::Index>(i)) = as.force_N()[i];
+    }
+    for (size_t i = 0; i < m_; ++i) {
+      const bool stopped = *newest_actuator_state_ns_ - last_carried_ns_[i] > kStateStoppedPeriods * period_ns_;
+      if (stopped && !state_stopped_[i]) {
+        why_out_[i] = "without actuators/state since t = " + std::to_string(stamp_to_s(last_carried_ns_[i])) +
+                      " s (its gateway stopped?)";
+        measured_(static_cast<Eigen::Index>(i)) = 0.0;  // the plant applies 0 N to a cylinder without state
+      }
+      state_stopped_[i] = stopped;
     }
     // The force after the cylinders applied command as.seq(): the augmented prediction's initial force.
     controller_.set_measured_force(as.seq(), measured_);
@@ -136,7 +151,7 @@ void MpcLoop::update_availability(MpcIo& io) {
   }
   if (!changed) return;
   std::vector<bool> now(m_);
-  for (size_t i = 0; i < m_; ++i) now[i] = status_ok_[i] && !reported_faulty_[i];
+  for (size_t i = 0; i < m_; ++i) now[i] = status_ok_[i] && !reported_faulty_[i] && !state_stopped_[i];
   for (size_t i = 0; i < m_; ++i) {
     if (now[i] == healthy_[i]) continue;
     const std::string& name = model_.actuators[i].name;

@@ -51,6 +51,12 @@
 //     HealthEvent::actuators takes it out, an INFO one brings it back; warnings and the mpc's own events
 //     change nothing; an unknown name is reported (kHealthMpcUnknownActuator) and ignored. A malformed
 //     actuators/state sample changes nothing (kHealthMpcBadActuatorState, the first time only; counted).
+//     Several gateways (actuator_gw --interface; docs/actuator_gw.md, "Several gateways"): an entry marked not
+//     carried (kStatusNotCarried) is another gateway's and changes nothing here; a cylinder that no sample has
+//     carried for more than kStateStoppedPeriods control periods (simulation time) behind the newest
+//     actuators/state stamp is out of the problem ("its gateway stopped"), with its measured force 0 N (the
+//     plant applies 0 N to a cylinder without state, plant_sim/plant_dds_io.hpp), and back when carried
+//     again. With one gateway of the whole building every sample carries every cylinder: nothing changes.
 //     Each change is reported (kHealthMpcActuatorExcluded / kHealthMpcActuatorRestored, naming the
 //     actuator) and handed to the controller, which commands an excluded actuator its measured force.
 //   Measured forces: every valid actuators/state sample goes to the controller with its seq (the command
@@ -115,6 +121,10 @@ struct MpcSummary {
   std::string to_json() const;
 };
 
+// A cylinder no actuators/state sample carried for more than this many control periods behind the newest
+// sample's stamp is out of the problem (its gateway stopped; several gateways, above).
+inline constexpr uint64_t kStateStoppedPeriods = 5;
+
 class MpcLoop final {
  public:
   enum class Poll { kContinue, kDurationReached, kIdle, kModelMismatch };
@@ -154,8 +164,11 @@ class MpcLoop final {
   uint64_t period_ns_ = 0;
   std::string mode_tag_;
   std::optional<std::string> mismatch_;
-  // Availability: status_ok_ from actuators/state, reported_faulty_ from actuators/health, healthy_ both.
-  std::vector<bool> status_ok_, reported_faulty_, healthy_;
+  // Availability: status_ok_ from actuators/state, reported_faulty_ from actuators/health, state_stopped_
+  // from the stamps at which actuators/state last carried each cylinder, healthy_ all three.
+  std::vector<bool> status_ok_, reported_faulty_, state_stopped_, healthy_;
+  std::vector<uint64_t> last_carried_ns_;
+  std::optional<uint64_t> newest_actuator_state_ns_;
   std::vector<std::string> why_out_;
   Eigen::VectorXd measured_;
   Eigen::VectorXd last_force_;

@@ -7,14 +7,28 @@
 //   publish_truth      plant/truth (PlantTruth)
 //   publish_health     system/health through hil::dds::Process::publish_health (source "plant_sim", logged)
 //   next_force_input   mpc/command (ActuatorCommand, ActuatorSource::kIdeal) or actuators/state
-//                      (ActuatorState, kCan; no expiry: valid_until_ns 0)
+//                      (ActuatorState, kCan; no expiry: valid_until_ns 0). Several gateways (actuator_gw
+//                      --interface; docs/actuator_gw.md, "Several gateways"): a sample that does not carry
+//                      every cylinder goes through an ActuatorStateMerger (idl/actuator_state_merge.hpp) and
+//                      the merged state of its stamp is the input once every cylinder not lost is in, or
+//                      gateway_timeout after its first part (the missing cylinders at 0 N and lost: a WARNING
+//                      kHealthLockstepTimeout naming them; later ticks do not wait for them; an INFO
+//                      kHealthCommandResumed when they are carried again). A cylinder claimed by two samples
+//                      of one stamp with other values: an ERROR kHealthForceRejected, the first value kept.
+//                      A partial sample that fails check_actuator_state: an ERROR kHealthForceRejected, dropped.
+//                      A sample that carries every cylinder is the input as before (no merge).
 //   next_fault         system/fault (FaultCommand)
 //   stop_requested     hil::dds::Process::stop_requested (SIGINT, SIGTERM)
 // Lifecycle: constructed on the process's participant after model/info is published; await_peers() before
 // PlantLoop::run (both modes start the clock only once the loop is complete); flush() before the end.
 #include <chrono>
+#include <cstddef>
+#include <deque>
 #include <memory>
+#include <string>
+#include <vector>
 
+#include "idl/actuator_state_merge.hpp"
 #include "idl/dds.hpp"
 #include "idl/process_startup.hpp"
 #include "plant_sim/plant_loop.hpp"
@@ -23,7 +37,10 @@ namespace hil::plant {
 
 class PlantDdsIo final : public PlantIo {
  public:
-  PlantDdsIo(hil::dds::Process& process, ActuatorSource source);
+  // actuator_names (the building's, in input order) and gateway_timeout: the merge of several gateways'
+  // partial states (above).
+  PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::vector<std::string> actuator_names = {},
+             std::chrono::nanoseconds gateway_timeout = std::chrono::seconds(1));
 
   void publish_sensors(const hil::msg::SensorFrame& frame) override { sensors_.write(frame); }
   void publish_truth(const hil::msg::PlantTruth& truth) override { truth_.write(truth); }
@@ -48,6 +65,11 @@ class PlantDdsIo final : public PlantIo {
   hil::dds::Reader<hil::msg::FaultCommand> faults_;
   std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorCommand>> commands_;
   std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorState>> states_;
+  std::vector<std::string> names_;
+  std::size_t n_actuators_ = 0;
+  hil::dds::ActuatorStateMerger merger_;
+  std::deque<hil::msg::ActuatorState> merged_;  // merged states not handed to the loop yet
+  void merge_events();
 };
 
 }  // namespace hil::plant

@@ -31,6 +31,11 @@ void add_plant_options(CLI::App& app, PlantOptions& o) {
       ->check(CLI::IsMember({"ideal", "can"}))->capture_default_str();
   app.add_option("--lockstep-timeout-ms", o.lockstep_timeout_ms, "lockstep: wait at most this for a tick's forces")
       ->capture_default_str();
+  app.add_option("--gateway-timeout-s", o.gateway_timeout_s,
+                 "--actuators can with several gateways (actuator_gw --interface): a tick waits at most this for the "
+                 "missing gateways' state after the first one's, then applies 0 N to their cylinders and stops waiting "
+                 "for them (0: half the lockstep timeout)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--resend-ms", o.resend_ms, "lockstep: re-publish the tick's frame (same seq) this often while waiting")
       ->capture_default_str();
   app.add_option("--startup-timeout-s", peers.timeout_s,

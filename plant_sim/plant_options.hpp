@@ -24,6 +24,9 @@ struct PlantOptions {
   std::string coordinates = "auto";    // auto | modal | physical
   std::string method = "cvodes";       // --integrator cvodes | arkode | exact
   double lockstep_timeout_ms = 2000;
+  // actuators/state from several gateways: how long a tick waits for the missing ones after the first part
+  // (0: half the lockstep timeout); docs/actuator_gw.md, "Several gateways".
+  double gateway_timeout_s = 0.0;
   double resend_ms = 200;
   double rtol = 3e-8;
   double atol_fraction = 3e-9;

@@ -47,7 +47,11 @@ int main(int argc, char** argv) {
     hil::dds::Process process("plant_sim", process_options);  // signals, SCHED_FIFO, participant, health
     process.publish_model_info(plant::make_model_info(model, opt.building, 1.0 / config.control_rate_hz,
                                                       static_cast<double>(loop.sensor_period_ns()) * 1e-9));
-    plant::PlantDdsIo io(process, config.actuators);
+    std::vector<std::string> actuator_names;
+    for (const auto& a : model.actuators) actuator_names.push_back(a.name);
+    const double gateway_timeout_s = opt.gateway_timeout_s > 0 ? opt.gateway_timeout_s : 0.5 * config.lockstep_timeout_s;
+    plant::PlantDdsIo io(process, config.actuators, std::move(actuator_names),
+                         std::chrono::nanoseconds(static_cast<int64_t>(gateway_timeout_s * 1e9)));
     plant::ZeroForcesIo zero_forces(io);  // --forces zero: the inputs' stamps, no force
     if (opt.loads.forces == "zero") spdlog::info("--forces zero: the force inputs are answered, no force acts");
     plant::PlantIo& loop_io = opt.loads.forces == "zero" ? static_cast<plant::PlantIo&>(zero_forces) : io;

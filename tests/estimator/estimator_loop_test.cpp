@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "estimator/estimator_loop.hpp"
+#include "idl/actuator_status.hpp"
 
 namespace {
 using namespace std::chrono_literals;
@@ -292,6 +293,45 @@ TEST(EstimatorLoop, LockstepWaitsForTheInputOfTheFramesTickAndCountsAWaitThatTim
   // Tick 0 had its command (stamp 0) before its estimate: answered already (restart rule), so not sent.
   EXPECT_EQ(s.estimates_not_sent_after_join, 1u);
   EXPECT_EQ(s.estimates, 2u);
+}
+
+// Two gateways (actuator_gw --interface), one cylinder each: a stamp's input is the merge of both parts; when
+// one gateway's part does not come, the stamp's input after the gateway timeout has 0 N for its cylinder (as
+// plant_sim applies it), and the next stamp does not wait for it.
+TEST(EstimatorLoop, TheInputOfSeveralGatewaysIsTheirMergeAndAMissingGatewaysCylinderIsZero) {
+  const auto part = [](uint64_t stamp_ns, std::size_t i, double force) {
+    auto s = actuator_state(stamp_ns, 0.0);
+    s.status(std::vector<uint8_t>(kInputs, hil::dds::kStatusNotCarried));
+    s.status()[i] = 1;
+    s.force_N()[i] = force;
+    return s;
+  };
+  RecordingEstimator est;
+  ScriptedIo io;
+  io.add_state(part(0, 0, 1.0));
+  io.add_state(part(0, 1, 2.0), 1ms);
+  io.add_frames(0, 10, 1ms);
+  io.add_state(part(kTickNs, 0, 3.0), 2ms);  // tick 10: the second gateway's part never comes
+  io.add_frames(11, 20, 2ms);
+  io.add_state(part(2 * kTickNs, 0, 4.0), 300ms);  // tick 20: the first gateway alone completes it
+  io.add_frames(21, 22, 300ms);
+  auto c = config(InputSource::kActuators, /*input_wait_ms=*/1000.0);
+  c.gateway_timeout_ms = 100.0;
+  EstimatorLoop loop(est, c);
+  const auto s = loop.run(io);
+  ASSERT_EQ(est.frames.size(), 23u);
+  for (int f = 1; f <= 10; ++f) {
+    EXPECT_EQ(est.frames[static_cast<size_t>(f)].u_N(0), 1.0) << "frame " << f;
+    EXPECT_EQ(est.frames[static_cast<size_t>(f)].u_N(1), 2.0) << "frame " << f;
+  }
+  for (int f = 11; f <= 20; ++f) {
+    EXPECT_EQ(est.frames[static_cast<size_t>(f)].u_N(0), 3.0) << "frame " << f;
+    EXPECT_EQ(est.frames[static_cast<size_t>(f)].u_N(1), 0.0) << "frame " << f << ": its gateway's part is missing";
+  }
+  EXPECT_EQ(est.frames[21].u_N(0), 4.0);
+  EXPECT_EQ(s.input_waits_timed_out, 0u) << "the gateway timeout (100 ms) ends the wait, not the input wait (1 s)";
+  EXPECT_EQ(s.inputs_rejected, 0u);
+  EXPECT_LT(io.published_at.back() - std::chrono::steady_clock::time_point{}, 500ms) << "tick 20 did not wait again";
 }
 
 TEST(EstimatorLoop, RejectedInputsAreReportedAndNeverUsed) {

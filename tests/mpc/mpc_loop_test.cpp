@@ -406,6 +406,56 @@ TEST_F(MpcLoopTest, ACylinderIsBackOnlyWhenItsStatusAndItsHealthEventsAgree) {
   EXPECT_EQ(io.events(hil::mpc::kHealthMpcActuatorRestored).size(), 1u);
 }
 
+// Two gateways (actuator_gw --interface): a0, a1 on one, a2, a3 on the other, each sample carrying its two.
+// The entries another gateway carries change nothing; when the second gateway's state stops, only a2 and a3
+// leave the problem (kStateStoppedPeriods behind the newest stamp), commanded 0 N; back when carried again.
+TEST_F(MpcLoopTest, OnlyTheCylindersOfAGatewayWhoseStateStoppedLeaveTheProblem) {
+  MpcLoop loop(model(), controller_, {});
+  FakeIo io;
+  const auto gateway = [&](uint64_t k, bool first) {
+    std::vector<uint8_t> status(4, hil::dds::kStatusNotCarried);
+    std::vector<double> force(4, 0.0);
+    for (std::size_t i = first ? 0 : 2; i < (first ? 2u : 4u); ++i) {
+      status[i] = 1;
+      force[i] = 100.0 * static_cast<double>(i + 1);
+    }
+    auto s = actuators(status, force);
+    s.stamp_ns(k * kPeriodNs);
+    s.seq(k);
+    return s;
+  };
+  uint64_t k = 1;
+  for (; k <= 3; ++k) {
+    io.actuator_states.push_back(gateway(k, true));
+    io.actuator_states.push_back(gateway(k, false));
+    answer(loop, io, state(k * kPeriodNs));
+  }
+  EXPECT_EQ(loop.in_problem(), std::vector<bool>(4, true)) << "not-carried entries are no fault";
+  EXPECT_TRUE(io.events(hil::mpc::kHealthMpcBadActuatorState).empty());
+  // The second gateway stops after tick 3: a2, a3 stay in for kStateStoppedPeriods, then leave.
+  for (; k <= 3 + hil::mpc::kStateStoppedPeriods; ++k) {
+    io.actuator_states.push_back(gateway(k, true));
+    answer(loop, io, state(k * kPeriodNs));
+    EXPECT_EQ(loop.in_problem(), std::vector<bool>(4, true)) << k;
+  }
+  io.actuator_states.push_back(gateway(k, true));
+  answer(loop, io, state(k * kPeriodNs));
+  EXPECT_EQ(loop.in_problem(), (std::vector<bool>{true, true, false, false}));
+  const auto out = io.events(hil::mpc::kHealthMpcActuatorExcluded);
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].actuators(), (std::vector<std::string>{"a2"}));
+  EXPECT_NE(out[0].text().find("without actuators/state since t = 0.03"), std::string::npos) << out[0].text();
+  EXPECT_DOUBLE_EQ(io.commands.back().force_N()[2], 0.0) << "excluded: commanded its measured force, 0 N";
+  EXPECT_DOUBLE_EQ(io.commands.back().force_N()[3], 0.0);
+  // The gateway is back.
+  ++k;
+  io.actuator_states.push_back(gateway(k, true));
+  io.actuator_states.push_back(gateway(k, false));
+  answer(loop, io, state(k * kPeriodNs));
+  EXPECT_EQ(loop.in_problem(), std::vector<bool>(4, true));
+  EXPECT_EQ(io.events(hil::mpc::kHealthMpcActuatorRestored).size(), 2u);
+}
+
 TEST_F(MpcLoopTest, AMalformedActuatorStateChangesNothingAndIsReportedOnce) {
   MpcLoop loop(model(), controller_, {});
   FakeIo io;
@@ -413,7 +463,7 @@ TEST_F(MpcLoopTest, AMalformedActuatorStateChangesNothingAndIsReportedOnce) {
   io.actuator_states.push_back(actuators({3, 3, 3}, {0, 0, 0}));            // wrong length
   io.actuator_states.push_back(actuators(faulty, {0, 0, std::nan(""), 0}));  // NaN force
   std::vector<uint8_t> reserved(4, 1);
-  reserved[2] = 0x08;  // a reserved bit
+  reserved[2] = 0x10;  // a reserved bit (bit 3, 0x08, is "not carried": another gateway's cylinder)
   io.actuator_states.push_back(actuators(reserved, std::vector<double>(4, 0.0)));
   answer(loop, io, state(kPeriodNs));
   EXPECT_EQ(loop.in_problem(), std::vector<bool>(4, true));
