@@ -112,12 +112,12 @@ PlantDdsIo::Start PlantDdsIo::await_peers(const PlantPeers& peers, TimeMode mode
   if (!lockstep && peers.timeout_s <= 0) return Start::kGo;
   const char* mode_name = lockstep ? "lockstep" : "real time";
   spdlog::info("{}: waiting up to {} s for the peers ({} plant/sensors reader(s), {} plant/truth reader(s), "
-               "{} system/fault writer(s), a {} writer)",
+               "{} system/fault writer(s), {} {} writer(s))",
                mode_name, peers.timeout_s, peers.sensor_readers, peers.truth_readers, peers.fault_writers,
-               commands_ ? "mpc/command" : "actuators/state");
+               std::max(1, peers.force_writers), commands_ ? "mpc/command" : "actuators/state");
   const auto ready = [&] {
     const int force_writers = commands_ ? commands_->matched() : states_->matched();
-    return force_writers >= 1 && sensors_.matched() >= peers.sensor_readers &&
+    return force_writers >= std::max(1, peers.force_writers) && sensors_.matched() >= peers.sensor_readers &&
            truth_.matched() >= peers.truth_readers && faults_.matched() >= peers.fault_writers;
   };
   switch (process_.wait_until(ready, std::chrono::milliseconds(static_cast<int64_t>(peers.timeout_s * 1e3)))) {

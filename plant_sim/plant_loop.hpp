@@ -79,6 +79,9 @@ struct PlantPeers {
   int sensor_readers = 1;
   int truth_readers = 0;
   int fault_writers = 0;
+  // Writers of the force input (mpc/command or actuators/state): several gateways (actuator_gw --interface)
+  // are several writers of actuators/state (--wait-force-writers).
+  int force_writers = 1;
   double timeout_s = 30.0;
 };
 

@@ -49,6 +49,10 @@ void add_plant_options(CLI::App& app, PlantOptions& o) {
       ->check(CLI::Range(0, 64))->capture_default_str();
   app.add_option("--wait-fault-writers", peers.fault_writers, "also wait for this many system/fault writers")
       ->capture_default_str();
+  app.add_option("--wait-force-writers", peers.force_writers,
+                 "wait for this many writers of the force input (several gateways, actuator_gw --interface: one "
+                 "actuators/state writer each)")
+      ->check(CLI::Range(1, 64))->capture_default_str();
   app.add_option("--limit-tolerance", config.limit_tolerance, "accept |f| <= u_max (1 + this)")->capture_default_str();
   app.add_option("--rtol", o.rtol, "relative tolerance (CVODES, ARKODE)")->capture_default_str();
   app.add_option("--atol-fraction", o.atol_fraction, "absolute tolerance, as a fraction of the energy-norm amplitude (CVODES, ARKODE)")
