@@ -22,9 +22,10 @@ set_tests_properties(scenario_hosts_test PROPERTIES LABELS "deploy" TIMEOUT 60)
 # supervision, fault injection (fake ip, nft, tc, cansend) and one run with its command line (fake recorder);
 # the scenario schema rule by rule, the fault acknowledgements and every scenario of the repository; hil-compare's
 # response figures and report on a synthetic record (compare_test); hil-repeat's counts with a fake hil-launch
-# (repeat_test).
+# (repeat_test); the runs' DDS domains, claimed by lock files (launcher_domains_test).
 foreach(t launcher_registry_test launcher_scenario_test launcher_hosts_test launcher_supervise_test
-          launcher_faults_test launcher_run_test launcher_schema_test compare_test repeat_test)
+          launcher_faults_test launcher_run_test launcher_schema_test compare_test repeat_test
+          launcher_domains_test)
   add_test(NAME ${t} COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/${t}.py)
   set_tests_properties(${t} PROPERTIES LABELS "deploy" TIMEOUT 120
                        ENVIRONMENT "HIL_REGISTRY=${CMAKE_BINARY_DIR}/share/hil/registry.json")

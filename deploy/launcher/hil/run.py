@@ -17,6 +17,7 @@ from . import ROOT
 from . import report as report_mod
 from .buslog import start_bus_logs, stop_bus_logs
 from .dds_qos import best_effort_profiles, profiles_source
+from .domains import claim_domain
 from .faults import FaultContext, inject
 from .guest_host import GuestHost, GuestProcess
 from .hosts import setup_hosts, teardown_hosts
@@ -75,7 +76,9 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
     for old in log_dir.glob("*.log"):
         old.unlink()
     env = dict(os.environ)
-    domain = sc.domain_id if sc.domain_id is not None else (os.getpid() % 200) + 20
+    # The run's DDS domain: the scenario's, else one that no other run or test on this machine holds while this
+    # one keeps domain_lock open (until run() returns; domains.py).
+    domain, domain_lock = (sc.domain_id, None) if sc.domain_id is not None else claim_domain()
     env["HIL_DOMAIN_ID"] = str(domain)
     variables = resolve_variables(dict(sc.variables, out=str(out), bin=str(bin_dir)))
     try:  # the user's profiles ([scenario] dds_profiles) or deploy/dds/profiles.xml, with dds_best_effort applied
