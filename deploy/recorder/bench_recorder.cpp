@@ -11,8 +11,8 @@
 // topic the samples published, the rows in the record, the seqs missing from it, and the recorder's last status
 // "lost" (docs/recorder.md, "Keeping up"). The 48-storey tower's sizes: --n-state 2320 --n-sensors 394
 // --n-actuators 140.
-//   build/bin/bench_recorder --duration-s 300 --out /var/tmp/rec/record.h5
-//   build/bin/bench_recorder --duration-s 120 --out /var/tmp/rec/record.h5 --wrap "heaptrack -o /var/tmp/rec/ht"
+//   build/bin/bench_recorder --duration-s 300 --out out/rec/record.h5
+//   build/bin/bench_recorder --duration-s 120 --out out/rec/record.h5 --wrap "heaptrack -o out/rec/ht"
 #include <unistd.h>
 
 #include <algorithm>

@@ -3,8 +3,8 @@
 storeys, with its fitted power law (least squares on log-log, the exponent bench_scaling prints), and prints
 the Markdown table of docs/scaling.md.
 
-    build/bin/bench_scaling --json /var/tmp/scaling.json
-    /usr/bin/python3 deploy/scaling/plot_scaling.py /var/tmp/scaling.json docs/scaling.svg > table.md
+    build/bin/bench_scaling --json out/scaling.json
+    /usr/bin/python3 deploy/scaling/plot_scaling.py out/scaling.json docs/scaling.svg > table.md
 
 Needs numpy and matplotlib (/usr/bin/python3 has them; deploy/packages.txt)."""
 import json
