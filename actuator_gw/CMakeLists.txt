@@ -39,7 +39,7 @@ hil_add_executable(can_flood SOURCES can_flood.cpp DEPS CLI11::CLI11)
 # in batches and written once per batch (candump makes one or two system calls per frame). hil_can_log: the
 # line format alone (pure).
 hil_add_library(hil_can_log SOURCES can_log_format.cpp DEPS hil_can_codec)
-hil_add_executable(can_log SOURCES can_log.cpp DEPS hil_can_log hil_can_transport CLI11::CLI11)
+hil_add_executable(can_log SOURCES can_log.cpp DEPS hil_can_log hil_can_transport hil_idl_headers CLI11::CLI11)
 
 hil_add_bench(bench_gateway SOURCES bench_gateway.cpp
   DEPS hil_can_config hil_can_transport hil_dds nlohmann_json::nlohmann_json CLI11::CLI11)
