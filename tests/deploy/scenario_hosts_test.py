@@ -95,6 +95,10 @@ class BestEffortProfiles(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             out = dds_qos.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/command"], Path(d) / "p.xml")
             self.assertEqual(self.kinds(out, "mpc/command"), {("BEST_EFFORT", "VOLATILE")})
+            # hil-recorder's own reader profile of the topic too (a reliable reader matches no best-effort writer)
+            self.assertEqual(self.kinds(out, "hil-recorder/mpc/command"), {("BEST_EFFORT", "VOLATILE")})
+            self.assertEqual(self.kinds(out, "hil-recorder/plant/truth"),
+                             self.kinds(ROOT / "deploy/dds/profiles.xml", "hil-recorder/plant/truth"))
             self.assertEqual(self.kinds(out, "plant/truth"), self.kinds(ROOT / "deploy/dds/profiles.xml", "plant/truth"))
 
     def test_a_topic_without_profiles_is_an_error(self):
