@@ -235,12 +235,20 @@ void set_reader_profile_prefix(const std::string& prefix) { reader_profile_prefi
 
 fdds::DataReader* Participant::create_reader(fdds::Topic* topic) {
   fdds::DataReaderQos qos;
-  auto profile = profile_for(topic->get_name());
-  const std::string own = reader_profile_prefix() + profile;  // idl/reader_profiles.hpp
-  if (own != profile && subscriber_->get_datareader_qos_from_profile(own, qos) == ReturnCode_t::RETCODE_OK)
-    profile = own;
-  else if (subscriber_->get_datareader_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
+  const auto profile = profile_for(topic->get_name());
+  if (subscriber_->get_datareader_qos_from_profile(profile, qos) != ReturnCode_t::RETCODE_OK)
     throw std::runtime_error("DDS QoS profiles: no data_reader profile '" + profile + "' in " + profiles_file_);
+  // A process's own profile of the topic (idl/reader_profiles.hpp) changes its history and memory only: the
+  // reliability and durability stay the topic's, so the reader matches the topic's writers whatever the run
+  // made of them (hil-launch's dds_best_effort, a user's profiles file).
+  fdds::DataReaderQos own;
+  if (!reader_profile_prefix().empty() &&
+      subscriber_->get_datareader_qos_from_profile(reader_profile_prefix() + profile, own) ==
+          ReturnCode_t::RETCODE_OK) {
+    own.reliability() = qos.reliability();
+    own.durability() = qos.durability();
+    qos = own;
+  }
   auto* reader = subscriber_->create_datareader(topic, qos);
   if (!reader) {
     if (secure())

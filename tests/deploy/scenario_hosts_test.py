@@ -95,10 +95,11 @@ class BestEffortProfiles(unittest.TestCase):
         with tempfile.TemporaryDirectory() as d:
             out = dds_qos.best_effort_profiles(ROOT / "deploy/dds/profiles.xml", ["mpc/command"], Path(d) / "p.xml")
             self.assertEqual(self.kinds(out, "mpc/command"), {("BEST_EFFORT", "VOLATILE")})
-            # hil-recorder's own reader profile of the topic too (a reliable reader matches no best-effort writer)
-            self.assertEqual(self.kinds(out, "hil-recorder/mpc/command"), {("BEST_EFFORT", "VOLATILE")})
-            self.assertEqual(self.kinds(out, "hil-recorder/plant/truth"),
-                             self.kinds(ROOT / "deploy/dds/profiles.xml", "hil-recorder/plant/truth"))
+            # hil-recorder's own reader profiles stay as the file has them: they change its history only, the
+            # reliability and durability come from the topic's profile (idl/dds.cpp, create_reader), so its
+            # reader matches the best-effort writers (scenario_can_realtime checks the record end to end)
+            self.assertEqual(self.kinds(out, "hil-recorder/mpc/command"),
+                             self.kinds(ROOT / "deploy/dds/profiles.xml", "hil-recorder/mpc/command"))
             self.assertEqual(self.kinds(out, "plant/truth"), self.kinds(ROOT / "deploy/dds/profiles.xml", "plant/truth"))
 
     def test_a_topic_without_profiles_is_an_error(self):

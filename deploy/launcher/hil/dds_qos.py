@@ -81,19 +81,8 @@ def best_effort_profiles(source: Path, topics: list[str], target: Path) -> Path:
     ET.register_namespace("", NS)
     where = "[scenario]"
     tree = _parse(source, where)
-    qoses = _topic_profiles(tree, topics, source, where)
-    # A process's own reader profiles of these topics ("PREFIX/TOPIC", e.g. hil-recorder's deeper histories:
-    # idl/reader_profiles.hpp) go best effort too: a reliable reader does not match a best-effort writer, and
-    # the recorder then recorded nothing of the topic while the mpc waited for it as a command reader.
-    for el in tree.getroot().iter(f"{{{NS}}}data_reader"):
-        name = el.get("profile_name") or ""
-        qos = el.find(f"{{{NS}}}qos")
-        if qos is not None and any(name.endswith("/" + t) and name != t for t in topics):
-            qoses.append(qos)
-    for qos in qoses:
+    for qos in _topic_profiles(tree, topics, source, where):
         for tag, value in (("reliability", "BEST_EFFORT"), ("durability", "VOLATILE")):
-            kind = qos.find(f"{{{NS}}}{tag}/{{{NS}}}kind")
-            if kind is not None:
-                kind.text = value
+            qos.find(f"{{{NS}}}{tag}/{{{NS}}}kind").text = value
     tree.write(target, xml_declaration=True, encoding="UTF-8")
     return target
