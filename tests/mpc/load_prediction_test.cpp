@@ -43,30 +43,6 @@ OcpSpec load_spec(ControlCost cost, StateWeight w, LoadReference ref) {
   return spec;
 }
 
-// The cost on the physical midpoint model with the load as extra inputs (model/ph_model.hpp's own midpoint step,
-// not the modal code): h sum ((x - r)^T W (x - r) + u^T y or mu |u|^2) at the midpoints, r = 0 or x*.
-double physical_cost_with_load(const PhModel& model, const OcpSpec& spec, const Eigen::MatrixXd& W,
-                               const Eigen::MatrixXd& u, const Eigen::VectorXd& load, const Eigen::VectorXd& r) {
-  const int n = model.n_dof(), m = model.n_inputs();
-  Eigen::MatrixXd Fu_aug(n, m + n);
-  Fu_aug << model.Fu, Eigen::MatrixXd::Identity(n, n);
-  const PhModel aug = hil::model::make_ph_model(model.M, model.D, model.K, Fu_aug);
-  const auto disc = hil::model::discretise_midpoint(aug, spec.h_s);
-  Eigen::VectorXd x = model.x0, ua(m + n);
-  double J = 0.0;
-  for (int k = 0; k < spec.n_steps; ++k) {
-    ua << u.col(k), load;
-    const Eigen::VectorXd x1 = disc.step(x, ua);
-    const Eigen::VectorXd xm = 0.5 * (x + x1);
-    J += spec.h_s * (xm - r).dot(W * (xm - r));
-    if (spec.cost == ControlCost::kSuppliedEnergy)
-      J += spec.h_s * hil::model::supplied_power(model, xm, u.col(k));
-    else
-      J += spec.h_s * spec.mu * u.col(k).squaredNorm();
-    x = x1;
-  }
-  return J;
-}
 
 TEST(LoadPrediction, ObjectiveEqualsThePhysicalMidpointCostWithTheLoad) {
   const auto f = test::make_shear_frame();
@@ -79,7 +55,7 @@ TEST(LoadPrediction, ObjectiveEqualsThePhysicalMidpointCostWithTheLoad) {
         const Eigen::MatrixXd v = random_inputs(ocp.n_inputs(), ocp.n_steps(), rng);
         const Eigen::VectorXd r = ref == LoadReference::kZero ? Eigen::VectorXd::Zero(f.model.n_state())
                                                               : ocp.loaded_equilibrium(load);
-        const double J_phys = physical_cost_with_load(f.model, ocp.spec(), ocp.physical_weight(),
+        const double J_phys = test::physical_cost(f.model, ocp.spec(), ocp.physical_weight(),
                                                       f.model.u_max.asDiagonal() * v, load, r);
         const double J = ocp.objective(f.model.x0, v, nullptr, {}, {}, load);
         EXPECT_NEAR(J, J_phys, 1e-9 * (std::abs(J_phys) + hil::model::hamiltonian(f.model, f.model.x0) + 1.0))

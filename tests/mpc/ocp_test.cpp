@@ -14,24 +14,7 @@ namespace {
 
 using hil::model::PhModel;
 
-// The paper's form of the cost, simulated in physical coordinates with model/ph_model.hpp (independent of
-// the modal code): h sum (x_mid^T W x_mid + u^T y_mid) or h sum (x_mid^T W x_mid + mu |u|^2).
-double physical_cost(const PhModel& model, const OcpSpec& spec, const Eigen::MatrixXd& W, const Eigen::MatrixXd& u) {
-  const auto disc = hil::model::discretise_midpoint(model, spec.h_s);
-  Eigen::VectorXd x = model.x0;
-  double J = 0.0;
-  for (int k = 0; k < spec.n_steps; ++k) {
-    const Eigen::VectorXd x1 = disc.step(x, u.col(k));
-    const Eigen::VectorXd xm = 0.5 * (x + x1);
-    J += spec.h_s * xm.dot(W * xm);
-    if (spec.cost == ControlCost::kSuppliedEnergy)
-      J += spec.h_s * hil::model::supplied_power(model, xm, u.col(k));
-    else
-      J += spec.h_s * spec.mu * u.col(k).squaredNorm();
-    x = x1;
-  }
-  return J;
-}
+using test::physical_cost;  // tests/mpc/synthetic_models.hpp
 
 // A general block weight p^T Wp p + q^T Wq q: the S-rows and columns of Q (the "state-block" reading of the
 // top-storey weight) plus a rank-one momentum term on another DOF.

@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 
 #include "model/ph_model.hpp"
+#include "mpc/ocp.hpp"
 
 namespace hil::mpc::test {
 
@@ -80,6 +81,38 @@ inline StateBlocks top_storey_blocks(const SyntheticFrame& f) {
       b.Wq(a, c) = f.model.K(a, c);
     }
   return b;
+}
+
+
+// The paper's form of the cost, simulated in physical coordinates with model/ph_model.hpp's midpoint step
+// (independent of the modal code): h sum ((x_mid - r)^T W (x_mid - r) + u^T y_mid) or the same with mu |u|^2.
+// `load` (a force per DOF, held over the horizon) enters as extra inputs that supply no u^T y; r = 0 unless given.
+inline double physical_cost(const hil::model::PhModel& model, const OcpSpec& spec, const Eigen::MatrixXd& W,
+                            const Eigen::MatrixXd& u, const Eigen::VectorXd& load = {},
+                            const Eigen::VectorXd& r = {}) {
+  const int n = model.n_dof(), m = model.n_inputs();
+  hil::model::PhModel loaded;
+  if (load.size() > 0) {
+    Eigen::MatrixXd Fu_aug(n, m + n);
+    Fu_aug << model.Fu, Eigen::MatrixXd::Identity(n, n);
+    loaded = hil::model::make_ph_model(model.M, model.D, model.K, Fu_aug);
+  }
+  const auto disc = hil::model::discretise_midpoint(load.size() > 0 ? loaded : model, spec.h_s);
+  Eigen::VectorXd x = model.x0, ua(m + load.size());
+  double J = 0.0;
+  for (int k = 0; k < spec.n_steps; ++k) {
+    if (load.size() > 0) ua << u.col(k), load; else ua = u.col(k);
+    const Eigen::VectorXd x1 = disc.step(x, ua);
+    const Eigen::VectorXd xm = 0.5 * (x + x1);
+    const Eigen::VectorXd d = r.size() > 0 ? Eigen::VectorXd(xm - r) : xm;
+    J += spec.h_s * d.dot(W * d);
+    if (spec.cost == ControlCost::kSuppliedEnergy)
+      J += spec.h_s * hil::model::supplied_power(model, xm, u.col(k));
+    else
+      J += spec.h_s * spec.mu * u.col(k).squaredNorm();
+    x = x1;
+  }
+  return J;
 }
 
 }  // namespace hil::mpc::test
