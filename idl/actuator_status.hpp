@@ -19,6 +19,7 @@ inline constexpr uint8_t kStatusNotCarried = 0x08;
 inline constexpr uint8_t kStatusReservedBits = 0x30;
 inline constexpr uint8_t kStatusNodeLost = 0x40;
 inline constexpr uint8_t kStatusNoFeedback = 0x80;
+inline constexpr uint8_t kDeviceActive = 1;
 inline constexpr uint8_t kDeviceFaultHold = 3;
 inline constexpr uint8_t kDeviceFaultDisabled = 4;
 inline constexpr uint8_t kMaxDeviceState = 4;

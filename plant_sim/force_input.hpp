@@ -29,6 +29,10 @@ struct ForceInput {
   uint64_t seq = 0;            // the sender's sequence number (logged only)
   uint64_t valid_until_ns = 0; // ActuatorCommand::valid_until_ns; 0 = no expiry (ActuatorState)
   std::vector<double> force_N;
+  // The input carries a command: always for mpc/command; for actuators/state, at least one cylinder it carries
+  // is ACTIVE (a gateway's states before its first valid command have every cylinder in HOLD). The real-time
+  // start handshake (PlantConfig::realtime_start) waits for such an input.
+  bool carries_command = true;
 };
 
 // Returns an error text (what, which entry, what limit) if the vector must be rejected, else std::nullopt.

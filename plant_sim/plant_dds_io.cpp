@@ -40,6 +40,10 @@ bool PlantDdsIo::next_force_input(ForceInput& in, std::chrono::nanoseconds timeo
     in.seq = s.seq();
     in.valid_until_ns = 0;
     in.force_N = s.force_N();
+    in.carries_command = std::any_of(s.status().begin(), s.status().end(), [](uint8_t st) {
+      return !hil::dds::actuator_status_not_carried(st) &&
+             (st & hil::dds::kStatusDeviceStateMask) == hil::dds::kDeviceActive;
+    });
     return true;
   };
   const auto now = [] { return std::chrono::steady_clock::now().time_since_epoch(); };
@@ -134,7 +138,7 @@ PlantDdsIo::Start PlantDdsIo::await_peers(const PlantPeers& peers, TimeMode mode
       fmt::format("{} start-up: the peers did not match within {:g} s; start the estimator and the mpc (or "
                   "actuator_gw) on the same DDS domain{}",
                   mode_name, peers.timeout_s, lockstep ? "" : "; the real-time clock starts without them")));
-  if (!lockstep) return Start::kGo;
+  if (!lockstep) return Start::kGoWithoutPeers;
   flush(std::chrono::seconds(1));
   process_.flush_health(std::chrono::seconds(1));
   return Start::kPeersMissing;

@@ -51,9 +51,9 @@ class PlantDdsIo final : public PlantIo {
 
   // The start-up wait, up to peers.timeout_s for every peer at once; a stop signal ends it (kStopped).
   // Lockstep cannot run without its peers: after the timeout a FATAL kHealthStartupTimeout and kPeersMissing
-  // (exit 5 for main). Real time starts anyway (kGo) after a WARNING kHealthStartupTimeout, and with
-  // timeout_s 0 does not wait at all.
-  enum class Start { kGo, kPeersMissing, kStopped };
+  // (exit 5 for main). Real time starts anyway (kGoWithoutPeers) after a WARNING kHealthStartupTimeout, and
+  // with timeout_s 0 does not wait at all (kGo).
+  enum class Start { kGo, kGoWithoutPeers, kPeersMissing, kStopped };
   Start await_peers(const PlantPeers& peers, TimeMode mode);
   // Waits until the matched readers have every frame and truth sample, at most `timeout` each.
   void flush(std::chrono::milliseconds timeout);

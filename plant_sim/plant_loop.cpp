@@ -186,6 +186,43 @@ std::string PlantLoop::describe() const {
   return os.str();
 }
 
+std::optional<ForceInput> PlantLoop::await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0,
+                                                       PlantSummary& s) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  const auto deadline = start + std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS));
+  const auto resend = std::chrono::nanoseconds(static_cast<int64_t>(config_.resend_interval_s * kNsPerS));
+  auto next_resend = start + resend;
+  uint64_t not_carrying = 0;
+  while (!io.stop_requested()) {
+    const auto now = Clock::now();
+    if (now >= deadline) break;
+    ForceInput in;
+    if (io.next_force_input(in, std::min(deadline, next_resend) - now)) {
+      if (in.carries_command) {
+        std::ostringstream os;
+        os << "real time start: the first force input carrying a command (stamp " << to_s(in.stamp_ns)
+           << " s, seq " << in.seq << ") came " << std::chrono::duration<double>(Clock::now() - start).count() * 1e3
+           << " ms after frame 0 (" << not_carrying << " input(s) without one before it); the clock starts now";
+        spdlog::info("{}", os.str());
+        return in;
+      }
+      ++not_carrying;  // a gateway's state before its first command: expected, nothing to apply
+    } else if (Clock::now() >= next_resend) {
+      io.publish_sensors(frame0);  // same seq and content: idempotent for the reader
+      ++s.frames_resent;
+      next_resend += resend;
+    }
+  }
+  if (!io.stop_requested() && config_.first_tick_timeout_s > 0) {
+    std::ostringstream os;
+    os << "real time start-up: no force input carrying a command within " << config_.first_tick_timeout_s
+       << " s of frame 0 (" << not_carrying << " without one); the real-time clock starts without it";
+    health(io, 0, hil::msg::SEVERITY_WARNING, kHealthStartupTimeout, os.str());
+  }
+  return std::nullopt;
+}
+
 PlantSummary PlantLoop::run(PlantIo& io) {
   PlantSummary s;
   s.initial_J = integrator_.hamiltonian_J();
@@ -195,6 +232,22 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   const auto resend = std::chrono::nanoseconds(static_cast<int64_t>(config_.resend_interval_s * kNsPerS));
   const uint64_t progress_ticks =
       config_.progress_every_s > 0 ? std::max<uint64_t>(1, std::llround(config_.progress_every_s * config_.control_rate_hz)) : 0;
+
+  hil::msg::SensorFrame pending = sample(0, 0);
+  auto publish_tick = [&](uint64_t k, uint64_t tick_ns, double lateness_s) {
+    poll_faults(io, tick_ns, s);
+    io.publish_sensors(pending);
+    ++s.frames;
+    io.publish_truth(truth(tick_ns, k, lateness_s));
+    s.ticks = k + 1;
+  };
+  // Real time with the start handshake: tick 0 goes out and the clock starts on its first answer.
+  std::optional<ForceInput> first_input;
+  const bool handshake = !lockstep && config_.realtime_start == RealtimeStart::kFirstInput;
+  if (handshake) {
+    publish_tick(0, 0, 0.0);
+    first_input = await_first_input(io, pending, s);
+  }
 
   MonotonicPacer pacer;
   if (!lockstep) s.t0_realtime_ns = pacer.epoch_realtime_ns();
@@ -215,7 +268,6 @@ PlantSummary PlantLoop::run(PlantIo& io) {
       health(io, tick_ns, hil::msg::SEVERITY_INFO, kHealthCommandResumed, os.str());
     }
   };
-  hil::msg::SensorFrame pending = sample(0, 0);
   double lateness_sum = 0.0;
   uint64_t lateness_count = 0;
   double last_late_warning_s = -1e300;
@@ -234,16 +286,14 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   try {
     for (uint64_t k = 0;; ++k) {
       const uint64_t tick_ns = k * control_period_ns_;
-      double lateness_s = 0.0;
-      if (!lockstep) {
-        lateness_s = pacer.sleep_until(tick_ns);
-        note_lateness(lateness_s, tick_ns);
+      if (!(handshake && k == 0)) {  // the handshake published tick 0 before the clock started
+        double lateness_s = 0.0;
+        if (!lockstep) {
+          lateness_s = pacer.sleep_until(tick_ns);
+          note_lateness(lateness_s, tick_ns);
+        }
+        publish_tick(k, tick_ns, lateness_s);
       }
-      poll_faults(io, tick_ns, s);
-      io.publish_sensors(pending);
-      ++s.frames;
-      io.publish_truth(truth(tick_ns, k, lateness_s));
-      s.ticks = k + 1;
       if (progress_ticks && k > 0 && k % progress_ticks == 0)
         spdlog::info("t = {:.3f} s of {:.3f} s, H = {:.6g} J, supplied {:.6g} J, dissipated {:.6g} J, wall {:.2f} s",
                      to_s(tick_ns), config_.duration_s, integrator_.hamiltonian_J(), integrator_.supplied_J(),
@@ -290,9 +340,10 @@ PlantSummary PlantLoop::run(PlantIo& io) {
           health(io, tick_ns, hil::msg::SEVERITY_WARNING, kHealthLockstepTimeout, os.str());
         }
       } else {
-        // Real time: the newest input received so far that passes the check.
-        bool have = false;
-        ForceInput newest;
+        // Real time: the newest input received so far that passes the check (at tick 0 after the handshake,
+        // its answer unless a newer one came).
+        bool have = k == 0 && first_input.has_value();
+        ForceInput newest = have ? std::move(*first_input) : ForceInput{};
         while (io.next_force_input(input, std::chrono::nanoseconds(0))) {
           if (!have || input.stamp_ns >= newest.stamp_ns) {
             if (have) ++s.inputs_ignored;  // superseded by a newer one before it could be applied

@@ -36,6 +36,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,6 +50,11 @@ namespace hil::plant {
 
 enum class TimeMode { kLockstep, kRealTime };
 enum class ActuatorSource { kIdeal, kCan };
+// How the real-time clock starts (--realtime-start; docs/plant_sim.md, "Real-time start").
+enum class RealtimeStart {
+  kImmediate,   // t = 0 is the start of run()
+  kFirstInput,  // t = 0 is the arrival of the first force input that carries a command (the start handshake)
+};
 
 struct PlantConfig {
   double control_rate_hz = 100.0;
@@ -63,6 +69,12 @@ struct PlantConfig {
   // --startup-timeout-s.
   double first_tick_timeout_s = 0.0;
   double resend_interval_s = 0.2;
+  // Real time, kFirstInput: frame 0 and truth 0 go out before the clock runs, frame 0 is re-sent (same seq)
+  // every resend_interval_s, and the clock starts when the first force input that carries a command
+  // (ForceInput::carries_command) arrives, at most first_tick_timeout_s after frame 0 (then a WARNING
+  // kHealthStartupTimeout and the clock starts without it). That input acts over tick 0, as in lockstep, so a
+  // controller still setting up when the peers matched does not cost the run its first periods.
+  RealtimeStart realtime_start = RealtimeStart::kImmediate;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;
   // Real time: a frame or tick later than this gives a kHealthLate event (rate-limited to one per second).
@@ -146,6 +158,8 @@ class PlantLoop final {
   uint64_t control_period_ns() const { return control_period_ns_; }
   uint64_t sensor_period_ns() const { return control_period_ns_ / frames_per_tick_; }
   uint64_t n_ticks() const { return n_ticks_; }
+  // plant_sim: real time without its peers (the start-up wait timed out) starts at once, not on a first input.
+  void set_realtime_start(RealtimeStart start) { config_.realtime_start = start; }
 
  private:
   hil::msg::SensorFrame sample(uint64_t stamp_ns, uint64_t seq);
@@ -154,6 +168,9 @@ class PlantLoop final {
   void poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& summary);
   // Checks one input; true when accepted (then `forces` holds it).
   bool accept(PlantIo& io, const ForceInput& input, uint64_t tick_ns, Eigen::VectorXd& forces, PlantSummary& s);
+  // The real-time start handshake (PlantConfig::realtime_start): waits for the first input that carries a
+  // command, re-sending frame 0; nullopt after first_tick_timeout_s (a WARNING) or a stop.
+  std::optional<ForceInput> await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0, PlantSummary& s);
 
   const model::PhModel& model_;
   PlantIntegrator& integrator_;

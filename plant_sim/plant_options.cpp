@@ -27,6 +27,12 @@ void add_plant_options(CLI::App& app, PlantOptions& o) {
   app.add_option("--sensor-rate-hz", config.sensor_rate_hz, "sensor frames per s (integer multiple of the control rate)")
       ->capture_default_str();
   app.add_option("--mode", o.mode, "lockstep | realtime")->check(CLI::IsMember({"lockstep", "realtime"}))->capture_default_str();
+  app.add_option("--realtime-start", o.realtime_start,
+                 "real time: first-input (frame 0 goes out and the clock starts on the first force input that "
+                 "carries a command, at most --startup-timeout-s later) | immediate (the clock starts when the peers "
+                 "have matched)")
+      ->check(CLI::IsMember({"first-input", "immediate"}))
+      ->capture_default_str();
   app.add_option("--actuators", o.actuators, "ideal (forces from mpc/command) | can (from actuators/state)")
       ->check(CLI::IsMember({"ideal", "can"}))->capture_default_str();
   app.add_option("--lockstep-timeout-ms", o.lockstep_timeout_ms, "lockstep: wait at most this for a tick's forces")
@@ -83,6 +89,7 @@ PlantConfig make_plant_config(const PlantOptions& o) {
   config.lockstep_timeout_s = o.lockstep_timeout_ms * 1e-3;
   config.first_tick_timeout_s = o.peers.timeout_s;
   config.resend_interval_s = o.resend_ms * 1e-3;
+  config.realtime_start = o.realtime_start == "immediate" ? RealtimeStart::kImmediate : RealtimeStart::kFirstInput;
   return config;
 }
 

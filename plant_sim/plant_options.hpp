@@ -20,6 +20,7 @@ struct PlantOptions {
   std::string building = "deploy/buildings/paper-6storey.toml";
   uint64_t seed = 1;                   // sensor noise, faults, gusts, wind field, ground motion
   std::string mode = "lockstep";       // lockstep | realtime
+  std::string realtime_start = "first-input";  // first-input | immediate (PlantConfig::realtime_start)
   std::string actuators = "ideal";     // ideal | can
   std::string coordinates = "auto";    // auto | modal | physical
   std::string method = "cvodes";       // --integrator cvodes | arkode | exact

@@ -59,6 +59,9 @@ int main(int argc, char** argv) {
       case plant::PlantDdsIo::Start::kPeersMissing: return hil::exit_code::kPeersMissing;
       case plant::PlantDdsIo::Start::kStopped: return hil::exit_code::kOk;
       case plant::PlantDdsIo::Start::kGo: break;
+      case plant::PlantDdsIo::Start::kGoWithoutPeers:  // nobody to answer frame 0: no start handshake
+        loop.set_realtime_start(plant::RealtimeStart::kImmediate);
+        break;
     }
     process.report_started(plant::kHealthStarted, loop.describe());
     plant::PlantSummary summary;

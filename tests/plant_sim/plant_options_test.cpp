@@ -46,6 +46,7 @@ TEST(PlantOptions, Defaults) {
   EXPECT_EQ(c.limit_tolerance, 0.0);
   EXPECT_DOUBLE_EQ(c.late_warning_s, hil::plant::PlantConfig{}.late_warning_s);
   EXPECT_EQ(c.progress_every_s, 0.0);
+  EXPECT_EQ(c.realtime_start, hil::plant::RealtimeStart::kFirstInput);
 
   const hil::plant::IntegratorOptions i = hil::plant::make_integrator_options(o);
   EXPECT_EQ(i.relative_tolerance, 3e-8);
@@ -76,6 +77,8 @@ TEST(PlantOptions, ReachThePlantConfig) {
   EXPECT_EQ(c.progress_every_s, 0.5);
   EXPECT_TRUE(o.json);
   EXPECT_EQ(o.peers.timeout_s, 7.0);
+  EXPECT_EQ(hil::plant::make_plant_config(parse({"--realtime-start", "immediate"})).realtime_start,
+            hil::plant::RealtimeStart::kImmediate);
 }
 
 TEST(PlantOptions, ReachTheIntegratorOptions) {
@@ -110,6 +113,7 @@ TEST(PlantOptions, PeersAndLoadOptions) {
 TEST(PlantOptions, RejectsBadValues) {
   EXPECT_THROW(parse({"--mode", "fast"}), CLI::ParseError);
   EXPECT_THROW(parse({"--actuators", "none"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--realtime-start", "later"}), CLI::ParseError);
   EXPECT_THROW(parse({"--coordinates", "polar"}), CLI::ParseError);
   EXPECT_THROW(parse({"--integrator", "rk4"}), CLI::ParseError);
   EXPECT_THROW(parse({"--wait-sensor-readers", "0"}), CLI::ParseError);

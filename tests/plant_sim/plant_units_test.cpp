@@ -207,6 +207,72 @@ TEST(PlantLoop, TickZeroWaitsForThePeersStartUp) {
   }
 }
 
+// Real time, the start handshake: tick 0 goes out once, frame 0 is re-sent while the controller sets up, inputs
+// that carry no command (a gateway's HOLD states) do not start the clock, and the first one that does acts over
+// tick 0. Without the handshake (kImmediate) the clock runs on and tick 0 goes without forces. No timing bound:
+// only counts that a loaded machine cannot change.
+TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheFirstInputCarryingACommand) {
+  const auto model = t::chain_model(4, 2);
+  for (const auto start : {hil::plant::RealtimeStart::kFirstInput, hil::plant::RealtimeStart::kImmediate}) {
+    const bool handshake = start == hil::plant::RealtimeStart::kFirstInput;
+    auto config = fast_config();
+    config.mode = hil::plant::TimeMode::kRealTime;
+    config.duration_s = 0.05;
+    config.first_tick_timeout_s = 5.0;
+    config.realtime_start = start;
+    hil::plant::PlantIntegrator integrator(model);
+    auto sensors = hil::plant::SensorModel::from_model(model, 7);
+    hil::plant::PlantLoop loop(model, integrator, sensors, config);
+    ScriptedIo io;
+    io.period_ns = loop.control_period_ns();
+    io.first_answer_delay = std::chrono::milliseconds(100);
+    bool first = true;
+    io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+      if (stamp != 0) return {};
+      std::vector<ForceInput> out;
+      if (first) {  // the gateway's state before any command: all cylinders in HOLD
+        ForceInput hold = input(0, {0.0, 0.0});
+        hold.carries_command = false;
+        out.push_back(hold);
+        first = false;
+      }
+      out.push_back(input(0, {10.0, 20.0}));
+      return out;
+    };
+    const auto s = loop.run(io);
+    ASSERT_EQ(io.truths.size(), loop.n_ticks() + 1) << handshake;
+    for (size_t k = 0; k < io.truths.size(); ++k) EXPECT_EQ(io.truths[k].seq(), k) << "each tick's truth once";
+    EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 0);
+    // truths[1] is the state after tick 0: supplied energy there means forces acted over tick 0.
+    if (handshake) {
+      EXPECT_GE(s.frames_resent, 1u) << "frame 0 re-sent while the answer was delayed";
+      EXPECT_EQ(s.forces_accepted, 1u) << "the first answer, and only it (not the HOLD state)";
+      EXPECT_NE(io.truths[1].supplied_J(), 0.0) << "the first answer acts over tick 0";
+    } else {
+      EXPECT_EQ(s.frames_resent, 0u);
+      EXPECT_EQ(io.truths[1].supplied_J(), 0.0) << "the clock ran on while the controller set up";
+    }
+  }
+}
+
+TEST(PlantLoop, RealTimeStartHandshakeTimesOutWithAWarningAndRunsOn) {
+  const auto model = t::chain_model(4, 2);
+  auto config = fast_config();
+  config.mode = hil::plant::TimeMode::kRealTime;
+  config.duration_s = 0.03;
+  config.first_tick_timeout_s = 0.05;
+  config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
+  hil::plant::PlantIntegrator integrator(model);
+  auto sensors = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop(model, integrator, sensors, config);
+  ScriptedIo io;
+  io.period_ns = loop.control_period_ns();
+  const auto s = loop.run(io);  // nobody answers
+  EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 1);
+  EXPECT_EQ(io.truths.size(), loop.n_ticks() + 1);
+  EXPECT_EQ(s.forces_accepted, 0u);
+}
+
 TEST(PlantLoop, AnExpiredCommandGoesToZeroForcesWithEventsAndFreshOnesApplyAgain) {
   // Commands valid for two periods (as the mpc sends them); ticks 5..9 get none (a frozen mpc). Tick 5 and 6
   // still hold the command of tick 4 (valid until t_6); at tick 7 it has expired: one 5009 event and zero
