@@ -2,8 +2,11 @@
 // filter step (one add_frame) on the paper tower's reduced model, in the paper's scenario (wind deflection,
 // free decay, seeded sensor noise at 1 kHz, estimates at 100 Hz from the guess x = 0), for each of Ceres'
 // linear solvers the MHE can use. Last line: one JSON object with mhe_median_ms, mhe_p99_ms, kf_median_ms
-// (the default linear solver) and the figures per solver.
+// (the default linear solver), the figures per solver, and the MHE's displacement error against the truth
+// (RMS over the DOFs per estimate, the median over the runs): first_error_um of the first estimate,
+// error_0_200ms_um the RMS over the estimates up to 0.2 s.
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <string>
 #include <vector>
@@ -41,6 +44,8 @@ int main(int argc, char** argv) {
   app.add_option("--reduced-order", eo.reduced_modes, "kept modes");
   app.add_option("--static-correction", eo.static_correction, "on | off: the static-correction shapes");
   app.add_option("--truncated-response", eo.truncated_response, "on | off: the truncated modes' forced response");
+  app.add_option("--first-frame-estimate", eo.first_frame_estimate,
+                 "on | off: the first frame's state by least squares over the full model's modes");
   std::string initial_prior = "flexibility";
   app.add_option("--initial-prior", initial_prior, "flexibility | uniform");
   app.add_option("--window", mo.window, "MHE window in frames");
@@ -62,6 +67,10 @@ int main(int argc, char** argv) {
   std::vector<hil::estimator::MheLinearSolver> solvers{hil::estimator::MheLinearSolver::kSparseNormalCholesky};
   if (!skip_dense) solvers.push_back(hil::estimator::MheLinearSolver::kDenseNormalCholesky);
   std::vector<double> passes;
+  // Displacement error of the default solver's estimates against the truth: RMS over the DOFs per estimate
+  // (as the launcher's estimation_error_below_m), the first estimate's and the RMS over those up to 0.2 s.
+  std::vector<double> first_error_m, early_error_m;
+  const int n_dof = model.n_dof();
   for (auto solver : solvers) {
     std::vector<double> mhe_ms;
     for (int r = 0; r < runs; ++r) {
@@ -74,6 +83,8 @@ int main(int argc, char** argv) {
       options.linear_solver = solver;
       hil::estimator::MovingHorizonEstimator mhe(em, options);
       hil::estimator::SteadyStateKalmanFilter kf(em);
+      double early_sum = 0.0;
+      int early_count = 0;
       for (size_t k = 0; k < run.frames.size(); ++k) {
         mhe.add_frame(run.frames[k]);
         kf.add_frame(run.frames[k]);
@@ -83,8 +94,16 @@ int main(int argc, char** argv) {
           const auto e = mhe.estimate();
           mhe_ms.push_back(e.solve_us * 1e-3);
           passes.push_back(e.iterations);
+          if (solver == hil::estimator::MheLinearSolver::kSparseNormalCholesky && run.t_s[k] <= 0.2 + 1e-9) {
+            const double err = std::sqrt(
+                (e.x_full.tail(n_dof) - run.x_true[k].tail(n_dof)).squaredNorm() / static_cast<double>(n_dof));
+            if (k == 0) first_error_m.push_back(err);
+            early_sum += err * err;
+            ++early_count;
+          }
         }
       }
+      if (early_count) early_error_m.push_back(std::sqrt(early_sum / early_count));
     }
     results.push_back({hil::estimator::linear_solver_name(solver), quantile(mhe_ms, 0.5), quantile(mhe_ms, 0.99)});
     std::printf("mhe %-24s median %.3f ms  p99 %.3f ms  (%zu steps, window %d, reduced state %d, %d sensors)\n",
@@ -95,6 +114,9 @@ int main(int argc, char** argv) {
   std::printf("mhe reweighting passes: median %.0f, p99 %.0f, max %.0f\n", quantile(passes, 0.5), quantile(passes, 0.99),
               quantile(passes, 1.0));
   std::printf("kf  median %.4f ms  p99 %.4f ms per frame\n", quantile(kf_ms, 0.5), quantile(kf_ms, 0.99));
+  std::printf("mhe displacement error (RMS over the DOFs): first estimate median %.2f um, RMS 0-0.2 s median %.2f um "
+              "(%zu runs)\n",
+              quantile(first_error_m, 0.5) * 1e6, quantile(early_error_m, 0.5) * 1e6, first_error_m.size());
   // The figures to the decimals printf gave them before (idl/json.hpp); -1: not measured.
   using hil::json::rounded;
   hil::Json j;
@@ -104,6 +126,8 @@ int main(int argc, char** argv) {
   j["kf_p99_ms"] = rounded(quantile(kf_ms, 0.99), 5);
   j["mhe_dense_normal_cholesky_median_ms"] = rounded(results[1].median_ms, 4);
   j["mhe_dense_normal_cholesky_p99_ms"] = rounded(results[1].p99_ms, 4);
+  j["first_error_um"] = rounded(quantile(first_error_m, 0.5) * 1e6, 2);
+  j["error_0_200ms_um"] = rounded(quantile(early_error_m, 0.5) * 1e6, 2);
   j["window"] = mo.window;
   j["reduced_state"] = em.n();
   j["n_sensors"] = em.n_sensors();

@@ -78,6 +78,7 @@ EstimationModel::TruncatedModes truncated_modes(const model::PhModel& full, int 
   t.C_eta = full.C * V_eta;
   t.V_v = std::move(V_v);
   t.V_eta = std::move(V_eta);
+  t.omega_rad_s = modes.omega_rad_s.tail(rt);
   return t;
 }
 
@@ -109,6 +110,56 @@ Eigen::VectorXd EstimationModel::truncated_full(const Eigen::VectorXd& xt) const
   const int rt = truncated_modes();
   if (rt == 0) return Eigen::VectorXd::Zero(n_full);
   return truncated.V_v * xt.head(rt) + truncated.V_eta * xt.tail(rt);
+}
+
+EstimationModel::FirstFrameEstimate EstimationModel::estimate_first_frame(const Eigen::VectorXd& y,
+                                                                          const std::vector<char>& valid,
+                                                                          const Eigen::VectorXd& guess) const {
+  if (!has_first_frame()) throw std::logic_error("estimate_first_frame: the model has no first-frame estimate");
+  const int n_s = n(), nz = static_cast<int>(first_frame.C.cols()), ns = n_sensors();
+  Eigen::VectorXd z0 = Eigen::VectorXd::Zero(nz);
+  if (guess.size() == n_s) z0.head(n_s) = guess;
+  std::vector<char> use(valid.begin(), valid.end());
+  FirstFrameEstimate out;
+  Eigen::VectorXd z = z0;
+  for (int attempt = 0; attempt < 4; ++attempt) {
+    std::vector<int> idx;
+    for (int i = 0; i < ns; ++i)
+      if (use[static_cast<size_t>(i)]) idx.push_back(i);
+    const int m = static_cast<int>(idx.size());
+    Eigen::MatrixXd Cv(m, nz);
+    Eigen::VectorXd rv(m), r_var(m);
+    for (int k = 0; k < m; ++k) {
+      Cv.row(k) = first_frame.C.row(idx[static_cast<size_t>(k)]);
+      rv(k) = y(idx[static_cast<size_t>(k)]);
+      r_var(k) = std::pow(sensor_noise_std(idx[static_cast<size_t>(k)]), 2);
+    }
+    const Eigen::MatrixXd PCt = first_frame.P * Cv.transpose();
+    Eigen::MatrixXd S = Cv * PCt;
+    S.diagonal() += r_var;
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(S);
+    const Eigen::MatrixXd K = ldlt.solve(PCt.transpose()).transpose();  // nz x m
+    z = z0 + K * (rv - Cv * z0);
+    // Covariance of x_s (Joseph form, the kept rows only): A P A^T + K R K^T with A = [I 0] - K_s Cv.
+    Eigen::MatrixXd A = -K.topRows(n_s) * Cv;
+    A.leftCols(n_s).diagonal().array() += 1.0;
+    out.P = A * first_frame.P * A.transpose() + K.topRows(n_s) * r_var.asDiagonal() * K.topRows(n_s).transpose();
+    out.P = 0.5 * (out.P + out.P.transpose());
+    // Spikes: readings far beyond their noise after the fit are left out and the fit repeated.
+    bool dropped = false;
+    for (int k = 0; k < m && attempt < 3; ++k) {
+      const int i = idx[static_cast<size_t>(k)];
+      if (std::abs(y(i) - first_frame.C.row(i).dot(z)) > kFirstFrameGate * sensor_noise_std(i)) {
+        use[static_cast<size_t>(i)] = 0;
+        ++out.rejected;
+        dropped = true;
+      }
+    }
+    if (!dropped) break;
+  }
+  out.x = z.head(n_s);
+  out.xt = z.tail(nz - n_s);
+  return out;
 }
 
 EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name) {
@@ -415,6 +466,47 @@ EstimationModel make_estimation_model(const model::PhModel& full, const Estimati
   em.P0 = 0.5 * (em.P0 + em.P0.transpose());
   if (options.unknown_load.kind != EstimationModelOptions::UnknownLoad::Kind::kNone)
     add_unknown_loads(em, full, options, basis, work.A());
+  // The first frame's estimate: the prior of z = (x_s, x_t) (EstimationModelOptions::first_frame_estimate).
+  if (reduce && options.first_frame_estimate && options.truncated_response && em.truncated_modes() > 0) {
+    if (!(options.first_frame_force_std_N > 0.0) || !(options.first_frame_moment_std_Nm >= 0.0))
+      throw std::invalid_argument("estimation model: first_frame_force_std_N must be positive and "
+                                  "first_frame_moment_std_Nm not negative");
+    const int rt = em.truncated_modes(), r = em.n_modes, n = em.n(), nz = n + 2 * rt;
+    const double w1 = 2.0 * std::acos(-1.0) * em.mode_frequencies_hz(0);
+    Eigen::MatrixXd Pz = Eigen::MatrixXd::Zero(nz, nz);
+    // Velocities (and unknown loads): as P0 for the kept modes, the flexibility prior's for the truncated ones.
+    Pz.topLeftCorner(n, n) = em.P0;  // the unknown loads' block stays; the kept modes' is replaced
+    Pz.topLeftCorner(2 * r, n).setZero();
+    Pz.topLeftCorner(n, 2 * r).setZero();
+    for (int i = 0; i < r; ++i) {
+      const double ratio = em.mode_frequencies_hz(0) / em.mode_frequencies_hz(i);
+      Pz(i, i) = std::pow(options.initial_velocity_std_m_s * ratio / em.state_scale(i), 2);
+    }
+    for (int i = 0; i < rt; ++i)
+      Pz(n + i, n + i) = std::pow(options.initial_velocity_std_m_s * w1 / em.truncated.omega_rad_s(i), 2);
+    // Displacements: q = K^-1 f, f independent nodal forces and moments; the modal displacements of z are
+    // eta_kept = Wt(eta rows, q) q and eta_t = Phi_t^T M q.
+    Eigen::VectorXd f_var(n_dof);
+    for (int i = 0; i < n_dof; ++i) {
+      const bool rotation = static_cast<int>(full.dofs.size()) == n_dof && full.dofs[static_cast<size_t>(i)].component >= 3;
+      f_var(i) = std::pow(rotation ? options.first_frame_moment_std_Nm : options.first_frame_force_std_N, 2);
+    }
+    const Eigen::MatrixXd Kinv = full.K.ldlt().solve(Eigen::MatrixXd::Identity(n_dof, n_dof));
+    Eigen::MatrixXd Weta(r + rt, n_dof);
+    Weta.topRows(r) = em.Wt.block(r, n_dof, r, n_dof);
+    Weta.bottomRows(rt) = em.truncated.V_eta.bottomRows(n_dof).transpose() * full.M;
+    const Eigen::MatrixXd G = Weta * Kinv;
+    const Eigen::MatrixXd Seta = G * f_var.asDiagonal() * G.transpose();
+    std::vector<int> eta_index;
+    for (int i = 0; i < r; ++i) eta_index.push_back(r + i);
+    for (int i = 0; i < rt; ++i) eta_index.push_back(n + rt + i);
+    for (size_t a = 0; a < eta_index.size(); ++a)
+      for (size_t b = 0; b < eta_index.size(); ++b)
+        Pz(eta_index[a], eta_index[b]) = Seta(static_cast<Eigen::Index>(a), static_cast<Eigen::Index>(b));
+    em.first_frame.P = 0.5 * (Pz + Pz.transpose());
+    em.first_frame.C.resize(em.n_sensors(), nz);
+    em.first_frame.C << em.C, em.truncated.C_v, em.truncated.C_eta;
+  }
   Eigen::LLT<Eigen::MatrixXd> check(em.Qd);
   if (check.info() != Eigen::Success)
     throw std::invalid_argument("estimation model: the process-noise covariance Qd is not positive definite "

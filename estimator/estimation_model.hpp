@@ -67,6 +67,19 @@ struct EstimationModelOptions {
   InitialPrior initial_prior = InitialPrior::kFlexibility;
   double initial_displacement_std_m = 0.1;
   double initial_velocity_std_m_s = 0.1;
+  // The first frame's estimate (EstimationModel::estimate_first_frame): at the first frame after reset() the
+  // estimators take the state from a weighted least-squares (Bayesian) estimate over every mode of the full
+  // model, kept and truncated, from that frame's readings with their sensor noise alone (the full model is
+  // exact). Its prior: displacements the static deflection q = K^-1 f by unknown independent nodal forces of
+  // std first_frame_force_std_N on every translational DOF and moments of first_frame_moment_std_Nm on every
+  // rotational one; velocities independent per mode as the flexibility prior's; unknown loads as P0. The kept
+  // part and its covariance start the estimator (the frame's readings are not used a second time), the
+  // truncated part starts the truncated modes' response (which then decays with their own dynamics). Applies
+  // only with truncated_response on a reduced model; otherwise the estimators start from the prior as before.
+  // Measured on the paper tower (the flexibility prior over every mode instead: 0.56 mm): docs/estimator.md.
+  bool first_frame_estimate = true;
+  double first_frame_force_std_N = 1e4;
+  double first_frame_moment_std_Nm = 1e3;
 
   // Unknown loads (input disturbance states; docs/estimator.md "Unknown loads"). kNone (the default) leaves
   // the model exactly as without this option. Otherwise the estimator's state is augmented by n_l load
@@ -112,6 +125,9 @@ EstimationModelOptions::UnknownLoad unknown_load_defaults(EstimationModelOptions
 
 // "flexibility" | "uniform"; throws std::invalid_argument otherwise.
 EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name);
+
+// A first-frame reading this many sensor-noise sigmas off the fit is a spike (EstimationModel::estimate_first_frame).
+inline constexpr double kFirstFrameGate = 10.0;
 
 struct EstimationModel {
   std::string name;
@@ -165,6 +181,7 @@ struct EstimationModel {
     Eigen::MatrixXd modal_force;                     // rt x n_inputs: Phi_t^T F_u
     Eigen::MatrixXd C_v, C_eta;                      // n_sensors x rt: readings of the modal velocities, displacements
     Eigen::MatrixXd V_v, V_eta;                      // n_full x rt: full state (p, q) of them
+    Eigen::VectorXd omega_rad_s;                     // rt natural frequencies
   };
   TruncatedModes truncated;
   int truncated_modes() const { return static_cast<int>(truncated.step.rows()); }
@@ -173,6 +190,27 @@ struct EstimationModel {
   // Their readings C_t x_t (n_sensors) and their full state (n_full); zero without truncated modes.
   Eigen::VectorXd truncated_output(const Eigen::VectorXd& xt) const;
   Eigen::VectorXd truncated_full(const Eigen::VectorXd& xt) const;
+
+  // The first frame's estimate (EstimationModelOptions::first_frame_estimate; empty otherwise): the readings
+  // of the estimator's state and the truncated modes together, z = (x_s, x_t), y = C z + v with v the building
+  // file's sensor noise only, and the prior covariance of z (its mean: the guess for x_s, 0 for x_t).
+  struct FirstFrame {
+    Eigen::MatrixXd C;  // n_sensors x (n + 2 rt): [C, C_t,v, C_t,eta]
+    Eigen::MatrixXd P;  // (n + 2 rt) square: prior covariance of z
+  };
+  FirstFrame first_frame;
+  bool has_first_frame() const { return first_frame.C.size() > 0; }
+  struct FirstFrameEstimate {
+    Eigen::VectorXd x;   // n: the estimator's state
+    Eigen::VectorXd xt;  // 2 rt: the truncated modes' state
+    Eigen::MatrixXd P;   // n x n: covariance of x
+    int rejected = 0;    // valid readings left out as spikes (residual beyond kFirstFrameGate sigma)
+  };
+  // The estimate of z from one frame's valid readings and the prior (x_s mean `guess`, empty: 0). A reading
+  // whose residual after the fit exceeds kFirstFrameGate of its sensor noise is left out and the fit repeated
+  // (at most three times): one frame has no robust loss. Requires has_first_frame().
+  FirstFrameEstimate estimate_first_frame(const Eigen::VectorXd& y, const std::vector<char>& valid,
+                                          const Eigen::VectorXd& guess) const;
 
   int n() const { return static_cast<int>(Ad.rows()); }
   int n_inputs() const { return static_cast<int>(Bd.cols()); }

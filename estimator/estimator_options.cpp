@@ -14,6 +14,9 @@ void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
                  "needs --truncated-response off)");
   app.add_option("--truncated-response", o.model.truncated_response,
                  "on | off: the truncated modes' response to the known forces, taken off the readings");
+  app.add_option("--first-frame-estimate", o.model.first_frame_estimate,
+                 "on | off: the first frame's state by least squares over every mode of the full model, the "
+                 "truncated modes' state with it (with --truncated-response on; docs/estimator.md \"Model\")");
   app.add_option("--initial-prior", o.initial_prior,
                  "flexibility | uniform: the initial guess's covariance (docs/estimator.md \"Model\")")
       ->check(CLI::IsMember({"flexibility", "uniform"}));

@@ -35,13 +35,24 @@ void SteadyStateKalmanFilter::add_frame(const Frame& frame) {
     model_.step_truncated(xt_, frame.u_N);
     if (!steady_) P_ = predict_covariance(model_, Pf_);
   }
+  // The first frame with the first-frame estimate (EstimationModel::estimate_first_frame): the state, its
+  // covariance and the truncated modes' state come from this frame's readings; no update with them again.
+  const bool first_frame_estimate = frames_ == 0 && model_.has_first_frame();
+  if (first_frame_estimate) {
+    const EstimationModel::FirstFrameEstimate ff = model_.estimate_first_frame(frame.y, valid_mask(model_, frame), x_);
+    x_ = ff.x;
+    xt_ = ff.xt;
+    Pf_ = ff.P;
+  }
   // The readings less the truncated modes' forced response (zero without it: EstimationModel::truncated).
   const Eigen::VectorXd y = model_.truncated_modes() ? Eigen::VectorXd(frame.y - model_.truncated_output(xt_)) : frame.y;
   if (!steady_ && frames_ > 0 && reached_steady_state(gain_, P_)) steady_ = true;
   innovation_.noalias() = y - model_.C * x_;
   for (int i = 0; i < model_.n_sensors(); ++i)
     if (!frame_valid(frame, i)) innovation_(i) = 0.0;
-  if (steady_) {
+  if (first_frame_estimate) {
+    // x_ and Pf_ are the first frame's estimate already.
+  } else if (steady_) {
     x_.noalias() += gain_.K * innovation_;
   } else {
     const MeasurementUpdate u = measurement_update(model_, P_, valid_mask(model_, frame));

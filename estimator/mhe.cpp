@@ -256,6 +256,19 @@ void MovingHorizonEstimator::add_frame(const Frame& frame) {
     --count_;
   }
   const auto k = static_cast<size_t>(count_);
+  // The first frame after reset() with the first-frame estimate (EstimationModel::estimate_first_frame): its
+  // readings give the prior of x_0 (mean and covariance) and the truncated modes' state, and are not used again
+  // (the frame enters the window with no valid reading, so neither the solve nor the arrival update counts it).
+  const bool first_frame_estimate = frames_ == 0 && model_.has_first_frame();
+  if (first_frame_estimate) {
+    const EstimationModel::FirstFrameEstimate ff =
+        model_.estimate_first_frame(frame.y, valid_mask(model_, frame), prior_mean_);
+    prior_mean_ = ff.x;
+    prior_cov_ = ff.P;
+    prior_filtered_cov_ = ff.P;
+    set_arrival_weight();
+    xt_ = ff.xt;
+  }
   y_[k] = frame.y;
   if (model_.truncated_modes()) {
     if (frames_ > 0) model_.step_truncated(xt_, frame.u_N);  // the first frame's input is ignored (its prior)
@@ -263,7 +276,7 @@ void MovingHorizonEstimator::add_frame(const Frame& frame) {
   }
   u_[k] = frame.u_N;
   for (int i = 0; i < ns; ++i) {
-    const bool ok = frame_valid(frame, i);
+    const bool ok = frame_valid(frame, i) && !first_frame_estimate;
     valid_[k][static_cast<size_t>(i)] = ok ? 1 : 0;
     weight_[k](i) = ok ? 1.0 : 0.0;
     y_white_[k](i) = ok ? y_[k](i) / model_.noise_std(i) : 0.0;

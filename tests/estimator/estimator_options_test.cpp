@@ -19,6 +19,7 @@ TEST(EstimatorOptions, Defaults) {
   const EstimatorOptions o = parse({});
   EXPECT_TRUE(o.model.truncated_response);
   EXPECT_FALSE(o.model.static_correction);
+  EXPECT_TRUE(o.model.first_frame_estimate);
   EXPECT_EQ(o.model.reduced_modes, 12);
   EXPECT_EQ(o.loop.max_duration_s, 0.0);
   EXPECT_EQ(o.mhe.window, 10);
@@ -36,6 +37,7 @@ TEST(EstimatorOptions, ModelOptions) {
   EXPECT_EQ(o.model.reduced_modes, 8);
   EXPECT_EQ(o.model.process_noise_N2s, 10.0);
   EXPECT_FALSE(parse({"--static-correction", "false"}).model.static_correction);
+  EXPECT_FALSE(parse({"--first-frame-estimate", "off"}).model.first_frame_estimate);
   EXPECT_THROW(parse({"--truncated-response", "maybe"}), CLI::ParseError);
 }
 
