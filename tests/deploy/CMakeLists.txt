@@ -58,6 +58,12 @@ hil_vcan_test(can_log_vcan_test)
 # deploy/packages.txt is what the code uses: Python imports, CMake finds, the tools the scripts run (docs/testing.md).
 add_test(NAME packages_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/packages_test.py)
 set_tests_properties(packages_test PROPERTIES LABELS "deploy" TIMEOUT 60)
+# The launcher's [host.*] network with real namespaces before any guest has booted: a DDS participant made in the
+# launcher's namespace (as the recorder's is) announces the bridge's address, not 127.0.0.1 alone (the bridge
+# keeps its carrier with taps only; docs/launcher.md, "Guest hosts and the bridge's carrier"); about 1 s.
+add_test(NAME launcher_network_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/launcher_network_test.py)
+set_tests_properties(launcher_network_test PROPERTIES LABELS "deploy;dds" TIMEOUT 60
+                     ENVIRONMENT "HIL_BIN_DIR=${CMAKE_BINARY_DIR}/bin")
 # Fast DDS discovery between two namespaces with multicast dropped, through a discovery server of fastdds-tools
 # (`fastdds discovery`; docs/launcher.md, "Many hosts without multicast: a discovery server"); about 12 s.
 add_test(NAME discovery_server_test COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/discovery_server_test.py)

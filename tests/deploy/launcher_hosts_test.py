@@ -5,7 +5,9 @@
 sees what the launcher would do: the bridge in its own namespace, a veth pair per netns host with the host's
 address inside, a tap per guest host, the rig's CAN interfaces moved with it; on a failure what was made is
 removed and the error names the failed command; the teardown moves CAN interfaces back before it deletes
-the namespaces. Also the bridge's address and the namespace prefix of commands.
+the namespaces; the bridge gets a veth pair of its own and the set-up waits for its carrier (fails without
+it). Also the bridge's address and the namespace prefix of commands. With real namespaces:
+launcher_network_test.
 """
 import os
 import sys
@@ -25,6 +27,11 @@ case "$*" in
 esac
 case "$*" in
   "-o link show") printf '1: lo: <LOOPBACK,UP>\\n7: hil1v0b@if8: <BROADCAST,MULTICAST,UP>\\n' ;;
+  "-o link show dev "*) if [ -n "$HIL_FAKE_NO_CARRIER" ]; then
+                          printf '2: %s: <NO-CARRIER,BROADCAST,MULTICAST,UP> mtu 1500\\n' "$5"
+                        else
+                          printf '2: %s: <BROADCAST,MULTICAST,UP,LOWER_UP> mtu 1500\\n' "$5"
+                        fi ;;
 esac
 exit 0
 """
@@ -63,7 +70,7 @@ class Network(unittest.TestCase):
             (d / name).write_text(text)
             (d / name).chmod(0o755)
         self.log = d / "log"
-        self.saved = {k: os.environ.get(k) for k in ("PATH", "HIL_FAKE_LOG", "HIL_FAKE_FAIL")}
+        self.saved = {k: os.environ.get(k) for k in ("PATH", "HIL_FAKE_LOG", "HIL_FAKE_FAIL", "HIL_FAKE_NO_CARRIER")}
         os.environ.update(PATH=f"{d}:{os.environ['PATH']}", HIL_FAKE_LOG=str(self.log), HIL_FAKE_FAIL="")
         (d / "s.toml").write_text(SCENARIO)
         self.sc = sm.load_scenario(d / "s.toml")
@@ -87,6 +94,11 @@ class Network(unittest.TestCase):
         for expected in ("host ip netns add hilT-lan",
                          "hilT-lan ip link add hilTbr type bridge",
                          "hilT-lan ip addr add 10.210.0.254/24 dev hilTbr",   # the launcher's end: highest free
+                         # the bridge's own veth pair: its carrier before any guest has taken its tap
+                         "hilT-lan ip link add hilTka type veth peer name hilTkb",
+                         "hilT-lan ip link set hilTka master hilTbr",
+                         "hilT-lan ip link set hilTkb up",
+                         "hilT-lan ip link set hilTka up",
                          "hilT-lan ip link add hilTv0a type veth peer name hilTv0b",
                          "hilT-lan ip link set hilTv0b netns hilT-rig",
                          "hilT-rig ip addr add 10.210.0.2/24 dev hilTv0b",
@@ -96,13 +108,15 @@ class Network(unittest.TestCase):
                          "hilT-lan ip tuntap add dev hilTt1 mode tap",
                          "hilT-lan ip link set hilTt1 master hilTbr"):
             self.assertIn(expected, cmds)
+        # set-up ends by waiting for the bridge's carrier (the recorder's participant is made next)
+        self.assertEqual(cmds[-1], "hilT-lan ip -o link show dev hilTbr")
         # nothing is configured outside the namespaces but creating them and moving the bus
         outside = [c for c in cmds if c.startswith("host ")]
         self.assertEqual(outside, ["host ip netns add hilT-lan", "host ip netns add hilT-rig",
                                    "host ip link set hilfake7 netns hilT-rig"])
 
     def test_a_failed_step_removes_what_was_made_and_names_the_command(self):
-        os.environ["HIL_FAKE_FAIL"] = "type veth"
+        os.environ["HIL_FAKE_FAIL"] = "hilTv0a type veth"
         with self.assertRaisesRegex(RuntimeError, r"\[host\.\*\] namespaces: network set-up: 'nsenter "
                                                   r"--net=/run/netns/hilT-lan ip link add hilTv0a type veth .*' "
                                                   r"failed: RTNETLINK answers: File exists"):
@@ -110,6 +124,17 @@ class Network(unittest.TestCase):
         cmds = self.commands()
         self.assertIn("host ip netns delete hilT-lan", cmds)
         self.assertIn("host ip netns delete hilT-rig", cmds)
+
+    def test_a_bridge_without_carrier_fails_the_set_up(self):
+        os.environ["HIL_FAKE_NO_CARRIER"] = "1"
+        saved, hosts.CARRIER_TIMEOUT_S = hosts.CARRIER_TIMEOUT_S, 0.2
+        try:
+            with self.assertRaisesRegex(RuntimeError, r"\[host\.\*\] namespaces: network set-up: the bridge "
+                                                      r"hilTbr has no carrier after 0.2 s"):
+                hosts.setup_hosts(self.sc, "hilT")
+        finally:
+            hosts.CARRIER_TIMEOUT_S = saved
+        self.assertIn("host ip netns delete hilT-lan", self.commands())
 
     def test_teardown_moves_buses_back_first_and_keeps_taps(self):
         me = str(os.getpid())

@@ -8,6 +8,7 @@ import ipaddress
 import os
 import shlex
 import subprocess
+import time
 from pathlib import Path
 
 from .scenario import Scenario, guest_interfaces
@@ -37,6 +38,25 @@ def bridge_address(sc: Scenario) -> str:
 
 
 TAP_TXQUEUELEN = 10000  # a guest host's tap device: packets queued towards the guest
+CARRIER_TIMEOUT_S = 5.0  # the bridge has its carrier this soon after set-up, or the set-up fails
+
+
+def _bridge_has_carrier(lan: str, br: str) -> bool:
+    r = subprocess.run(in_netns(lan) + ["ip", "-o", "link", "show", "dev", br], stdout=subprocess.PIPE,
+                       stderr=subprocess.STDOUT, text=True)
+    flags = r.stdout.split("<", 1)[1].split(">", 1)[0].split(",") if "<" in r.stdout else []
+    return r.returncode == 0 and "LOWER_UP" in flags and "NO-CARRIER" not in flags
+
+
+def wait_for_carrier(lan: str, br: str, timeout_s: float | None = None):
+    """Returns once the bridge br (in namespace lan) has its carrier (running, as Fast DDS lists interfaces);
+    RuntimeError after timeout_s (default CARRIER_TIMEOUT_S)."""
+    timeout_s = CARRIER_TIMEOUT_S if timeout_s is None else timeout_s
+    deadline = time.monotonic() + timeout_s
+    while not _bridge_has_carrier(lan, br):
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"network set-up: the bridge {br} has no carrier after {timeout_s:g} s")
+        time.sleep(0.05)
 
 
 def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
@@ -45,7 +65,9 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
     this host's processes (local ones and the recorder) run there. Each [host.NAME] of kind "netns" becomes a
     namespace of its own joined to the bridge by a veth pair; each of kind "uml" gets a tap device on the
     bridge, which its user-mode guest takes as vec0 (guest_host.py). UDP between all of them, multicast
-    discovery included. CAN interfaces of netns hosts move into their namespace; the scenario's other CAN
+    discovery included. A veth pair of the bridge's own (PREFIXka on the bridge, PREFIXkb) gives the bridge its
+    carrier before any guest has booted; setup_hosts returns once the bridge has it (the recorder's DDS
+    participant is made next). CAN interfaces of netns hosts move into their namespace; the scenario's other CAN
     interfaces on this host move into the launcher's. Returns the namespace of each host ("local": the
     launcher's; "tap:NAME": the tap of a guest host; "can:IFACE": where IFACE is); on an error what was made is
     removed again and RuntimeError says what failed."""
@@ -60,6 +82,17 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
         _ip("ip", "addr", "add", bridge_address(sc), "dev", br, netns=lan)
         _ip("ip", "link", "set", br, "up", "multicast", "on", netns=lan)
         _ip("ip", "route", "add", "224.0.0.0/4", "dev", br, netns=lan)
+        # The bridge's carrier from the start: a veth pair of its own, one end a port of the bridge. A bridge
+        # whose ports are only taps has no carrier until a guest takes its tap, and a DDS participant made
+        # then (the recorder starts before the guests boot) sees no interface but lo: Fast DDS lists only
+        # running interfaces, once, when the participant is made. It then announced 127.0.0.1 alone and no
+        # guest's writer ever reached it (tower-24-can.toml recorded nothing of its four guests; with one guest
+        # the recorder usually won the race against the bridge's carrier going down, docs/launcher.md).
+        keep_a, keep_b = f"{prefix}ka", f"{prefix}kb"
+        _ip("ip", "link", "add", keep_a, "type", "veth", "peer", "name", keep_b, netns=lan)
+        _ip("ip", "link", "set", keep_a, "master", br, netns=lan)
+        _ip("ip", "link", "set", keep_b, "up", netns=lan)
+        _ip("ip", "link", "set", keep_a, "up", netns=lan)
         for i, (h, spec) in enumerate(sc.hosts.items()):
             if spec.get("kind", "netns") == "uml":
                 tap = f"{prefix}t{i}"
@@ -92,6 +125,7 @@ def setup_hosts(sc: Scenario, prefix: str) -> dict[str, str]:
                 _ip("ip", "link", "set", can, "netns", lan)
                 netns["can:" + can] = lan
                 _ip("ip", "link", "set", can, "up", netns=lan)
+        wait_for_carrier(lan, br)
     except (RuntimeError, OSError) as e:
         teardown_hosts(netns)
         raise RuntimeError(f"[host.*] namespaces: {e}")
