@@ -46,6 +46,8 @@ int main(int argc, char** argv) {
   app.add_option("--truncated-response", eo.truncated_response, "on | off: the truncated modes' forced response");
   app.add_option("--first-frame-estimate", eo.first_frame_estimate,
                  "on | off: the first frame's state by least squares over the full model's modes");
+  app.add_option("--first-frame-force-std", eo.first_frame_force_std_N, "the first frame's prior: nodal force std, N");
+  app.add_option("--first-frame-moment-std", eo.first_frame_moment_std_Nm, "the first frame's prior: nodal moment std, N m");
   std::string initial_prior = "flexibility";
   app.add_option("--initial-prior", initial_prior, "flexibility | uniform");
   app.add_option("--window", mo.window, "MHE window in frames");

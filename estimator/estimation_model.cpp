@@ -122,7 +122,7 @@ EstimationModel::FirstFrameEstimate EstimationModel::estimate_first_frame(const 
   std::vector<char> use(valid.begin(), valid.end());
   FirstFrameEstimate out;
   Eigen::VectorXd z = z0;
-  for (int attempt = 0; attempt < 4; ++attempt) {
+  for (int attempt = 0; attempt <= kFirstFrameRefits; ++attempt) {
     std::vector<int> idx;
     for (int i = 0; i < ns; ++i)
       if (use[static_cast<size_t>(i)]) idx.push_back(i);
@@ -145,17 +145,25 @@ EstimationModel::FirstFrameEstimate EstimationModel::estimate_first_frame(const 
     A.leftCols(n_s).diagonal().array() += 1.0;
     out.P = A * first_frame.P * A.transpose() + K.topRows(n_s) * r_var.asDiagonal() * K.topRows(n_s).transpose();
     out.P = 0.5 * (out.P + out.P.transpose());
-    // Spikes: readings far beyond their noise after the fit are left out and the fit repeated.
-    bool dropped = false;
-    for (int k = 0; k < m && attempt < 3; ++k) {
-      const int i = idx[static_cast<size_t>(k)];
-      if (std::abs(y(i) - first_frame.C.row(i).dot(z)) > kFirstFrameGate * sensor_noise_std(i)) {
-        use[static_cast<size_t>(i)] = 0;
-        ++out.rejected;
-        dropped = true;
+    // Spikes, by the largest normalised residual: the fit's residuals e = R S^-1 (y - C z0) have covariance
+    // R S^-1 R, so e_i / std(e_i) = (S^-1 nu)_i / sqrt((S^-1)_ii) is N(0, 1) for a clean reading; a precise
+    // reading's spike is mostly absorbed by the fit, its raw residual small, its normalised one not. The
+    // largest beyond kFirstFrameGate is left out and the fit repeated.
+    if (attempt == kFirstFrameRefits || m == 0) break;
+    const Eigen::VectorXd w = ldlt.solve(rv - Cv * z0);
+    const Eigen::VectorXd s_inv_diag = ldlt.solve(Eigen::MatrixXd::Identity(m, m)).diagonal();
+    int worst = -1;
+    double worst_r = kFirstFrameGate;
+    for (int k = 0; k < m; ++k) {
+      const double r = std::abs(w(k)) / std::sqrt(std::max(s_inv_diag(k), 1e-300));
+      if (r > worst_r) {
+        worst_r = r;
+        worst = k;
       }
     }
-    if (!dropped) break;
+    if (worst < 0) break;
+    use[static_cast<size_t>(idx[static_cast<size_t>(worst)])] = 0;
+    ++out.rejected;
   }
   out.x = z.head(n_s);
   out.xt = z.tail(nz - n_s);

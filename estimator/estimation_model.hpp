@@ -126,8 +126,10 @@ EstimationModelOptions::UnknownLoad unknown_load_defaults(EstimationModelOptions
 // "flexibility" | "uniform"; throws std::invalid_argument otherwise.
 EstimationModelOptions::InitialPrior parse_initial_prior(const std::string& name);
 
-// A first-frame reading this many sensor-noise sigmas off the fit is a spike (EstimationModel::estimate_first_frame).
+// A first-frame reading whose normalised residual after the fit exceeds this is a spike, left out and the fit
+// repeated, at most kFirstFrameRefits times (EstimationModel::estimate_first_frame).
 inline constexpr double kFirstFrameGate = 10.0;
+inline constexpr int kFirstFrameRefits = 6;
 
 struct EstimationModel {
   std::string name;
@@ -204,11 +206,11 @@ struct EstimationModel {
     Eigen::VectorXd x;   // n: the estimator's state
     Eigen::VectorXd xt;  // 2 rt: the truncated modes' state
     Eigen::MatrixXd P;   // n x n: covariance of x
-    int rejected = 0;    // valid readings left out as spikes (residual beyond kFirstFrameGate sigma)
+    int rejected = 0;    // valid readings left out as spikes
   };
-  // The estimate of z from one frame's valid readings and the prior (x_s mean `guess`, empty: 0). A reading
-  // whose residual after the fit exceeds kFirstFrameGate of its sensor noise is left out and the fit repeated
-  // (at most three times): one frame has no robust loss. Requires has_first_frame().
+  // The estimate of z from one frame's valid readings and the prior (x_s mean `guess`, empty: 0). One frame has
+  // no robust loss: the reading with the largest normalised residual, if beyond kFirstFrameGate, is left out and
+  // the fit repeated (at most kFirstFrameRefits times). Requires has_first_frame().
   FirstFrameEstimate estimate_first_frame(const Eigen::VectorXd& y, const std::vector<char>& valid,
                                           const Eigen::VectorXd& guess) const;
 
