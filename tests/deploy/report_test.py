@@ -6,7 +6,8 @@ exactly at its bound passes (a clean-machine run failed cylinder-silent with "81
 50 ms"), one control period later does not. Also the assertions of a real-time CAN run (tpdo_missing_at_most,
 deadline_misses_within_floor, health_events_at_most, end_to_end_latency_below_ms) and the end-to-end latency
 loader (OUT/rpdo.csv and plant_sim's final summary), each on small synthetic data; and the health codes the
-report interprets (bus load, acknowledgements of an injected fault), taken from the registry by name."""
+report interprets (bus load, acknowledgements of an injected fault), taken from the registry by name; and the
+merge of several gateways' partial actuators/state rows that the report's cylinder readers use."""
 import dataclasses
 import importlib.util
 import json
@@ -211,6 +212,83 @@ class TpdoMissingAtMost(unittest.TestCase):
         c = run([{"kind": "tpdo_missing_at_most"}], self.data())[0]
         self.assertFalse(c["passed"])
         self.assertIn("fraction", c["detail"])
+
+
+class MergedActuatorState(unittest.TestCase):
+    """Several gateways (actuator_gw --interface): each row of the record carries its gateway's cylinders, the
+    others NOT_CARRIED; the report's cylinder readers (tpdo_missing_at_most, device_state_within, the fault
+    reactions, the cylinder force plot) see one merged row of the building per stamp."""
+    NC, ACTIVE, NF = report.NOT_CARRIED, 1, report.STATUS_FLAGS["no_feedback"]
+
+    def rows(self):
+        """Three cylinders: gateway 0 carries #0 and #1, gateway 1 carries #2; ticks 0, 0.01, 0.02 s (gateway
+        1's part of tick 0.01 s comes first; gateway 1 stopped before tick 0.02 s)."""
+        nc, on = self.NC, self.ACTIVE
+        t = [0.0, 0.0, 0.01, 0.01, 0.02]
+        seq = [0, 0, 1, 1, 2]
+        st = [[on, on, nc], [nc, nc, on], [nc, nc, on | self.NF], [on, on, nc], [on, on, nc]]
+        f = [[1.0, 2.0, 0.0], [0.0, 0.0, 3.0], [0.0, 0.0, 6.0], [4.0, 5.0, 0.0], [7.0, 8.0, 0.0]]
+        return {"actuators_state": {"t_s": np.array(t), "seq": np.array(seq, dtype=float),
+                                    "wall_s": np.array([1.0, 1.2, 2.3, 2.1, 3.0]),
+                                    "status": np.array(st, dtype=float), "force_N": np.array(f),
+                                    "stroke_m": np.zeros((5, 3))}}
+
+    def test_one_row_per_stamp_with_every_gateways_cylinders(self):
+        m = report.merged_actuator_state(self.rows())
+        np.testing.assert_array_equal(m["t_s"], [0.0, 0.01, 0.02])
+        np.testing.assert_array_equal(m["force_N"], [[1, 2, 3], [4, 5, 6], [7, 8, 0]])
+        np.testing.assert_array_equal(m["status"], [[1, 1, 1], [1, 1, 1 | self.NF], [1, 1, self.NC]])
+        np.testing.assert_array_equal(m["seq"], [0, 1, 2])
+        np.testing.assert_array_equal(m["wall_s"], [1.2, 2.3, 3.0])  # when the last part arrived
+        self.assertEqual(m["stroke_m"].shape, (3, 3))
+
+    def test_a_cylinder_carried_twice_keeps_the_first_value(self):
+        data = self.rows()
+        tab = data["actuators_state"]
+        for k in tab:
+            tab[k] = np.concatenate([tab[k], tab[k][3:4]])  # gateway 0's part of tick 0.01 s again ...
+        tab["force_N"][-1] = [9.0, 9.0, 0.0]  # ... with other values (a conflict)
+        np.testing.assert_array_equal(report.merged_actuator_state(data)["force_N"][1], [4, 5, 6])
+
+    def test_full_rows_are_the_record_as_it_is(self):
+        # One gateway of the whole building: nothing NOT_CARRIED, rows not merged, even with one stamp twice
+        # (a real-time gateway holding after the plant's end repeats its last command's stamp).
+        data = {"actuators_state": {"t_s": np.array([0.0, 0.01, 0.01]), "status": np.ones((3, 2))}}
+        self.assertIs(report.merged_actuator_state(data), data["actuators_state"])
+        self.assertEqual(report.merged_actuator_state({}), {})
+
+    def test_tpdo_missing_counts_carried_cylinder_periods_of_the_merged_rows(self):
+        c = run([{"kind": "tpdo_missing_at_most", "count": 1}], self.rows())[0]
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("1 of 8 cylinder-periods without TPDO", c["detail"])  # 3 + 3 + 2: #2 not carried at 0.02 s
+        self.assertIn("worst cylinder #2 1", c["detail"])
+        self.assertIn("3 samples", c["detail"])
+
+    def test_device_state_of_all_cylinders_holds_on_the_merged_rows(self):
+        a = {"kind": "device_state_within", "fault": "silent", "actuator": "all", "state": "ACTIVE",
+             "within_s": 0.0}
+        c = run([a], self.rows(), fault_sim_s=0.0)[0]
+        self.assertTrue(c["passed"], c["detail"])  # row by row no row had every cylinder ACTIVE
+        c = run([dict(a, stays=True)], self.rows(), fault_sim_s=0.0)[0]
+        self.assertFalse(c["passed"], c["detail"])  # #2 not carried at 0.02 s: no longer ACTIVE
+        self.assertIn("left it at t = 0.020 s", c["detail"])
+        c = run([{"kind": "device_state_within", "fault": "silent", "actuator": 2, "state": "ACTIVE",
+                  "at_end": True}], self.rows(), fault_sim_s=0.0)[0]
+        self.assertFalse(c["passed"], c["detail"])
+        self.assertIn("not carried", c["detail"])
+
+    def test_fault_reactions_see_a_change_of_the_building_not_of_the_gateway(self):
+        result = {"events": [{"fault": "f", "kind": "kill", "target": "gw1", "sim_s": 0.005, "wall_s": 1.5}],
+                  "sim_s": 0.02, "recorder_wall_offset_s": 0.0}
+        md = "\n".join(report.fault_reactions(scenario([]), self.rows(), result))
+        # the first change after the fault: #2 flagged at 0.01 s (not the step from gateway 0's row to 1's)
+        self.assertIn("#2 ACTIVE->ACTIVE+no_feedback", md)
+        self.assertNotIn("not carried->", md)
+
+    def test_the_cylinder_force_plot_is_made_from_the_merged_rows(self):
+        with tempfile.TemporaryDirectory() as d:
+            made = report.plots(self.rows(), Path(d))
+            self.assertIn("plots/cylinder_forces.png", made)
 
 
 class DeadlineMissesWithinFloor(unittest.TestCase):

@@ -156,6 +156,7 @@ def sim_time_of(e: dict, clock: SimClock, sim_end_s: float) -> float:
 DEVICE_STATES = {"NOT_READY": 0, "ACTIVE": 1, "HOLD": 2, "FAULT_HOLD": 3, "FAULT_DISABLED": 4}
 STATE_NAMES = {v: k for k, v in DEVICE_STATES.items()}
 STATUS_FLAGS = {"node_lost": 0x40, "no_feedback": 0x80}
+NOT_CARRIED = 0x08  # idl/actuator_status.hpp kStatusNotCarried: a cylinder of another gateway's interface group
 # Health codes the report interprets, by their names in the registry (registry.py): the acknowledgements of an
 # injected fault, not its detection (fault injected, cleared, fault command rejected), and the bus load
 # actuator_gw reports once per window ("bus_load <iface> <percent> % (...)").
@@ -265,6 +266,8 @@ def build_version(bin_dir: Path) -> dict:
 
 
 def describe_status(st: int) -> str:
+    if st == NOT_CARRIED:
+        return "not carried"
     d = STATE_NAMES.get(st & 0x07, f"state{st & 0x07}")
     flags = [n for n, m in STATUS_FLAGS.items() if st & m]
     return d + ("+" + "+".join(flags) if flags else "")
@@ -451,12 +454,66 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
     return checks
 
 
+ACTUATOR_COLUMNS = ("status", "force_N", "stroke_m")  # actuators/state's per-cylinder columns in the record
+
+
+def merged_actuator_state(data: dict) -> dict:
+    """The record's actuators/state as its consumers see it (docs/actuator_gw.md, "Several gateways"): the
+    partial rows of several gateways (actuator_gw --interface: every cylinder of another gateway with status
+    exactly NOT_CARRIED) merged per stamp into one row of the whole building, as plant_sim's merger does
+    (idl/actuator_state_merge.hpp): each carried entry fills its cylinder, the first value stays (a cylinder
+    carried again is a duplicate or a conflict), and a cylinder no part of the stamp carried stays NOT_CARRIED
+    (a stopped gateway's). A merged row's seq and wall_s are its parts' highest (wall_s: when its last part
+    arrived), its other columns its first part's; rows in the order of their first parts. A row that carries
+    every cylinder (a gateway of the whole building) stays a row of its own: a single gateway's record comes
+    back as it is."""
+    tab = data.get("actuators_state") or {}
+    st = np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float)
+    if st.ndim != 2 or st.size == 0:
+        return tab
+    carried = np.nan_to_num(st, nan=0).astype(int) != NOT_CARRIED
+    if carried.all():
+        return tab
+    t = _col(tab, "t_s")
+    cyl = {k: np.array(tab[k], dtype=float) for k in ACTUATOR_COLUMNS if np.shape(tab.get(k)) == st.shape}
+    first, filled, merged = [], [], {k: [] for k in cyl}
+    parts: dict[float, int] = {}  # stamp -> its merged row
+    groups: list[list[int]] = []
+    for i in range(st.shape[0]):
+        j = None if carried[i].all() else parts.get(round(float(t[i]), 9))
+        if j is None:
+            if not carried[i].all():
+                parts[round(float(t[i]), 9)] = len(first)
+            first.append(i)
+            groups.append([i])
+            filled.append(carried[i].copy())
+            for k, v in cyl.items():
+                merged[k].append(v[i].copy())
+            continue
+        new = carried[i] & ~filled[j]
+        for k, v in cyl.items():
+            merged[k][j][new] = v[i][new]
+        filled[j] |= new
+        groups[j].append(i)
+    out = {}
+    for k, v in tab.items():
+        if k in cyl:
+            out[k] = np.asarray(merged[k])
+            continue
+        col = np.asarray(v)[first]
+        if k in ("seq", "wall_s"):
+            highest = _col(tab, k)
+            col = np.asarray([max(highest[i] for i in g) for g in groups], dtype=float).reshape(col.shape)
+        out[k] = col
+    return out
+
+
 def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
     """actuators/state status entries (sample, cylinder) with t_s >= after_s flagged no_feedback (no TPDO
     answered that SYNC): their fraction at most `fraction` and/or their count at most `count`."""
     if "fraction" not in a and "count" not in a:
         return False, "give 'fraction' or 'count' (the bound on cylinder-periods without TPDO)"
-    tab = data.get("actuators_state", {})
+    tab = merged_actuator_state(data)  # several gateways: one row per stamp; not carried counts nowhere
     t, st = _col(tab, "t_s"), np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float)
     if st.ndim != 2 or st.size == 0:
         return False, "no actuators/state samples"
@@ -466,7 +523,7 @@ def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
     if st.size == 0:
         return False, f"no actuators/state samples at or after t = {after:g} s"
     flagged = (st & STATUS_FLAGS["no_feedback"]) != 0
-    n, m = int(flagged.sum()), int(flagged.size)
+    n, m = int(flagged.sum()), max(int((st != NOT_CARRIED).sum()), 1)
     frac = n / m
     per_cyl = flagged.sum(axis=0)
     worst = int(np.argmax(per_cyl))
@@ -572,7 +629,7 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
     fe = fault_events.get(a["fault"])
     if fe is None:
         return False, f"fault {a['fault']} was never injected"
-    tab = data.get("actuators_state", {})
+    tab = merged_actuator_state(data)  # several gateways: one row per stamp
     t, st = _col(tab, "t_s"), np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float)
     if st.size == 0:
         return False, "no actuators/state samples"
@@ -596,7 +653,7 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
 
     def holds(row) -> bool:
         v = st[row, cols]
-        good = np.ones(len(cols), dtype=bool)
+        good = v != NOT_CARRIED  # a cylinder no gateway carried at that stamp holds no state
         if want_state is not None:
             good &= (v & 0x07) == DEVICE_STATES[want_state]
         if flag is not None:
@@ -609,6 +666,7 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
         v = st[last, cols]
         good = np.ones(len(cols), dtype=bool) if want_state is None else (v & 0x07) == DEVICE_STATES[want_state]
         good &= (v & STATUS_FLAGS[flag]) != 0 if flag is not None else (v & 0xC0) == 0
+        good &= v != NOT_CARRIED
         bad = [describe_status(int(x)) for x in v[~good]]
         return bool(good.all()), (f"{which} at the end (t = {t[last]:.3f} s): "
                                   + ("all " + describe_status(int(v[0])) if good.all() else
@@ -646,7 +704,7 @@ def fault_reactions(sc, data: dict, result: dict) -> list[str]:
     sim_end = float(result.get("sim_s", 0.0))
     names = actuator_names(sc)
     acks = ack_codes(sc.registry)
-    tab = data.get("actuators_state", {})
+    tab = merged_actuator_state(data)  # several gateways: one row per stamp
     at_t = _col(tab, "t_s") if tab else np.zeros(0)
     st = np.nan_to_num(np.asarray(tab.get("status", np.zeros((0, 0))), dtype=float), nan=0).astype(int) if tab else None
 
@@ -826,6 +884,24 @@ def plots(data: dict, out: Path, result: dict | None = None, registry=None,
             ax.axhline(lim.max() / 1e3, color="k", ls="--", lw=1); ax.axhline(-lim.max() / 1e3, color="k", ls="--", lw=1)
         ax.set_xlabel("t [s]"); ax.set_ylabel("commanded force [kN]"); ax.grid(alpha=.3)
         save(fig, "forces")
+    state = merged_actuator_state(data)  # several gateways: one row of the building per stamp
+    fs = np.asarray(state.get("force_N", np.zeros((0, 0))), dtype=float)
+    if fs.ndim == 2 and fs.size and np.shape(state.get("status")) == fs.shape:
+        ts = _col(state, "t_s")
+        order = np.argsort(ts, kind="stable")
+        carried = np.nan_to_num(np.asarray(state["status"], dtype=float), nan=0).astype(int) != NOT_CARRIED
+        fs = np.where(carried, fs, np.nan)[order]  # a cylinder no gateway carried: a gap, not 0 N
+        fig, ax = plt.subplots(figsize=(6, 3.4))
+        lines = ax.plot(ts[order], fs / 1e3, lw=.7)
+        peak = np.max(np.abs(np.nan_to_num(fs)), axis=0)
+        top = [int(k) for k in np.argsort(-peak)[:3]]
+        ax.legend([lines[k] for k in top], [_label(act_names, k, f"actuator {k}") for k in top],
+                  loc="upper right", fontsize="small", title="largest peaks", title_fontsize="small")
+        lim = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
+        if lim is not None and lim.size:
+            ax.axhline(lim.max() / 1e3, color="k", ls="--", lw=1); ax.axhline(-lim.max() / 1e3, color="k", ls="--", lw=1)
+        ax.set_xlabel("t [s]"); ax.set_ylabel("force measured by the cylinders [kN]"); ax.grid(alpha=.3)
+        save(fig, "cylinder_forces")
     diag = data.get("mpc_diagnostics")
     if diag and _col(diag, "t_s").size:
         fig, ax = plt.subplots(figsize=(6, 3.4))
