@@ -60,6 +60,7 @@ class ZeroForcesIo final : public PlantIo {
   }
   bool next_fault(hil::msg::FaultCommand& command) override { return inner_.next_fault(command); }
   bool stop_requested() override { return inner_.stop_requested(); }
+  bool command_seen() override { return inner_.command_seen(); }
 
  private:
   PlantIo& inner_;

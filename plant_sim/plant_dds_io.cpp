@@ -13,7 +13,7 @@
 namespace hil::plant {
 
 PlantDdsIo::PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::vector<std::string> actuator_names,
-                       std::chrono::nanoseconds gateway_timeout)
+                       std::chrono::nanoseconds gateway_timeout, bool watch_commands)
     : process_(process), sensors_(process.participant(), hil::dds::topics::kSensors),
       truth_(process.participant(), hil::dds::topics::kTruth), faults_(process.participant(), hil::dds::topics::kFault),
       names_(std::move(actuator_names)), n_actuators_(names_.size()), merger_(n_actuators_, gateway_timeout.count()) {
@@ -23,6 +23,16 @@ PlantDdsIo::PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::v
   else
     states_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorState>>(process.participant(),
                                                                         hil::dds::topics::kActuatorState);
+  if (states_ && watch_commands)
+    watched_commands_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorCommand>>(process.participant(),
+                                                                                    hil::dds::topics::kCommand);
+}
+
+bool PlantDdsIo::command_seen() {
+  hil::msg::ActuatorCommand c;
+  if (!command_seen_ && watched_commands_ && watched_commands_->take(c, std::chrono::nanoseconds(0)))
+    command_seen_ = true;
+  return command_seen_;
 }
 
 bool PlantDdsIo::next_force_input(ForceInput& in, std::chrono::nanoseconds timeout) {

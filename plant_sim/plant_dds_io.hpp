@@ -17,6 +17,8 @@
 //                      of one stamp with other values: an ERROR kHealthForceRejected, the first value kept.
 //                      A partial sample that fails check_actuator_state: an ERROR kHealthForceRejected, dropped.
 //                      A sample that carries every cylinder is the input as before (no merge).
+//   command_seen       CAN mode with watch_commands: an mpc/command has arrived (the real-time start handshake;
+//                      the plant applies actuators/state only)
 //   next_fault         system/fault (FaultCommand)
 //   stop_requested     hil::dds::Process::stop_requested (SIGINT, SIGTERM)
 // Lifecycle: constructed on the process's participant after model/info is published; await_peers() before
@@ -39,8 +41,9 @@ class PlantDdsIo final : public PlantIo {
  public:
   // actuator_names (the building's, in input order) and gateway_timeout: the merge of several gateways'
   // partial states (above).
+  // watch_commands (CAN mode, the real-time start handshake): also read mpc/command, for command_seen() only.
   PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::vector<std::string> actuator_names = {},
-             std::chrono::nanoseconds gateway_timeout = std::chrono::seconds(1));
+             std::chrono::nanoseconds gateway_timeout = std::chrono::seconds(1), bool watch_commands = false);
 
   void publish_sensors(const hil::msg::SensorFrame& frame) override { sensors_.write(frame); }
   void publish_truth(const hil::msg::PlantTruth& truth) override { truth_.write(truth); }
@@ -48,6 +51,7 @@ class PlantDdsIo final : public PlantIo {
   bool next_force_input(ForceInput& input, std::chrono::nanoseconds timeout) override;
   bool next_fault(hil::msg::FaultCommand& command) override { return faults_.take(command); }
   bool stop_requested() override { return process_.stop_requested(); }
+  bool command_seen() override;
 
   // The start-up wait, up to peers.timeout_s for every peer at once; a stop signal ends it (kStopped).
   // Lockstep cannot run without its peers: after the timeout a FATAL kHealthStartupTimeout and kPeersMissing
@@ -65,6 +69,8 @@ class PlantDdsIo final : public PlantIo {
   hil::dds::Reader<hil::msg::FaultCommand> faults_;
   std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorCommand>> commands_;
   std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorState>> states_;
+  std::unique_ptr<hil::dds::Reader<hil::msg::ActuatorCommand>> watched_commands_;  // watch_commands
+  bool command_seen_ = false;
   std::vector<std::string> names_;
   std::size_t n_actuators_ = 0;
   hil::dds::ActuatorStateMerger merger_;

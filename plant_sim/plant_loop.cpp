@@ -193,18 +193,25 @@ std::optional<ForceInput> PlantLoop::await_first_input(PlantIo& io, const hil::m
   const auto deadline = start + std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS));
   const auto resend = std::chrono::nanoseconds(static_cast<int64_t>(config_.resend_interval_s * kNsPerS));
   auto next_resend = start + resend;
+  // Wake at least once a control period to look for a command beside the force input (CAN mode).
+  const auto poll = std::chrono::nanoseconds(control_period_ns_);
   uint64_t not_carrying = 0;
+  const auto started = [&](const char* what) {
+    spdlog::info("real time start: {} {:.1f} ms after frame 0 ({} force input(s) without a command before it); the "
+                 "clock starts now",
+                 what, std::chrono::duration<double>(Clock::now() - start).count() * 1e3, not_carrying);
+  };
   while (!io.stop_requested()) {
+    if (io.command_seen()) {
+      started("the controller's first command came");
+      return std::nullopt;
+    }
     const auto now = Clock::now();
     if (now >= deadline) break;
     ForceInput in;
-    if (io.next_force_input(in, std::min(deadline, next_resend) - now)) {
+    if (io.next_force_input(in, std::min({deadline, next_resend, now + poll}) - now)) {
       if (in.carries_command) {
-        std::ostringstream os;
-        os << "real time start: the first force input carrying a command (stamp " << to_s(in.stamp_ns)
-           << " s, seq " << in.seq << ") came " << std::chrono::duration<double>(Clock::now() - start).count() * 1e3
-           << " ms after frame 0 (" << not_carrying << " input(s) without one before it); the clock starts now";
-        spdlog::info("{}", os.str());
+        started("the first force input carrying a command came");
         return in;
       }
       ++not_carrying;  // a gateway's state before its first command: expected, nothing to apply

@@ -70,10 +70,11 @@ struct PlantConfig {
   double first_tick_timeout_s = 0.0;
   double resend_interval_s = 0.2;
   // Real time, kFirstInput: frame 0 and truth 0 go out before the clock runs, frame 0 is re-sent (same seq)
-  // every resend_interval_s, and the clock starts when the first force input that carries a command
-  // (ForceInput::carries_command) arrives, at most first_tick_timeout_s after frame 0 (then a WARNING
-  // kHealthStartupTimeout and the clock starts without it). That input acts over tick 0, as in lockstep, so a
-  // controller still setting up when the peers matched does not cost the run its first periods.
+  // every resend_interval_s, and the clock starts when the controller has answered: a force input that
+  // carries a command (ForceInput::carries_command; it acts over tick 0, as in lockstep) or a command seen
+  // beside the force input (PlantIo::command_seen, CAN mode), at most first_tick_timeout_s after frame 0 (then
+  // a WARNING kHealthStartupTimeout and the clock starts without it). So a controller still setting up when
+  // the peers matched does not cost the run its first periods.
   RealtimeStart realtime_start = RealtimeStart::kImmediate;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;
@@ -110,6 +111,9 @@ class PlantIo {
   virtual bool next_fault(hil::msg::FaultCommand& command) = 0;
   // True once the run should end early (a stop signal); read at every tick and while a tick waits.
   virtual bool stop_requested() { return false; }
+  // True once a controller command has been seen although the force input is another topic (CAN mode:
+  // actuators/state; plant_sim then also reads mpc/command for the real-time start handshake only).
+  virtual bool command_seen() { return false; }
 };
 
 struct PlantSummary {
@@ -168,8 +172,9 @@ class PlantLoop final {
   void poll_faults(PlantIo& io, uint64_t now_ns, PlantSummary& summary);
   // Checks one input; true when accepted (then `forces` holds it).
   bool accept(PlantIo& io, const ForceInput& input, uint64_t tick_ns, Eigen::VectorXd& forces, PlantSummary& s);
-  // The real-time start handshake (PlantConfig::realtime_start): waits for the first input that carries a
-  // command, re-sending frame 0; nullopt after first_tick_timeout_s (a WARNING) or a stop.
+  // The real-time start handshake (PlantConfig::realtime_start): waits for the controller's answer, re-sending
+  // frame 0. Returns the input to apply over tick 0 if the answer was one (nullopt: a command seen beside the
+  // force input, first_tick_timeout_s passed (a WARNING) or a stop).
   std::optional<ForceInput> await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0, PlantSummary& s);
 
   const model::PhModel& model_;

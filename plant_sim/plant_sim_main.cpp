@@ -50,8 +50,12 @@ int main(int argc, char** argv) {
     std::vector<std::string> actuator_names;
     for (const auto& a : model.actuators) actuator_names.push_back(a.name);
     const double gateway_timeout_s = opt.gateway_timeout_s > 0 ? opt.gateway_timeout_s : 0.5 * config.lockstep_timeout_s;
+    // CAN mode in real time: mpc/command is read too, only to start the clock when the controller answers.
+    const bool watch_commands = config.mode == plant::TimeMode::kRealTime &&
+                                config.realtime_start == plant::RealtimeStart::kFirstInput &&
+                                config.actuators == plant::ActuatorSource::kCan;
     plant::PlantDdsIo io(process, config.actuators, std::move(actuator_names),
-                         std::chrono::nanoseconds(static_cast<int64_t>(gateway_timeout_s * 1e9)));
+                         std::chrono::nanoseconds(static_cast<int64_t>(gateway_timeout_s * 1e9)), watch_commands);
     plant::ZeroForcesIo zero_forces(io);  // --forces zero: the inputs' stamps, no force
     if (opt.loads.forces == "zero") spdlog::info("--forces zero: the force inputs are answered, no force acts");
     plant::PlantIo& loop_io = opt.loads.forces == "zero" ? static_cast<plant::PlantIo&>(zero_forces) : io;

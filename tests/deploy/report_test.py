@@ -208,6 +208,15 @@ class TpdoMissingAtMost(unittest.TestCase):
         sc.asserts[0]["count"] = 3
         self.assertTrue(report.evaluate(sc, self.data(), result, {})[0]["passed"])
 
+    def test_until_s_ends_the_window_at_the_run_s_end(self):
+        # The misses at 0.12 s and 0.15 s lie after until_s = 0.11 s (the gateway sends on after the plant ends).
+        c = run([{"kind": "tpdo_missing_at_most", "count": 1, "after_s": 0.05, "until_s": 0.11}], self.data())[0]
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("1 of 28 cylinder-periods without TPDO", c["detail"])
+        self.assertIn("0.05 s <= t <= 0.11 s, 7 samples", c["detail"])
+        c = run([{"kind": "tpdo_missing_at_most", "count": 1, "after_s": 0.05, "until_s": 0.15}], self.data())[0]
+        self.assertFalse(c["passed"], c["detail"])
+
     def test_no_bound_given_fails(self):
         c = run([{"kind": "tpdo_missing_at_most"}], self.data())[0]
         self.assertFalse(c["passed"])
@@ -400,9 +409,10 @@ class EndToEndLatency(unittest.TestCase):
         self.result = {"events": [], "sim_s": 1.0, "logs": {"plant_sim": str(self.log)}, "out": self.out}
 
     def write(self, latencies_ns, t0=T0, unsent=0):
-        rows = ["stamp_ns,seq,sent_realtime_ns"]
-        rows += [f"{k * 10_000_000},{k},{self.T0 + k * 10_000_000 + lat}" for k, lat in enumerate(latencies_ns)]
-        rows += [f"{(len(latencies_ns) + k) * 10_000_000},{len(latencies_ns) + k},0" for k in range(unsent)]
+        # First the command of frame 0, sent before the clock started (plant_sim's start handshake): left out.
+        rows = ["stamp_ns,seq,sent_realtime_ns", f"0,0,{self.T0 - 5_000_000}"]
+        rows += [f"{k * 10_000_000},{k},{self.T0 + k * 10_000_000 + lat}" for k, lat in enumerate(latencies_ns, 1)]
+        rows += [f"{(len(latencies_ns) + k) * 10_000_000},{len(latencies_ns) + k},0" for k in range(1, unsent + 1)]
         (self.out / "rpdo.csv").write_text("\n".join(rows) + "\n")
         summary = {"ticks": 101, "simulated_s": 1} | ({} if t0 is None else {"t0_realtime_ns": t0})
         self.log.write_text("[info] plant_sim: [5000] plant_sim started: ...\n"
@@ -414,8 +424,9 @@ class EndToEndLatency(unittest.TestCase):
         lat = report.end_to_end_latency(self.out, self.result)
         self.assertEqual(lat["missing"], "")
         np.testing.assert_allclose(lat["latency_s"], [1.000001e-3, 2.5e-3, 12e-3], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(lat["stamp_s"], [0.0, 0.01, 0.02])
+        np.testing.assert_allclose(lat["stamp_s"], [0.01, 0.02, 0.03])
         self.assertEqual(lat["unsent"], 2)
+        self.assertEqual(lat["start"], 1)
 
     def test_what_is_missing(self):
         self.assertIn("rpdo.csv", report.end_to_end_latency(self.out, self.result)["missing"])

@@ -75,6 +75,9 @@ class ScriptedIo final : public hil::plant::PlantIo {
   // The stop port: asked at every tick and while a tick waits (nullptr: never).
   std::function<bool()> stop;
   bool stop_requested() override { return stop && stop(); }
+  // The command-seen port (CAN mode's start handshake; nullptr: never).
+  std::function<bool()> seen;
+  bool command_seen() override { return seen && seen(); }
   bool next_fault(hil::msg::FaultCommand& c) override {
     if (faults.empty()) return false;
     c = faults.front();
@@ -253,6 +256,33 @@ TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheFirstInputCarryingACommand) {
       EXPECT_EQ(io.truths[1].supplied_J(), 0.0) << "the clock ran on while the controller set up";
     }
   }
+}
+
+// CAN mode: the force input (actuators/state) carries no command yet, but a command seen beside it starts the
+// clock (the gateway may not have the first command, or its cylinders may not be ACTIVE yet).
+TEST(PlantLoop, RealTimeStartHandshakeEndsOnACommandSeenBesideTheForceInput) {
+  const auto model = t::chain_model(4, 2);
+  auto config = fast_config();
+  config.mode = hil::plant::TimeMode::kRealTime;
+  config.duration_s = 0.03;
+  config.first_tick_timeout_s = 5.0;
+  config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
+  hil::plant::PlantIntegrator integrator(model);
+  auto sensors = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop(model, integrator, sensors, config);
+  ScriptedIo io;
+  io.period_ns = loop.control_period_ns();
+  const auto begin = std::chrono::steady_clock::now();
+  io.seen = [&] { return std::chrono::steady_clock::now() - begin > std::chrono::milliseconds(100); };
+  io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+    ForceInput hold = input(stamp, {0.0, 0.0});
+    hold.carries_command = false;
+    return {hold};
+  };
+  const auto s = loop.run(io);
+  EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 0) << "the command seen ended the wait, not the timeout";
+  EXPECT_GE(s.frames_resent, 1u);
+  EXPECT_EQ(io.truths.size(), loop.n_ticks() + 1);
 }
 
 TEST(PlantLoop, RealTimeStartHandshakeTimesOutWithAWarningAndRunsOn) {

@@ -509,8 +509,10 @@ def merged_actuator_state(data: dict) -> dict:
 
 
 def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
-    """actuators/state status entries (sample, cylinder) with t_s >= after_s flagged no_feedback (no TPDO
-    answered that SYNC): their fraction at most `fraction` and/or their count at most `count`."""
+    """actuators/state status entries (sample, cylinder) with after_s <= t_s <= until_s (default: no end)
+    flagged no_feedback (no TPDO answered that SYNC): their fraction at most `fraction` and/or their count at
+    most `count`. until_s = the run's duration counts the loop only: a real-time gateway goes on sending SYNCs
+    (HOLD) after the plant has ended, while the run's processes stop around it."""
     if "fraction" not in a and "count" not in a:
         return False, "give 'fraction' or 'count' (the bound on cylinder-periods without TPDO)"
     tab = merged_actuator_state(data)  # several gateways: one row per stamp; not carried counts nowhere
@@ -518,10 +520,12 @@ def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
     if st.ndim != 2 or st.size == 0:
         return False, "no actuators/state samples"
     after = _num(a.get("after_s", 0.0), sc)
-    keep = t >= after - TIME_TOLERANCE_S
+    until = _num(a["until_s"], sc) if "until_s" in a else math.inf
+    keep = (t >= after - TIME_TOLERANCE_S) & (t <= until + TIME_TOLERANCE_S)
+    window = f"t >= {after:g} s" if math.isinf(until) else f"{after:g} s <= t <= {until:g} s"
     st = np.nan_to_num(st[keep], nan=0).astype(int)
     if st.size == 0:
-        return False, f"no actuators/state samples at or after t = {after:g} s"
+        return False, f"no actuators/state samples with {window}"
     flagged = (st & STATUS_FLAGS["no_feedback"]) != 0
     n, m = int(flagged.sum()), max(int((st != NOT_CARRIED).sum()), 1)
     frac = n / m
@@ -540,7 +544,7 @@ def _tpdo_missing(a: dict, sc, data: dict) -> tuple[bool, str]:
         ok &= n <= cb
         bounds.append(f"count {cb:g}")
     return bool(ok), (f"{n} of {m} cylinder-periods without TPDO ({100 * frac:.2f} %), worst cylinder {wname} "
-                      f"{int(per_cyl[worst])} (t >= {after:g} s, {st.shape[0]} samples; bound {', '.join(bounds)})")
+                      f"{int(per_cyl[worst])} ({window}, {st.shape[0]} samples; bound {', '.join(bounds)})")
 
 
 def memory_growth_mib_per_min(series) -> float:
@@ -1142,10 +1146,13 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
     carrying the command went onto the bus) - (t0_realtime_ns + stamp_ns), where t0_realtime_ns (plant_sim's
     final summary) is the CLOCK_REALTIME of simulation time 0 in real-time mode and stamp_ns the command's
     stamp (simulation ns of the sensor frame / plant state it was computed from).
+    The command of frame 0 (stamp 0) is left out: with plant_sim's start handshake (docs/plant_sim.md,
+    "Real-time start") frame 0 goes out before the clock starts, and the clock starts on that command's answer,
+    so its "latency" is the start-up's, not the loop's.
     Returns {"stamp_s", "latency_s" (arrays, in rpdo.csv order), "unsent" (rows with sent_realtime_ns <= 0,
-    left out), "missing" ("" when the data is there, else what is missing), "csv" (its path)}. Integer ns
-    throughout: CLOCK_REALTIME ns do not fit a double's 53 bits."""
-    res = {"stamp_s": np.zeros(0), "latency_s": np.zeros(0), "unsent": 0, "missing": "", "csv": None}
+    left out), "start" (rows of stamp 0, left out), "missing" ("" when the data is there, else what is
+    missing), "csv" (its path)}. Integer ns throughout: CLOCK_REALTIME ns do not fit a double's 53 bits."""
+    res = {"stamp_s": np.zeros(0), "latency_s": np.zeros(0), "unsent": 0, "start": 0, "missing": "", "csv": None}
     if out is None:
         res["missing"] = "no run directory (for rpdo.csv)"
         return res
@@ -1175,6 +1182,9 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
             continue
         if se <= 0:
             res["unsent"] += 1
+            continue
+        if st == 0:
+            res["start"] += 1
             continue
         stamps.append(st)
         sent.append(se)

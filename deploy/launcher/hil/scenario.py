@@ -251,7 +251,7 @@ ASSERT_KEYS = {
     "bus_load_percent": {"interface": Key("str"), "at_least": Key("numvar", check=_rng(0, 100)),
                          "at_most": Key("numvar", check=_rng(0, 100))},
     "tpdo_missing_at_most": {"fraction": Key("numvar", check=_rng(0, 1)), "count": Key("numvar", check=GE0),
-                             "after_s": _AFTER},
+                             "after_s": _AFTER, "until_s": Key("numvar", check=GE0)},
     "deadline_misses_within_floor": {"process": Key("str", required=True), "per_10000_ticks": Key("numvar",
                                                                                                   check=GE0)},
     "memory_growth_at_most": {"mib_per_min": Key("numvar", required=True, check=GE0), "process": Key("str")},
