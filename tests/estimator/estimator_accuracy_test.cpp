@@ -121,10 +121,10 @@ TEST(EstimatorAccuracy, FirstFrameEstimateLowersTheErrorAfterATenthOfASecond) {
     const Errors with = run_scenario(spikes, 21, true);
     const Errors without = run_scenario(spikes, 21, false);
     const std::string tag = spikes > 0.0 ? "_spikes" : "";
-    RecordProperty("rms_kf" + tag + "_m", std::to_string(with.rms_kf));
-    RecordProperty("rms_mhe" + tag + "_m", std::to_string(with.rms_mhe));
-    RecordProperty("rms_kf" + tag + "_without_m", std::to_string(without.rms_kf));
-    RecordProperty("rms_mhe" + tag + "_without_m", std::to_string(without.rms_mhe));
+    RecordProperty("rms_kf" + tag + "_um", std::to_string(with.rms_kf * 1e6));
+    RecordProperty("rms_mhe" + tag + "_um", std::to_string(with.rms_mhe * 1e6));
+    RecordProperty("rms_kf" + tag + "_without_um", std::to_string(without.rms_kf * 1e6));
+    RecordProperty("rms_mhe" + tag + "_without_um", std::to_string(without.rms_mhe * 1e6));
     EXPECT_LT(with.rms_kf, without.rms_kf) << "spikes " << spikes;
     EXPECT_LT(with.rms_mhe, without.rms_mhe) << "spikes " << spikes;
     EXPECT_LT(with.max_mhe, kConvergedFraction * std::abs(paper_tower().top.dot(paper_tower().model.x0)));
@@ -163,8 +163,9 @@ TEST(EstimatorAccuracy, FirstEstimateFromOneFrameWithinATenthOfAMillimetre) {
     for (const std::string method : {"mhe", "kf"}) {
       const double with = first_estimate_error(true, method, run.frames[0], run.x_true[0]);
       const double without = first_estimate_error(false, method, run.frames[0], run.x_true[0]);
-      RecordProperty("first_error_" + method + "_seed" + std::to_string(seed) + "_m", std::to_string(with));
-      RecordProperty("first_error_" + method + "_seed" + std::to_string(seed) + "_without_m", std::to_string(without));
+      RecordProperty("first_error_" + method + "_seed" + std::to_string(seed) + "_um", std::to_string(with * 1e6));
+      RecordProperty("first_error_" + method + "_seed" + std::to_string(seed) + "_without_um",
+                     std::to_string(without * 1e6));
       EXPECT_LT(with, kFirstEstimateBound_m) << method << ", seed " << seed;
       EXPECT_GT(without, kFirstEstimateBound_m) << method << ", seed " << seed << ": the bound would not tell";
     }
@@ -173,7 +174,7 @@ TEST(EstimatorAccuracy, FirstEstimateFromOneFrameWithinATenthOfAMillimetre) {
     spiked.y(0) += 50.0 * paper_tower().model.sensors[0].noise_std;
     int rejected = 0;
     const double with_spike = first_estimate_error(true, "mhe", spiked, run.x_true[0], &rejected);
-    RecordProperty("first_error_spike_seed" + std::to_string(seed) + "_m", std::to_string(with_spike));
+    RecordProperty("first_error_spike_seed" + std::to_string(seed) + "_um", std::to_string(with_spike * 1e6));
     EXPECT_GE(rejected, 1) << "seed " << seed;
     EXPECT_LT(with_spike, kFirstEstimateBound_m) << "seed " << seed;
   }
