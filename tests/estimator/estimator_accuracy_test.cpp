@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
+#include <tuple>
 #include <string>
 
 #include "estimator/kalman_filter.hpp"
@@ -53,7 +55,7 @@ struct Errors {
 
 // first_frame: the default first-frame estimate (EstimationModelOptions::first_frame_estimate); the three
 // comparisons below run without it, from the prior alone, the start they were written for.
-Errors run_scenario(double spike_fraction, uint64_t seed, bool first_frame = false) {
+Errors simulate_and_estimate(double spike_fraction, uint64_t seed, bool first_frame) {
   const Tower& tower = paper_tower();
   EstimationModelOptions eo;  // defaults: 12 modes, process noise 100 N^2 s
   eo.sample_period_s = kSensorPeriod_s;
@@ -88,6 +90,16 @@ Errors run_scenario(double spike_fraction, uint64_t seed, bool first_frame = fal
   return e;
 }
 
+// Each case is run once per test binary (the tests below share some; the unit tests also run under the
+// sanitizers).
+Errors run_scenario(double spike_fraction, uint64_t seed, bool first_frame = false) {
+  static std::map<std::tuple<double, uint64_t, bool>, Errors> cache;
+  const auto key = std::make_tuple(spike_fraction, seed, first_frame);
+  auto it = cache.find(key);
+  if (it == cache.end()) it = cache.emplace(key, simulate_and_estimate(spike_fraction, seed, first_frame)).first;
+  return it->second;
+}
+
 TEST(EstimatorAccuracy, GaussianNoiseMheWithinTenPercentOfKalman) {
   const Errors e = run_scenario(0.0, 21);
   RecordProperty("rms_kf_m", std::to_string(e.rms_kf));
@@ -114,12 +126,13 @@ TEST(EstimatorAccuracy, BothConvergeFromTheUndeflectedStateWithinATenthOfASecond
 }
 
 // With the first-frame estimate (the default) the errors from 0.1 s are below those from the prior alone, for
-// both estimators, with and without spikes (measured on seed 21: KF 0.70 um against 11 um, MHE 1.19 against 6;
+// both estimators, with and without spikes (measured on seed 21: KF 0.70 um against 10.7 um, MHE 1.19 against 5.6;
 // at that level the MHE is no longer always within 10 % of the KF, which the comparison above checks without it).
 TEST(EstimatorAccuracy, FirstFrameEstimateLowersTheErrorAfterATenthOfASecond) {
   for (const double spikes : {0.0, 0.02}) {
-    const Errors with = run_scenario(spikes, 21, true);
-    const Errors without = run_scenario(spikes, 21, false);
+    const uint64_t seed = spikes > 0.0 ? 22 : 21;  // the cases of the two comparisons above
+    const Errors with = run_scenario(spikes, seed, true);
+    const Errors without = run_scenario(spikes, seed, false);
     const std::string tag = spikes > 0.0 ? "_spikes" : "";
     RecordProperty("rms_kf" + tag + "_um", std::to_string(with.rms_kf * 1e6));
     RecordProperty("rms_mhe" + tag + "_um", std::to_string(with.rms_mhe * 1e6));
