@@ -47,6 +47,7 @@ namespace hil::plant {
 
 namespace detail {
 struct PlantCore;
+struct OutputMap;
 class IntegrationMethod;
 }  // namespace detail
 
@@ -129,11 +130,16 @@ class PlantIntegrator final {
   Coordinates coordinates() const;
   Method method() const { return options_.method; }
   const Eigen::VectorXd& forces_N() const;
-  // The state x = (p, q) in the model's coordinates (O(n^2) in modal coordinates: call at the control rate).
+  // The state x = (p, q) in the model's coordinates (O(n^2) in modal coordinates: call at the control rate;
+  // one pass over the n_dof x n_dof mode shapes and a sparse product with M, integrator_method.hpp).
   Eigen::VectorXd state() const;
-  // Outputs C x for a fixed matrix C (n_rows x n_state) via a map prepared once by prepare_output().
+  void state(Eigen::VectorXd& x) const;  // the same into x (resized), without allocating once x has its size
+  // Outputs C x for a fixed matrix C (n_rows x n_state) via a map prepared once by prepare_output() (modal
+  // coordinates: only the rows that read the velocities times v and those that read the displacements times
+  // eta, detail::OutputMap: n_rows x n_dof for the default sensor set).
   int prepare_output(const Eigen::MatrixXd& C);
   Eigen::VectorXd output(int handle) const;
+  void output(int handle, Eigen::VectorXd& y) const;  // the same into y (resized)
   double hamiltonian_J() const;
   double supplied_J() const;
   double dissipated_J() const;
@@ -148,7 +154,7 @@ class PlantIntegrator final {
   IntegratorOptions options_;
   std::unique_ptr<detail::PlantCore> core_;
   std::unique_ptr<detail::IntegrationMethod> method_;
-  std::vector<Eigen::MatrixXd> output_maps_;
+  std::vector<std::unique_ptr<detail::OutputMap>> output_maps_;
 };
 
 }  // namespace hil::plant

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <Eigen/Dense>
+#include <Eigen/SparseCore>
 
 #include "model/ph_model.hpp"
 #include "plant_sim/integrator.hpp"
@@ -29,7 +30,13 @@ struct PlantCore {
 
   // x = T z, z = T_inv x.
   Eigen::MatrixXd T, T_inv;
-  Eigen::MatrixXd Phi, MPhi;  // modal: q = Phi eta, p = M Phi v (state() uses these two n_dof blocks of T)
+  // Modal: q = Phi eta, p = M Phi v. state() reads Phi once for q and q' = Phi v and forms p = M q' with the
+  // sparse M (M_sparse, when sparse_mass: at most an eighth of M's entries are non-zero, as for every assembled
+  // building) or, for a dense M, with MPhi (then kept; else freed).
+  Eigen::MatrixXd Phi, MPhi;
+  Eigen::SparseMatrix<double> M_sparse;
+  bool sparse_mass = false;
+  mutable Eigen::VectorXd qdot, acc;  // state()'s work space: q' = Phi v; eta and v side by side
   // Modal: per mode damping c_i and w_i^2; forcing maps onto the modal velocities.
   Eigen::VectorXd c, w2;
   std::vector<double> omega;
@@ -60,6 +67,33 @@ struct PlantCore {
 
   mutable Eigen::VectorXd s, work;
 };
+
+// One output y = C x prepared by PlantIntegrator::prepare_output(). Physical coordinates: C itself. Modal
+// coordinates: y = (C T) z with z = (v_1, eta_1, v_2, ...). A row of C that reads only q (a displacement, a
+// stroke) has an exactly zero part on the velocities v in C T, and one that reads only p (a velocity, a stroke
+// rate: q' = M^-1 p) an exactly zero part on eta, so such a row is A_v v or A_eta eta (the row's non-zero half,
+// n_dof columns): the default sensor set then costs n_sensors x n_dof per output instead of n_sensors x
+// n_state. A row that reads both (rows_both) keeps its whole row of C T. Every row is summed in the order and
+// column blocks of Eigen's (C T) * z (the zero terms left out are exact zeros), so the outputs are the same to
+// the bit as the dense product's. Column-major; evaluate() is not reentrant (its work space).
+struct OutputMap {
+  int n_rows = 0;
+  bool modal = false;
+  Eigen::MatrixXd C;  // physical coordinates
+  std::vector<int> rows_v, rows_eta, rows_both;
+  Eigen::MatrixXd A_v, A_eta, A_both;
+  Eigen::Index block_state = 1, block_modes = 1;  // Eigen's column block of C T, in columns and in modes
+  mutable Eigen::VectorXd y_v, y_eta, y_both, v, eta;  // work space
+
+  OutputMap(const PlantCore& core, const Eigen::MatrixXd& C_physical);
+  // y = C x at the core's state (y is resized to n_rows).
+  void evaluate(const PlantCore& core, Eigen::VectorXd& y) const;
+};
+
+// The physical state x = (p, q) (2 n_dof) of the modal state z: one pass over Phi for q' = Phi v and q = Phi eta
+// (q the same to the bit as Phi * eta), then p = M q' (round-off against (M Phi) v; for a dense M: (M Phi) v).
+// x must have 2 n_dof entries. Not reentrant (core.qdot).
+void modal_to_physical(const PlantCore& core, const Eigen::VectorXd& z, Eigen::VectorXd& x);
 
 // One integration method. Lifecycle: constructed once per PlantIntegrator (after the core), then reset() after
 // every PlantIntegrator::reset() (the core's state then holds the new start), then advance_to() with increasing

@@ -327,6 +327,92 @@ TEST(Integrator, ForceChangeInsideAHoldIsStillExact) {
 namespace {
 // plant_sim/fast_kernels.hpp: the compiled vector operations equal SUNDIALS' serial ones, and the block-diagonal
 // solver solves its matrices exactly and refuses any other.
+// The modal path's state() (one pass over Phi, p = M q' with the sparse M, or (M Phi) v for a dense M) and
+// output() (only the rows of C T that read v times v and those that read eta times eta) give C x and x of the
+// dense products to round-off: a random state is set by reset() (z = T^-1 x) and read back. The paper tower
+// (sparse M; strokes, stroke rates, displacements, velocities: every row reads either p or q) and a chain with
+// a dense mass matrix and an output row that reads both.
+void expect_state_and_outputs_read_back(const hil::model::PhModel& model, const Eigen::MatrixXd& C) {
+  PlantIntegrator modal(model);  // kAuto: modal
+  PlantIntegrator physical(model, [] { IntegratorOptions o; o.coordinates = Coordinates::kPhysical; return o; }());
+  ASSERT_EQ(modal.coordinates(), Coordinates::kModal);
+  const int out_modal = modal.prepare_output(C), out_physical = physical.prepare_output(C);
+  std::srand(7);
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::VectorXd x = Eigen::VectorXd::Random(model.n_state()).cwiseProduct(
+        Eigen::VectorXd::LinSpaced(model.n_state(), 1.0, 1e-3));  // entries of several magnitudes
+    modal.reset(x);
+    physical.reset(x);
+    const Eigen::VectorXd got = modal.state();
+    EXPECT_LT((got - x).norm(), 1e-12 * x.norm()) << model.name << " trial " << trial;
+    Eigen::VectorXd into = Eigen::VectorXd::Constant(3, 99.0);  // wrong size: resized
+    modal.state(into);
+    EXPECT_EQ(into, got);
+    const Eigen::VectorXd y_ref = C * x;                        // the dense product in physical coordinates
+    const Eigen::VectorXd y_modal = modal.output(out_modal);
+    const double scale = (C.cwiseAbs() * x.cwiseAbs()).maxCoeff();
+    ASSERT_EQ(y_modal.size(), C.rows());
+    for (int r = 0; r < C.rows(); ++r)
+      EXPECT_NEAR(y_modal[r], y_ref[r], 1e-12 * scale) << model.name << " output row " << r;
+    EXPECT_EQ(physical.output(out_physical), y_ref);  // physical coordinates: C z itself, as before
+    Eigen::VectorXd y_into;
+    modal.output(out_modal, y_into);
+    EXPECT_EQ(y_into, y_modal);
+  }
+  EXPECT_THROW(modal.output(out_modal + 1), std::out_of_range);
+}
+
+TEST(Integrator, ModalStateAndOutputsEqualTheDenseProducts) {
+  const auto paper = hil::model::load_model(t::paper_building_file());
+  ASSERT_EQ(paper.n_sensors(), 72);
+  expect_state_and_outputs_read_back(paper, paper.C);
+
+  // To the bit: the sensor outputs equal (C T) z and q equals Phi eta as Eigen computes them (what
+  // PlantIntegrator did before it left out the zero halves of C T), with T built as the integrator builds it.
+  {
+    const int nd = paper.n_dof(), n = paper.n_state();
+    Eigen::GeneralizedSelfAdjointEigenSolver<Eigen::MatrixXd> eig(paper.K, paper.M);
+    const Eigen::MatrixXd Phi = eig.eigenvectors(), MPhi = paper.M * Phi;
+    Eigen::MatrixXd T = Eigen::MatrixXd::Zero(n, n), T_inv = Eigen::MatrixXd::Zero(n, n);
+    for (int i = 0; i < nd; ++i) {
+      T.col(2 * i).head(nd) = MPhi.col(i);
+      T.col(2 * i + 1).tail(nd) = Phi.col(i);
+      T_inv.row(2 * i).head(nd) = Phi.col(i).transpose();
+      T_inv.row(2 * i + 1).tail(nd) = MPhi.col(i).transpose();
+    }
+    const Eigen::MatrixXd CT = paper.C * T;
+    PlantIntegrator integrator(paper);
+    const int out = integrator.prepare_output(paper.C);
+    for (int trial = 0; trial < 3; ++trial) {
+      const Eigen::VectorXd x = trial == 0 ? paper.x0 : Eigen::VectorXd(Eigen::VectorXd::Random(n));
+      integrator.reset(x);
+      const Eigen::VectorXd z = T_inv * x;
+      const Eigen::VectorXd y_dense = CT * z;
+      EXPECT_TRUE(integrator.output(out) == y_dense) << "trial " << trial << ": max difference "
+                                                      << (integrator.output(out) - y_dense).cwiseAbs().maxCoeff();
+      Eigen::VectorXd eta(nd);
+      for (int i = 0; i < nd; ++i) eta[i] = z[2 * i + 1];
+      const Eigen::VectorXd q_dense = Phi * eta;
+      EXPECT_TRUE(integrator.state().tail(nd) == q_dense) << "trial " << trial;
+    }
+  }
+
+  // A chain whose mass matrix is dense (M = S^T M0 S for a dense S keeps Rayleigh damping classical), so
+  // state() takes (M Phi) v; C: the chain's tip displacement and velocity and a row reading p and q at once.
+  auto chain = t::chain_model(8, 3);
+  const int n = chain.n_dof();
+  Eigen::MatrixXd S = Eigen::MatrixXd::Identity(n, n) + 0.05 * Eigen::MatrixXd::Ones(n, n);
+  const Eigen::MatrixXd M = S.transpose() * chain.M * S, K = S.transpose() * chain.K * S;
+  auto dense = hil::model::make_ph_model(M, 0.05 * M + 0.005 * K, K, S.transpose() * chain.Fu);
+  dense.name = "dense-mass chain";
+  Eigen::MatrixXd C = Eigen::MatrixXd::Zero(3, 2 * n);
+  C(0, 2 * n - 1) = 1.0;
+  C.row(1).head(n) = M.llt().solve(Eigen::MatrixXd::Identity(n, n)).row(n - 1);
+  C(2, 0) = 0.5;
+  C(2, n + 1) = 2.0;
+  expect_state_and_outputs_read_back(dense, C);
+}
+
 TEST(FastKernels, VectorOperationsMatchTheSerialOnes) {
   SUNContext ctx = nullptr;
   ASSERT_EQ(SUNContext_Create(nullptr, &ctx), 0);
