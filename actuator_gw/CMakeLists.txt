@@ -17,7 +17,7 @@ hil_add_library(hil_cylinder SOURCES cylinder_dynamics.cpp cylinder_node.cpp cyl
 hil_add_library(hil_can_config SOURCES can_config.cpp DEPS hil_cylinder hil_model tomlplusplus::tomlplusplus)
 hil_add_library(hil_gateway SOURCES gateway.cpp ideal_cylinders.cpp gateway_report.cpp
   DEPS hil_can_codec hil_can_config hil_idl_headers nlohmann_json::nlohmann_json spdlog::spdlog)
-hil_add_library(hil_can_loop SOURCES frame_batch.cpp tick_schedule.cpp)
+hil_add_library(hil_can_loop SOURCES frame_batch.cpp tick_schedule.cpp sync_phase_lock.cpp)
 hil_add_library(hil_can_process SOURCES can_process.cpp DEPS hil_can_config hil_idl_headers CLI11::CLI11)
 hil_add_library(hil_gateway_loop SOURCES gateway_loop.cpp cylinder_group.cpp
   DEPS hil_gateway hil_can_loop hil_idl_headers nlohmann_json::nlohmann_json spdlog::spdlog)

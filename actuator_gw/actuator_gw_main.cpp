@@ -7,6 +7,7 @@
 // "finished" event carries the counters, with --json (CAN mode) also the last line of stdout. Exit codes
 // (idl/registry.hpp): 0 done, 1 a runtime error (a CAN interface that cannot be opened, ...), 2 a bad command
 // line or configuration file.
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -59,10 +60,22 @@ int main(int argc, char** argv) {
   app.add_option("--rpdo-log", lc.rpdo_log_path,
                  "write FILE (CSV stamp_ns,seq,sent_realtime_ns) at exit: per command, when the first RPDO set "
                  "carrying it went onto the bus (CLOCK_REALTIME; the report's end-to-end latency)");
+  std::string sync_phase_lock = "on";
+  double sync_margin_ms = 1e-6 * static_cast<double>(lc.phase_lock.margin_ns);
+  app.add_option("--sync-phase-lock", sync_phase_lock,
+                 "periodic mode: on (move the SYNC grid, at most 0.5 ms a period, so that commands arrive about "
+                 "--sync-margin-ms before their SYNC) | off (the grid runs free; docs/actuator_gw.md, \"SYNC phase lock\")")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  app.add_option("--sync-margin-ms", sync_margin_ms, "periodic mode, phase lock on: wanted time from a command's arrival to its SYNC")
+      ->check(CLI::Range(0.0, 4.0))
+      ->capture_default_str();
   hil::dds::ProcessOptions process_options;  // --dds-profiles, --rt-priority
   hil::dds::add_process_options(app, process_options, /*with_profiles=*/true);
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   lc.cylinders = cylinders == "ideal" ? can::GatewayLoopConfig::Cylinders::kIdeal : can::GatewayLoopConfig::Cylinders::kCan;
+  lc.sync_phase_lock = sync_phase_lock == "on";
+  lc.phase_lock.margin_ns = static_cast<int64_t>(std::llround(sync_margin_ms * 1e6));
 
   return hil::dds::run_process("actuator_gw", [&] {
     const can::CanConfig config = can::load_can_config(config_path);  // bad file: exit 2

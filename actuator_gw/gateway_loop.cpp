@@ -152,6 +152,9 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
   int64_t late_sum_ns = 0;
   std::vector<bool> link_was_up(bus.size(), true);
   std::vector<TransportError> errors;
+  std::optional<SyncPhaseLock> phase_lock;
+  if (!lockstep() && loop_config_.sync_phase_lock) phase_lock.emplace(period_ns, loop_config_.phase_lock);
+  std::optional<uint64_t> last_command_seq;
   while (!io.stop_requested()) {
     if (t_end > 0 && now >= t_end) break;
     errors.clear();
@@ -165,6 +168,8 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     CommandSample cmd;
     while (io.take_command(cmd, std::chrono::milliseconds(0))) {
       take_command_stamp(cmd);
+      if (phase_lock && (!last_command_seq || cmd.seq != *last_command_seq)) phase_lock->on_command(now, ticks.deadline());
+      last_command_seq = cmd.seq;
       batch.add(gw.on_command(cmd, now));
     }
     const bool tick = ticks.due(now);
@@ -185,6 +190,7 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
       }
       batch.add(gw.tick(now));
       const uint64_t missed = ticks.advance(now);
+      if (phase_lock) ticks.shift(phase_lock->correction());
       late_sum_ns += ticks.last_late_ns();
       if (missed > 0 && !lockstep()) gw.on_missed_periods(missed, ticks.missed(), ticks.last_late_ns(), now);
     }
@@ -221,6 +227,11 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
   c.tick_late_max_us = 1e-3 * static_cast<double>(ticks.max_late_ns());
   c.period_ns = period_ns;
   c.tick_grid_realtime_ns = grid_realtime_ns;
+  if (phase_lock) {
+    c.sync_phase_moves = phase_lock->moves();
+    c.sync_phase_moved_us = 1e-3 * static_cast<double>(phase_lock->moved_ns());
+    c.sync_lead_median_us = 1e-3 * static_cast<double>(phase_lock->median_lead_ns());
+  }
   for (std::size_t i = 0; i < bus.size(); ++i) {
     const auto& t = bus.tx_stats(i);
     c.tx.push_back({bus.interface_name(i), t.sent, t.dropped_enobufs, t.dropped_eagain, t.dropped_other,

@@ -63,6 +63,7 @@
 #include "actuator_gw/gateway.hpp"
 #include "actuator_gw/gateway_report.hpp"
 #include "actuator_gw/health_codes.hpp"
+#include "actuator_gw/sync_phase_lock.hpp"
 
 namespace hil::can {
 
@@ -71,6 +72,10 @@ struct GatewayLoopConfig {
   Cylinders cylinders = Cylinders::kCan;
   double duration_s = 0.0;     // stop after this long (0: until the Io requests the stop)
   std::string rpdo_log_path;   // CAN mode: write the RPDO log here at the end (empty: none)
+  // Periodic CAN mode: move the SYNC grid to the commands' arrival (actuator_gw/sync_phase_lock.hpp;
+  // --sync-phase-lock, --sync-margin-ms). Off: the grid runs free from the start.
+  bool sync_phase_lock = true;
+  SyncPhaseLockOptions phase_lock;
 };
 
 inline constexpr int64_t kMaxWaitNs = 50'000'000;    // longest wait between ticks; commands wake the loop

@@ -27,6 +27,9 @@ std::string to_json(const GatewayCounters& c) {
   j["tick_late_max_us"] = hil::json::rounded(c.tick_late_max_us, 1);
   j["period_ns"] = c.period_ns;
   j["tick_grid_realtime_ns"] = c.tick_grid_realtime_ns;
+  j["sync_phase_moves"] = c.sync_phase_moves;
+  j["sync_phase_moved_us"] = hil::json::rounded(c.sync_phase_moved_us, 1);
+  j["sync_lead_median_us"] = hil::json::rounded(c.sync_lead_median_us, 1);
   j["tx"] = hil::Json::array();
   for (const auto& t : c.tx) {
     hil::Json x;

@@ -21,6 +21,9 @@ struct GatewayCounters {
   uint64_t ticks = 0, periods_missed = 0;
   double tick_late_mean_us = 0.0, tick_late_max_us = 0.0;
   int64_t period_ns = 0, tick_grid_realtime_ns = 0;  // the tick grid: CLOCK_REALTIME of the first deadline
+  // SYNC phase lock (periodic mode): moves of the grid, their sum, the median arrival -> SYNC at the end.
+  uint64_t sync_phase_moves = 0;
+  double sync_phase_moved_us = 0.0, sync_lead_median_us = 0.0;
   std::vector<Tx> tx;
 };
 // {"commands":N,...,"tx":[{"interface":"vcan0",...}]} (hil::Json, idl/json.hpp: one compact line): the keys

@@ -27,6 +27,9 @@ class TickSchedule final {
   // Returns the number of grid points skipped by this call (0 unless a whole period or more was lost).
   uint64_t advance(int64_t now_ns);
 
+  // Moves the grid by delta_ns (> 0: later): the next deadline and all after it (SyncPhaseLock's correction).
+  void shift(int64_t delta_ns) { deadline_ += delta_ns; }
+
   uint64_t ticks() const { return ticks_; }    // ticks made (advance calls that advanced)
   uint64_t missed() const { return missed_; }  // grid points skipped in total
   int64_t last_late_ns() const { return last_late_; }  // now - deadline of the last tick

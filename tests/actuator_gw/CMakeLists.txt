@@ -15,6 +15,7 @@ hil_add_test(frame_batch_test SOURCES frame_batch_test.cpp DEPS hil_can_loop UNI
 # The bus log's lines (can_log, actuator_gw/can_log_format.hpp) as candump -L writes them.
 hil_add_test(can_log_format_test SOURCES can_log_format_test.cpp DEPS hil_can_log UNIT)
 hil_add_test(tick_schedule_test SOURCES tick_schedule_test.cpp DEPS hil_can_loop UNIT)
+hil_add_test(sync_phase_lock_test SOURCES sync_phase_lock_test.cpp DEPS hil_can_loop UNIT)
 
 # vcan HIL tests: the real processes on a real vcan, through deploy/vcan-run (native vcan or user-mode-linux).
 hil_add_executable(vcan_hil_test SOURCES vcan_hil_test.cpp

@@ -258,8 +258,15 @@ GatewayOptions lockstep() {
   return o;
 }
 
+// The SYNC grid running free (no phase lock): the grid tests below.
+GatewayLoopConfig free_grid() {
+  GatewayLoopConfig lc;
+  lc.sync_phase_lock = false;
+  return lc;
+}
+
 TEST(GatewayLoop, PeriodicSyncsOnTheGridAndPublishesTheCylindersState) {
-  Harness r;
+  Harness r({}, free_grid());
   r.bus.warnings.push_back({1, 0, "vcan1: txqueuelen 10 < 64 and cannot be raised"});
   r.io.commands_every_period(10, 400.0);
   const auto s = r.run(0.1);
@@ -345,7 +352,7 @@ TEST(GatewayLoop, LockstepSendsOneSyncPerCommandAndALostPeriodIsNoEvent) {
 }
 
 TEST(GatewayLoop, PeriodicReportsLostPeriodsAndKeepsTheGrid) {
-  Harness r;
+  Harness r({}, free_grid());
   r.io.commands_every_period(60);
   r.bus.jump_at_ns = kT0 + 55 * kMs;
   r.bus.jump_ns = 250 * kMs;
@@ -359,6 +366,31 @@ TEST(GatewayLoop, PeriodicReportsLostPeriodsAndKeepsTheGrid) {
   EXPECT_EQ((t.back() - kT0) % kPeriodNs, 0);
   EXPECT_EQ(s.counters.periods_missed, 24u);
   EXPECT_EQ(s.counters.ticks + s.counters.periods_missed, 50u);
+}
+
+// The phase lock (the default): commands arriving 1 ms after each free grid point (9 ms before the next SYNC)
+// move the grid 2 ms later, 0.5 ms a period, until each command goes out 1 ms (the margin) after it arrived.
+TEST(GatewayLoop, PeriodicPhaseLockMovesTheSyncsToTheCommandsArrival) {
+  Harness r;
+  r.io.commands_every_period(30);
+  const auto s = r.run(0.3);
+  const auto t = r.bus.sync_times(0);
+  ASSERT_GT(t.size(), 20u);
+  for (std::size_t k = 1; k < t.size(); ++k) {
+    EXPECT_GE(t[k] - t[k - 1], kPeriodNs - 300'000) << k << ": the period changes by at most the slew (+ link checks)";
+    EXPECT_LE(t[k] - t[k - 1], kPeriodNs + 500'000 + 300'000) << k;
+  }
+  for (std::size_t k = 10; k < t.size(); ++k) {  // locked: 2 ms after the old grid, 1 ms after the arrival
+    const int64_t phase = (t[k] - kT0) % kPeriodNs;
+    EXPECT_GE(phase, 2 * kMs) << k;
+    EXPECT_LE(phase, 2 * kMs + 300'000) << k;
+  }
+  EXPECT_EQ(s.counters.sync_phase_moves, 4u);
+  EXPECT_EQ(s.counters.sync_phase_moved_us, 2000.0);
+  EXPECT_NEAR(s.counters.sync_lead_median_us, 1000.0, 300.0);
+  EXPECT_EQ(s.counters.periods_missed, 0u);
+  const auto j = hil::Json::parse(s.to_json());
+  EXPECT_EQ(j["sync_phase_moves"], 4);
 }
 
 // vcan0 down from 30 ms to 130 ms (link checks, every 50 ms at ticks, at 10, 60, 110, 160 ms see it), one
@@ -377,7 +409,7 @@ void flap_vcan0_with_a_command_from_before_the_recovery(Harness& r) {
 }
 
 TEST(GatewayLoop, CommandsQueuedWhenALinkComesBackAreDroppedNotSent) {
-  Harness r;
+  Harness r({}, free_grid());  // the link checks' times are the free grid's
   flap_vcan0_with_a_command_from_before_the_recovery(r);
   const auto s = r.run(0.25);
   EXPECT_EQ(s.counters.commands_dropped_at_recovery, 1u);
@@ -425,7 +457,7 @@ TEST(GatewayLoop, SendDropsAreReportedByTheirCause) {
 }
 
 TEST(GatewayLoop, TheRpdoLogNotesWhenEachCommandFirstWentOut) {
-  GatewayLoopConfig lc;
+  GatewayLoopConfig lc = free_grid();  // the RPDO times of the free grid
   lc.rpdo_log_path = ::testing::TempDir() + "gateway_loop_test_rpdo.csv";
   Harness r({}, lc);
   r.io.commands_every_period(5);
