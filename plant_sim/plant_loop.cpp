@@ -57,6 +57,7 @@ std::string PlantSummary::to_json() const {
   j["forces_accepted"] = forces_accepted;
   j["forces_rejected"] = forces_rejected;
   j["inputs_ignored"] = inputs_ignored;
+  j["forces_within_tick"] = forces_within_tick;
   j["lockstep_timeouts"] = lockstep_timeouts;
   j["commands_expired"] = commands_expired;
   j["faults_applied"] = faults_applied;
@@ -264,7 +265,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   bool expired = false;
   uint64_t expired_at_ns = 0;
   auto accept_input = [&](const ForceInput& in, uint64_t tick_ns) {
-    if (!accept(io, in, tick_ns, forces, s)) return;
+    if (!accept(io, in, tick_ns, forces, s)) return false;
     in_effect_stamp_ns = in.stamp_ns;
     in_effect_until_ns = in.valid_until_ns;
     if (expired) {
@@ -274,7 +275,22 @@ PlantSummary PlantLoop::run(PlantIo& io) {
          << (to_s(tick_ns) - to_s(expired_at_ns)) * 1e3 << " ms after the expiry: its forces are applied";
       health(io, tick_ns, hil::msg::SEVERITY_INFO, kHealthCommandResumed, os.str());
     }
+    return true;
   };
+  // Real time: the newest input received so far (`newest`, if `have` already holds one that came before).
+  auto drain_newest = [&](ForceInput& newest, bool& have) {
+    ForceInput input;
+    while (io.next_force_input(input, std::chrono::nanoseconds(0))) {
+      if (!have || input.stamp_ns >= newest.stamp_ns) {
+        if (have) ++s.inputs_ignored;  // superseded by a newer one before it could be applied
+        newest = input;
+        have = true;
+      } else {
+        ++s.inputs_ignored;
+      }
+    }
+  };
+  const bool frame_updates = !lockstep && config_.force_update == ForceUpdate::kFrame;
   double lateness_sum = 0.0;
   uint64_t lateness_count = 0;
   double last_late_warning_s = -1e300;
@@ -351,15 +367,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         // its answer unless a newer one came).
         bool have = k == 0 && first_input.has_value();
         ForceInput newest = have ? std::move(*first_input) : ForceInput{};
-        while (io.next_force_input(input, std::chrono::nanoseconds(0))) {
-          if (!have || input.stamp_ns >= newest.stamp_ns) {
-            if (have) ++s.inputs_ignored;  // superseded by a newer one before it could be applied
-            newest = input;
-            have = true;
-          } else {
-            ++s.inputs_ignored;
-          }
-        }
+        drain_newest(newest, have);
         if (have) accept_input(newest, tick_ns);
       }
       if (!expired && hil::dds::command_expired(in_effect_until_ns, tick_ns)) {
@@ -384,6 +392,17 @@ PlantSummary PlantLoop::run(PlantIo& io) {
           if (!lockstep) note_lateness(pacer.sleep_until(t_ns), t_ns);
           io.publish_sensors(frame);
           ++s.frames;
+          // --force-update frame: what the cylinders measured acts from the frame after it arrived.
+          if (frame_updates) {
+            ForceInput newest;
+            bool have = false;
+            drain_newest(newest, have);
+            if (have && accept_input(newest, t_ns)) {
+              integrator_.set_forces(forces);
+              integrator_.hold_forces_until(to_s(tick_ns + control_period_ns_));
+              ++s.forces_within_tick;
+            }
+          }
         } else {
           pending = std::move(frame);
         }

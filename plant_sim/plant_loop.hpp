@@ -50,6 +50,11 @@ namespace hil::plant {
 
 enum class TimeMode { kLockstep, kRealTime };
 enum class ActuatorSource { kIdeal, kCan };
+// When a real-time force input takes effect (--force-update; docs/plant_sim.md, "When forces act").
+enum class ForceUpdate {
+  kTick,   // at the next control tick (zero-order hold over control periods: a DAC's update)
+  kFrame,  // at the next sensor frame after it arrived (cylinders' measured forces act as they come)
+};
 // How the real-time clock starts (--realtime-start; docs/plant_sim.md, "Real-time start").
 enum class RealtimeStart {
   kImmediate,   // t = 0 is the start of run()
@@ -76,6 +81,9 @@ struct PlantConfig {
   // a WARNING kHealthStartupTimeout and the clock starts without it). So a controller still setting up when
   // the peers matched does not cost the run its first periods.
   RealtimeStart realtime_start = RealtimeStart::kImmediate;
+  // Real time: when a force input takes effect. kFrame: the newest input is also taken at every sensor frame of
+  // a tick (after the frame went out on time) and acts from that frame on; lockstep is always kTick.
+  ForceUpdate force_update = ForceUpdate::kTick;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;
   // Real time: a frame or tick later than this gives a kHealthLate event (rate-limited to one per second).
@@ -121,6 +129,7 @@ struct PlantSummary {
   uint64_t frames = 0;
   uint64_t frames_resent = 0;
   uint64_t forces_accepted = 0;
+  uint64_t forces_within_tick = 0;  // accepted at a sensor frame inside a tick (ForceUpdate::kFrame)
   uint64_t forces_rejected = 0;
   uint64_t inputs_ignored = 0;   // duplicates, stale or future stamps
   uint64_t lockstep_timeouts = 0;

@@ -33,6 +33,11 @@ void add_plant_options(CLI::App& app, PlantOptions& o) {
                  "have matched)")
       ->check(CLI::IsMember({"first-input", "immediate"}))
       ->capture_default_str();
+  app.add_option("--force-update", o.force_update,
+                 "real time: when a force input acts: tick (from the next control tick) | frame (from the next sensor "
+                 "frame after it arrived, as cylinders act) | auto (frame with --actuators can, else tick)")
+      ->check(CLI::IsMember({"auto", "tick", "frame"}))
+      ->capture_default_str();
   app.add_option("--actuators", o.actuators, "ideal (forces from mpc/command) | can (from actuators/state)")
       ->check(CLI::IsMember({"ideal", "can"}))->capture_default_str();
   app.add_option("--lockstep-timeout-ms", o.lockstep_timeout_ms, "lockstep: wait at most this for a tick's forces")
@@ -90,6 +95,8 @@ PlantConfig make_plant_config(const PlantOptions& o) {
   config.first_tick_timeout_s = o.peers.timeout_s;
   config.resend_interval_s = o.resend_ms * 1e-3;
   config.realtime_start = o.realtime_start == "immediate" ? RealtimeStart::kImmediate : RealtimeStart::kFirstInput;
+  const bool frame = o.force_update == "frame" || (o.force_update == "auto" && config.actuators == ActuatorSource::kCan);
+  config.force_update = frame ? ForceUpdate::kFrame : ForceUpdate::kTick;
   return config;
 }
 

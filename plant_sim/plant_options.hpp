@@ -21,6 +21,7 @@ struct PlantOptions {
   uint64_t seed = 1;                   // sensor noise, faults, gusts, wind field, ground motion
   std::string mode = "lockstep";       // lockstep | realtime
   std::string realtime_start = "first-input";  // first-input | immediate (PlantConfig::realtime_start)
+  std::string force_update = "auto";   // auto | tick | frame (PlantConfig::force_update; auto: frame for real time with CAN)
   std::string actuators = "ideal";     // ideal | can
   std::string coordinates = "auto";    // auto | modal | physical
   std::string method = "cvodes";       // --integrator cvodes | arkode | exact

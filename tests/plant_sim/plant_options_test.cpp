@@ -47,6 +47,7 @@ TEST(PlantOptions, Defaults) {
   EXPECT_DOUBLE_EQ(c.late_warning_s, hil::plant::PlantConfig{}.late_warning_s);
   EXPECT_EQ(c.progress_every_s, 0.0);
   EXPECT_EQ(c.realtime_start, hil::plant::RealtimeStart::kFirstInput);
+  EXPECT_EQ(c.force_update, hil::plant::ForceUpdate::kTick) << "auto with ideal actuators";
 
   const hil::plant::IntegratorOptions i = hil::plant::make_integrator_options(o);
   EXPECT_EQ(i.relative_tolerance, 3e-8);
@@ -79,6 +80,11 @@ TEST(PlantOptions, ReachThePlantConfig) {
   EXPECT_EQ(o.peers.timeout_s, 7.0);
   EXPECT_EQ(hil::plant::make_plant_config(parse({"--realtime-start", "immediate"})).realtime_start,
             hil::plant::RealtimeStart::kImmediate);
+  EXPECT_EQ(c.force_update, hil::plant::ForceUpdate::kFrame) << "auto with CAN actuators";
+  EXPECT_EQ(hil::plant::make_plant_config(parse({"--actuators", "can", "--force-update", "tick"})).force_update,
+            hil::plant::ForceUpdate::kTick);
+  EXPECT_EQ(hil::plant::make_plant_config(parse({"--force-update", "frame"})).force_update,
+            hil::plant::ForceUpdate::kFrame);
 }
 
 TEST(PlantOptions, ReachTheIntegratorOptions) {
@@ -114,6 +120,7 @@ TEST(PlantOptions, RejectsBadValues) {
   EXPECT_THROW(parse({"--mode", "fast"}), CLI::ParseError);
   EXPECT_THROW(parse({"--actuators", "none"}), CLI::ParseError);
   EXPECT_THROW(parse({"--realtime-start", "later"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--force-update", "never"}), CLI::ParseError);
   EXPECT_THROW(parse({"--coordinates", "polar"}), CLI::ParseError);
   EXPECT_THROW(parse({"--integrator", "rk4"}), CLI::ParseError);
   EXPECT_THROW(parse({"--wait-sensor-readers", "0"}), CLI::ParseError);

@@ -50,10 +50,14 @@ class ScriptedIo final : public hil::plant::PlantIo {
   // The answer of tick 0 comes only after the plant has waited this long for it (peers still starting).
   std::chrono::nanoseconds first_answer_delay{0};
   std::chrono::nanoseconds waited_for_first{0};
+  // Called for every frame published (script: only for a tick's first frame).
+  std::function<std::vector<ForceInput>(uint64_t stamp_ns)> frame_script;
   void publish_sensors(const hil::msg::SensorFrame& f) override {
     frames.push_back(f);
     if (f.stamp_ns() % period_ns == 0 && script)
       for (auto& in : script(f.stamp_ns())) queue.push_back(in);
+    if (frame_script)
+      for (auto& in : frame_script(f.stamp_ns())) queue.push_back(in);
   }
   void publish_truth(const hil::msg::PlantTruth& x) override { truths.push_back(x); }
   void publish_health(const hil::msg::HealthEvent& e) override { health.push_back(e); }
@@ -283,6 +287,40 @@ TEST(PlantLoop, RealTimeStartHandshakeEndsOnACommandSeenBesideTheForceInput) {
   EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 0) << "the command seen ended the wait, not the timeout";
   EXPECT_GE(s.frames_resent, 1u);
   EXPECT_EQ(io.truths.size(), loop.n_ticks() + 1);
+}
+
+// --force-update: an answer that arrives two frames into a tick acts from the next frame (kFrame) or from the
+// next tick (kTick). Counts and the energy account only, no timing bound.
+TEST(PlantLoop, RealTimeForceUpdateAtTheFrameOrAtTheTick) {
+  const auto model = t::chain_model(4, 2);
+  for (const auto update : {hil::plant::ForceUpdate::kFrame, hil::plant::ForceUpdate::kTick}) {
+    const bool frame = update == hil::plant::ForceUpdate::kFrame;
+    auto config = fast_config();  // 100 Hz ticks, 500 Hz frames: 5 frames a tick
+    config.mode = hil::plant::TimeMode::kRealTime;
+    config.duration_s = 0.05;
+    config.force_update = update;
+    hil::plant::PlantIntegrator integrator(model);
+    auto sensors = hil::plant::SensorModel::from_model(model, 7);
+    hil::plant::PlantLoop loop(model, integrator, sensors, config);
+    ScriptedIo io;
+    io.period_ns = loop.control_period_ns();
+    const uint64_t frame_ns = io.period_ns / 5;
+    io.frame_script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+      if (stamp % io.period_ns != 2 * frame_ns) return {};
+      return {input(stamp - 2 * frame_ns, {10.0, 20.0})};  // the answer of the tick, two frames late
+    };
+    const auto s = loop.run(io);
+    ASSERT_EQ(io.truths.size(), loop.n_ticks() + 1);
+    if (frame) {
+      EXPECT_EQ(s.forces_within_tick, loop.n_ticks()) << "each tick's answer acted within its tick";
+      EXPECT_NE(io.truths[1].supplied_J(), 0.0) << "the answer of tick 0 acted before tick 1";
+    } else {
+      EXPECT_EQ(s.forces_within_tick, 0u);
+      EXPECT_EQ(io.truths[1].supplied_J(), 0.0) << "the answer of tick 0 acts from tick 1";
+      EXPECT_NE(io.truths[2].supplied_J(), 0.0);
+    }
+    EXPECT_EQ(s.forces_accepted, loop.n_ticks() - (frame ? 0 : 1));
+  }
 }
 
 TEST(PlantLoop, RealTimeStartHandshakeTimesOutWithAWarningAndRunsOn) {
