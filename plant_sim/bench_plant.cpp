@@ -4,16 +4,23 @@
 // the forces change every tick and the integrator restarts every tick: the worst case for a BDF method).
 // No DDS: this measures the simulator (integration, sensors, noise, truth incl. the 304-vector x), not the
 // network. Several repetitions; medians are reported. The last line is one JSON object.
+// The profile (last): the fast case's calls as PlantLoop makes them, each phase timed on the thread's CPU clock:
+// integrator (set_forces, advance_to), sensor output (C x), sensor noise (SensorModel::sample into a SensorFrame),
+// frame CDR (serialising the SensorFrame as the DDS writer does), truth state (state() into a PlantTruth), truth
+// CDR; CPU s per simulated s, medians over the repetitions.
 #include <time.h>
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <deque>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+#include <fastcdr/Cdr.h>
+#include <fastcdr/FastBuffer.h>
 #include <spdlog/spdlog.h>
 
 #include "idl/json.hpp"
@@ -57,6 +64,70 @@ class InstantIo final : public hil::plant::PlantIo {
   std::deque<hil::plant::ForceInput> queue_;
   double last_h_ = 0.0;
 };
+
+double thread_cpu_s();
+
+// The profile of one run of the fast case (see the header): CPU s per simulated s of each phase.
+struct Profile {
+  double integrator = 0, output = 0, noise = 0, frame_cdr = 0, state = 0, truth_cdr = 0;
+};
+
+Profile profile_run(const hil::model::PhModel& model, const hil::plant::IntegratorOptions& options, double gain,
+                    double duration_s) {
+  hil::plant::PlantIntegrator integrator(model, options);
+  hil::plant::SensorModel sensors = hil::plant::SensorModel::from_model(model, 1);
+  const int out = model.n_sensors() > 0 ? integrator.prepare_output(model.C) : -1;
+  std::vector<char> buffer(1 << 22);
+  Profile p;
+  Eigen::VectorXd u = Eigen::VectorXd::Zero(model.n_inputs()), y, x;
+  const int ticks = static_cast<int>(std::lround(duration_s * 100.0));
+  for (int k = 0; k < ticks; ++k) {
+    double t0 = thread_cpu_s();
+    integrator.set_forces(u);
+    integrator.hold_forces_until(0.01 * (k + 1));
+    p.integrator += thread_cpu_s() - t0;
+    hil::msg::SensorFrame frame;
+    for (int j = 1; j <= 10; ++j) {
+      t0 = thread_cpu_s();
+      integrator.advance_to(0.01 * k + 0.001 * j);
+      const double t1 = thread_cpu_s();
+      if (out >= 0) integrator.output(out, y);
+      const double t2 = thread_cpu_s();
+      std::vector<double> values;
+      std::vector<bool> valid;
+      if (out >= 0) sensors.sample(0.01 * k + 0.001 * j, y, values, valid);
+      frame.values(std::move(values));
+      frame.valid(std::move(valid));
+      const double t3 = thread_cpu_s();
+      eprosima::fastcdr::FastBuffer fb(buffer.data(), buffer.size());
+      eprosima::fastcdr::Cdr cdr(fb);
+      frame.serialize(cdr);
+      const double t4 = thread_cpu_s();
+      p.integrator += t1 - t0;
+      p.output += t2 - t1;
+      p.noise += t3 - t2;
+      p.frame_cdr += t4 - t3;
+    }
+    t0 = thread_cpu_s();
+    hil::msg::PlantTruth truth;
+    integrator.state(x);
+    truth.x(std::vector<double>(x.data(), x.data() + x.size()));
+    truth.hamiltonian_J(integrator.hamiltonian_J());
+    const double t1 = thread_cpu_s();
+    eprosima::fastcdr::FastBuffer fb(buffer.data(), buffer.size());
+    eprosima::fastcdr::Cdr cdr(fb);
+    truth.serialize(cdr);
+    p.state += t1 - t0;
+    p.truth_cdr += thread_cpu_s() - t1;
+    const auto& v = frame.values();
+    for (int i = 0; i < model.n_inputs(); ++i) {  // the instant responder's feedback
+      const double r = v.empty() ? 0.0 : v[i % v.size()];
+      u[i] = std::clamp(-gain * r, -model.u_max[i], model.u_max[i]);
+    }
+  }
+  for (double* f : {&p.integrator, &p.output, &p.noise, &p.frame_cdr, &p.state, &p.truth_cdr}) *f /= duration_s;
+  return p;
+}
 
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
@@ -172,6 +243,14 @@ int run(int argc, char** argv) {
     }
     pair_ratio.push_back(results[0].rtf.back() / results[1].rtf.back());
   }
+  // The profile of the fast case, repetitions of their own (after the cases: it does not change their figures).
+  std::vector<Profile> profiles;
+  for (int r = 0; r < kRepetitions; ++r) profiles.push_back(profile_run(model, fast.options, kGainNPerM, kDurationS));
+  const auto profile_median = [&](double Profile::*f) {
+    std::vector<double> v;
+    for (const auto& p : profiles) v.push_back(p.*f);
+    return median(v);
+  };
   for (size_t c = 0; c < cases.size(); ++c) {
     const Result& res = results[c];
     std::printf("%-17s control %5.0f Hz, sensors %4.0f Hz, gain %.0e N/m: real-time factor median %7.2f (min %.2f, "
@@ -182,6 +261,15 @@ int run(int argc, char** argv) {
                 median(res.cpu_rtf), kRepetitions, kDurationS, res.steps, res.rhs, res.setups, res.nonlinear,
                 res.error_fails, res.restarts, res.residual);
   }
+  const Profile prof{profile_median(&Profile::integrator), profile_median(&Profile::output),
+                     profile_median(&Profile::noise),      profile_median(&Profile::frame_cdr),
+                     profile_median(&Profile::state),      profile_median(&Profile::truth_cdr)};
+  std::printf("profile (%s, control 100 Hz, sensors 1000 Hz, gain %.0e N/m), CPU s per simulated s, median of %d: "
+              "integrator %.4f, sensor output %.4f, sensor noise %.4f, frame CDR %.4f, truth state %.4f, truth CDR "
+              "%.4f; sum %.4f\n",
+              fast.name.c_str(), kGainNPerM, kRepetitions, prof.integrator, prof.output, prof.noise, prof.frame_cdr,
+              prof.state, prof.truth_cdr,
+              prof.integrator + prof.output + prof.noise + prof.frame_cdr + prof.state + prof.truth_cdr);
   const double rtf = median(results[0].rtf), base = median(results[1].rtf);
   // The figures to the decimals (%.3e: 4 significant digits) printf gave them before (idl/json.hpp).
   using hil::json::rounded;
@@ -190,6 +278,7 @@ int run(int argc, char** argv) {
   j["bench"] = "plant";
   j["model"] = model.name;
   j["n_state"] = model.n_state();
+  j["n_sensors"] = model.n_sensors();
   j["sensor_rate_hz"] = 1000;
   j["control_rate_hz"] = 100;
   j["in_process"] = true;
@@ -212,6 +301,14 @@ int run(int argc, char** argv) {
   j["energy_residual_rel"] = significant(results[0].residual, 4);
   j["baseline_energy_residual_rel"] = significant(results[1].residual, 4);
   j["energy_residual_rel_control_1khz"] = significant(results[2].residual, 4);
+  hil::Json pj;
+  pj["integrator"] = significant(prof.integrator, 4);
+  pj["sensor_output"] = significant(prof.output, 4);
+  pj["sensor_noise"] = significant(prof.noise, 4);
+  pj["frame_cdr"] = significant(prof.frame_cdr, 4);
+  pj["truth_state"] = significant(prof.state, 4);
+  pj["truth_cdr"] = significant(prof.truth_cdr, 4);
+  j["profile_cpu_s_per_s"] = pj;
   std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }
