@@ -140,6 +140,7 @@ class PlantIntegrator final {
   int prepare_output(const Eigen::MatrixXd& C);
   Eigen::VectorXd output(int handle) const;
   void output(int handle, Eigen::VectorXd& y) const;  // the same into y (resized)
+  // state() and output() use work space of the integrator's: do not call them from two threads at once.
   double hamiltonian_J() const;
   double supplied_J() const;
   double dissipated_J() const;
