@@ -53,6 +53,7 @@ EstimatorLoop::EstimatorLoop(StateEstimator& estimator, EstimatorLoopConfig conf
       n_inputs_(estimator.model().n_inputs()),
       frames_per_estimate_(frames_per_estimate(config_.sensor_rate_hz, config_.control_rate_hz)),
       control_period_ns_(static_cast<uint64_t>(std::llround(1e9 / config_.control_rate_hz))),
+      sensor_period_ns_(static_cast<uint64_t>(std::llround(1e9 / config_.sensor_rate_hz))),
       input_wait_(static_cast<int64_t>(config_.input_wait_ms * 1e3)) {
   if (config_.force_max_N.size() != static_cast<size_t>(n_inputs_))
     throw std::invalid_argument("EstimatorLoop: " + std::to_string(config_.force_max_N.size()) +
@@ -71,6 +72,13 @@ void EstimatorLoop::reject(EstimatorIo& io, uint64_t& count, uint64_t stamp_ns, 
     health(io, stamp_ns, hil::msg::SEVERITY_ERROR, code, what + " (" + std::to_string(count) + " so far)");
 }
 
+uint64_t EstimatorLoop::input_stamp(uint64_t stamp_ns, bool command) const {
+  if (config_.input_timing == InputTiming::kStamp) return stamp_ns;
+  // The answer to frame 0 acts over tick 0: a real-time plant_sim starts its clock on it (the start handshake).
+  if (command) return stamp_ns == 0 ? 0 : (newest_frame_ns_ / control_period_ns_ + 1) * control_period_ns_;
+  return newest_frame_ns_ + sensor_period_ns_;
+}
+
 void EstimatorLoop::accept_state(EstimatorIo& io, const hil::msg::ActuatorState& state) {
   if (auto why = hil::dds::check_actuator_state(state, static_cast<size_t>(n_inputs_))) {
     reject(io, summary_.inputs_rejected, state.stamp_ns(), kHealthInputRejected, "actuators/state rejected: " + *why);
@@ -79,7 +87,7 @@ void EstimatorLoop::accept_state(EstimatorIo& io, const hil::msg::ActuatorState&
   const bool partial = std::any_of(state.status().begin(), state.status().end(),
                                    [](uint8_t st) { return hil::dds::actuator_status_not_carried(st); });
   if (!partial) {  // one gateway of the whole building
-    measured_.add(state.stamp_ns(), state.force_N());
+    measured_.add(input_stamp(state.stamp_ns(), false), state.force_N());
     return;
   }
   if (!merger_) {
@@ -96,7 +104,7 @@ void EstimatorLoop::accept_state(EstimatorIo& io, const hil::msg::ActuatorState&
 void EstimatorLoop::take_merged(EstimatorIo& io) {
   if (!merger_) return;
   const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count();
-  for (const auto& m : merger_->ready(now)) measured_.add(m.stamp_ns(), m.force_N());
+  for (const auto& m : merger_->ready(now)) measured_.add(input_stamp(m.stamp_ns(), false), m.force_N());
   for (const auto& e : merger_->take_events()) {
     if (e.kind != hil::dds::ActuatorStateMerger::Event::Kind::kConflict) continue;
     reject(io, summary_.inputs_rejected, e.stamp_ns, kHealthInputRejected,
@@ -108,10 +116,12 @@ void EstimatorLoop::take_merged(EstimatorIo& io) {
 
 void EstimatorLoop::accept_command(EstimatorIo& io, const hil::msg::ActuatorCommand& command) {
   // The limit is checked with the plant's tolerance: a command the plant would refuse is not an input.
-  if (auto why = hil::dds::check_actuator_command(command, config_.force_max_N, kForceLimitTolerance))
+  if (auto why = hil::dds::check_actuator_command(command, config_.force_max_N, kForceLimitTolerance)) {
     reject(io, summary_.inputs_rejected, command.stamp_ns(), kHealthInputRejected, "mpc/command rejected: " + *why);
-  else
-    commanded_.add(command.stamp_ns(), command.force_N(), command.valid_until_ns());
+    return;
+  }
+  commanded_.add(input_stamp(command.stamp_ns(), true), command.force_N(), command.valid_until_ns());
+  newest_answered_ns_ = std::max(newest_answered_ns_.value_or(0), command.stamp_ns());
 }
 
 void EstimatorLoop::drain_inputs(EstimatorIo& io) {
@@ -140,7 +150,7 @@ void EstimatorLoop::join_running_loop(EstimatorIo& io, const hil::msg::SensorFra
   }
   spdlog::info("estimator: joined a running loop at frame {} (t = {:.3f} s): mpc/command history up to t = {:.3f} s "
                "after {:.0f} ms",
-               frame.seq(), stamp_to_s(frame.stamp_ns()), stamp_to_s(commanded_.latest_stamp_ns()),
+               frame.seq(), stamp_to_s(frame.stamp_ns()), stamp_to_s(newest_answered_ns_.value_or(0)),
                std::chrono::duration<double, std::milli>(io.now() - t_join).count());
 }
 
@@ -192,7 +202,8 @@ EstimatorSummary EstimatorLoop::run(EstimatorIo& io) {
     }
     drain_inputs(io);
     if (!io.next_sensor_frame(frame, kPollTimeout)) continue;
-    drain_inputs(io);
+    drain_inputs(io);  // arrived while the loop waited for this frame: counted as before it (kArrival)
+    newest_frame_ns_ = std::max(newest_frame_ns_, frame.stamp_ns());
     if (auto why = hil::dds::check_sensor_frame(frame, static_cast<size_t>(n_sensors_))) {
       reject(io, summary_.frames_rejected, frame.stamp_ns(), kHealthFrameRejected,
              "plant/sensors frame " + std::to_string(frame.seq()) + " rejected: " + *why);
@@ -298,7 +309,7 @@ bool EstimatorLoop::estimate_and_publish(EstimatorIo& io, const hil::msg::Sensor
     }
   }
   // Restart: an estimate the mpc has answered already (see published_any_) is not sent again.
-  if (!published_any_ && !commanded_.empty() && commanded_.latest_stamp_ns() >= frame.stamp_ns()) {
+  if (!published_any_ && newest_answered_ns_ && *newest_answered_ns_ >= frame.stamp_ns()) {
     ++summary_.estimates_not_sent_after_join;
     return false;
   }

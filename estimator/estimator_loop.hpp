@@ -25,6 +25,8 @@
 //            default tolerance 0): a rejected one gives kHealthInputRejected (the first and every 100th) and is
 //            not an input. The input source: actuators/state with "actuators", mpc/command with "command";
 //            with "auto" actuators/state as soon as one has been accepted, mpc/command until then.
+//            With InputTiming::kArrival an input is stamped at its arrival instead (input_stamp): the frame
+//            after the newest frame taken (actuators/state) or the control tick after it (mpc/command).
 //            The input of the interval before frame s is the latest force stamped before the frame, or zero
 //            when that is a command whose valid_until lies before the control tick of the interval (plant_sim's
 //            expiry rule; estimator/force_history.hpp).
@@ -73,6 +75,14 @@
 namespace hil::estimator {
 
 enum class InputSource { kAuto, kActuators, kCommand };
+// Which time a force input counts from (--input-timing; docs/estimator.md, "Real-time input timing").
+enum class InputTiming {
+  kStamp,    // its stamp (lockstep: the tick it answers)
+  kArrival,  // when it arrived, on the plant's clock as far as the frames tell (real time): an actuators/state
+             // from the frame after the newest frame received (plant_sim --force-update frame), an mpc/command
+             // from the control tick after it (a real-time plant applies a command at the next tick), but the
+             // command of frame 0 from 0 (plant_sim's start handshake applies it over tick 0)
+};
 // "auto" | "actuators" | "command"; std::invalid_argument otherwise.
 InputSource parse_input_source(const std::string& name);
 
@@ -83,6 +93,7 @@ struct EstimatorLoopConfig {
   double max_duration_s = 0.0;  // stop after the frame at this simulation time (0: until stopped)
   double input_wait_ms = 0.0;   // lockstep: the wait for a frame's force input (0: never wait; real time)
   InputSource input_source = InputSource::kAuto;
+  InputTiming input_timing = InputTiming::kStamp;
   double gateway_timeout_ms = 0.0;  // several gateways (above): 0 = half of input_wait_ms (500 ms without a wait)
   std::vector<std::string> sensor_names;  // for the health texts; a sensor without a name is "#<index>"
   std::vector<double> force_max_N;        // n_inputs, the plant's force limits (mpc/command check)
@@ -171,11 +182,16 @@ class EstimatorLoop final {
   int n_inputs_ = 0;
   int frames_per_estimate_ = 1;
   uint64_t control_period_ns_ = 0;
+  uint64_t sensor_period_ns_ = 0;
   std::chrono::microseconds input_wait_{0};
 
   // The state of one run.
   EstimatorSummary summary_;
   ForceHistory measured_, commanded_;
+  uint64_t newest_frame_ns_ = 0;  // stamp of the newest frame taken (InputTiming::kArrival)
+  std::optional<uint64_t> newest_answered_ns_;  // the newest accepted command's own stamp (restart, join)
+  // The stamp an input counts from (InputTiming): its own, or its arrival on the frames' clock.
+  uint64_t input_stamp(uint64_t stamp_ns, bool command) const;
   std::optional<hil::dds::ActuatorStateMerger> merger_;  // partial actuators/state of several gateways
   void take_merged(EstimatorIo& io);
   bool have_seq_ = false;       // a frame has been added

@@ -48,6 +48,9 @@ int main(int argc, char** argv) {
     mo.loss = est::parse_robust_loss(opt.loss);
     mo.linear_solver = est::parse_linear_solver(opt.linear_solver);
     lc.input_source = est::parse_input_source(input_source);
+    lc.input_timing = opt.input_timing == "arrival" || (opt.input_timing == "auto" && lc.input_wait_ms <= 0.0)
+                          ? est::InputTiming::kArrival
+                          : est::InputTiming::kStamp;
     eo.initial_prior = est::parse_initial_prior(opt.initial_prior);
     eo.unknown_load = opt.unknown_load.resolve();
     eo.sample_period_s = 1.0 / lc.sensor_rate_hz;

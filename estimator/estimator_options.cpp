@@ -29,6 +29,11 @@ void add_estimator_options(CLI::App& app, EstimatorOptions& o) {
       ->check(CLI::IsMember({"sparse_normal_cholesky", "dense_normal_cholesky", "dense_qr"}));
   app.add_option("--input-source", o.input_source, "auto | actuators | command")
       ->check(CLI::IsMember({"auto", "actuators", "command"}));
+  app.add_option("--input-timing", o.input_timing,
+                 "when a force input counts from: stamp | arrival (real time: the frame after the newest frame "
+                 "received for actuators/state, the control tick after it for mpc/command, as plant_sim applies "
+                 "them) | auto (arrival with --input-wait-ms 0, else stamp)")
+      ->check(CLI::IsMember({"auto", "stamp", "arrival"}));
   app.add_option("--input-wait-ms", o.loop.input_wait_ms,
                  "lockstep: wait up to this long for the force input of a frame's control period before using the "
                  "latest one (0: never wait; real time)");

@@ -30,6 +30,8 @@ struct EstimatorOptions {
   std::string building = "deploy/buildings/paper-6storey.toml";
   std::string loss = "huber";
   std::string input_source = "auto";
+  std::string input_timing = "auto";   // auto | stamp | arrival (EstimatorLoopConfig::input_timing; auto: arrival
+                                       // in real time, --input-wait-ms 0)
   std::string linear_solver = "sparse_normal_cholesky";
   std::string initial_prior = "flexibility";  // parse_initial_prior (estimator/estimation_model.hpp)
   bool list_topics = false;

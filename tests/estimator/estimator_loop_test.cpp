@@ -22,6 +22,7 @@ using hil::estimator::EstimatorIo;
 using hil::estimator::EstimatorLoop;
 using hil::estimator::EstimatorLoopConfig;
 using hil::estimator::EstimatorSummary;
+using hil::estimator::InputTiming;
 using hil::estimator::InputSource;
 using Clock = std::chrono::steady_clock;
 
@@ -246,6 +247,51 @@ TEST(EstimatorLoop, DrainsEveryQueuedInputSoTheFrameGetsTheLatestOneStampedBefor
   EXPECT_TRUE(est.frames[0].u_N.isZero()) << "nothing is stamped before frame 0";
   for (uint64_t s = 1; s <= 6; ++s)
     EXPECT_EQ(est.frames[s].u_N(0), static_cast<double>(std::min<uint64_t>(s - 1, 4))) << "frame " << s;
+}
+
+// Real time (InputTiming::kArrival): an input counts from its arrival on the frames' clock, as plant_sim applies
+// it: a command (stamp 10 ms) that arrives after frame 12 from the next control tick (20 ms: frames 21 on), a
+// measured state (stamp 0) that arrives after frame 4 from the next frame (5 ms: frames 6 on), the command of
+// frame 0 from 0 (the start handshake). kStamp: from their stamp, for every frame handled after they arrived.
+TEST(EstimatorLoop, ArrivalTimingCountsAnInputFromWhenItArrivedAsThePlantAppliesIt) {
+  using std::chrono::microseconds;
+  for (const auto timing : {InputTiming::kArrival, InputTiming::kStamp}) {
+    const bool arrival = timing == InputTiming::kArrival;
+    for (const auto source : {InputSource::kCommand, InputSource::kActuators}) {
+      const bool cmd = source == InputSource::kCommand;
+      RecordingEstimator est;
+      ScriptedIo io;
+      for (uint64_t f = 0; f <= 24; ++f) io.add_frame(frame(f), microseconds(1000 * f));
+      if (cmd)
+        io.add_command(command(10 * kFrameNs, 7.0), microseconds(12500));
+      else
+        io.add_state(actuator_state(0, 7.0), microseconds(4500));
+      auto c = config(source);
+      c.input_timing = timing;
+      EstimatorLoop loop(est, c);
+      loop.run(io);
+      ASSERT_EQ(est.frames.size(), 25u);
+      // The first frame whose interval has the force; the loop sees an input only with the frame after its
+      // arrival (frame 13 for the command, 5 for the state), so with kStamp the frames before go without it.
+      const uint64_t first = !arrival ? (cmd ? 13 : 5) : cmd ? 21 : 6;
+      for (uint64_t f = 0; f <= 24; ++f)
+        EXPECT_EQ(est.frames[f].u_N(0), f >= first ? 7.0 : 0.0) << (arrival ? "arrival" : "stamp") << " "
+                                                                 << (cmd ? "command" : "state") << " frame " << f;
+    }
+  }
+}
+
+TEST(EstimatorLoop, ArrivalTimingTakesTheCommandOfFrameZeroFromZero) {
+  RecordingEstimator est;
+  ScriptedIo io;
+  for (uint64_t f = 0; f <= 4; ++f) io.add_frame(frame(f), std::chrono::microseconds(1000 * f));
+  io.add_command(command(0, 7.0), std::chrono::microseconds(500));
+  auto c = config(InputSource::kCommand);
+  c.input_timing = InputTiming::kArrival;
+  EstimatorLoop loop(est, c);
+  loop.run(io);
+  ASSERT_EQ(est.frames.size(), 5u);
+  for (uint64_t f = 1; f <= 4; ++f) EXPECT_EQ(est.frames[f].u_N(0), 7.0) << f;
 }
 
 TEST(EstimatorLoop, AutoSourceUsesCommandsUntilAnActuatorStateArrivesThenOnlyActuatorStates) {

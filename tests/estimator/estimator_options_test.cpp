@@ -72,6 +72,9 @@ TEST(EstimatorOptions, RejectsUnknownChoices) {
   EXPECT_THROW(parse({"--robust-loss", "l1"}), CLI::ParseError);
   EXPECT_THROW(parse({"--linear-solver", "cg"}), CLI::ParseError);
   EXPECT_THROW(parse({"--input-source", "wind"}), CLI::ParseError);
+  EXPECT_THROW(parse({"--input-timing", "later"}), CLI::ParseError);
+  EXPECT_EQ(parse({}).input_timing, "auto");
+  EXPECT_EQ(parse({"--input-timing", "stamp"}).input_timing, "stamp");
   EXPECT_THROW(parse({"--initial-prior", "none"}), CLI::ParseError);
 }
 
