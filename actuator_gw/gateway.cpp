@@ -48,6 +48,13 @@ Gateway::Gateway(CanConfig config, GatewayOptions options) : config_(std::move(c
 
 void Gateway::report(HealthSeverity severity, uint32_t code, const std::string& subject, const std::string& text,
                      int64_t now_ns, const std::vector<std::string>& actuators) {
+  // An event that names cylinders is a transition of theirs (lost, restored, faulty): its consumers track them
+  // (the mpc takes a cylinder out of its problem and back on them), so it is never suppressed as a repeat. It
+  // comes at most once per transition, aggregated per tick.
+  if (!actuators.empty()) {
+    health_.push_back({severity, code, text, actuators});
+    return;
+  }
   std::string t = text;
   for (auto& r : repeats_) {
     if (r.code != code || r.subject != subject) continue;

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <deque>
 #include <sstream>
 #include <stdexcept>
 
@@ -187,6 +188,20 @@ std::string PlantLoop::describe() const {
   return os.str();
 }
 
+void PlantLoop::await_force_path(PlantIo& io) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  const auto deadline = start + std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS));
+  ForceInput in;
+  while (!io.stop_requested() && Clock::now() < deadline) {
+    if (io.next_force_input(in, std::min<std::chrono::nanoseconds>(deadline - Clock::now(), std::chrono::milliseconds(100)))) {
+      spdlog::info("real time start: the force input is live ({:.1f} ms after the peers matched); frame 0 goes out",
+                   std::chrono::duration<double>(Clock::now() - start).count() * 1e3);
+      return;  // a state before any command (HOLD): nothing to apply
+    }
+  }
+}
+
 std::optional<ForceInput> PlantLoop::await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0,
                                                        PlantSummary& s) {
   using Clock = std::chrono::steady_clock;
@@ -202,15 +217,26 @@ std::optional<ForceInput> PlantLoop::await_first_input(PlantIo& io, const hil::m
                  "clock starts now",
                  what, std::chrono::duration<double>(Clock::now() - start).count() * 1e3, not_carrying);
   };
+  // CAN mode: once the controller's command has been seen and the force input is live (a state has come: its
+  // writer sends to this reader), the cylinders get kStartGracePeriods to carry the command (a state with a
+  // cylinder ACTIVE); after that the clock starts anyway (the first command may have been lost on its way to
+  // the gateway, and no other comes while the plant waits).
+  const auto grace = kStartGracePeriods * std::chrono::nanoseconds(control_period_ns_);
+  std::optional<Clock::time_point> ready_at;
+  bool any_input = false;
   while (!io.stop_requested()) {
-    if (io.command_seen()) {
-      started("the controller's first command came");
+    const auto now = Clock::now();
+    if (!ready_at && any_input && io.command_seen()) ready_at = now;
+    if (ready_at && now - *ready_at >= grace) {
+      started("the controller's first command came, the force input is live, no cylinder carried it yet");
       return std::nullopt;
     }
-    const auto now = Clock::now();
     if (now >= deadline) break;
     ForceInput in;
-    if (io.next_force_input(in, std::min({deadline, next_resend, now + poll}) - now)) {
+    auto until = std::min({deadline, next_resend, now + poll});
+    if (ready_at) until = std::min(until, *ready_at + grace);
+    if (io.next_force_input(in, until - now)) {
+      any_input = true;
       if (in.carries_command) {
         started("the first force input carrying a command came");
         return in;
@@ -253,6 +279,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   std::optional<ForceInput> first_input;
   const bool handshake = !lockstep && config_.realtime_start == RealtimeStart::kFirstInput;
   if (handshake) {
+    if (config_.actuators == ActuatorSource::kCan) await_force_path(io);
     publish_tick(0, 0, 0.0);
     first_input = await_first_input(io, pending, s);
   }
@@ -290,7 +317,10 @@ PlantSummary PlantLoop::run(PlantIo& io) {
       }
     }
   };
-  const bool frame_updates = !lockstep && config_.force_update == ForceUpdate::kFrame;
+  const uint64_t delay_periods = lockstep ? 0 : static_cast<uint64_t>(std::max(0, config_.input_delay_periods));
+  const bool delay_buffer = delay_periods > 0;
+  std::deque<ForceInput> held;  // delay_buffer: inputs received, not yet due (in arrival order)
+  const bool frame_updates = !lockstep && !delay_buffer && config_.force_update == ForceUpdate::kFrame;
   double lateness_sum = 0.0;
   uint64_t lateness_count = 0;
   double last_late_warning_s = -1e300;
@@ -367,7 +397,21 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         // its answer unless a newer one came).
         bool have = k == 0 && first_input.has_value();
         ForceInput newest = have ? std::move(*first_input) : ForceInput{};
-        drain_newest(newest, have);
+        if (delay_buffer) {
+          // --input-delay-periods D: the newest input made for tick k - D or earlier (its stamp's tick); newer
+          // ones wait for their tick.
+          ForceInput in;
+          while (io.next_force_input(in, std::chrono::nanoseconds(0))) held.push_back(std::move(in));
+          const uint64_t due = k + 1 > delay_periods ? (k + 1 - delay_periods) * control_period_ns_ : 0;
+          while (!held.empty() && held.front().stamp_ns < due) {
+            if (have) ++s.inputs_ignored;
+            newest = std::move(held.front());
+            held.pop_front();
+            have = true;
+          }
+        } else {
+          drain_newest(newest, have);
+        }
         if (have) accept_input(newest, tick_ns);
       }
       if (!expired && hil::dds::command_expired(in_effect_until_ns, tick_ns)) {

@@ -49,6 +49,9 @@
 namespace hil::plant {
 
 enum class TimeMode { kLockstep, kRealTime };
+// The real-time start handshake in CAN mode: control periods the cylinders get to carry the first command once
+// it has been seen and the force input is live (PlantConfig::realtime_start).
+inline constexpr int kStartGracePeriods = 3;
 enum class ActuatorSource { kIdeal, kCan };
 // When a real-time force input takes effect (--force-update; docs/plant_sim.md, "When forces act").
 enum class ForceUpdate {
@@ -76,14 +79,20 @@ struct PlantConfig {
   double resend_interval_s = 0.2;
   // Real time, kFirstInput: frame 0 and truth 0 go out before the clock runs, frame 0 is re-sent (same seq)
   // every resend_interval_s, and the clock starts when the controller has answered: a force input that
-  // carries a command (ForceInput::carries_command; it acts over tick 0, as in lockstep) or a command seen
-  // beside the force input (PlantIo::command_seen, CAN mode), at most first_tick_timeout_s after frame 0 (then
-  // a WARNING kHealthStartupTimeout and the clock starts without it). So a controller still setting up when
-  // the peers matched does not cost the run its first periods.
+  // carries a command (ForceInput::carries_command; it acts over tick 0, as in lockstep), or in CAN mode
+  // kStartGracePeriods after a command was seen beside the force input (PlantIo::command_seen) and a force
+  // input (a state) has arrived, at most first_tick_timeout_s after frame 0 (then a WARNING
+  // kHealthStartupTimeout and the clock starts without it); in CAN mode frame 0 goes out only once a force input
+  // has come (await_force_path). So a controller still setting up, or a gateway whose writer has not yet matched
+  // this reader (discovery is asymmetric), does not cost the run its first periods.
   RealtimeStart realtime_start = RealtimeStart::kImmediate;
   // Real time: when a force input takes effect. kFrame: the newest input is also taken at every sensor frame of
   // a tick (after the frame went out on time) and acts from that frame on; lockstep is always kTick.
   ForceUpdate force_update = ForceUpdate::kTick;
+  // Real time, > 0: a de-jitter buffer of this many control periods (--input-delay-periods): at tick k the newest
+  // input whose stamp lies before tick k - D + 1 (made for tick k - D or earlier) acts, newer ones wait, so the
+  // loop's delay is D periods whatever the transport's jitter below D periods (force_update is then kTick).
+  int input_delay_periods = 0;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;
   // Real time: a frame or tick later than this gives a kHealthLate event (rate-limited to one per second).
@@ -185,6 +194,10 @@ class PlantLoop final {
   // frame 0. Returns the input to apply over tick 0 if the answer was one (nullopt: a command seen beside the
   // force input, first_tick_timeout_s passed (a WARNING) or a stop).
   std::optional<ForceInput> await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0, PlantSummary& s);
+  // CAN mode, before frame 0 of the handshake: waits (at most first_tick_timeout_s) until a force input has come,
+  // so that the gateway's writer sends to this reader before the controller answers frame 0 (matching is not
+  // symmetric: this reader may match the writer before the writer matches it).
+  void await_force_path(PlantIo& io);
 
   const model::PhModel& model_;
   PlantIntegrator& integrator_;

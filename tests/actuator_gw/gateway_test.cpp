@@ -241,6 +241,25 @@ TEST(Gateway, ReportsHeartbeatLossAndNodeFaults) {
   EXPECT_EQ(b.named(health::kTpdoMissing, HealthSeverity::kInfo), Names{"B"});
 }
 
+// Events that name cylinders are transitions their consumers track (the mpc takes a cylinder out of its problem
+// and puts it back on them): none is suppressed as a repeat. A goes silent, then B, then both speak again,
+// all within the repeat window (health_repeat_s, 1 s): each loss and each restoration is reported.
+TEST(Gateway, EventsNamingCylindersAreNeverSuppressedAsRepeats) {
+  Bench b;
+  b.command({100.0, 100.0, 100.0}, 1000 * kPeriodNs);
+  b.nodes[0]->set_fault(CylinderFault::kSilent, true);
+  for (int k = 0; k < 5; ++k) b.step();
+  b.nodes[1]->set_fault(CylinderFault::kSilent, true);
+  for (int k = 0; k < 5; ++k) b.step();
+  b.nodes[0]->set_fault(CylinderFault::kSilent, false);
+  for (int k = 0; k < 5; ++k) b.step();
+  b.nodes[1]->set_fault(CylinderFault::kSilent, false);
+  for (int k = 0; k < 5; ++k) b.step();
+  using Names = std::set<std::string>;
+  EXPECT_EQ(b.named(health::kTpdoMissing, HealthSeverity::kError), (Names{"A", "B"})) << "both losses";
+  EXPECT_EQ(b.named(health::kTpdoMissing, HealthSeverity::kInfo), (Names{"A", "B"})) << "both restorations";
+}
+
 TEST(Gateway, ComputesBusLoadPerInterface) {
   Bench b;
   for (int k = 0; k < 120; ++k) {

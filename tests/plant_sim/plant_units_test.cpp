@@ -289,6 +289,25 @@ TEST(PlantLoop, RealTimeStartHandshakeEndsOnACommandSeenBesideTheForceInput) {
   EXPECT_EQ(io.truths.size(), loop.n_ticks() + 1);
 }
 
+// A command seen while no force input has come (the gateway's writer does not send to the plant yet) does not
+// start the clock: the run waits for the force path, here until the timeout.
+TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheForcePathToo) {
+  const auto model = t::chain_model(4, 2);
+  auto config = fast_config();
+  config.mode = hil::plant::TimeMode::kRealTime;
+  config.duration_s = 0.03;
+  config.first_tick_timeout_s = 0.3;
+  config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
+  hil::plant::PlantIntegrator integrator(model);
+  auto sensors = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop(model, integrator, sensors, config);
+  ScriptedIo io;
+  io.period_ns = loop.control_period_ns();
+  io.seen = [] { return true; };
+  loop.run(io);
+  EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 1) << "no force input: the clock waited for the timeout";
+}
+
 // --force-update: an answer that arrives two frames into a tick acts from the next frame (kFrame) or from the
 // next tick (kTick). Counts and the energy account only, no timing bound.
 TEST(PlantLoop, RealTimeForceUpdateAtTheFrameOrAtTheTick) {
