@@ -8,7 +8,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <deque>
 #include <sstream>
 #include <stdexcept>
 
@@ -317,10 +316,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
       }
     }
   };
-  const uint64_t delay_periods = lockstep ? 0 : static_cast<uint64_t>(std::max(0, config_.input_delay_periods));
-  const bool delay_buffer = delay_periods > 0;
-  std::deque<ForceInput> held;  // delay_buffer: inputs received, not yet due (in arrival order)
-  const bool frame_updates = !lockstep && !delay_buffer && config_.force_update == ForceUpdate::kFrame;
+  const bool frame_updates = !lockstep && config_.force_update == ForceUpdate::kFrame;
   double lateness_sum = 0.0;
   uint64_t lateness_count = 0;
   double last_late_warning_s = -1e300;
@@ -397,21 +393,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
         // its answer unless a newer one came).
         bool have = k == 0 && first_input.has_value();
         ForceInput newest = have ? std::move(*first_input) : ForceInput{};
-        if (delay_buffer) {
-          // --input-delay-periods D: the newest input made for tick k - D or earlier (its stamp's tick); newer
-          // ones wait for their tick.
-          ForceInput in;
-          while (io.next_force_input(in, std::chrono::nanoseconds(0))) held.push_back(std::move(in));
-          const uint64_t due = k + 1 > delay_periods ? (k + 1 - delay_periods) * control_period_ns_ : 0;
-          while (!held.empty() && held.front().stamp_ns < due) {
-            if (have) ++s.inputs_ignored;
-            newest = std::move(held.front());
-            held.pop_front();
-            have = true;
-          }
-        } else {
-          drain_newest(newest, have);
-        }
+        drain_newest(newest, have);
         if (have) accept_input(newest, tick_ns);
       }
       if (!expired && hil::dds::command_expired(in_effect_until_ns, tick_ns)) {

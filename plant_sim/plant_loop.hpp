@@ -89,10 +89,6 @@ struct PlantConfig {
   // Real time: when a force input takes effect. kFrame: the newest input is also taken at every sensor frame of
   // a tick (after the frame went out on time) and acts from that frame on; lockstep is always kTick.
   ForceUpdate force_update = ForceUpdate::kTick;
-  // Real time, > 0: a de-jitter buffer of this many control periods (--input-delay-periods): at tick k the newest
-  // input whose stamp lies before tick k - D + 1 (made for tick k - D or earlier) acts, newer ones wait, so the
-  // loop's delay is D periods whatever the transport's jitter below D periods (force_update is then kTick).
-  int input_delay_periods = 0;
   // Forces may exceed u_max by this fraction before rejection (measured cylinder forces carry noise).
   double limit_tolerance = 0.0;
   // Real time: a frame or tick later than this gives a kHealthLate event (rate-limited to one per second).

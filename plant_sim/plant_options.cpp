@@ -38,11 +38,6 @@ void add_plant_options(CLI::App& app, PlantOptions& o) {
                  "frame after it arrived, as cylinders act) | auto (frame with --actuators can, else tick)")
       ->check(CLI::IsMember({"auto", "tick", "frame"}))
       ->capture_default_str();
-  app.add_option("--input-delay-periods", config.input_delay_periods,
-                 "real time: a de-jitter buffer: at tick k the newest force input made for tick k - N or earlier acts "
-                 "(0: none, the newest input as it comes)")
-      ->check(CLI::Range(0, 10))
-      ->capture_default_str();
   app.add_option("--actuators", o.actuators, "ideal (forces from mpc/command) | can (from actuators/state)")
       ->check(CLI::IsMember({"ideal", "can"}))->capture_default_str();
   app.add_option("--lockstep-timeout-ms", o.lockstep_timeout_ms, "lockstep: wait at most this for a tick's forces")
