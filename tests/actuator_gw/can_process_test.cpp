@@ -140,6 +140,9 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   c.tick_late_max_us = 9.96;
   c.period_ns = 10'000'000;
   c.tick_grid_realtime_ns = 1'797'000'000'000'000'000;
+  c.sync_phase_moves = 4;
+  c.sync_phase_moved_us = 2000.04;
+  c.sync_lead_median_us = 1012.36;
   c.tx = {{"vcan0", 60, 1, 2, 3, 128, 10}, {"vcan1", 30, 0, 0, 0, 64, 64}};
   // One compact line (hil::Json, idl/json.hpp), the keys in this order; the rounded values parse back as the
   // text "%.3f" / "%.1f" printed before.
@@ -148,7 +151,8 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
             "\"frames_rejected\":0,\"commands_dropped_at_recovery\":0,\"syncs\":3,\"states\":0,"
             "\"health_events\":0,\"bus_load_percent\":12.346,\"ticks\":7,\"periods_missed\":0,"
             "\"tick_late_mean_us\":1.3,\"tick_late_max_us\":10.0,\"period_ns\":10000000,"
-            "\"tick_grid_realtime_ns\":1797000000000000000,\"tx\":[{\"interface\":\"vcan0\",\"sent\":60,"
+            "\"tick_grid_realtime_ns\":1797000000000000000,\"sync_phase_moves\":4,\"sync_phase_moved_us\":2000.0,"
+            "\"sync_lead_median_us\":1012.4,\"tx\":[{\"interface\":\"vcan0\",\"sent\":60,"
             "\"dropped_enobufs\":1,\"dropped_eagain\":2,\"dropped_other\":3,\"txqueuelen\":128,"
             "\"txqueuelen_at_open\":10},{\"interface\":\"vcan1\",\"sent\":30,\"dropped_enobufs\":0,"
             "\"dropped_eagain\":0,\"dropped_other\":0,\"txqueuelen\":64,\"txqueuelen_at_open\":64}]}");
