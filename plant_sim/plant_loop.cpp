@@ -187,10 +187,9 @@ std::string PlantLoop::describe() const {
   return os.str();
 }
 
-void PlantLoop::await_force_path(PlantIo& io) {
+void PlantLoop::await_force_path(PlantIo& io, std::chrono::steady_clock::time_point deadline) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
-  const auto deadline = start + std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS));
   ForceInput in;
   while (!io.stop_requested() && Clock::now() < deadline) {
     if (io.next_force_input(in, std::min<std::chrono::nanoseconds>(deadline - Clock::now(), std::chrono::milliseconds(100)))) {
@@ -202,10 +201,9 @@ void PlantLoop::await_force_path(PlantIo& io) {
 }
 
 std::optional<ForceInput> PlantLoop::await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0,
-                                                       PlantSummary& s) {
+                                                       PlantSummary& s, std::chrono::steady_clock::time_point deadline) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
-  const auto deadline = start + std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS));
   const auto resend = std::chrono::nanoseconds(static_cast<int64_t>(config_.resend_interval_s * kNsPerS));
   auto next_resend = start + resend;
   // Wake at least once a control period to look for a command beside the force input (CAN mode).
@@ -278,9 +276,12 @@ PlantSummary PlantLoop::run(PlantIo& io) {
   std::optional<ForceInput> first_input;
   const bool handshake = !lockstep && config_.realtime_start == RealtimeStart::kFirstInput;
   if (handshake) {
-    if (config_.actuators == ActuatorSource::kCan) await_force_path(io);
+    // One start-up timeout for both waits.
+    const auto deadline = std::chrono::steady_clock::now() +
+                          std::chrono::nanoseconds(static_cast<int64_t>(config_.first_tick_timeout_s * kNsPerS));
+    if (config_.actuators == ActuatorSource::kCan) await_force_path(io, deadline);
     publish_tick(0, 0, 0.0);
-    first_input = await_first_input(io, pending, s);
+    first_input = await_first_input(io, pending, s, deadline);
   }
 
   MonotonicPacer pacer;

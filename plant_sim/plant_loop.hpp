@@ -189,11 +189,12 @@ class PlantLoop final {
   // The real-time start handshake (PlantConfig::realtime_start): waits for the controller's answer, re-sending
   // frame 0. Returns the input to apply over tick 0 if the answer was one (nullopt: a command seen beside the
   // force input, first_tick_timeout_s passed (a WARNING) or a stop).
-  std::optional<ForceInput> await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0, PlantSummary& s);
-  // CAN mode, before frame 0 of the handshake: waits (at most first_tick_timeout_s) until a force input has come,
+  std::optional<ForceInput> await_first_input(PlantIo& io, const hil::msg::SensorFrame& frame0, PlantSummary& s,
+                                              std::chrono::steady_clock::time_point deadline);
+  // CAN mode, before frame 0 of the handshake: waits (until the handshake's deadline) until a force input has come,
   // so that the gateway's writer sends to this reader before the controller answers frame 0 (matching is not
   // symmetric: this reader may match the writer before the writer matches it).
-  void await_force_path(PlantIo& io);
+  void await_force_path(PlantIo& io, std::chrono::steady_clock::time_point deadline);
 
   const model::PhModel& model_;
   PlantIntegrator& integrator_;

@@ -342,6 +342,43 @@ TEST(PlantLoop, RealTimeForceUpdateAtTheFrameOrAtTheTick) {
   }
 }
 
+// CAN mode: frame 0 goes out only once a force input has come (the gateway's HOLD state, queued here before
+// frame 0); then the first state carrying a command starts the clock. Without any force input the start-up
+// times out with one warning and the run goes on.
+TEST(PlantLoop, RealTimeStartInCanModeWaitsForTheForcePathBeforeFrameZero) {
+  const auto model = t::chain_model(4, 2);
+  for (const bool force_path : {true, false}) {
+    auto config = fast_config();
+    config.mode = hil::plant::TimeMode::kRealTime;
+    config.actuators = hil::plant::ActuatorSource::kCan;
+    config.duration_s = 0.03;
+    config.first_tick_timeout_s = force_path ? 5.0 : 0.2;
+    config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
+    hil::plant::PlantIntegrator integrator(model);
+    auto sensors = hil::plant::SensorModel::from_model(model, 7);
+    hil::plant::PlantLoop loop(model, integrator, sensors, config);
+    ScriptedIo io;
+    io.period_ns = loop.control_period_ns();
+    if (force_path) {
+      ForceInput hold = input(0, {0.0, 0.0});
+      hold.carries_command = false;
+      io.queue.push_back(hold);
+      io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
+        return {input(stamp, {10.0, 20.0})};  // ACTIVE: carries the command
+      };
+    }
+    const auto s = loop.run(io);
+    ASSERT_EQ(io.truths.size(), loop.n_ticks() + 1) << force_path;
+    if (force_path) {
+      EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 0);
+      EXPECT_NE(io.truths[1].supplied_J(), 0.0) << "the first ACTIVE state acted over tick 0";
+    } else {
+      EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 1) << "one warning for the start-up";
+      EXPECT_EQ(s.forces_accepted, 0u);
+    }
+  }
+}
+
 TEST(PlantLoop, RealTimeStartHandshakeTimesOutWithAWarningAndRunsOn) {
   const auto model = t::chain_model(4, 2);
   auto config = fast_config();
