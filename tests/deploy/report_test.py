@@ -286,6 +286,32 @@ class MergedActuatorState(unittest.TestCase):
         self.assertFalse(c["passed"], c["detail"])
         self.assertIn("not carried", c["detail"])
 
+    def test_stays_bounds_the_final_stretch_and_at_end_takes_until_s(self):
+        # One cylinder, flagged no_feedback at 0.01 s, a late TPDO clears it at 0.02 s, flagged from 0.03 s on.
+        t = np.arange(6) * 0.01
+        st = np.full((6, 1), 1)
+        for i in (1, 3, 4):
+            st[i, 0] |= report.STATUS_FLAGS["no_feedback"]
+        st[5, 0] = 1  # the sample after the run's end: ACTIVE again (not flagged)
+        data = {"actuators_state": {"t_s": t, "status": st.astype(float)}}
+        a = {"kind": "device_state_within", "fault": "silent", "actuator": 0, "flag": "no_feedback",
+             "within_s": 0.04, "stays": True}
+        c = run([a], data, fault_sim_s=0.0)[0]
+        self.assertFalse(c["passed"], c["detail"])  # not flagged at the end (0.05 s)
+        data["actuators_state"]["status"][5, 0] = float(1 | report.STATUS_FLAGS["no_feedback"])
+        c = run([a], data, fault_sim_s=0.0)[0]
+        self.assertTrue(c["passed"], c["detail"])  # the final stretch from 0.03 s is within 40 ms
+        self.assertIn("left it at t = 0.020 s", c["detail"])
+        self.assertIn("held it from t = 0.030 s to the end, 30 ms after the fault", c["detail"])
+        c = run([dict(a, within_s=0.02)], data, fault_sim_s=0.0)[0]
+        self.assertFalse(c["passed"], c["detail"])  # 30 ms > 20 ms
+        # at_end with until_s: the last sample at or before it
+        e = {"kind": "device_state_within", "fault": "silent", "actuator": 0, "state": "ACTIVE", "at_end": True}
+        self.assertFalse(run([e], data, fault_sim_s=0.0)[0]["passed"])  # 0.05 s: flagged
+        c = run([dict(e, until_s=0.025)], data, fault_sim_s=0.0)[0]
+        self.assertTrue(c["passed"], c["detail"])  # 0.02 s: ACTIVE, no flag
+        self.assertIn("t = 0.020 s", c["detail"])
+
     def test_fault_reactions_see_a_change_of_the_building_not_of_the_gateway(self):
         result = {"events": [{"fault": "f", "kind": "kill", "target": "gw1", "sim_s": 0.005, "wall_s": 1.5}],
                   "sim_s": 0.02, "recorder_wall_offset_s": 0.0}

@@ -628,8 +628,10 @@ def _end_to_end_latency_below(a: dict, sc, data: dict, result: dict, out: Path |
 def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: float) -> tuple[bool, str]:
     """An actuators/state sample stamped at most within_s (simulation time) after fault `fault` shows actuator
     `actuator` (a name of the building file, an index, or "all") in device `state` (and/or with `flag`
-    node_lost / no_feedback set); with `stays = true` every later sample keeps it; with `at_end = true` only
-    the last sample counts (and, without `flag`, no status flag may be set there)."""
+    node_lost / no_feedback set); with `stays = true` it holds from then on to the end: the bound applies to
+    the start of its final stretch (a flicker before it, e.g. a TPDO that answered the SYNC before the fault
+    but came after the next one, is named in the detail); with `at_end = true` only the last sample counts (the
+    last one stamped at or before `until_s` if given; without `flag`, no status flag may be set there)."""
     fe = fault_events.get(a["fault"])
     if fe is None:
         return False, f"fault {a['fault']} was never injected"
@@ -666,6 +668,11 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
 
     order = np.argsort(t, kind="stable")
     if a.get("at_end", False):  # the last sample: that state, and no flag set unless one is asked for
+        if "until_s" in a:
+            until = _num(a["until_s"], sc)
+            order = np.array([i for i in order if t[i] <= until + TIME_TOLERANCE_S], dtype=int)
+            if order.size == 0:
+                return False, f"no actuators/state sample at or before t = {until:g} s"
         last = order[-1]
         v = st[last, cols]
         good = np.ones(len(cols), dtype=bool) if want_state is None else (v & 0x07) == DEVICE_STATES[want_state]
@@ -686,10 +693,20 @@ def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: fl
     ok = delay <= bound + TIME_TOLERANCE_S
     detail = f"{label} at t = {t[first]:.3f} s, {delay * 1e3:.0f} ms after the fault (bound {bound * 1e3:.0f} ms)"
     if a.get("stays", False):
+        final = None  # the start of the final stretch in which every sample holds
+        for i in reversed(after):
+            if not holds(i):
+                break
+            final = i
         left = next((i for i in after if t[i] >= t[first] and not holds(i)), None)
-        if left is not None:
+        if final is None:  # it does not hold at the end
             ok = False
             detail += f"; left it at t = {t[left]:.3f} s ({describe_status(int(st[left, cols[0]]))})"
+        elif left is not None:  # left it and came back for good
+            final_delay = t[final] - fe["sim_s"]
+            ok = final_delay <= bound + TIME_TOLERANCE_S
+            detail += (f"; left it at t = {t[left]:.3f} s ({describe_status(int(st[left, cols[0]]))}) and held it "
+                       f"from t = {t[final]:.3f} s to the end, {final_delay * 1e3:.0f} ms after the fault")
         else:
             detail += f"; kept to the end (t = {t[order[-1]]:.3f} s)"
     return ok, detail

@@ -247,7 +247,7 @@ ASSERT_KEYS = {
     "device_state_within": {"fault": Key("str", required=True), "actuator": Key("str|int"),
                             "state": Key("str", check=_one_of(*DEVICE_STATE_NAMES)),
                             "flag": Key("str", check=_one_of(*STATUS_FLAG_NAMES)), "within_s": _WITHIN,
-                            "stays": Key("bool"), "at_end": Key("bool")},
+                            "stays": Key("bool"), "at_end": Key("bool"), "until_s": Key("numvar", check=GE0)},
     "bus_load_percent": {"interface": Key("str"), "at_least": Key("numvar", check=_rng(0, 100)),
                          "at_most": Key("numvar", check=_rng(0, 100))},
     "tpdo_missing_at_most": {"fraction": Key("numvar", check=_rng(0, 1)), "count": Key("numvar", check=GE0),
