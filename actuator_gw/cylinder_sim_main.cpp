@@ -24,6 +24,7 @@
 #include "actuator_gw/socketcan_transport.hpp"
 #include "idl/cli_parse.hpp"
 #include "idl/process_startup.hpp"
+#include "idl/realtime.hpp"
 
 int main(int argc, char** argv) {
   namespace can = hil::can;
@@ -59,9 +60,11 @@ int main(int argc, char** argv) {
       bus_options.accept = can::node_accept_filters(nodes);
     }
     can::SocketCanTransport bus(loop.interfaces(), bus_options);
-    // --no-dds: no participant (the signals still stop the run); else the Process with its health reporter.
+    // --no-dds: no participant (the signals still stop the run; --rt-priority still applies); else the Process
+    // with its health reporter (which enters real time itself).
     std::unique_ptr<hil::dds::Process> process;
     if (!no_dds) process = std::make_unique<hil::dds::Process>("cylinder_sim", process_options);
+    else hil::rt::enter_realtime_logged(process_options.rt_priority);
     can::CylinderSimDdsIo io(process.get(), bus);
     io.finish(loop.run(bus, io));  // the finished event, system/health flushed
     return 0;

@@ -48,6 +48,7 @@ class GatewayDdsIo final : public GatewayIo {
   int64_t now_ns() override;
   int64_t realtime_ns() override { return SocketCanTransport::realtime_now_ns(); }
   bool stop_requested() override { return process_.stop_requested(); }
+  std::optional<int64_t> command_clock_delta_min_ns() override { return commands_.min_clock_delta_ns(); }
 
   // The end: the health publisher flushed (it logs how many events it dropped), the writers acknowledged.
   void close();

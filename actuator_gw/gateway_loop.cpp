@@ -227,6 +227,7 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
   c.tick_late_max_us = 1e-3 * static_cast<double>(ticks.max_late_ns());
   c.period_ns = period_ns;
   c.tick_grid_realtime_ns = grid_realtime_ns;
+  c.command_clock_delta_min_ns = io.command_clock_delta_min_ns();
   if (phase_lock) {
     c.sync_phase_moves = phase_lock->moves();
     c.sync_phase_moved_us = 1e-3 * static_cast<double>(phase_lock->moved_ns());

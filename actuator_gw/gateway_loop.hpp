@@ -100,6 +100,9 @@ class GatewayIo {
   virtual int64_t now_ns() = 0;
   virtual int64_t realtime_ns() = 0;
   virtual bool stop_requested() = 0;
+  // The smallest (reception - source) CLOCK_REALTIME of the commands taken (idl/dds.hpp,
+  // Reader::min_clock_delta_ns): the mpc host's clock to this one's plus the shortest transit; nullopt when none.
+  virtual std::optional<int64_t> command_clock_delta_min_ns() { return std::nullopt; }
 };
 
 struct GatewaySummary {

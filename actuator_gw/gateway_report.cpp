@@ -30,6 +30,8 @@ std::string to_json(const GatewayCounters& c) {
   j["sync_phase_moves"] = c.sync_phase_moves;
   j["sync_phase_moved_us"] = hil::json::rounded(c.sync_phase_moved_us, 1);
   j["sync_lead_median_us"] = hil::json::rounded(c.sync_lead_median_us, 1);
+  if (c.command_clock_delta_min_ns) j["command_clock_delta_min_ns"] = *c.command_clock_delta_min_ns;
+  else j["command_clock_delta_min_ns"] = nullptr;
   j["tx"] = hil::Json::array();
   for (const auto& t : c.tx) {
     hil::Json x;

@@ -4,6 +4,7 @@
 // first RPDO set carrying it went onto the bus; deploy/launcher/hil/report.py's end-to-end latency). Pure
 // formatting; tested in tests/actuator_gw/can_process_test.cpp.
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,6 +25,9 @@ struct GatewayCounters {
   // SYNC phase lock (periodic mode): moves of the grid, their sum, the median arrival -> SYNC at the end.
   uint64_t sync_phase_moves = 0;
   double sync_phase_moved_us = 0.0, sync_lead_median_us = 0.0;
+  // GatewayIo::command_clock_delta_min_ns (null in the JSON when no command came): with plant_sim's
+  // input_clock_delta_min_ns the report puts this host's CLOCK_REALTIME (the --rpdo-log times) on the plant's.
+  std::optional<int64_t> command_clock_delta_min_ns;
   std::vector<Tx> tx;
 };
 // {"commands":N,...,"tx":[{"interface":"vcan0",...}]} (hil::Json, idl/json.hpp: one compact line): the keys

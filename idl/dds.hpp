@@ -225,10 +225,18 @@ class Reader final {
   bool take(T& sample) {
     eprosima::fastdds::dds::SampleInfo info;
     while (reader_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
-      if (info.valid_data) return true;
+      if (info.valid_data) {
+        note_clock_delta(info.reception_timestamp.to_ns() - info.source_timestamp.to_ns());
+        return true;
+      }
     }
     return false;
   }
+  // The smallest reception_timestamp - source_timestamp of the samples taken so far (ns; nullopt before the
+  // first): the writer's CLOCK_REALTIME to this reader's plus the shortest transit. With the same figure of a
+  // topic going the other way between the two hosts it gives their clock offset, (d_there - d_back) / 2 to
+  // within half the shortest round trip (docs/rig-guest.md, "The two hosts' clocks").
+  std::optional<int64_t> min_clock_delta_ns() const { return min_clock_delta_ns_; }
   // Waits up to `timeout` for a sample, then takes it; false on timeout.
   bool take(T& sample, std::chrono::nanoseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
@@ -269,8 +277,13 @@ class Reader final {
  private:
   Participant& participant_;
   std::string topic_name_;
+  void note_clock_delta(int64_t d) {
+    if (!min_clock_delta_ns_ || d < *min_clock_delta_ns_) min_clock_delta_ns_ = d;
+  }
+
   std::unique_ptr<DataAvailableSignal> signal_;  // outlives reader_: the destructor deletes reader_ first
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+  std::optional<int64_t> min_clock_delta_ns_;
 };
 
 namespace detail {

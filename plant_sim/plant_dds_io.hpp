@@ -52,6 +52,9 @@ class PlantDdsIo final : public PlantIo {
   bool next_fault(hil::msg::FaultCommand& command) override { return faults_.take(command); }
   bool stop_requested() override { return process_.stop_requested(); }
   bool command_seen() override;
+  std::optional<int64_t> input_clock_delta_min_ns() override {
+    return states_ ? states_->min_clock_delta_ns() : commands_ ? commands_->min_clock_delta_ns() : std::nullopt;
+  }
 
   // The start-up wait, up to peers.timeout_s for every peer at once; a stop signal ends it (kStopped).
   // Lockstep cannot run without its peers: after the timeout a FATAL kHealthStartupTimeout and kPeersMissing

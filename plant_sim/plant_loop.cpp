@@ -74,6 +74,8 @@ std::string PlantSummary::to_json() const {
   j["external_J"] = external_J;
   j["energy_residual_J"] = energy_residual_J;
   j["t0_realtime_ns"] = t0_realtime_ns;
+  if (input_clock_delta_min_ns) j["input_clock_delta_min_ns"] = *input_clock_delta_min_ns;
+  else j["input_clock_delta_min_ns"] = nullptr;
   j["stopped"] = stopped;
   j["integrator_steps"] = integrator.steps;
   j["integrator_rhs"] = integrator.rhs_evaluations;
@@ -440,6 +442,7 @@ PlantSummary PlantLoop::run(PlantIo& io) {
     throw;
   }
 
+  s.input_clock_delta_min_ns = io.input_clock_delta_min_ns();
   s.wall_s = pacer.elapsed_s();
   s.end_stamp_ns = (s.ticks - 1) * control_period_ns_;  // n_ticks_ periods unless stopped
   s.simulated_s = to_s(s.end_stamp_ns);

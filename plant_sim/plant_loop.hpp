@@ -127,6 +127,9 @@ class PlantIo {
   // True once a controller command has been seen although the force input is another topic (CAN mode:
   // actuators/state; plant_sim then also reads mpc/command for the real-time start handshake only).
   virtual bool command_seen() { return false; }
+  // The smallest (reception - source) CLOCK_REALTIME of the force inputs taken (idl/dds.hpp,
+  // Reader::min_clock_delta_ns); nullopt when none came or the input is not a DDS topic.
+  virtual std::optional<int64_t> input_clock_delta_min_ns() { return std::nullopt; }
 };
 
 struct PlantSummary {
@@ -151,6 +154,9 @@ struct PlantSummary {
   // Real time: CLOCK_REALTIME (ns) of simulation time 0, so that other hosts' wall-clock stamps can be put on
   // the simulation's axis (the report's end-to-end latency); 0 in lockstep.
   int64_t t0_realtime_ns = 0;
+  // PlantIo::input_clock_delta_min_ns at the end (null in the JSON when none): with actuator_gw's
+  // command_clock_delta_min_ns the report's estimate of a rig host's clock offset (docs/rig-guest.md).
+  std::optional<int64_t> input_clock_delta_min_ns;
   // The run ended early on PlantIo::stop_requested() (simulated_s is then up to the last tick published).
   bool stopped = false;
   // Stamp of the last tick published (the summary event's stamp); not in the JSON (it is simulated_s).

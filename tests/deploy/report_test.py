@@ -463,6 +463,27 @@ class EndToEndLatency(unittest.TestCase):
         self.log.write_text("no summary\n")
         self.assertIn("summary", report.end_to_end_latency(self.out, self.result)["missing"])
 
+    def test_rig_clock_offset_is_subtracted(self):
+        # The rig's clock 7 ms ahead of this host's (its rpdo.csv times 7 ms late); transits 0.4 ms there and
+        # 0.6 ms back: d1 = 7.4 ms, d2 = -6.4 ms -> offset (d1 - d2) / 2 = 6.9 ms, +- (d1 + d2) / 2 = 0.5 ms.
+        self.write([7_000_000 + 3_000_000, 7_000_000 + 5_000_000])
+        self.log.write_text(self.log.read_text().replace('"ticks": 101', '"input_clock_delta_min_ns": -6400000, "ticks": 101'))
+        gw_log = self.out / "logs" / "actuator_gw.log"
+        gw_log.write_text('[info] actuator_gw: [824] {"commands":3,"command_clock_delta_min_ns":7400000,"tx":[]}\n')
+        self.result["logs"]["actuator_gw"] = str(gw_log)
+        self.assertEqual(report.rig_clock_offset(self.result), {"offset_ns": 6_900_000, "uncertainty_ns": 500_000})
+        lat = report.end_to_end_latency(self.out, self.result)
+        np.testing.assert_allclose(lat["latency_s"], [3.1e-3, 5.1e-3], rtol=0, atol=1e-12)
+        c = self.check(p99=20)
+        self.assertIn("rig clock +6.900 ms from this host's, +- 0.500 ms (subtracted)", c["detail"])
+        # Without the gateway's figure (an older actuator_gw, or no command taken: null) nothing is subtracted,
+        # and the detail says so.
+        gw_log.write_text('[info] actuator_gw: [824] {"commands":0,"command_clock_delta_min_ns":null,"tx":[]}\n')
+        self.assertIn("missing", report.rig_clock_offset(self.result))
+        np.testing.assert_allclose(report.end_to_end_latency(self.out, self.result)["latency_s"], [10e-3, 12e-3],
+                                   rtol=0, atol=1e-12)
+        self.assertIn("rig clock taken as this host's (no command_clock_delta_min_ns", self.check(p99=20)["detail"])
+
     def check(self, **bounds):
         data = {"model_info": {"control_period_s": np.array([[0.01]])}}
         return report.evaluate(scenario([{"kind": "end_to_end_latency_below_ms", **bounds}]), data, self.result, {},

@@ -56,4 +56,29 @@ TEST(DdsLayer, TransientLocalModelInfoReachesALateReader) {
   EXPECT_EQ(got.n_state(), 304u);
 }
 
+// Reader::min_clock_delta_ns: reception - source stamp of the samples taken, the smallest. Both participants
+// share this host's clock, so it is the transit alone: positive and well below a second; before any sample,
+// none (0 would read as a clock offset).
+TEST(DdsLayer, ReaderKeepsTheSmallestReceptionMinusSourceStamp) {
+  hil::dds::ParticipantOptions opt;
+  opt.domain_id = hil::test::unique_domain_id();
+  hil::dds::Participant a("writer", opt), b("reader", opt);
+  hil::dds::Writer<hil::msg::HealthEvent> w(a, hil::dds::topics::kHealth);
+  hil::dds::Reader<hil::msg::HealthEvent> r(b, hil::dds::topics::kHealth);
+  EXPECT_FALSE(r.min_clock_delta_ns().has_value());
+  ASSERT_TRUE(w.wait_for_readers(1, 10s));
+  hil::msg::HealthEvent e, got;
+  std::optional<int64_t> first;
+  for (uint32_t code = 1; code <= 3; ++code) {
+    e.code(code);
+    ASSERT_TRUE(w.write(e));
+    ASSERT_TRUE(r.take(got, 10s));
+    ASSERT_TRUE(r.min_clock_delta_ns().has_value());
+    if (!first) first = r.min_clock_delta_ns();
+    EXPECT_LE(*r.min_clock_delta_ns(), *first) << "a minimum never grows";
+  }
+  EXPECT_GE(*r.min_clock_delta_ns(), 0) << "one clock: reception after the source stamp";
+  EXPECT_LT(*r.min_clock_delta_ns(), 1'000'000'000) << "a transit on one host, not seconds";
+}
+
 }  // namespace

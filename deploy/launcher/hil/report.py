@@ -622,7 +622,15 @@ def _end_to_end_latency_below(a: dict, sc, data: dict, result: dict, out: Path |
     period = control_period_s(data)
     over = f", {int(np.sum(e2e > period))} later than {1e3 * period:g} ms" if period else ""
     return bool(ok), (f"{e2e.size} command samples: median {1e3 * float(np.median(e2e)):.3f} ms, p99 {p99:.3f} ms, "
-                      f"max {mx:.3f} ms{over} (bound {', '.join(bounds)})")
+                      f"max {mx:.3f} ms{over} (bound {', '.join(bounds)}); {clock_offset_text(lat.get('clock', {}))}")
+
+
+def clock_offset_text(clock: dict) -> str:
+    """How the rig's RPDO times were put on this host's clock (rig_clock_offset), for details and tables."""
+    if "offset_ns" not in clock:
+        return f"rig clock taken as this host's ({clock.get('missing', 'no estimate')})"
+    return (f"rig clock {1e-6 * clock['offset_ns']:+.3f} ms from this host's, "
+            f"+- {1e-6 * clock['uncertainty_ns']:.3f} ms (subtracted)")
 
 
 def _device_state_within(a: dict, sc, data: dict, fault_events: dict, offset: float) -> tuple[bool, str]:
@@ -1005,10 +1013,10 @@ def plant_deadline_misses(data: dict) -> tuple[int, int, float | None]:
 PLANT_SUMMARY_MARKER = "plant_sim finished: "
 
 
-def plant_summary(result: dict) -> dict | None:
-    """plant_sim's final summary: the JSON object after "plant_sim finished: " on the last such line of its log
-    (result["logs"]["plant_sim"]); None when there is no log or no such line."""
-    log = (result.get("logs") or {}).get("plant_sim")
+def _last_json_object(result: dict, process: str, marker: str) -> dict | None:
+    """The JSON object that follows `marker` on the last line of `process`'s log (result["logs"][process])
+    that has one; None when there is no log or no such line."""
+    log = (result.get("logs") or {}).get(process)
     if not log:
         return None
     try:
@@ -1016,16 +1024,43 @@ def plant_summary(result: dict) -> dict | None:
     except OSError:
         return None
     for line in reversed(lines):
-        i = line.find(PLANT_SUMMARY_MARKER)
+        i = line.find(marker)
         if i < 0:
             continue
         try:
-            obj, _ = json.JSONDecoder().raw_decode(line[i + len(PLANT_SUMMARY_MARKER):].lstrip())
+            obj, _ = json.JSONDecoder().raw_decode(line[i + len(marker):].lstrip())
         except json.JSONDecodeError:
             continue
         if isinstance(obj, dict):
             return obj
     return None
+
+
+def plant_summary(result: dict) -> dict | None:
+    """plant_sim's final summary: the JSON object after "plant_sim finished: " on the last such line of its log
+    (result["logs"]["plant_sim"]); None when there is no log or no such line."""
+    return _last_json_object(result, "plant_sim", PLANT_SUMMARY_MARKER)
+
+
+GATEWAY_SUMMARY_MARKER = "actuator_gw: [824] "
+
+
+def rig_clock_offset(result: dict) -> dict:
+    """The rig host's CLOCK_REALTIME minus this host's, estimated the way NTP does from two one-way minima:
+    actuator_gw's command_clock_delta_min_ns d1 (mpc/command: this host's source stamp -> the rig's reception)
+    and plant_sim's input_clock_delta_min_ns d2 (actuators/state: the rig's source stamp -> this host's
+    reception). d1 = offset + t1 and d2 = -offset + t2 for the shortest transits t1, t2 >= 0, so offset =
+    (d1 - d2) / 2 to within (d1 + d2) / 2, half the shortest round trip (exact when t1 = t2).
+    Returns {"offset_ns", "uncertainty_ns"} (ints), or {"missing": why} when either figure is absent."""
+    gw = _last_json_object(result, "actuator_gw", GATEWAY_SUMMARY_MARKER)
+    plant = plant_summary(result)
+    d1 = gw.get("command_clock_delta_min_ns") if gw else None
+    d2 = plant.get("input_clock_delta_min_ns") if plant else None
+    if d1 is None or d2 is None:
+        return {"missing": "no command_clock_delta_min_ns in actuator_gw's summary" if d1 is None
+                else "no input_clock_delta_min_ns in plant_sim's summary"}
+    d1, d2 = int(d1), int(d2)
+    return {"offset_ns": (d1 - d2) // 2, "uncertainty_ns": (d1 + d2) // 2}
 
 
 def run_dir(sc, result: dict, out: Path | None = None) -> Path | None:
@@ -1218,8 +1253,12 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
                           else "no t0_realtime_ns in plant_sim's summary (lockstep, or an older plant_sim)")
         return res
     st_ns = np.asarray(stamps, dtype=np.int64)
+    # rpdo.csv's times are the rig host's clock: put them on this host's (rig_clock_offset; 0 if not known).
+    clock = rig_clock_offset(result)
+    res["clock"] = clock
+    offset = np.int64(clock.get("offset_ns", 0))
     res["stamp_s"] = st_ns * 1e-9
-    res["latency_s"] = (np.asarray(sent, dtype=np.int64) - (np.int64(int(t0)) + st_ns)) * 1e-9
+    res["latency_s"] = (np.asarray(sent, dtype=np.int64) - offset - (np.int64(int(t0)) + st_ns)) * 1e-9
     return res
 
 
@@ -1252,7 +1291,8 @@ def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list
         unsent = f"; {lat['unsent']} never sent" if lat["unsent"] else ""
         rows.append(f"| end-to-end: sensor frame stamp -> RPDO on the bus (wall clock) | {1e3 * np.median(e2e):.3f} ms | "
                     f"{1e3 * np.percentile(e2e, 99):.3f} ms | {1e3 * e2e.max():.3f} ms | {over} of {e2e.size} command "
-                    f"samples later than one control period{f' ({1e3 * period:g} ms)' if period else ''}{unsent} |")
+                    f"samples later than one control period{f' ({1e3 * period:g} ms)' if period else ''}{unsent}; "
+                    f"{clock_offset_text(lat.get('clock', {}))} |")
     for name, floor in machine_floor(result).items():
         rows.append(f"| machine floor: {name} (bench_timer, empty loop at {floor['rate_hz']:g} Hz, same run) | "
                     f"{floor['median_ms']:.3f} ms | {floor['p99_ms']:.3f} ms | {floor['max_ms']:.3f} ms | "
