@@ -23,7 +23,8 @@ void install_stop_signals() {
 
 bool stop_requested() { return g_stop != 0; }
 
-Process::Process(std::string name, const ProcessOptions& options) : name_(std::move(name)) {
+Process::Process(std::string name, const ProcessOptions& options)
+    : name_(std::move(name)), dds_rt_priority_(options.dds_rt_priority) {
   install_stop_signals();
   hil::rt::enter_realtime_logged(options.rt_priority);
   ParticipantOptions popt;
@@ -34,6 +35,13 @@ Process::Process(std::string name, const ProcessOptions& options) : name_(std::m
 
 void Process::report_started(uint32_t code, const std::string& text) {
   health_->report(0, hil::msg::SEVERITY_INFO, code, text);
+  if (dds_rt_priority_ < 0) return;
+  std::string error;
+  const int n = hil::rt::set_other_threads_priority(dds_rt_priority_, &error);
+  const std::string what = dds_rt_priority_ > 0 ? "SCHED_FIFO priority " + std::to_string(dds_rt_priority_)
+                                                : std::string("normal scheduling");
+  if (n >= 0) spdlog::info("real time: {} other threads (DDS) at {}, the loop's thread as it was", n, what);
+  else spdlog::warn("real time: --dds-rt-priority {}: {}: the other threads keep their scheduling", dds_rt_priority_, error);
 }
 
 void Process::publish_health(const hil::msg::HealthEvent& e) {

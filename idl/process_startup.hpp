@@ -67,6 +67,7 @@ bool stop_requested();
 // The options every process has: --rt-priority, and (with_profiles) --dds-profiles.
 struct ProcessOptions {
   int rt_priority = 0;        // 0: normal scheduling (idl/realtime.hpp)
+  int dds_rt_priority = -1;   // the other threads once the loop starts (Process::report_started); -1: inherit
   std::string profiles_file;  // empty: ParticipantOptions' default (HIL_DDS_PROFILES, deploy/dds/profiles.xml)
 };
 inline void add_process_options(CLI::App& app, ProcessOptions& options, bool with_profiles) {
@@ -74,6 +75,9 @@ inline void add_process_options(CLI::App& app, ProcessOptions& options, bool wit
     app.add_option("--dds-profiles", options.profiles_file,
                    "QoS profiles file (default: HIL_DDS_PROFILES, deploy/dds/profiles.xml)");
   app.add_option("--rt-priority", options.rt_priority, hil::rt::kHelp)->check(CLI::Range(0, 99))->capture_default_str();
+  app.add_option("--dds-rt-priority", options.dds_rt_priority, hil::rt::kDdsHelp)
+      ->check(CLI::Range(-1, 99))
+      ->capture_default_str();
 }
 
 // One process on DDS. Construction, in this order: the stop signals, SCHED_FIFO at options.rt_priority (logged;
@@ -90,7 +94,10 @@ class Process final {
   HealthReporter& health() { return *health_; }
   bool stop_requested() const { return hil::dds::stop_requested(); }
 
-  // The INFO event of the start (stamp 0): what runs, on which model, with which options.
+  // The INFO event of the start (stamp 0): what runs, on which model, with which options. Every loop calls it
+  // just before its first iteration, so this is also where --dds-rt-priority (>= 0) moves every other thread
+  // of the process (Fast DDS's, made by now) to that priority, the caller's thread keeping --rt-priority
+  // (hil::rt::set_other_threads_priority; logged, a failure as a warning).
   void report_started(uint32_t code, const std::string& text);
   // A pre-built event (hil::dds::health_event, a loop's health port) on system/health, logged as
   // HealthReporter::report logs it. Its source should be this process's name.
@@ -125,6 +132,7 @@ class Process final {
 
  private:
   std::string name_;
+  int dds_rt_priority_ = -1;
   std::unique_ptr<Participant> participant_;
   std::unique_ptr<HealthReporter> health_;
   std::unique_ptr<Writer<hil::msg::ModelInfo>> model_info_;

@@ -1,9 +1,13 @@
 #include "idl/realtime.hpp"
 
 #include <sched.h>
+#include <dirent.h>
 #include <sys/mman.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <stdexcept>
 
@@ -35,6 +39,37 @@ RealtimeResult enter_realtime(int priority) {
   }
   r.message += ", memory locked";
   return r;
+}
+
+int set_other_threads_priority(int priority, std::string* error) {
+  if (priority < 0 || priority > 99)
+    throw std::invalid_argument("thread priority " + std::to_string(priority) + " is outside 0..99");
+  const pid_t self = static_cast<pid_t>(::syscall(SYS_gettid));
+  DIR* dir = ::opendir("/proc/self/task");
+  if (!dir) {
+    if (error) *error = std::string("/proc/self/task: ") + std::strerror(errno);
+    return -1;
+  }
+  sched_param param{};
+  param.sched_priority = priority;
+  const int policy = priority > 0 ? SCHED_FIFO : SCHED_OTHER;
+  int changed = 0;
+  bool failed = false;
+  while (const dirent* e = ::readdir(dir)) {
+    if (e->d_name[0] < '0' || e->d_name[0] > '9') continue;
+    const pid_t tid = static_cast<pid_t>(std::strtol(e->d_name, nullptr, 10));
+    if (tid == self) continue;
+    // On Linux sched_setscheduler with a thread id changes that thread alone. A thread that ended since the
+    // directory was read (ESRCH) is no failure.
+    if (::sched_setscheduler(tid, policy, &param) == 0) {
+      ++changed;
+    } else if (errno != ESRCH) {
+      if (error && !failed) *error = "thread " + std::to_string(tid) + ": " + std::strerror(errno);
+      failed = true;
+    }
+  }
+  ::closedir(dir);
+  return failed ? -1 : changed;
 }
 
 RealtimeResult enter_realtime_logged(int priority) {

@@ -24,4 +24,14 @@ RealtimeResult enter_realtime_logged(int priority);
 inline constexpr const char* kHelp =
     "SCHED_FIFO priority 1-99 and locked memory for this process, set before DDS starts (0: normal scheduling)";
 
+// Sets every thread of this process except the calling one to `priority` (1..99: SCHED_FIFO; 0: normal
+// scheduling), for a loop whose middleware must run below it: the loop's thread keeps its own, Fast DDS's
+// receive and event threads (and any other thread made before the call) take `priority`, and the threads they
+// make later inherit it. The threads come from /proc/self/task. Returns how many threads were changed, or -1
+// with `error` set when one could not be (e.g. EPERM); std::invalid_argument outside 0..99.
+int set_other_threads_priority(int priority, std::string* error = nullptr);
+inline constexpr const char* kDdsHelp =
+    "scheduling of the process's other threads (Fast DDS's) once its loop starts: SCHED_FIFO 1-99, or 0 for "
+    "normal scheduling; -1: the same as --rt-priority (they inherit it)";
+
 }  // namespace hil::rt

@@ -422,6 +422,49 @@ class HealthEventsAtMost(unittest.TestCase):
         self.assertTrue(run([dict(self.A, code=813)], two)[0]["passed"])  # no 813 at all
 
 
+class GuestClocks(unittest.TestCase):
+    """A guest host's processes stamp with the guest's CLOCK_REALTIME: health stamps and the bus log are put on
+    this host's clock with the offset rig_clock_offset estimates (docs/rig-guest.md, "The two hosts' clocks")."""
+
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory()
+        self.addCleanup(self.tmp.cleanup)
+        logs = Path(self.tmp.name)
+        (logs / "plant_sim.log").write_text(
+            '[info] plant_sim: [5007] plant_sim finished: {"ticks": 1, "input_clock_delta_min_ns": 31400000}\n')
+        (logs / "gw.log").write_text('[info] actuator_gw: [824] {"command_clock_delta_min_ns":-30600000}\n')
+        self.result = {"logs": {"plant_sim": str(logs / "plant_sim.log"), "gw_rig": str(logs / "gw.log")}}
+        proc = lambda name, exe, host: types.SimpleNamespace(name=name, exe=exe, host=host)  # noqa: E731
+        self.sc = types.SimpleNamespace(
+            hosts={"rig": {"kind": "uml", "can_interfaces": ["vcan0"]}, "ctl": {"kind": "netns"}},
+            processes=[proc("gw_rig", "actuator_gw", "rig"), proc("cyl", "cylinder_sim", "rig"),
+                       proc("plant_sim", "plant_sim", "local"), proc("mpc", "mpc", "ctl")])
+
+    def test_offsets_by_process_and_bus_log(self):
+        # d1 = -30.6 ms, d2 = 31.4 ms: the guest 31.0 ms behind, +- 0.4 ms
+        offsets = report.guest_clock_offsets(self.sc, self.result)
+        self.assertEqual(sorted(offsets), ["cyl", "gw_rig"])  # the guest's processes only
+        for v in offsets.values():
+            self.assertAlmostEqual(v, -0.031, places=12)
+        self.assertAlmostEqual(report.bus_log_clock_offset(self.sc, self.result, "vcan0"), -0.031)
+        self.assertEqual(report.bus_log_clock_offset(self.sc, self.result, "vcan9"), 0.0)
+        self.sc.hosts["rig"]["kind"] = "netns"  # a namespace shares this host's clock
+        self.assertEqual(report.guest_clock_offsets(self.sc, self.result), {})
+
+    def test_host_stamped_events_of_the_guest_move_to_this_clock(self):
+        epoch = 1_797_000_000.0  # this host's clock at launcher wall 0
+        data = {"system_health": {
+            "t_s": np.array([epoch + 5.0 - 0.031, epoch + 5.0, 0.25]), "wall_s": np.array([5.1, 5.1, 5.2]),
+            "severity": np.array([2, 2, 2]), "code": np.array([814, 7003, 6001]),
+            "source": ["cyl", "mpc", "plant_sim"], "text": ["", "", ""]}}
+        ev = report.health_events(data, 0.0, epoch, report.guest_clock_offsets(self.sc, self.result))
+        self.assertAlmostEqual(ev[0]["wall_s"], 5.0, places=6)  # the guest's stamp, 31 ms behind, corrected
+        self.assertAlmostEqual(ev[0]["t_s"], epoch + 5.0, places=6)
+        self.assertAlmostEqual(ev[1]["wall_s"], 5.0, places=6)  # this host's process: as it was
+        self.assertEqual(ev[2]["t_s"], 0.25)  # simulation stamp: untouched
+        self.assertAlmostEqual(ev[2]["wall_s"], 5.2)
+
+
 class EndToEndLatency(unittest.TestCase):
     """OUT/rpdo.csv (actuator_gw) and t0_realtime_ns of plant_sim's final summary."""
     T0 = 1_797_490_181_000_000_017  # CLOCK_REALTIME ns: beyond a double's 53 bits

@@ -81,9 +81,12 @@ TIME_TOLERANCE_S = 1e-9
 HOST_STAMP_MIN_S = 1e6  # a stamp beyond this is the host's CLOCK_REALTIME (actuator_gw, cylinder_sim), not sim time
 
 
-def health_events(data: dict, wall_offset_s: float = 0.0, epoch_offset_s: float | None = None) -> list[dict]:
+def health_events(data: dict, wall_offset_s: float = 0.0, epoch_offset_s: float | None = None,
+                  source_clock_offsets_s: dict | None = None) -> list[dict]:
     """Every HealthEvent of the record; wall_s on the launcher's clock: for events stamped with the host clock
-    their stamp minus the launcher's epoch offset (run.json epoch_offset_s; exact), for the others the
+    their stamp minus the launcher's epoch offset (run.json epoch_offset_s; exact), less the clock offset of
+    the event's source where it runs on a host with a clock of its own (source_clock_offsets_s, s, by source:
+    guest_clock_offsets; t_s of such an event is then its stamp on this host's clock), for the others the
     recorder's reception time plus the offset between the two clocks (run.json recorder_wall_offset_s)."""
     h = data.get("system_health")
     if not h:
@@ -95,11 +98,55 @@ def health_events(data: dict, wall_offset_s: float = 0.0, epoch_offset_s: float 
     out = []
     for i in range(t.size):
         w = float(wall[i]) + wall_offset_s
-        if epoch_offset_s is not None and t[i] > HOST_STAMP_MIN_S:
-            w = float(t[i]) - epoch_offset_s
-        out.append({"t_s": float(t[i]), "wall_s": w, "received_wall_s": float(wall[i]) + wall_offset_s,
+        stamp = float(t[i])
+        if t[i] > HOST_STAMP_MIN_S:  # the source's CLOCK_REALTIME: put on this host's
+            stamp -= (source_clock_offsets_s or {}).get(h["source"][i], 0.0)
+            if epoch_offset_s is not None:
+                w = stamp - epoch_offset_s
+        out.append({"t_s": stamp, "wall_s": w, "received_wall_s": float(wall[i]) + wall_offset_s,
                     "source": h["source"][i], "severity": int(sev[i]), "code": int(code[i]), "text": h["text"][i]})
     return out
+
+
+def run_health_events(sc, data: dict, result: dict) -> list[dict]:
+    """health_events of a run, every clock put on the launcher's: the recorder's, the host's epoch and the guest
+    hosts' clocks (guest_clock_offsets)."""
+    return health_events(data, float(result.get("recorder_wall_offset_s", 0.0)), result.get("epoch_offset_s"),
+                         guest_clock_offsets(sc, result))
+
+
+def guest_host_clock_offsets(sc, result: dict) -> dict:
+    """By host name, the offset (s) of a guest host's CLOCK_REALTIME from this host's ([host.*] kind = "uml",
+    whose clock is its own: docs/rig-guest.md, "The two hosts' clocks"): rig_clock_offset of the actuator_gw
+    on that host. A guest host without a gateway, or without both figures, is left out (its stamps are taken
+    as this host's)."""
+    out = {}
+    for h, spec in (getattr(sc, "hosts", None) or {}).items():
+        if spec.get("kind") != "uml":
+            continue
+        gw = next((p.name for p in getattr(sc, "processes", []) if p.host == h and p.exe == "actuator_gw"), None)
+        clock = rig_clock_offset(result, gw) if gw else {}
+        if "offset_ns" in clock:
+            out[h] = 1e-9 * clock["offset_ns"]
+    return out
+
+
+def guest_clock_offsets(sc, result: dict) -> dict:
+    """guest_host_clock_offsets by process name (the processes of each guest host)."""
+    if sc is None:
+        return {}
+    by_host = guest_host_clock_offsets(sc, result)
+    return {p.name: by_host[p.host] for p in getattr(sc, "processes", []) if p.host in by_host}
+
+
+def bus_log_clock_offset(sc, result: dict | None, iface: str) -> float:
+    """The clock offset (s) of the host whose bus log OUT/can/IFACE.log is (the guest host that owns the
+    interface; its can_log stamps frames with that host's clock), 0 for this host's."""
+    if sc is None or result is None:
+        return 0.0
+    by_host = guest_host_clock_offsets(sc, result)
+    return next((by_host[h] for h, spec in (getattr(sc, "hosts", None) or {}).items()
+                 if h in by_host and iface in (spec.get("can_interfaces") or [])), 0.0)
 
 
 class SimClock:
@@ -293,7 +340,7 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
     directory (OUT/rpdo.csv of end_to_end_latency_below_ms; default: see run_dir)."""
     checks = []
     offset = float(result.get("recorder_wall_offset_s", 0.0))
-    events = health_events(data, offset, result.get("epoch_offset_s"))
+    events = run_health_events(sc, data, result)
     clock = SimClock(data, offset)
     sim_end = float(result.get("sim_s", 0.0))
     fault_events = {e["fault"]: e for e in result["events"] if "fault" in e}
@@ -416,7 +463,7 @@ def evaluate(sc, data: dict, result: dict, acct: dict, out: Path | None = None) 
             elif kind == "end_to_end_latency_below_ms":
                 ok, detail = _end_to_end_latency_below(a, sc, data, result, run_dir(sc, result, out))
             elif kind == "sync_periods_lost_at_most":
-                ok, detail = _sync_periods_lost(a, sc, fault_events, run_dir(sc, result, out))
+                ok, detail = _sync_periods_lost(a, sc, fault_events, run_dir(sc, result, out), result)
             elif kind == "process_exit":
                 codes = result["exit_codes"].get(a["process"], [])
                 ok = bool(codes) and codes[-1] == a.get("code", 0)
@@ -728,7 +775,7 @@ def fault_reactions(sc, data: dict, result: dict) -> list[str]:
     if not faults:
         return []
     offset = float(result.get("recorder_wall_offset_s", 0.0))
-    events = sorted(health_events(data, offset, result.get("epoch_offset_s")), key=lambda e: e["wall_s"])
+    events = sorted(run_health_events(sc, data, result), key=lambda e: e["wall_s"])
     clock = SimClock(data, offset)
     sim_end = float(result.get("sim_s", 0.0))
     names = actuator_names(sc)
@@ -1045,19 +1092,19 @@ def plant_summary(result: dict) -> dict | None:
 GATEWAY_SUMMARY_MARKER = "actuator_gw: [824] "
 
 
-def rig_clock_offset(result: dict) -> dict:
+def rig_clock_offset(result: dict, gateway: str = "actuator_gw") -> dict:
     """The rig host's CLOCK_REALTIME minus this host's, estimated the way NTP does from two one-way minima:
     actuator_gw's command_clock_delta_min_ns d1 (mpc/command: this host's source stamp -> the rig's reception)
     and plant_sim's input_clock_delta_min_ns d2 (actuators/state: the rig's source stamp -> this host's
     reception). d1 = offset + t1 and d2 = -offset + t2 for the shortest transits t1, t2 >= 0, so offset =
     (d1 - d2) / 2 to within (d1 + d2) / 2, half the shortest round trip (exact when t1 = t2).
     Returns {"offset_ns", "uncertainty_ns"} (ints), or {"missing": why} when either figure is absent."""
-    gw = _last_json_object(result, "actuator_gw", GATEWAY_SUMMARY_MARKER)
+    gw = _last_json_object(result, gateway, GATEWAY_SUMMARY_MARKER)
     plant = plant_summary(result)
     d1 = gw.get("command_clock_delta_min_ns") if gw else None
     d2 = plant.get("input_clock_delta_min_ns") if plant else None
     if d1 is None or d2 is None:
-        return {"missing": "no command_clock_delta_min_ns in actuator_gw's summary" if d1 is None
+        return {"missing": f"no command_clock_delta_min_ns in {gateway}'s summary" if d1 is None
                 else "no input_clock_delta_min_ns in plant_sim's summary"}
     d1, d2 = int(d1), int(d2)
     return {"offset_ns": (d1 - d2) // 2, "uncertainty_ns": (d1 + d2) // 2}
@@ -1135,7 +1182,8 @@ def sync_periods(stamps: np.ndarray, period_s: float) -> dict:
     return res
 
 
-def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tuple[bool, str]:
+def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
+                       result: dict | None = None) -> tuple[bool, str]:
     """sync_periods_lost_at_most: SYNC periods lost on the bus (the run's bus log, OUT/can/IFACE.log) from the
     last SYNC before the fault's request (its wall time, epoch_s) to the end of the log, or over the whole log
     without `fault`: at most at_most (default 0). start = "first_new_id": from the last SYNC before the first
@@ -1144,7 +1192,8 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
     start stalls the guest's one CPU for tens of ms). beyond_background = true: the periods the window loses
     beyond the rate the log lost before the fault's request (lost / grid periods there, rounded up over the
     window's periods): what the fault cost, not the machine (another process at a higher priority, a loaded
-    host), as deadline_misses_within_floor does for the plant."""
+    host), as deadline_misses_within_floor does for the plant. The request's time (this host's clock) is put on
+    the bus log's (bus_log_clock_offset: a guest host's can_log stamps with the guest's clock)."""
     ifaces = list(getattr(sc, "can_interfaces", None) or [])
     iface = a.get("interface") or (ifaces[0] if ifaces else None)
     if iface is None or out is None:
@@ -1155,6 +1204,7 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
     period = _num(a["period_s"], sc)
     bound = int(_num(a.get("at_most", 0), sc))
     frames_t, frames_id = bus_frames(path)  # read once: a soak's log is tens of MB
+    log_offset = bus_log_clock_offset(sc, result, iface)
     t = all_t = frames_t[frames_id == SYNC_COB_ID]
     whole = sync_periods(t, period)
     where, t0 = "the whole log", None
@@ -1162,7 +1212,7 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
         fe = fault_events.get(a["fault"])
         if fe is None or "epoch_s" not in fe:
             return False, f"fault {a['fault']} was never injected (or has no wall-clock time)"
-        t0 = float(fe["epoch_s"])
+        t0 = float(fe["epoch_s"]) + log_offset
         where = f"from the last SYNC before fault {a['fault']} to the end"
         if a.get("start", "request") == "first_new_id":
             first = _first_new_id(frames_t, frames_id, t0)
@@ -1179,7 +1229,7 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None) -> tup
     at = f" at +{w['max_gap_at_s'] - t0:.3f} s" if t0 is not None else ""
     background = ""
     if a.get("beyond_background") and a.get("fault"):
-        b = sync_periods(all_t[all_t <= float(fault_events[a["fault"]]["epoch_s"])], period)
+        b = sync_periods(all_t[all_t <= float(fault_events[a["fault"]]["epoch_s"]) + log_offset], period)
         grid = b["n"] + b["lost"]
         if grid < 100:
             return False, f"only {b['n']} SYNCs before fault {a['fault']}'s request: no background rate"
@@ -1318,8 +1368,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
     acct = energy_account(data)
     checks = evaluate(sc, data, result, acct, out)
     # Every fault acknowledged by its performer (hil/faults.py fault_acknowledgements; docs/launcher.md).
-    checks += fault_acknowledgements(sc, result, health_events(data, float(result.get("recorder_wall_offset_s", 0.0)),
-                                                               result.get("epoch_offset_s")))
+    checks += fault_acknowledgements(sc, result, run_health_events(sc, data, result))
     if not result.get("recorded"):
         checks.append({"kind": "record", "name": "record written", "passed": False, "detail": "hil-recorder failed"})
     if result.get("launch_error"):
@@ -1363,7 +1412,7 @@ def write_report(sc, out: Path, record: Path | None, result: dict) -> tuple[bool
            "| wall [s] | sim [s] | event |", "|---|---|---|"]
     timeline = [(e["wall_s"], e["sim_s"], e["what"]) for e in result["events"]]
     timeline += [(e["wall_s"], e["t_s"], f"health {e['source']} #{e['code']}: {e['text'][:100]}")
-                 for e in health_events(data, float(result.get("recorder_wall_offset_s", 0.0)), result.get("epoch_offset_s"))
+                 for e in run_health_events(sc, data, result)
                  if e["severity"] >= 1]
     for w, s, what in sorted(timeline)[:200]:
         # actuator_gw and cylinder_sim stamp their events with the host's monotonic clock, not simulation
