@@ -15,6 +15,15 @@
 
 namespace hil::can {
 
+namespace {
+// GatewayCounters' wake_late / work figures: the largest (us) and the count above 5 ms.
+void note_duration(int64_t ns, double& max_us, uint64_t& over_5ms) {
+  if (ns <= 0) return;
+  max_us = std::max(max_us, 1e-3 * static_cast<double>(ns));
+  if (ns > 5'000'000) ++over_5ms;
+}
+}  // namespace
+
 int min_txqueuelen(const CanConfig& config, const std::vector<std::string>& interfaces) {
   int most = 0;
   for (const auto& name : interfaces) {
@@ -158,10 +167,14 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
   while (!io.stop_requested()) {
     if (t_end > 0 && now >= t_end) break;
     errors.clear();
-    const auto received = bus.receive(ticks.wait_ns(now, kMaxWaitNs), &errors);
+    const int64_t wait_ns = ticks.wait_ns(now, kMaxWaitNs);
+    const int64_t wake_by_ns = now + wait_ns;
+    const auto received = bus.receive(wait_ns, &errors);
     // One clock read per iteration (a system call costs ~100 us in the user-mode guest): the reactions to
     // the frames, the commands and the tick of this iteration all use it.
     now = io.now_ns();
+    const int64_t woke_ns = now;
+    note_duration(now - wake_by_ns, c.wake_late_max_us, c.wake_late_over_5ms);
     c.frames_received += received.size();
     for (const auto& rf : received) batch.add(gw.on_frame(rf, now));
     for (const auto& e : errors) gw.on_transport_error(e, now);
@@ -206,7 +219,10 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     flush();
     // After sending and publishing, the clock has moved on: read it again so that the wait ends at the
     // deadline, not later (only when this iteration did work; an idle wake-up costs one read).
-    if (sent_any || tick || !received.empty()) now = io.now_ns();
+    if (sent_any || tick || !received.empty()) {
+      now = io.now_ns();
+      note_duration(now - woke_ns, c.work_max_us, c.work_over_5ms);
+    }
   }
   for (std::size_t i = 0; i < bus.size(); ++i)
     spdlog::info("bus_load {} {:.2f} %", bus.interface_name(i), gw.bus_load_percent(i));

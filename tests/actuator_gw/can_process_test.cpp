@@ -144,6 +144,9 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   c.sync_phase_moved_us = 2000.04;
   c.sync_lead_median_us = 1012.36;
   c.command_clock_delta_min_ns = -2'345'678;  // the guest's clock 2.3 ms behind, say
+  c.wake_late_max_us = 16332.44;
+  c.wake_late_over_5ms = 2;
+  c.work_max_us = 812.06;
   c.tx = {{"vcan0", 60, 1, 2, 3, 128, 10}, {"vcan1", 30, 0, 0, 0, 64, 64}};
   // One compact line (hil::Json, idl/json.hpp), the keys in this order; the rounded values parse back as the
   // text "%.3f" / "%.1f" printed before.
@@ -153,7 +156,8 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
             "\"health_events\":0,\"bus_load_percent\":12.346,\"ticks\":7,\"periods_missed\":0,"
             "\"tick_late_mean_us\":1.3,\"tick_late_max_us\":10.0,\"period_ns\":10000000,"
             "\"tick_grid_realtime_ns\":1797000000000000000,\"sync_phase_moves\":4,\"sync_phase_moved_us\":2000.0,"
-            "\"sync_lead_median_us\":1012.4,\"command_clock_delta_min_ns\":-2345678,\"tx\":[{\"interface\":\"vcan0\",\"sent\":60,"
+            "\"sync_lead_median_us\":1012.4,\"command_clock_delta_min_ns\":-2345678,\"wake_late_max_us\":16332.4,"
+            "\"wake_late_over_5ms\":2,\"work_max_us\":812.1,\"work_over_5ms\":0,\"tx\":[{\"interface\":\"vcan0\",\"sent\":60,"
             "\"dropped_enobufs\":1,\"dropped_eagain\":2,\"dropped_other\":3,\"txqueuelen\":128,"
             "\"txqueuelen_at_open\":10},{\"interface\":\"vcan1\",\"sent\":30,\"dropped_enobufs\":0,"
             "\"dropped_eagain\":0,\"dropped_other\":0,\"txqueuelen\":64,\"txqueuelen_at_open\":64}]}");
