@@ -10,15 +10,6 @@
 
 namespace hil::can {
 
-namespace {
-// CylinderSimSummary's wake_late / work figures (s in): the largest (us) and the count above 5 ms.
-void note_duration(double s, double& max_us, uint64_t& over_5ms) {
-  if (s <= 0.0) return;
-  max_us = std::max(max_us, 1e6 * s);
-  if (s > 5e-3) ++over_5ms;
-}
-}  // namespace
-
 std::string CylinderSimSummary::to_json() const {
   hil::Json j;
   j["cylinders"] = cylinders;
@@ -30,10 +21,7 @@ std::string CylinderSimSummary::to_json() const {
   j["faults_cleared"] = faults_cleared;
   j["fault_commands_rejected"] = fault_commands_rejected;
   j["health_events"] = health_events;
-  j["wake_late_max_us"] = hil::json::rounded(wake_late_max_us, 1);
-  j["wake_late_over_5ms"] = wake_late_over_5ms;
-  j["work_max_us"] = hil::json::rounded(work_max_us, 1);
-  j["work_over_5ms"] = work_over_5ms;
+  timing.add_to(j);
   return hil::json::dump(j);
 }
 
@@ -138,7 +126,7 @@ CylinderSimSummary CylinderSimLoop::run(CanBus& bus, CylinderSimIo& io) {
     const auto received = bus.receive(kPollWaitNs, &errors);
     now = io.now_s();  // one clock read per iteration (a system call costs ~100 us in the user-mode guest)
     const double woke = now;
-    note_duration(now - wake_by, summary_.wake_late_max_us, summary_.wake_late_over_5ms);
+    summary_.timing.wake_late.note_ns(static_cast<int64_t>(1e9 * (now - wake_by)));
     summary_.frames_received += received.size();
     for (const auto& rf : received)
       for (auto& n : nodes_)
@@ -162,7 +150,7 @@ CylinderSimSummary CylinderSimLoop::run(CanBus& bus, CylinderSimIo& io) {
     send_batch(now);
     if (!received.empty()) {  // the work of a SYNC's answer (one more clock read, only then)
       now = io.now_s();
-      note_duration(now - woke, summary_.work_max_us, summary_.work_over_5ms);
+      summary_.timing.work.note_ns(static_cast<int64_t>(1e9 * (now - woke)));
     }
   }
   spdlog::info("cylinder_sim: stopped");

@@ -15,15 +15,6 @@
 
 namespace hil::can {
 
-namespace {
-// GatewayCounters' wake_late / work figures: the largest (us) and the count above 5 ms.
-void note_duration(int64_t ns, double& max_us, uint64_t& over_5ms) {
-  if (ns <= 0) return;
-  max_us = std::max(max_us, 1e-3 * static_cast<double>(ns));
-  if (ns > 5'000'000) ++over_5ms;
-}
-}  // namespace
-
 int min_txqueuelen(const CanConfig& config, const std::vector<std::string>& interfaces) {
   int most = 0;
   for (const auto& name : interfaces) {
@@ -174,7 +165,7 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     // the frames, the commands and the tick of this iteration all use it.
     now = io.now_ns();
     const int64_t woke_ns = now;
-    note_duration(now - wake_by_ns, c.wake_late_max_us, c.wake_late_over_5ms);
+    c.timing.wake_late.note_ns(now - wake_by_ns);
     c.frames_received += received.size();
     for (const auto& rf : received) batch.add(gw.on_frame(rf, now));
     for (const auto& e : errors) gw.on_transport_error(e, now);
@@ -221,7 +212,7 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     // deadline, not later (only when this iteration did work; an idle wake-up costs one read).
     if (sent_any || tick || !received.empty()) {
       now = io.now_ns();
-      note_duration(now - woke_ns, c.work_max_us, c.work_over_5ms);
+      c.timing.work.note_ns(now - woke_ns);
     }
   }
   for (std::size_t i = 0; i < bus.size(); ++i)

@@ -32,10 +32,7 @@ std::string to_json(const GatewayCounters& c) {
   j["sync_lead_median_us"] = hil::json::rounded(c.sync_lead_median_us, 1);
   if (c.command_clock_delta_min_ns) j["command_clock_delta_min_ns"] = *c.command_clock_delta_min_ns;
   else j["command_clock_delta_min_ns"] = nullptr;
-  j["wake_late_max_us"] = hil::json::rounded(c.wake_late_max_us, 1);
-  j["wake_late_over_5ms"] = c.wake_late_over_5ms;
-  j["work_max_us"] = hil::json::rounded(c.work_max_us, 1);
-  j["work_over_5ms"] = c.work_over_5ms;
+  c.timing.add_to(j);
   j["tx"] = hil::Json::array();
   for (const auto& t : c.tx) {
     hil::Json x;

@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "actuator_gw/loop_timing.hpp"
+
 namespace hil::can {
 
 struct GatewayCounters {
@@ -28,11 +30,7 @@ struct GatewayCounters {
   // GatewayIo::command_clock_delta_min_ns (null in the JSON when no command came): with plant_sim's
   // input_clock_delta_min_ns the report puts this host's CLOCK_REALTIME (the --rpdo-log times) on the plant's.
   std::optional<int64_t> command_clock_delta_min_ns;
-  // Where a late SYNC comes from (periodic mode; from clock reads the loop makes anyway): wake_late, how much
-  // later than asked the loop got the CPU back after a wait (its timeout, or a frame or command that came
-  // before it); work, wake-up to the end of an iteration that did something. Largest, and how many above 5 ms.
-  double wake_late_max_us = 0.0, work_max_us = 0.0;
-  uint64_t wake_late_over_5ms = 0, work_over_5ms = 0;
+  LoopTiming timing;  // where a late SYNC comes from (periodic mode; actuator_gw/loop_timing.hpp)
   std::vector<Tx> tx;
 };
 // {"commands":N,...,"tx":[{"interface":"vcan0",...}]} (hil::Json, idl/json.hpp: one compact line): the keys

@@ -144,9 +144,10 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   c.sync_phase_moved_us = 2000.04;
   c.sync_lead_median_us = 1012.36;
   c.command_clock_delta_min_ns = -2'345'678;  // the guest's clock 2.3 ms behind, say
-  c.wake_late_max_us = 16332.44;
-  c.wake_late_over_5ms = 2;
-  c.work_max_us = 812.06;
+  c.timing.wake_late.note_ns(16'332'440);
+  c.timing.wake_late.note_ns(6'000'000);
+  c.timing.wake_late.note_ns(-1'000);  // early: not late
+  c.timing.work.note_ns(812'060);
   c.tx = {{"vcan0", 60, 1, 2, 3, 128, 10}, {"vcan1", 30, 0, 0, 0, 64, 64}};
   // One compact line (hil::Json, idl/json.hpp), the keys in this order; the rounded values parse back as the
   // text "%.3f" / "%.1f" printed before.

@@ -112,6 +112,35 @@ hil::plant::PlantConfig fast_config() {
   return c;
 }
 
+// fast_config in real time with the start handshake (RealtimeStart::kFirstInput), for the real-time start tests.
+hil::plant::PlantConfig realtime_config(double duration_s, double first_tick_timeout_s) {
+  auto c = fast_config();
+  c.mode = hil::plant::TimeMode::kRealTime;
+  c.duration_s = duration_s;
+  c.first_tick_timeout_s = first_tick_timeout_s;
+  c.realtime_start = hil::plant::RealtimeStart::kFirstInput;
+  return c;
+}
+
+// A gateway's state that carries no command yet (its cylinders in HOLD): it does not start the clock.
+ForceInput hold_input(uint64_t stamp) {
+  ForceInput in = input(stamp, {0.0, 0.0});
+  in.carries_command = false;
+  return in;
+}
+
+// The 4-DOF chain's plant loop with its integrator, seeded sensors and a ScriptedIo on the loop's period.
+struct ChainLoop {
+  explicit ChainLoop(const hil::plant::PlantConfig& config) : loop(model, integrator, sensors, config) {
+    io.period_ns = loop.control_period_ns();
+  }
+  const hil::model::PhModel model = t::chain_model(4, 2);
+  hil::plant::PlantIntegrator integrator{model};
+  hil::plant::SensorModel sensors = hil::plant::SensorModel::from_model(model, 7);
+  hil::plant::PlantLoop loop;
+  ScriptedIo io;
+};
+
 TEST(PlantLoop, BadCommandsAreRejectedWithHealthEventsAndNeverApplied) {
   const auto model = t::chain_model(4, 2);
   hil::plant::PlantIntegrator integrator(model, t::chain_forced_options());
@@ -219,28 +248,20 @@ TEST(PlantLoop, TickZeroWaitsForThePeersStartUp) {
 // tick 0. Without the handshake (kImmediate) the clock runs on and tick 0 goes without forces. No timing bound:
 // only counts that a loaded machine cannot change.
 TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheFirstInputCarryingACommand) {
-  const auto model = t::chain_model(4, 2);
   for (const auto start : {hil::plant::RealtimeStart::kFirstInput, hil::plant::RealtimeStart::kImmediate}) {
     const bool handshake = start == hil::plant::RealtimeStart::kFirstInput;
-    auto config = fast_config();
-    config.mode = hil::plant::TimeMode::kRealTime;
-    config.duration_s = 0.05;
-    config.first_tick_timeout_s = 5.0;
+    auto config = realtime_config(0.05, 5.0);
     config.realtime_start = start;
-    hil::plant::PlantIntegrator integrator(model);
-    auto sensors = hil::plant::SensorModel::from_model(model, 7);
-    hil::plant::PlantLoop loop(model, integrator, sensors, config);
-    ScriptedIo io;
-    io.period_ns = loop.control_period_ns();
+    ChainLoop c(config);
+    auto& loop = c.loop;
+    auto& io = c.io;
     io.first_answer_delay = std::chrono::milliseconds(100);
     bool first = true;
     io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
       if (stamp != 0) return {};
       std::vector<ForceInput> out;
       if (first) {  // the gateway's state before any command: all cylinders in HOLD
-        ForceInput hold = input(0, {0.0, 0.0});
-        hold.carries_command = false;
-        out.push_back(hold);
+        out.push_back(hold_input(0));
         first = false;
       }
       out.push_back(input(0, {10.0, 20.0}));
@@ -265,24 +286,12 @@ TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheFirstInputCarryingACommand) {
 // CAN mode: the force input (actuators/state) carries no command yet, but a command seen beside it starts the
 // clock (the gateway may not have the first command, or its cylinders may not be ACTIVE yet).
 TEST(PlantLoop, RealTimeStartHandshakeEndsOnACommandSeenBesideTheForceInput) {
-  const auto model = t::chain_model(4, 2);
-  auto config = fast_config();
-  config.mode = hil::plant::TimeMode::kRealTime;
-  config.duration_s = 0.03;
-  config.first_tick_timeout_s = 5.0;
-  config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
-  hil::plant::PlantIntegrator integrator(model);
-  auto sensors = hil::plant::SensorModel::from_model(model, 7);
-  hil::plant::PlantLoop loop(model, integrator, sensors, config);
-  ScriptedIo io;
-  io.period_ns = loop.control_period_ns();
+  ChainLoop c(realtime_config(0.03, 5.0));
+  auto& loop = c.loop;
+  auto& io = c.io;
   const auto begin = std::chrono::steady_clock::now();
   io.seen = [&] { return std::chrono::steady_clock::now() - begin > std::chrono::milliseconds(100); };
-  io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
-    ForceInput hold = input(stamp, {0.0, 0.0});
-    hold.carries_command = false;
-    return {hold};
-  };
+  io.script = [&](uint64_t stamp) -> std::vector<ForceInput> { return {hold_input(stamp)}; };
   const auto s = loop.run(io);
   EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 0) << "the command seen ended the wait, not the timeout";
   EXPECT_GE(s.frames_resent, 1u);
@@ -292,17 +301,9 @@ TEST(PlantLoop, RealTimeStartHandshakeEndsOnACommandSeenBesideTheForceInput) {
 // A command seen while no force input has come (the gateway's writer does not send to the plant yet) does not
 // start the clock: the run waits for the force path, here until the timeout.
 TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheForcePathToo) {
-  const auto model = t::chain_model(4, 2);
-  auto config = fast_config();
-  config.mode = hil::plant::TimeMode::kRealTime;
-  config.duration_s = 0.03;
-  config.first_tick_timeout_s = 0.3;
-  config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
-  hil::plant::PlantIntegrator integrator(model);
-  auto sensors = hil::plant::SensorModel::from_model(model, 7);
-  hil::plant::PlantLoop loop(model, integrator, sensors, config);
-  ScriptedIo io;
-  io.period_ns = loop.control_period_ns();
+  ChainLoop c(realtime_config(0.03, 0.3));
+  auto& loop = c.loop;
+  auto& io = c.io;
   io.seen = [] { return true; };
   loop.run(io);
   EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 1) << "no force input: the clock waited for the timeout";
@@ -311,18 +312,15 @@ TEST(PlantLoop, RealTimeStartHandshakeWaitsForTheForcePathToo) {
 // --force-update: an answer that arrives two frames into a tick acts from the next frame (kFrame) or from the
 // next tick (kTick). Counts and the energy account only, no timing bound.
 TEST(PlantLoop, RealTimeForceUpdateAtTheFrameOrAtTheTick) {
-  const auto model = t::chain_model(4, 2);
   for (const auto update : {hil::plant::ForceUpdate::kFrame, hil::plant::ForceUpdate::kTick}) {
     const bool frame = update == hil::plant::ForceUpdate::kFrame;
     auto config = fast_config();  // 100 Hz ticks, 500 Hz frames: 5 frames a tick
     config.mode = hil::plant::TimeMode::kRealTime;
     config.duration_s = 0.05;
     config.force_update = update;
-    hil::plant::PlantIntegrator integrator(model);
-    auto sensors = hil::plant::SensorModel::from_model(model, 7);
-    hil::plant::PlantLoop loop(model, integrator, sensors, config);
-    ScriptedIo io;
-    io.period_ns = loop.control_period_ns();
+    ChainLoop c(config);
+    auto& loop = c.loop;
+    auto& io = c.io;
     const uint64_t frame_ns = io.period_ns / 5;
     io.frame_script = [&](uint64_t stamp) -> std::vector<ForceInput> {
       if (stamp % io.period_ns != 2 * frame_ns) return {};
@@ -346,23 +344,14 @@ TEST(PlantLoop, RealTimeForceUpdateAtTheFrameOrAtTheTick) {
 // frame 0); then the first state carrying a command starts the clock. Without any force input the start-up
 // times out with one warning and the run goes on.
 TEST(PlantLoop, RealTimeStartInCanModeWaitsForTheForcePathBeforeFrameZero) {
-  const auto model = t::chain_model(4, 2);
   for (const bool force_path : {true, false}) {
-    auto config = fast_config();
-    config.mode = hil::plant::TimeMode::kRealTime;
+    auto config = realtime_config(0.03, force_path ? 5.0 : 0.2);
     config.actuators = hil::plant::ActuatorSource::kCan;
-    config.duration_s = 0.03;
-    config.first_tick_timeout_s = force_path ? 5.0 : 0.2;
-    config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
-    hil::plant::PlantIntegrator integrator(model);
-    auto sensors = hil::plant::SensorModel::from_model(model, 7);
-    hil::plant::PlantLoop loop(model, integrator, sensors, config);
-    ScriptedIo io;
-    io.period_ns = loop.control_period_ns();
+    ChainLoop c(config);
+    auto& loop = c.loop;
+    auto& io = c.io;
     if (force_path) {
-      ForceInput hold = input(0, {0.0, 0.0});
-      hold.carries_command = false;
-      io.queue.push_back(hold);
+      io.queue.push_back(hold_input(0));
       io.script = [&](uint64_t stamp) -> std::vector<ForceInput> {
         return {input(stamp, {10.0, 20.0})};  // ACTIVE: carries the command
       };
@@ -380,17 +369,9 @@ TEST(PlantLoop, RealTimeStartInCanModeWaitsForTheForcePathBeforeFrameZero) {
 }
 
 TEST(PlantLoop, RealTimeStartHandshakeTimesOutWithAWarningAndRunsOn) {
-  const auto model = t::chain_model(4, 2);
-  auto config = fast_config();
-  config.mode = hil::plant::TimeMode::kRealTime;
-  config.duration_s = 0.03;
-  config.first_tick_timeout_s = 0.05;
-  config.realtime_start = hil::plant::RealtimeStart::kFirstInput;
-  hil::plant::PlantIntegrator integrator(model);
-  auto sensors = hil::plant::SensorModel::from_model(model, 7);
-  hil::plant::PlantLoop loop(model, integrator, sensors, config);
-  ScriptedIo io;
-  io.period_ns = loop.control_period_ns();
+  ChainLoop c(realtime_config(0.03, 0.05));
+  auto& loop = c.loop;
+  auto& io = c.io;
   const auto s = loop.run(io);  // nobody answers
   EXPECT_EQ(io.count(hil::plant::kHealthStartupTimeout), 1);
   EXPECT_EQ(io.truths.size(), loop.n_ticks() + 1);

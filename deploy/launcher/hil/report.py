@@ -96,11 +96,12 @@ def health_events(data: dict, wall_offset_s: float = 0.0, epoch_offset_s: float 
     sev = _col(h, "severity")
     code = _col(h, "code")
     out = []
+    source_offsets = source_clock_offsets_s or {}
     for i in range(t.size):
         w = float(wall[i]) + wall_offset_s
         stamp = float(t[i])
         if t[i] > HOST_STAMP_MIN_S:  # the source's CLOCK_REALTIME: put on this host's
-            stamp -= (source_clock_offsets_s or {}).get(h["source"][i], 0.0)
+            stamp -= source_offsets.get(h["source"][i], 0.0)
             if epoch_offset_s is not None:
                 w = stamp - epoch_offset_s
         out.append({"t_s": stamp, "wall_s": w, "received_wall_s": float(wall[i]) + wall_offset_s,
@@ -945,21 +946,25 @@ def plots(data: dict, out: Path, result: dict | None = None, registry=None,
             ax.set_xlabel("t [s]"); ax.set_ylabel(f"sensor {name} [{unit}]"); ax.legend(loc="upper right")
             ax.grid(alpha=.3)
             save(fig, "sensor")
-    cmd = data.get("mpc_command")
-    if cmd and _col(cmd, "t_s").size:
-        f = np.asarray(cmd["force_N"])
+    lim = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
+
+    def force_figure(t, f, ylabel: str, name: str):
+        """Forces over time (kN, one line per actuator), the three largest peaks named, the limits dashed."""
         fig, ax = plt.subplots(figsize=(6, 3.4))
-        lines = ax.plot(_col(cmd, "t_s"), f / 1e3, lw=.7)
+        lines = ax.plot(t, f / 1e3, lw=.7)
         if f.ndim == 2 and f.shape[0]:  # the three largest peaks by actuator name
-            peak = np.nanmax(np.abs(f), axis=0)
+            peak = np.max(np.abs(np.nan_to_num(f)), axis=0)
             top = [int(k) for k in np.argsort(-peak)[:3]]
             ax.legend([lines[k] for k in top], [_label(act_names, k, f"actuator {k}") for k in top],
                       loc="upper right", fontsize="small", title="largest peaks", title_fontsize="small")
-        lim = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
         if lim is not None and lim.size:
             ax.axhline(lim.max() / 1e3, color="k", ls="--", lw=1); ax.axhline(-lim.max() / 1e3, color="k", ls="--", lw=1)
-        ax.set_xlabel("t [s]"); ax.set_ylabel("commanded force [kN]"); ax.grid(alpha=.3)
-        save(fig, "forces")
+        ax.set_xlabel("t [s]"); ax.set_ylabel(ylabel); ax.grid(alpha=.3)
+        save(fig, name)
+
+    cmd = data.get("mpc_command")
+    if cmd and _col(cmd, "t_s").size:
+        force_figure(_col(cmd, "t_s"), np.asarray(cmd["force_N"], dtype=float), "commanded force [kN]", "forces")
     state = merged_actuator_state(data)  # several gateways: one row of the building per stamp
     fs = np.asarray(state.get("force_N", np.zeros((0, 0))), dtype=float)
     if fs.ndim == 2 and fs.size and np.shape(state.get("status")) == fs.shape:
@@ -967,17 +972,7 @@ def plots(data: dict, out: Path, result: dict | None = None, registry=None,
         order = np.argsort(ts, kind="stable")
         carried = np.nan_to_num(np.asarray(state["status"], dtype=float), nan=0).astype(int) != NOT_CARRIED
         fs = np.where(carried, fs, np.nan)[order]  # a cylinder no gateway carried: a gap, not 0 N
-        fig, ax = plt.subplots(figsize=(6, 3.4))
-        lines = ax.plot(ts[order], fs / 1e3, lw=.7)
-        peak = np.max(np.abs(np.nan_to_num(fs)), axis=0)
-        top = [int(k) for k in np.argsort(-peak)[:3]]
-        ax.legend([lines[k] for k in top], [_label(act_names, k, f"actuator {k}") for k in top],
-                  loc="upper right", fontsize="small", title="largest peaks", title_fontsize="small")
-        lim = np.asarray(data["model_info"]["force_max_N"]).reshape(-1) if "model_info" in data else None
-        if lim is not None and lim.size:
-            ax.axhline(lim.max() / 1e3, color="k", ls="--", lw=1); ax.axhline(-lim.max() / 1e3, color="k", ls="--", lw=1)
-        ax.set_xlabel("t [s]"); ax.set_ylabel("force measured by the cylinders [kN]"); ax.grid(alpha=.3)
-        save(fig, "cylinder_forces")
+        force_figure(ts[order], fs, "force measured by the cylinders [kN]", "cylinder_forces")
     diag = data.get("mpc_diagnostics")
     if diag and _col(diag, "t_s").size:
         fig, ax = plt.subplots(figsize=(6, 3.4))
