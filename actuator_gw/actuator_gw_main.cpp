@@ -58,8 +58,10 @@ int main(int argc, char** argv) {
                "receive every CAN id (default: only the protocol's COB-ID ranges, a kernel filter; ids outside "
                "them neither wake the loop nor count in the bus load)");
   app.add_option("--rpdo-log", lc.rpdo_log_path,
-                 "write FILE (CSV stamp_ns,seq,sent_realtime_ns) at exit: per command, when the first RPDO set "
-                 "carrying it went onto the bus (CLOCK_REALTIME; the report's end-to-end latency)");
+                 "write FILE (CSV stamp_ns,seq,sent_realtime_ns,source_realtime_ns,reception_realtime_ns,"
+                 "taken_realtime_ns) at exit: per command taken, when the mpc wrote it, when this host received "
+                 "it, when the loop took it and when the first RPDO set carrying it went onto the bus (0: never; "
+                 "CLOCK_REALTIME; the report's end-to-end latency)");
   std::string sync_phase_lock = "on";
   double sync_margin_ms = 1e-6 * static_cast<double>(lc.phase_lock.margin_ns);
   app.add_option("--sync-phase-lock", sync_phase_lock,

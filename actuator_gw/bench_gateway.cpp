@@ -112,15 +112,33 @@ std::string self_dir() {
   return ec ? std::string("build/bin") : p.parent_path().string();
 }
 
+// The rig's priorities for the two children (docs/rig-guest.md, "Priorities inside the guest"): both loops at
+// rt_priority (0: normal scheduling), the gateway's DDS threads at dds_rt_priority once its loop starts (0: as
+// they are).
+struct RigPriorities {
+  int rt_priority = 0, dds_rt_priority = 0;
+};
+
 PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& config_path, bool lockstep,
-                      int samples, int warmup, double period_s, int domain) {
+                      int samples, int warmup, double period_s, int domain, const RigPriorities& rig) {
   PhaseResult result;
   const std::string bin = self_dir();
   const std::map<std::string, std::string> env = {{"HIL_DOMAIN_ID", std::to_string(domain)}};
   // Children before the DDS participant: fork() of a large process is slow in user-mode-linux.
-  hil::proc::ChildProcess sim({bin + "/cylinder_sim", "--config", config_path, "--no-dds"}, env);
+  std::vector<std::string> sim_args = {bin + "/cylinder_sim", "--config", config_path, "--no-dds"};
   std::vector<std::string> gw_args = {bin + "/actuator_gw", "--config", config_path, "--period-s",
                                       std::to_string(period_s), "--heartbeat-timeout-s", "5", "--json"};
+  if (rig.rt_priority > 0) {
+    for (auto* args : {&sim_args, &gw_args}) {
+      args->push_back("--rt-priority");
+      args->push_back(std::to_string(rig.rt_priority));
+    }
+  }
+  if (rig.dds_rt_priority > 0) {
+    gw_args.push_back("--dds-rt-priority");
+    gw_args.push_back(std::to_string(rig.dds_rt_priority));
+  }
+  hil::proc::ChildProcess sim(sim_args, env);
   if (lockstep) gw_args.push_back("--lockstep");
   hil::proc::ChildProcess gw(gw_args, env);
 
@@ -275,12 +293,19 @@ int main(int argc, char** argv) {
   app.add_option("--samples", samples, "command samples per phase");
   app.add_option("--warmup", warmup, "first samples of each phase not counted");
   app.add_option("--period-s", period_s, "control period");
+  RigPriorities rig;
+  app.add_option("--rt-priority", rig.rt_priority,
+                 "SCHED_FIFO priority of actuator_gw's and cylinder_sim's loops, as on the rig (0: normal)")
+      ->check(CLI::Range(0, 99));
+  app.add_option("--dds-rt-priority", rig.dds_rt_priority,
+                 "SCHED_FIFO priority of actuator_gw's DDS threads once its loop runs (0: unchanged)")
+      ->check(CLI::Range(0, 99));
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {
     const hil::can::CanConfig config = hil::can::load_can_config(config_path);
     const int domain = 1 + static_cast<int>(::getpid() % 200);
-    const PhaseResult lock = run_phase(config, config_path, true, samples, warmup, period_s, domain);
-    const PhaseResult periodic = run_phase(config, config_path, false, samples, warmup, period_s, domain);
+    const PhaseResult lock = run_phase(config, config_path, true, samples, warmup, period_s, domain, rig);
+    const PhaseResult periodic = run_phase(config, config_path, false, samples, warmup, period_s, domain, rig);
     std::fprintf(stderr, "lockstep: %zu of %d samples on the bus, %zu frames; periodic: %zu samples, %zu frames\n",
                  lock.latency_us.size(), samples, lock.frames, periodic.latency_us.size(), periodic.frames);
     hil::Json j;
@@ -302,6 +327,8 @@ int main(int argc, char** argv) {
     j["periodic_sync_late_median_us"] = json_number(percentile(periodic.sync_late_us, 0.5));
     j["periodic_sync_late_p99_us"] = json_number(percentile(periodic.sync_late_us, 0.99));
     j["bitrate_bps"] = json_number(config.bitrate_bps, 0);
+    j["rt_priority"] = rig.rt_priority;
+    j["dds_rt_priority"] = rig.dds_rt_priority;
     std::printf("%s\n", hil::json::dump(j).c_str());
     std::fprintf(stderr, "actuator_gw (lockstep): %s\nactuator_gw (periodic): %s\n", lock.gateway_json.c_str(),
                  periodic.gateway_json.c_str());

@@ -86,6 +86,9 @@ struct CommandSample {
   uint64_t seq = 0;
   std::vector<double> force_N;
   uint64_t valid_until_ns = 0;
+  // CLOCK_REALTIME (ns, 0: unknown) when the mpc wrote the sample and when this host's DDS receive thread got
+  // it (the reader's SampleInfo); the RPDO log's transit columns (docs/actuator_gw.md, "RPDO log").
+  int64_t source_realtime_ns = 0, reception_realtime_ns = 0;
   // Not empty: the sample was rejected before it reached the Gateway (a gateway of one interface group,
   // actuator_gw/cylinder_group.hpp: a command of the wrong width); on_command reports this as kCommandRejected.
   std::string rejected;

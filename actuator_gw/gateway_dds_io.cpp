@@ -34,6 +34,8 @@ bool GatewayDdsIo::take_command(CommandSample& command, std::chrono::millisecond
   hil::msg::ActuatorCommand c;
   if (!(timeout.count() > 0 ? commands_.take(c, timeout) : commands_.take(c))) return false;
   command = to_sample(c);
+  command.source_realtime_ns = commands_.last_source_ns();
+  command.reception_realtime_ns = commands_.last_reception_ns();
   return true;
 }
 

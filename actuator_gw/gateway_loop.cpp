@@ -174,6 +174,12 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
       take_command_stamp(cmd);
       if (phase_lock && (!last_command_seq || cmd.seq != *last_command_seq)) phase_lock->on_command(now, ticks.deadline());
       last_command_seq = cmd.seq;
+      if (rpdo_log) {
+        // A row per command taken (sent_realtime_ns stays 0 if no batch ever carries it: superseded or
+        // rejected), taken now on this host's realtime clock without another clock read (~100 us in the guest).
+        summary_.rpdo_sent.push_back({cmd.stamp_ns, cmd.seq, 0, cmd.source_realtime_ns, cmd.reception_realtime_ns,
+                                      now + realtime_minus_monotonic});
+      }
       batch.add(gw.on_command(cmd, now));
     }
     const bool tick = ticks.due(now);
@@ -203,7 +209,16 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     if (sent_any && rpdo_log) {
       const auto carried = gw.carried_command();
       if (carried && carried != last_carried) {
-        summary_.rpdo_sent.push_back({carried->stamp_ns, carried->seq, io.realtime_ns()});
+        // Its row is among the newest (a command is carried in the period it was taken in, or the next).
+        auto& rows = summary_.rpdo_sent;
+        const auto newest_end = rows.rbegin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(rows.size(), 16));
+        auto row = std::find_if(rows.rbegin(), newest_end, [&](const RpdoSent& r) {
+          return r.seq == carried->seq && r.stamp_ns == carried->stamp_ns;
+        });
+        if (row != newest_end && row->sent_realtime_ns == 0)
+          row->sent_realtime_ns = io.realtime_ns();
+        else
+          rows.push_back({carried->stamp_ns, carried->seq, io.realtime_ns()});
         last_carried = carried;
       }
     }

@@ -54,10 +54,12 @@ bool write_rpdo_log(const std::string& path, const std::vector<RpdoSent>& rows, 
     if (error) *error = std::strerror(errno);
     return false;
   }
-  std::fprintf(f, "stamp_ns,seq,sent_realtime_ns\n");
+  std::fprintf(f, "stamp_ns,seq,sent_realtime_ns,source_realtime_ns,reception_realtime_ns,taken_realtime_ns\n");
   for (const auto& r : rows)
-    std::fprintf(f, "%llu,%llu,%lld\n", static_cast<unsigned long long>(r.stamp_ns),
-                 static_cast<unsigned long long>(r.seq), static_cast<long long>(r.sent_realtime_ns));
+    std::fprintf(f, "%llu,%llu,%lld,%lld,%lld,%lld\n", static_cast<unsigned long long>(r.stamp_ns),
+                 static_cast<unsigned long long>(r.seq), static_cast<long long>(r.sent_realtime_ns),
+                 static_cast<long long>(r.source_realtime_ns), static_cast<long long>(r.reception_realtime_ns),
+                 static_cast<long long>(r.taken_realtime_ns));
   if (std::fclose(f) != 0) {
     if (error) *error = std::strerror(errno);
     return false;

@@ -40,9 +40,12 @@ std::string to_json(const GatewayCounters& c);
 struct RpdoSent {
   uint64_t stamp_ns = 0, seq = 0;
   int64_t sent_realtime_ns = 0;
+  // The command's way here (CLOCK_REALTIME ns, 0: unknown): the mpc wrote it (its host's clock), this host's
+  // DDS receive thread got it, the gateway's loop took it (CommandSample).
+  int64_t source_realtime_ns = 0, reception_realtime_ns = 0, taken_realtime_ns = 0;
 };
-// The CSV "stamp_ns,seq,sent_realtime_ns", one row per command; false (and why in `error`) when the file
-// cannot be written.
+// The CSV "stamp_ns,seq,sent_realtime_ns,source_realtime_ns,reception_realtime_ns,taken_realtime_ns", one row
+// per command; false (and why in `error`) when the file cannot be written.
 bool write_rpdo_log(const std::string& path, const std::vector<RpdoSent>& rows, std::string* error);
 
 }  // namespace hil::can

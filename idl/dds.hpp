@@ -226,7 +226,9 @@ class Reader final {
     eprosima::fastdds::dds::SampleInfo info;
     while (reader_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
       if (info.valid_data) {
-        note_clock_delta(info.reception_timestamp.to_ns() - info.source_timestamp.to_ns());
+        last_source_ns_ = info.source_timestamp.to_ns();
+        last_reception_ns_ = info.reception_timestamp.to_ns();
+        note_clock_delta(last_reception_ns_ - last_source_ns_);
         return true;
       }
     }
@@ -237,6 +239,11 @@ class Reader final {
   // topic going the other way between the two hosts it gives their clock offset, (d_there - d_back) / 2 to
   // within half the shortest round trip (docs/rig-guest.md, "The two hosts' clocks").
   std::optional<int64_t> min_clock_delta_ns() const { return min_clock_delta_ns_; }
+  // The last sample taken: when its writer wrote it (source_timestamp, the writer's CLOCK_REALTIME) and when
+  // this participant's receive thread got it (reception_timestamp, this host's CLOCK_REALTIME); ns, 0 before
+  // the first. Their difference is the sample's transit plus the two hosts' clock offset.
+  int64_t last_source_ns() const { return last_source_ns_; }
+  int64_t last_reception_ns() const { return last_reception_ns_; }
   // Waits up to `timeout` for a sample, then takes it; false on timeout.
   bool take(T& sample, std::chrono::nanoseconds timeout) {
     const auto deadline = std::chrono::steady_clock::now() + timeout;
@@ -284,6 +291,7 @@ class Reader final {
   std::unique_ptr<DataAvailableSignal> signal_;  // outlives reader_: the destructor deletes reader_ first
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
   std::optional<int64_t> min_clock_delta_ns_;
+  int64_t last_source_ns_ = 0, last_reception_ns_ = 0;
 };
 
 namespace detail {

@@ -170,12 +170,17 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
 
   const std::string path = ::testing::TempDir() + "can_process_test_rpdo.csv";
   std::string error;
-  ASSERT_TRUE(hil::can::write_rpdo_log(path, {{10'000'000, 1, 1'797'000'000'000'000'123}, {20'000'000, 2, -1}}, &error))
+  ASSERT_TRUE(hil::can::write_rpdo_log(path, {{10'000'000, 1, 1'797'000'000'000'000'123, 1'797'000'000'000'000'001, 1'797'000'000'000'000'050,
+                                                     1'797'000'000'000'000'100},
+                                                    {20'000'000, 2, -1}},
+                                             &error))
       << error;
   std::ifstream in(path);
   std::stringstream text;
   text << in.rdbuf();
-  EXPECT_EQ(text.str(), "stamp_ns,seq,sent_realtime_ns\n10000000,1,1797000000000000123\n20000000,2,-1\n");
+  EXPECT_EQ(text.str(), "stamp_ns,seq,sent_realtime_ns,source_realtime_ns,reception_realtime_ns,taken_realtime_ns\n"
+                        "10000000,1,1797000000000000123,1797000000000000001,1797000000000000050,1797000000000000100\n"
+                        "20000000,2,-1,0,0,0\n");
   std::remove(path.c_str());
   const std::string missing_dir = std::string("missing-dir") + "/";  // a directory that does not exist
   EXPECT_FALSE(hil::can::write_rpdo_log(::testing::TempDir() + missing_dir + "rpdo.csv", {}, &error));

@@ -461,19 +461,39 @@ TEST(GatewayLoop, TheRpdoLogNotesWhenEachCommandFirstWentOut) {
   lc.rpdo_log_path = ::testing::TempDir() + "gateway_loop_test_rpdo.csv";
   Harness r({}, lc);
   r.io.commands_every_period(5);
+  for (std::size_t k = 0; k < r.io.queue.size(); ++k) {  // the command's way here, as the DDS reader gives it
+    r.io.queue[k].command.source_realtime_ns = 1'000 + static_cast<int64_t>(k);
+    r.io.queue[k].command.reception_realtime_ns = 2'000 + static_cast<int64_t>(k);
+  }
+  // A sixth command 0.5 ms after the fifth, before the fifth's slot: it supersedes the fifth, which is never sent.
+  CommandSample late = r.io.queue.back().command;
+  late.seq = 5;
+  r.io.queue.push_back({r.io.queue.back().at_ns + 500'000, late});
   const auto s = r.run(0.1);
-  ASSERT_EQ(s.rpdo_sent.size(), 5u);
+  ASSERT_EQ(s.rpdo_sent.size(), 6u) << "a row per command taken";
   for (std::size_t k = 0; k < s.rpdo_sent.size(); ++k) {
     EXPECT_EQ(s.rpdo_sent[k].seq, k);
+    EXPECT_EQ(s.rpdo_sent[k].source_realtime_ns, 1'000 + static_cast<int64_t>(std::min<std::size_t>(k, 4)));
+    EXPECT_EQ(s.rpdo_sent[k].reception_realtime_ns, 2'000 + static_cast<int64_t>(std::min<std::size_t>(k, 4)));
+    // Taken in the iteration of its arrival, 1 ms after grid point k (the sixth 0.5 ms after the fifth).
+    const int64_t arrival = kT0 + static_cast<int64_t>(std::min<std::size_t>(k, 4)) * kPeriodNs + kMs + (k == 5 ? 500'000 : 0);
+    EXPECT_EQ(s.rpdo_sent[k].taken_realtime_ns - kRealtimeOffset, arrival) << k;
+    if (k == 4) {
+      EXPECT_EQ(s.rpdo_sent[k].sent_realtime_ns, 0) << "superseded before its slot: never sent";
+      continue;
+    }
     // Periodic: a command arriving 1 ms after grid point k goes out at the tick k + 1.
-    const int64_t tick = kT0 + static_cast<int64_t>(k + 1) * kPeriodNs;
+    const int64_t tick = kT0 + static_cast<int64_t>(std::min<std::size_t>(k, 4) + 1) * kPeriodNs;
     EXPECT_GE(s.rpdo_sent[k].sent_realtime_ns - kRealtimeOffset, tick) << k;
     EXPECT_LE(s.rpdo_sent[k].sent_realtime_ns - kRealtimeOffset, tick + 300'000) << k;
   }
   std::ifstream in(lc.rpdo_log_path);
   std::stringstream text;
   text << in.rdbuf();
-  EXPECT_EQ(text.str().rfind("stamp_ns,seq,sent_realtime_ns\n0,0,", 0), 0u) << text.str();
+  EXPECT_EQ(text.str().rfind("stamp_ns,seq,sent_realtime_ns,source_realtime_ns,reception_realtime_ns,"
+                             "taken_realtime_ns\n0,0,", 0),
+            0u)
+      << text.str();
   std::remove(lc.rpdo_log_path.c_str());
 
   GatewayLoopConfig unwritable;

@@ -497,6 +497,32 @@ class EndToEndLatency(unittest.TestCase):
         self.assertEqual(lat["unsent"], 2)
         self.assertEqual(lat["start"], 1)
 
+    def test_the_commands_way_adds_up(self):
+        # rpdo.csv with the command's way (actuator_gw's source/reception/taken columns): compute + transit + rig
+        # is the end-to-end latency, each part on its own host's clock (the rig's put on this host's).
+        rows = ["stamp_ns,seq,sent_realtime_ns,source_realtime_ns,reception_realtime_ns,taken_realtime_ns",
+                f"0,0,{self.T0 - 5_000_000},0,0,0"]
+        for k, (comp, transit, rig) in enumerate([(1_500_000, 400_000, 3_000_000), (2_000_000, 30_000_000, 100_000)], 1):
+            frame = self.T0 + k * 10_000_000
+            rows.append(f"{k * 10_000_000},{k},{frame + comp + transit + rig},{frame + comp},"
+                        f"{frame + comp + transit},{frame + comp + transit + 50_000}")
+        rows.append("30000000,3,0,1,2,3")  # superseded before its slot: never sent
+        self.write([])
+        (self.out / "rpdo.csv").write_text("\n".join(rows) + "\n")
+        lat = report.end_to_end_latency(self.out, self.result)
+        parts = lat["parts"]
+        np.testing.assert_allclose(parts["compute_s"], [1.5e-3, 2e-3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(parts["transit_s"], [0.4e-3, 30e-3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(parts["rig_s"], [3e-3, 0.1e-3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(parts["compute_s"] + parts["transit_s"] + parts["rig_s"], lat["latency_s"],
+                                   rtol=0, atol=1e-12)
+        self.assertEqual(lat["unsent"], 1)
+        md = "\n".join(report.timing_and_memory({}, self.result, self.out))
+        self.assertIn("mpc/command written -> received on the rig", md)
+        # The old three columns: no parts.
+        self.write([1_000_000])
+        self.assertNotIn("parts", report.end_to_end_latency(self.out, self.result))
+
     def test_what_is_missing(self):
         self.assertIn("rpdo.csv", report.end_to_end_latency(self.out, self.result)["missing"])
         self.write([1_000_000], t0=0)

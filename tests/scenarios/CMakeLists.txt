@@ -33,7 +33,8 @@ include(${CMAKE_CURRENT_SOURCE_DIR}/can_faults.cmake)
 # Faults of sensors, processes and topics (deploy/scenarios/faults/sensor-*, estimator-*, mpc-*, rogue-*).
 include(${CMAKE_CURRENT_SOURCE_DIR}/dds_faults.cmake)
 
-# The default scenario (the main job) with DDS Security on (docs/security.md, "The default scenario with security on"): the same file with
+# The lockstep CAN loop with the estimator (can-estimator.toml, the main job until the real-time loop took its
+# place) with DDS Security on (docs/security.md, "The default scenario with security on"): the same file with
 # `security = true` added to [scenario], written into the build tree at configure time.
 set(default_scenario ${PROJECT_SOURCE_DIR}/deploy/scenarios/can-estimator.toml)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${default_scenario})

@@ -24,6 +24,9 @@ hil_add_scenario_test(two_hosts deploy/scenarios/two-hosts.toml VCAN TIMEOUT 900
 # cylinder_sim, vcan0) in a user-mode guest host of its own, plant_sim --mode realtime and the mpc on this
 # host; one guest boot, alone on the machine (docs/rig-guest.md).
 hil_add_scenario_test(can_realtime deploy/scenarios/can-realtime.toml VCAN REALTIME TIMEOUT 300)
+# The main job (deploy/hil run): the same loop with the MHE estimator (deploy/scenarios/can-estimator-realtime.toml;
+# docs/rig-guest.md, "The main job in real time: the count").
+hil_add_scenario_test(can_estimator_realtime deploy/scenarios/can-estimator-realtime.toml VCAN REALTIME TIMEOUT 300)
 # One of the real-time fault scenarios (deploy/scenarios/faults/*-can-realtime.toml, wall-clock detection bounds;
 # docs/realtime.md, "Faults in real time"): A05 silent with the CAN loop in real time. The other five
 # (cylinder-stuck, can-down, can-flood, mpc-freeze, command-loss) are run by hand.

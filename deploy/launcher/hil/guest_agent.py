@@ -156,7 +156,24 @@ class Agent:
             self.reap()
             time.sleep(POLL_S if self.running else 0.02)  # start-up: quick; then the rig's CPU comes first
         self.stop_all()
+        self.log_network_counters()
         return 0
+
+    def log_network_counters(self):
+        """The guest's UDP and link counters at the end (receive buffer errors, drops): where a sample that
+        reached the guest's link was lost (docs/rig-guest.md)."""
+        try:
+            snmp = Path("/proc/net/snmp").read_text().splitlines()
+            udp = [ln for ln in snmp if ln.startswith("Udp:")]
+            if len(udp) == 2:
+                self.log("udp: " + ", ".join(f"{k} {v}" for k, v in zip(udp[0].split()[1:], udp[1].split()[1:])))
+            for ln in Path("/proc/net/dev").read_text().splitlines()[2:]:
+                name, _, rest = ln.partition(":")
+                f = rest.split()
+                self.log(f"link {name.strip()}: rx packets {f[1]} errs {f[2]} drop {f[3]}, tx packets {f[9]} "
+                         f"errs {f[10]} drop {f[11]}")
+        except (OSError, IndexError) as e:
+            self.log(f"network counters: {e}")
 
 
 class GuestJob:

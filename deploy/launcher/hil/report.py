@@ -1247,8 +1247,12 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
     "Real-time start") frame 0 goes out before the clock starts, and the clock starts on that command's answer,
     so its "latency" is the start-up's, not the loop's.
     Returns {"stamp_s", "latency_s" (arrays, in rpdo.csv order), "unsent" (rows with sent_realtime_ns <= 0,
-    left out), "start" (rows of stamp 0, left out), "missing" ("" when the data is there, else what is
-    missing), "csv" (its path)}. Integer ns throughout: CLOCK_REALTIME ns do not fit a double's 53 bits."""
+    left out: a command superseded before its SYNC slot), "start" (rows of stamp 0, left out), "missing" (""
+    when the data is there, else what is missing), "csv" (its path)}, and where rpdo.csv has the command's way
+    (source_realtime_ns, reception_realtime_ns: actuator_gw since session 15) "parts": {"compute_s" (frame ->
+    the mpc wrote the command, this host), "transit_s" (written -> the rig's DDS receive thread got it),
+    "rig_s" (got -> RPDO on the bus: the wait for the SYNC slot)}, arrays beside latency_s that add up to it.
+    Integer ns throughout: CLOCK_REALTIME ns do not fit a double's 53 bits."""
     res = {"stamp_s": np.zeros(0), "latency_s": np.zeros(0), "unsent": 0, "start": 0, "missing": "", "csv": None}
     if out is None:
         res["missing"] = "no run directory (for rpdo.csv)"
@@ -1270,11 +1274,13 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
     except ValueError:
         res["missing"] = f"{path}: header {rows[0]!r} has no stamp_ns and sent_realtime_ns"
         return res
-    stamps, sent = [], []
+    way = [header.index(h) for h in ("source_realtime_ns", "reception_realtime_ns") if h in header]
+    stamps, sent, ways = [], [], []
     for ln in rows[1:]:
         cells = ln.split(",")
         try:
             st, se = int(cells[i_stamp]), int(cells[i_sent])
+            w = [int(cells[i]) for i in way]
         except (IndexError, ValueError):
             continue
         if se <= 0:
@@ -1285,6 +1291,7 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
             continue
         stamps.append(st)
         sent.append(se)
+        ways.append(w)
     if not stamps:
         res["missing"] = f"{path} has no command sample with a send time"
         return res
@@ -1303,7 +1310,14 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
     res["clock"] = clock
     offset = np.int64(clock.get("offset_ns", 0))
     res["stamp_s"] = st_ns * 1e-9
-    res["latency_s"] = (np.asarray(sent, dtype=np.int64) - offset - (np.int64(int(t0)) + st_ns)) * 1e-9
+    frame_ns = np.int64(int(t0)) + st_ns
+    sent_ns = np.asarray(sent, dtype=np.int64) - offset
+    res["latency_s"] = (sent_ns - frame_ns) * 1e-9
+    w = np.asarray(ways, dtype=np.int64)
+    if len(way) == 2 and w.size and np.all(w > 0):  # every row has the way (0: an older or idle gateway)
+        source, reception = w[:, 0], w[:, 1] - offset
+        res["parts"] = {"compute_s": (source - frame_ns) * 1e-9, "transit_s": (reception - source) * 1e-9,
+                        "rig_s": (sent_ns - reception) * 1e-9}
     return res
 
 
@@ -1338,6 +1352,15 @@ def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list
                     f"{1e3 * np.percentile(e2e, 99):.3f} ms | {1e3 * e2e.max():.3f} ms | {over} of {e2e.size} command "
                     f"samples later than one control period{f' ({1e3 * period:g} ms)' if period else ''}{unsent}; "
                     f"{clock_offset_text(lat.get('clock', {}))} |")
+        for key, label in (("compute_s", "sensor frame stamp -> mpc/command written (estimator and mpc, this host)"),
+                           ("transit_s", "mpc/command written -> received on the rig (DDS over the link)"),
+                           ("rig_s", "received on the rig -> RPDO on the bus (the wait for the SYNC slot)")):
+            part = lat.get("parts", {}).get(key)
+            if part is not None:
+                over = int(np.sum(part > period)) if period else 0
+                rows.append(f"| &nbsp;&nbsp;of which: {label} | {1e3 * np.median(part):.3f} ms | "
+                            f"{1e3 * np.percentile(part, 99):.3f} ms | {1e3 * part.max():.3f} ms | {over} above one "
+                            f"control period |")
     for name, floor in machine_floor(result).items():
         rows.append(f"| machine floor: {name} (bench_timer, empty loop at {floor['rate_hz']:g} Hz, same run) | "
                     f"{floor['median_ms']:.3f} ms | {floor['p99_ms']:.3f} ms | {floor['max_ms']:.3f} ms | "
