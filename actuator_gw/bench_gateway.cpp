@@ -16,7 +16,9 @@
 //     periodic_sync_rate_hz = (SYNCs - 1) / (last SYNC - first SYNC) on the bus; with actuator_gw's tick grid
 //     (its --json: tick_grid_realtime_ns, period_ns) every SYNC has its deadline, giving
 //     periodic_sync_late_* (deadline -> SYNC on the bus) and periodic_gateway_latency_* (command -> its SYNC
-//     on the bus without the wait for the tick: SYNC - max(command written, deadline)).
+//     on the bus without the wait for the tick: SYNC - max(command written, deadline)). The gateway runs with
+//     --sync-phase-lock off here: the phase lock moves the grid towards the commands, and the deadlines
+//     from the grid it printed at the start would no longer be those of its SYNCs.
 // Prints one JSON object as its last line.
 #include <unistd.h>
 
@@ -139,7 +141,12 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
     gw_args.push_back(std::to_string(rig.dds_rt_priority));
   }
   hil::proc::ChildProcess sim(sim_args, env);
-  if (lockstep) gw_args.push_back("--lockstep");
+  if (lockstep) {
+    gw_args.push_back("--lockstep");
+  } else {
+    gw_args.push_back("--sync-phase-lock");
+    gw_args.push_back("off");
+  }
   hil::proc::ChildProcess gw(gw_args, env);
 
   const std::vector<std::string> interfaces = config.interfaces();
