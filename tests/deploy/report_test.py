@@ -688,6 +688,34 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         self.assertFalse(c["passed"], c["detail"])
         self.assertIn("at_most + 0", c["detail"])
 
+    def test_periods_the_rig_s_floor_lost_are_the_machine_s(self):
+        # A bench_timer on the rig's host late 3 times by more than a period: 3 lost SYNC periods are allowed.
+        log = self.out / "rig_floor.log"
+        log.write_text('{"bench":"timer","rate_hz":100.0,"wakeups":200,"median_ms":0.1,"p99_ms":0.5,'
+                       '"max_ms":35.0,"deadline_ms":10.0,"over_deadline":3}\n')
+        result = {"events": [], "sim_s": 2.0, "logs": {"rig_floor": str(log)}}
+
+        def check(**keys):
+            sc = scenario([{"kind": "sync_periods_lost_at_most", "period_s": "{period_s}", **keys}])
+            sc.resolved_variables = {"period_s": "0.01"}
+            sc.can_interfaces = ["vcan0"]
+            return report.evaluate(sc, {}, result, {}, out=self.out)[0]
+
+        self.write(skip={50, 51, 52})
+        c = check(floor="rig_floor")
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("bound 3 = at_most + floor rig_floor 3 of 200 wake-ups later than 10 ms", c["detail"])
+        self.assertFalse(check()["passed"], "without the floor none is allowed")
+        self.write(skip={50, 51, 52, 120})
+        self.assertFalse(check(floor="rig_floor")["passed"])
+        c = check(floor="no_such_timer")
+        self.assertFalse(c["passed"])
+        self.assertIn("no bench_timer summary of floor process 'no_such_timer'", c["detail"])
+        log.write_text(log.read_text().replace('"deadline_ms":10.0', '"deadline_ms":5.0'))
+        c = check(floor="rig_floor")
+        self.assertFalse(c["passed"])
+        self.assertIn("its deadline is 5 ms, the SYNC period 10 ms", c["detail"])
+
     def test_no_bus_log(self):
         c = self.check()
         self.assertFalse(c["passed"])

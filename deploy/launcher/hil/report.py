@@ -1187,8 +1187,12 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
     start stalls the guest's one CPU for tens of ms). beyond_background = true: the periods the window loses
     beyond the rate the log lost before the fault's request (lost / grid periods there, rounded up over the
     window's periods): what the fault cost, not the machine (another process at a higher priority, a loaded
-    host), as deadline_misses_within_floor does for the plant. The request's time (this host's clock) is put on
-    the bus log's (bus_log_clock_offset: a guest host's can_log stamps with the guest's clock)."""
+    host), as deadline_misses_within_floor does for the plant. floor = PROCESS: a bench_timer of the same run on
+    the rig's host (at a priority above the rig's loops, with the control period as its deadline) whose
+    wake-ups later than one period are added to the bound: a period in which even that timer could not run on
+    time is the machine's, not the gateway's (a stall of N periods costs the timer N late wake-ups and the bus N
+    SYNCs). The request's time (this host's clock) is put on the bus log's (bus_log_clock_offset: a guest host's
+    can_log stamps with the guest's clock)."""
     ifaces = list(getattr(sc, "can_interfaces", None) or [])
     iface = a.get("interface") or (ifaces[0] if ifaces else None)
     if iface is None or out is None:
@@ -1231,6 +1235,18 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
         allowed = math.ceil(b["lost"] / grid * (w["n"] + w["lost"]) - 1e-9)
         bound += allowed
         background = f" = at_most + {allowed} (the background: {b['lost']} lost of {grid} before the request)"
+    if a.get("floor"):
+        name = a["floor"]
+        floor = machine_floor(result or {}).get(name)
+        if floor is None or "over_deadline" not in floor:
+            log = ((result or {}).get("logs") or {}).get(name)
+            return False, (f"no bench_timer summary of floor process '{name}' "
+                           + (f"in its log {log}" if log else "(no such process in the run)"))
+        if abs(float(floor.get("deadline_ms", 1e3 * period)) - 1e3 * period) > 1e-9:
+            return False, f"floor {name}: its deadline is {floor['deadline_ms']:g} ms, the SYNC period {1e3 * period:g} ms"
+        bound += int(floor["over_deadline"])
+        background += (f" = at_most + floor {name} {floor['over_deadline']} of {floor.get('wakeups', '?')} wake-ups "
+                       f"later than {floor['deadline_ms']:g} ms")
     ok = w["lost"] <= bound
     return ok, (f"{w['lost']} SYNC periods lost {where} ({w['n']} SYNCs; gap median {1e3 * w['median_gap_s']:.2f} ms, "
                 f"max {1e3 * w['max_gap_s']:.1f} ms{at}; bound {bound}{background}); whole log: {whole['lost']} lost "
