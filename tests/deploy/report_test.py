@@ -716,6 +716,31 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         self.assertFalse(c["passed"])
         self.assertIn("its deadline is 5 ms, the SYNC period 10 ms", c["detail"])
 
+    def test_the_run_s_window_leaves_start_up_and_shut_down_out(self):
+        # Simulation time 0 at T0 + 0.5 s (plant_sim's t0_realtime_ns; this host's clock is the log's): the SYNCs
+        # lost before 0.3 s and after 1.0 s of simulation time are outside the window.
+        self.write(skip={40, 100, 170, 171})
+        log = self.out / "plant_sim.log"
+        log.write_text("[info] plant_sim: [5007] plant_sim finished: "
+                       + json.dumps({"ticks": 101, "t0_realtime_ns": int(round((self.T0 + 0.5) * 1e9))}) + "\n")
+        result = {"events": [], "sim_s": 1.0, "logs": {"plant_sim": str(log)}}
+
+        def check(**keys):
+            sc = scenario([{"kind": "sync_periods_lost_at_most", "period_s": "{period_s}", **keys}])
+            sc.resolved_variables = {"period_s": "0.01"}
+            sc.can_interfaces = ["vcan0"]
+            return report.evaluate(sc, {}, result, {}, out=self.out)[0]
+
+        c = check(after_s=0.3, until_s=1.0)  # SYNC 100 (sim 0.5 s) is inside, 40 (-0.1 s) and 170/171 (1.2 s) not
+        self.assertIn("1 SYNC periods lost from t = 0.3 s to 1 s", c["detail"])
+        self.assertIn("whole log: 4 lost", c["detail"])
+        c = check(after_s=0.6)
+        self.assertIn("2 SYNC periods lost from t = 0.6 s to the end", c["detail"])
+        result["logs"] = {}
+        c = check(after_s=0.3)
+        self.assertFalse(c["passed"])
+        self.assertIn("t0_realtime_ns", c["detail"])
+
     def test_no_bus_log(self):
         c = self.check()
         self.assertFalse(c["passed"])

@@ -1191,8 +1191,10 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
     the rig's host (at a priority above the rig's loops, with the control period as its deadline) whose
     wake-ups later than one period are added to the bound: a period in which even that timer could not run on
     time is the machine's, not the gateway's (a stall of N periods costs the timer N late wake-ups and the bus N
-    SYNCs). The request's time (this host's clock) is put on the bus log's (bus_log_clock_offset: a guest host's
-    can_log stamps with the guest's clock)."""
+    SYNCs). after_s / until_s (simulation time; without `fault`): only the SYNCs from the last one before
+    after_s to the first one after until_s, the run's window without its start-up and its shut-down (plant_sim's
+    t0_realtime_ns put on the bus log's clock). The request's time (this host's clock) is put on the bus log's
+    (bus_log_clock_offset: a guest host's can_log stamps with the guest's clock)."""
     ifaces = list(getattr(sc, "can_interfaces", None) or [])
     iface = a.get("interface") or (ifaces[0] if ifaces else None)
     if iface is None or out is None:
@@ -1222,6 +1224,19 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
             t0 = first
         before = np.nonzero(t <= t0)[0]
         t = t[before[-1]:] if before.size else t
+    elif a.get("after_s") is not None or a.get("until_s") is not None:
+        summary = plant_summary(result or {})
+        t0_ns = int((summary or {}).get("t0_realtime_ns") or 0)
+        if t0_ns <= 0:
+            return False, "after_s / until_s need plant_sim's t0_realtime_ns (a real-time run's summary)"
+        sim0 = t0_ns * 1e-9 + log_offset  # simulation time 0 on the bus log's clock
+        lo, hi = _num(a.get("after_s", 0), sc), a.get("until_s")
+        first = np.nonzero(t <= sim0 + lo)[0]
+        t = t[first[-1]:] if first.size else t
+        if hi is not None:
+            last = np.nonzero(t >= sim0 + _num(hi, sc))[0]
+            t = t[:last[0] + 1] if last.size else t
+        where = f"from t = {lo:g} s" + (f" to {_num(hi, sc):g} s" if hi is not None else " to the end")
     w = sync_periods(t, period)
     if w["n"] < 2:
         return False, f"{w['n']} SYNC frames in {path.name} ({where})"

@@ -259,7 +259,8 @@ ASSERT_KEYS = {
     "sync_periods_lost_at_most": {"period_s": Key("numvar", required=True, check=GT0), "fault": Key("str"),
                                   "interface": Key("str"), "at_most": Key("numvar", check=_rng(0, integer=True)),
                                   "start": Key("str", default="request", check=_one_of("request", "first_new_id")),
-                                  "beyond_background": Key("bool"), "floor": Key("str")},
+                                  "beyond_background": Key("bool"), "floor": Key("str"), "after_s": _AFTER,
+                                  "until_s": Key("numvar", check=GE0)},
 }
 ASSERT_KINDS = set(ASSERT_KEYS)
 # Assertion kinds that need at least one of these keys.
