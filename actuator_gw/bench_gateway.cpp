@@ -114,11 +114,12 @@ std::string self_dir() {
   return ec ? std::string("build/bin") : p.parent_path().string();
 }
 
-// The rig's priorities for the two children (docs/rig-guest.md, "Priorities inside the guest"): both loops at
-// rt_priority (0: normal scheduling), the gateway's DDS threads at dds_rt_priority once its loop starts (0: as
-// they are).
+// The rig's priorities for the two children (docs/rig-guest.md, "Priorities inside the guest"), with the
+// meaning their --rt-priority / --dds-rt-priority have (hil::dds::ProcessOptions): both loops at rt_priority
+// (0: normal scheduling), the gateway's DDS threads at dds_rt_priority once its loop starts (-1: inherited, 0:
+// normal scheduling).
 struct RigPriorities {
-  int rt_priority = 0, dds_rt_priority = 0;
+  int rt_priority = 0, dds_rt_priority = -1;
 };
 
 PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& config_path, bool lockstep,
@@ -136,7 +137,7 @@ PhaseResult run_phase(const hil::can::CanConfig& config, const std::string& conf
       args->push_back(std::to_string(rig.rt_priority));
     }
   }
-  if (rig.dds_rt_priority > 0) {
+  if (rig.dds_rt_priority >= 0) {
     gw_args.push_back("--dds-rt-priority");
     gw_args.push_back(std::to_string(rig.dds_rt_priority));
   }
@@ -305,8 +306,8 @@ int main(int argc, char** argv) {
                  "SCHED_FIFO priority of actuator_gw's and cylinder_sim's loops, as on the rig (0: normal)")
       ->check(CLI::Range(0, 99));
   app.add_option("--dds-rt-priority", rig.dds_rt_priority,
-                 "SCHED_FIFO priority of actuator_gw's DDS threads once its loop runs (0: unchanged)")
-      ->check(CLI::Range(0, 99));
+                 "actuator_gw's --dds-rt-priority: its DDS threads once its loop runs (-1: inherited, 0: normal)")
+      ->check(CLI::Range(-1, 99));
   if (auto rc = hil::parse_cli(app, argc, argv)) return *rc;
   try {
     const hil::can::CanConfig config = hil::can::load_can_config(config_path);

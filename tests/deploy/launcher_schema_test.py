@@ -252,6 +252,14 @@ class References(Base):
         self.refused(assertion("deadline_misses_within_floor", 'process = "plant_sim"'),
                      r"'plant_sim' runs plant_sim, not bench_timer")
         self.load(assertion("deadline_misses_within_floor", 'process = "floor"'))
+        # sync_periods_lost_at_most's floor: a bench_timer process too, named before the run, not after it.
+        self.refused(assertion("sync_periods_lost_at_most", 'period_s = 0.01\nfloor = "rig_floor"'),
+                     r"assert\[0\]\.floor: 'rig_floor' is not a process of the scenario \(cylinder_sim, plant_sim, floor\)")
+        self.refused(assertion("sync_periods_lost_at_most", 'period_s = 0.01\nfloor = "plant_sim"'),
+                     r"assert\[0\]\.floor: 'plant_sim' runs plant_sim, not bench_timer")
+        self.load(assertion("sync_periods_lost_at_most", 'period_s = 0.01\nfloor = "floor"\nafter_s = 1'))
+        self.refused(assertion("sync_periods_lost_at_most", 'period_s = 0.01\nfault = "f"\nafter_s = 1'),
+                     r"after_s / until_s and fault exclude each other")
 
     def test_a_health_source_of_the_registry(self):
         self.refused(assertion("no_health_event", 'source = "actuatorgw"'),

@@ -622,13 +622,14 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         lines.append(f"({self.T0 + n * self.PERIOD:.6f}) vcan0 20000080#0000000000000000")
         (self.out / "can" / "vcan0.log").write_text("\n".join(lines) + "\n")
 
-    def check(self, fault_at_s=None, **keys):
+    def check(self, fault_at_s=None, result=None, **keys):
+        """The assertion's row; `result` the run's (its logs: a floor, plant_sim's summary), else one without logs."""
         sc = scenario([{"kind": "sync_periods_lost_at_most", "period_s": "{period_s}", **keys}])
         sc.resolved_variables = {"period_s": "0.01"}
         sc.can_interfaces = ["vcan0"]
         events = [] if fault_at_s is None else [{"fault": "flood", "sim_s": 0.5, "wall_s": 10.5,
                                                  "epoch_s": self.T0 + fault_at_s}]
-        return report.evaluate(sc, {}, {"events": events, "sim_s": 2.0}, {}, out=self.out)[0]
+        return report.evaluate(sc, {}, dict(result or {"sim_s": 2.0}, events=events), {}, out=self.out)[0]
 
     def test_the_sync_stamps(self):
         self.write(n=3)
@@ -696,10 +697,7 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         result = {"events": [], "sim_s": 2.0, "logs": {"rig_floor": str(log)}}
 
         def check(**keys):
-            sc = scenario([{"kind": "sync_periods_lost_at_most", "period_s": "{period_s}", **keys}])
-            sc.resolved_variables = {"period_s": "0.01"}
-            sc.can_interfaces = ["vcan0"]
-            return report.evaluate(sc, {}, result, {}, out=self.out)[0]
+            return self.check(result=result, **keys)
 
         self.write(skip={50, 51, 52})
         c = check(floor="rig_floor")
@@ -710,7 +708,7 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         self.assertFalse(check(floor="rig_floor")["passed"])
         c = check(floor="no_such_timer")
         self.assertFalse(c["passed"])
-        self.assertIn("no bench_timer summary of floor process 'no_such_timer'", c["detail"])
+        self.assertIn("floor: no bench_timer summary of process 'no_such_timer'", c["detail"])
         log.write_text(log.read_text().replace('"deadline_ms":10.0', '"deadline_ms":5.0'))
         c = check(floor="rig_floor")
         self.assertFalse(c["passed"])
@@ -726,10 +724,7 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         result = {"events": [], "sim_s": 1.0, "logs": {"plant_sim": str(log)}}
 
         def check(**keys):
-            sc = scenario([{"kind": "sync_periods_lost_at_most", "period_s": "{period_s}", **keys}])
-            sc.resolved_variables = {"period_s": "0.01"}
-            sc.can_interfaces = ["vcan0"]
-            return report.evaluate(sc, {}, result, {}, out=self.out)[0]
+            return self.check(result=result, **keys)
 
         c = check(after_s=0.3, until_s=1.0)  # SYNC 100 (sim 0.5 s) is inside, 40 (-0.1 s) and 170/171 (1.2 s) not
         self.assertIn("1 SYNC periods lost from t = 0.3 s to 1 s", c["detail"])

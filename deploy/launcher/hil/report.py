@@ -623,16 +623,24 @@ def _memory_growth_at_most(a: dict, sc, result: dict) -> tuple[bool, str]:
     return ok, f"growth over the second half, MiB/min (bound {bound:g}): " + (", ".join(rows) or "no process sampled")
 
 
+def _floor_summary(result: dict | None, name: str) -> tuple[dict | None, str]:
+    """The bench_timer summary of the run's process `name` (machine_floor), or None and what is missing."""
+    floor = machine_floor(result or {}).get(name)
+    if floor is not None and "over_deadline" in floor:
+        return floor, ""
+    log = ((result or {}).get("logs") or {}).get(name)
+    return None, (f"no bench_timer summary of process '{name}' "
+                  + (f"in its log {log}" if log else "(no such process in the run)"))
+
+
 def _deadline_misses_within_floor(a: dict, sc, data: dict, result: dict) -> tuple[bool, str]:
     """Plant ticks later than one control period (as the Timing table counts them) at most the machine floor's
     over_deadline (the bench_timer process `process` of the same run) + per_10000_ticks per 10 000 ticks,
     rounded up."""
     name = a["process"]
-    floor = machine_floor(result).get(name)
-    if floor is None or "over_deadline" not in floor:
-        log = (result.get("logs") or {}).get(name)
-        return False, (f"no bench_timer summary of process '{name}' "
-                       + (f"in its log {log}" if log else "(no such process in the run)"))
+    floor, missing = _floor_summary(result, name)
+    if floor is None:
+        return False, missing
     misses, ticks, period = plant_deadline_misses(data)
     if not ticks:
         return False, "no plant/truth lateness samples"
@@ -1230,13 +1238,14 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
         if t0_ns <= 0:
             return False, "after_s / until_s need plant_sim's t0_realtime_ns (a real-time run's summary)"
         sim0 = t0_ns * 1e-9 + log_offset  # simulation time 0 on the bus log's clock
-        lo, hi = _num(a.get("after_s", 0), sc), a.get("until_s")
+        lo = _num(a.get("after_s", 0), sc)
+        hi = _num(a["until_s"], sc) if a.get("until_s") is not None else None
         first = np.nonzero(t <= sim0 + lo)[0]
         t = t[first[-1]:] if first.size else t
         if hi is not None:
-            last = np.nonzero(t >= sim0 + _num(hi, sc))[0]
+            last = np.nonzero(t >= sim0 + hi)[0]
             t = t[:last[0] + 1] if last.size else t
-        where = f"from t = {lo:g} s" + (f" to {_num(hi, sc):g} s" if hi is not None else " to the end")
+        where = f"from t = {lo:g} s" + (f" to {hi:g} s" if hi is not None else " to the end")
     w = sync_periods(t, period)
     if w["n"] < 2:
         return False, f"{w['n']} SYNC frames in {path.name} ({where})"
@@ -1252,11 +1261,9 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
         background = f" = at_most + {allowed} (the background: {b['lost']} lost of {grid} before the request)"
     if a.get("floor"):
         name = a["floor"]
-        floor = machine_floor(result or {}).get(name)
-        if floor is None or "over_deadline" not in floor:
-            log = ((result or {}).get("logs") or {}).get(name)
-            return False, (f"no bench_timer summary of floor process '{name}' "
-                           + (f"in its log {log}" if log else "(no such process in the run)"))
+        floor, missing = _floor_summary(result, name)
+        if floor is None:
+            return False, f"floor: {missing}"
         if abs(float(floor.get("deadline_ms", 1e3 * period)) - 1e3 * period) > 1e-9:
             return False, f"floor {name}: its deadline is {floor['deadline_ms']:g} ms, the SYNC period {1e3 * period:g} ms"
         bound += int(floor["over_deadline"])

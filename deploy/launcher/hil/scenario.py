@@ -471,10 +471,18 @@ def _check_assert_references(kind: str, a: dict, wa: str, processes: list[str], 
                             f"({', '.join(faults) or 'it has no [[fault]]'})")
     if "process" in a and a["process"] not in processes:
         raise ScenarioError(f"{wa}.process: '{a['process']}' is not a process of the scenario ({', '.join(processes)})")
-    if kind == "deadline_misses_within_floor":
-        exe = next(p.exe for p in specs if p.name == a["process"])
+    # A machine floor: a bench_timer process of the scenario (deadline_misses_within_floor's process,
+    # sync_periods_lost_at_most's floor), checked here rather than after the run.
+    floor_key = {"deadline_misses_within_floor": "process", "sync_periods_lost_at_most": "floor"}.get(kind)
+    if floor_key and floor_key in a:
+        exe = next((p.exe for p in specs if p.name == a[floor_key]), None)
+        if exe is None:
+            raise ScenarioError(f"{wa}.{floor_key}: '{a[floor_key]}' is not a process of the scenario "
+                                f"({', '.join(processes)})")
         if Path(exe).name != "bench_timer" and "{" not in exe:
-            raise ScenarioError(f"{wa}.process: '{a['process']}' runs {exe}, not bench_timer (the machine floor)")
+            raise ScenarioError(f"{wa}.{floor_key}: '{a[floor_key]}' runs {exe}, not bench_timer (the machine floor)")
+    if kind == "sync_periods_lost_at_most" and "fault" in a and ("after_s" in a or "until_s" in a):
+        raise ScenarioError(f"{wa}: after_s / until_s and fault exclude each other (the window starts at the fault)")
     if "reference" in a and a["reference"] not in references:
         raise ScenarioError(f"{wa}.reference: '{a['reference']}' is not an entry of [reference] "
                             f"({', '.join(references) or 'the scenario has none'})")
