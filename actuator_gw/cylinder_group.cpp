@@ -35,6 +35,15 @@ CommandSample CylinderGroup::narrow(const CommandSample& full) const {
   }
   g.force_N.reserve(indices_.size());
   for (std::size_t k : indices_) g.force_N.push_back(full.force_N[k]);
+  // The plan row by row.
+  g.plan_force_N.clear();
+  if (full.plan_force_N.size() % width_ != 0) {
+    g.rejected = "a plan of " + std::to_string(full.plan_force_N.size()) + " forces, not whole rows of the building's " +
+                 std::to_string(width_) + " cylinders";
+    return g;
+  }
+  for (std::size_t r = 0; r < full.plan_force_N.size() / width_; ++r)
+    for (std::size_t k : indices_) g.plan_force_N.push_back(full.plan_force_N[r * width_ + k]);
   return g;
 }
 

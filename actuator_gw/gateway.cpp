@@ -129,6 +129,27 @@ std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int6
       return {};
     }
   }
+  const std::size_t n = cylinders_.size();
+  if (!sample.plan_force_N.empty() &&
+      (sample.plan_force_N.size() % n != 0 || sample.plan_force_N.size() / n > hil::dds::kMaxPlanRows ||
+       sample.plan_step_ns == 0)) {
+    report(HealthSeverity::kError, health::kCommandRejected, subject + "/plan",
+           "mpc/command seq " + std::to_string(sample.seq) + " rejected: a plan of " +
+               std::to_string(sample.plan_force_N.size()) + " forces for " + std::to_string(n) +
+               " cylinders with plan_step_ns " + std::to_string(sample.plan_step_ns) + " (whole rows, at most " +
+               std::to_string(hil::dds::kMaxPlanRows) + ", a step > 0)",
+           now_ns);
+    return {};
+  }
+  for (std::size_t k = 0; k < sample.plan_force_N.size(); ++k) {
+    if (!std::isfinite(sample.plan_force_N[k])) {
+      report(HealthSeverity::kError, health::kCommandRejected, subject + "/finite",
+             "mpc/command seq " + std::to_string(sample.seq) + " rejected: planned force " + std::to_string(k / n) +
+                 " of " + cylinders_[k % n].spec.name + " is not finite",
+             now_ns);
+      return {};
+    }
+  }
   if (sample.valid_until_ns < sample.stamp_ns) {
     report(HealthSeverity::kError, health::kCommandRejected, subject + "/valid_until",
            "mpc/command seq " + std::to_string(sample.seq) + " rejected: valid_until_ns " +
@@ -137,16 +158,22 @@ std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int6
     return {};
   }
   command_ = sample;
+  if (command_.plan_force_N.empty()) command_.plan_step_ns = 0;
   std::string clamped;
-  for (std::size_t i = 0; i < cylinders_.size(); ++i) {
-    const double limit = cylinders_[i].force_limit_N;
-    double& f = command_.force_N[i];
-    if (f > limit || f < -limit) {
-      if (!clamped.empty()) clamped += ", ";
-      clamped += cylinders_[i].spec.name + " " + std::to_string(f) + " N";
-      f = std::clamp(f, -limit, limit);
+  auto clamp_row = [&](double* row, const std::string& what) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const double limit = cylinders_[i].force_limit_N;
+      double& f = row[i];
+      if (f > limit || f < -limit) {
+        if (!clamped.empty()) clamped += ", ";
+        clamped += what + cylinders_[i].spec.name + " " + std::to_string(f) + " N";
+        f = std::clamp(f, -limit, limit);
+      }
     }
-  }
+  };
+  clamp_row(command_.force_N.data(), "");
+  for (std::size_t r = 0; r < command_.plan_force_N.size() / n; ++r)
+    clamp_row(command_.plan_force_N.data() + r * n, "planned " + std::to_string(r) + " ");
   if (!clamped.empty())
     report(HealthSeverity::kWarning, health::kCommandClamped, subject,
            "mpc/command seq " + std::to_string(sample.seq) + ": clamped to force_max_N: " + clamped, now_ns);
@@ -172,15 +199,22 @@ bool Gateway::evaluate_command(int64_t now_ns) {
     if (options_.sync_on_command) {
       valid = elapsed_ns <= to_ns(options_.lockstep_timeout_s);
     } else {
+      // The simulation time now, as the gateway knows it: the command's stamp plus the wall time since it came.
       const uint64_t sim_now = command_.stamp_ns + static_cast<uint64_t>(elapsed_ns);
-      valid = sim_now <= command_.valid_until_ns;
+      const std::size_t rows = command_.plan_step_ns > 0 ? command_.plan_force_N.size() / cylinders_.size() : 0;
+      const auto input = hil::dds::command_input_at(command_.stamp_ns, command_.valid_until_ns, command_.plan_step_ns,
+                                                    rows, sim_now);
+      valid = input.has_value();
+      command_input_ = input.value_or(0);
     }
   }
   if (!valid && (command_valid_ || !stale_reported_)) {
-    const std::string why = have_command_ ? "mpc/command seq " + std::to_string(command_.seq) +
-                                                " went stale (past valid_until_ns " +
-                                                std::to_string(command_.valid_until_ns) + ")"
-                                          : "no mpc/command received yet";
+    const std::size_t rows = command_.plan_step_ns > 0 ? command_.plan_force_N.size() / cylinders_.size() : 0;
+    const std::string why =
+        have_command_ ? "mpc/command seq " + std::to_string(command_.seq) + " went stale (past valid_until_ns " +
+                            std::to_string(command_.valid_until_ns) +
+                            (rows > 0 ? " + " + std::to_string(rows) + " planned periods" : std::string()) + ")"
+                      : "no mpc/command received yet";
     // Before the first command: one control period of grace, in lockstep the lockstep timeout (the plant's
     // clock has not started before the first command, so nothing is late yet).
     const int64_t grace_ns =
@@ -226,6 +260,7 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
   publish_pending_state();
   std::vector<OutgoingFrame> out;
   const bool valid = command_valid_;
+  bool any_active = false;
   CylinderList missing;
   for (auto& c : cylinders_) {
     Iface& iface = ifaces_[c.interface_index];
@@ -248,14 +283,18 @@ std::vector<OutgoingFrame> Gateway::period_frames(int64_t now_ns) {
     if (!hold) {
       carried_ = {command_.stamp_ns, command_.seq};
       const std::size_t index = static_cast<std::size_t>(&c - cylinders_.data());
+      const double f = command_input_ == 0 ? command_.force_N[index]
+                                           : command_.plan_force_N[(command_input_ - 1) * cylinders_.size() + index];
       // force_to_wire saturates at the wire range; the clamp above already keeps it within force_max_N.
-      p.force_setpoint_N = std::clamp(force_to_wire(command_.force_N[index]), -c.force_limit_N, c.force_limit_N);
+      p.force_setpoint_N = std::clamp(force_to_wire(f), -c.force_limit_N, c.force_limit_N);
+      any_active = true;
     }
     c.holding = hold;
     const CanFrame f = encode(p);
     count_bits(c.interface_index, f);
     out.push_back({c.interface_index, f});
   }
+  if (any_active && command_input_ > 0) ++planned_input_periods_;
   if (!missing.empty())
     report(HealthSeverity::kError, health::kTpdoMissing, "tpdo-missing",
            "no TPDO1 for " + std::to_string(options_.tpdo_missing_periods) + " SYNC periods from " + missing.text, now_ns,

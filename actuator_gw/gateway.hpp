@@ -47,6 +47,7 @@
 #include "actuator_gw/health_codes.hpp"
 #include "actuator_gw/can_bus.hpp"
 #include "idl/actuator_status.hpp"
+#include "idl/command_expiry.hpp"
 
 namespace hil::can {
 
@@ -86,6 +87,10 @@ struct CommandSample {
   uint64_t seq = 0;
   std::vector<double> force_N;
   uint64_t valid_until_ns = 0;
+  // The mpc's next planned inputs (ActuatorCommand::plan_force_N): rows of force_N's length, row j planned for
+  // the (j+1)-th period after the command's; applied while no newer command came (idl/command_expiry.hpp).
+  std::vector<double> plan_force_N;
+  uint64_t plan_step_ns = 0;
   // CLOCK_REALTIME (ns, 0: unknown) when the mpc wrote the sample and when this host's DDS receive thread got
   // it (the reader's SampleInfo); the RPDO log's transit columns (docs/actuator_gw.md, "RPDO log").
   int64_t source_realtime_ns = 0, reception_realtime_ns = 0;
@@ -133,6 +138,8 @@ class Gateway final {
 
   double bus_load_percent(std::size_t interface_index) const { return ifaces_.at(interface_index).load_percent; }
   bool command_valid() const { return command_valid_; }
+  // Periods whose RPDOs carried one of the command's planned inputs, not its first (the next command was late).
+  uint64_t planned_input_periods() const { return planned_input_periods_; }
   bool holding(std::size_t cylinder) const { return cylinders_.at(cylinder).holding; }
   uint64_t sync_count() const { return sync_index_; }
   // (stamp_ns, seq) of the newest command whose setpoints an RPDO set carried (for the end-to-end latency:
@@ -195,6 +202,8 @@ class Gateway final {
   int64_t command_received_ns_ = 0;
   uint8_t command_counter_ = 0;
   bool command_valid_ = false;
+  std::size_t command_input_ = 0;  // idl/command_expiry.hpp's command_input_at: 0 force_N, j plan row j-1
+  uint64_t planned_input_periods_ = 0;
   bool stale_reported_ = false;
   bool started_ = false;
   int64_t start_ns_ = 0;

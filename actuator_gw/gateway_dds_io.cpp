@@ -16,6 +16,8 @@ CommandSample to_sample(const hil::msg::ActuatorCommand& c) {
   s.seq = c.seq();
   s.force_N = c.force_N();
   s.valid_until_ns = c.valid_until_ns();
+  s.plan_force_N = c.plan_force_N();
+  s.plan_step_ns = c.plan_step_ns();
   return s;
 }
 

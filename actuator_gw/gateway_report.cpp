@@ -18,6 +18,7 @@ std::string to_json(const GatewayCounters& c) {
   j["frames_rejected"] = c.frames_rejected;
   j["commands_dropped_at_recovery"] = c.commands_dropped_at_recovery;
   j["syncs"] = c.syncs;
+  j["planned_input_periods"] = c.planned_input_periods;
   j["states"] = c.states;
   j["health_events"] = c.health_events;
   j["bus_load_percent"] = hil::json::rounded(c.bus_load_percent, 3);

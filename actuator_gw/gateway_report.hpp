@@ -20,6 +20,7 @@ struct GatewayCounters {
   };
   uint64_t commands = 0, frames_sent = 0, frames_dropped = 0, frames_received = 0, frames_rejected = 0;
   uint64_t commands_dropped_at_recovery = 0, syncs = 0, states = 0, health_events = 0;
+  uint64_t planned_input_periods = 0;  // SYNC periods on a planned input (the next command late; Gateway)
   double bus_load_percent = 0.0;  // of the first interface
   uint64_t ticks = 0, periods_missed = 0;
   double tick_late_mean_us = 0.0, tick_late_max_us = 0.0;

@@ -38,7 +38,7 @@ hil_add_library(hil_logging SOURCES logging.cpp DEPS spdlog::spdlog)
 hil_add_library(hil_process_startup SOURCES process_startup.cpp
   DEPS hil_dds hil_logging hil_realtime hil_sample_checks CLI11::CLI11 spdlog::spdlog)
 
-# idl's header-only parts (registry.hpp, actuator_status.hpp, cli_parse.hpp): a target to link, so that a
+# idl's header-only parts (registry.hpp, actuator_status.hpp, cli_parse.hpp, command_expiry.hpp): a target to link, so that a
 # component including them declares it (the include-layering check, tests/layering/include_layering_test.py).
 add_library(hil_idl_headers INTERFACE)
 target_include_directories(hil_idl_headers INTERFACE ${CMAKE_SOURCE_DIR} ${CMAKE_BINARY_DIR})

@@ -53,6 +53,19 @@ std::optional<std::string> check_actuator_command(const msg::ActuatorCommand& c,
   if (auto e = check_force_vector(c.force_N(), force_max_N, limit_tolerance)) return e;
   if (c.valid_until_ns() < c.stamp_ns())
     return cat("valid_until_ns ", c.valid_until_ns(), " is before stamp_ns ", c.stamp_ns());
+  const auto& plan = c.plan_force_N();
+  if (plan.empty()) {
+    if (c.plan_step_ns() != 0) return cat("plan_step_ns ", c.plan_step_ns(), " without a plan (plan_force_N empty)");
+    return std::nullopt;
+  }
+  const std::size_t n = c.force_N().size();
+  if (n == 0 || plan.size() % n != 0)
+    return cat("plan_force_N has ", plan.size(), " entries, not a multiple of force_N's ", n);
+  if (plan.size() / n > kMaxPlanRows) return cat("plan_force_N has ", plan.size() / n, " rows, more than ", kMaxPlanRows);
+  if (c.plan_step_ns() == 0) return cat("plan_step_ns is 0 with a plan of ", plan.size() / n, " rows");
+  for (std::size_t r = 0; r < plan.size() / n; ++r)
+    if (auto e = check_force_vector(std::span<const double>(plan).subspan(r * n, n), force_max_N, limit_tolerance))
+      return cat("plan_force_N row ", r, ": ", *e);
   return std::nullopt;
 }
 

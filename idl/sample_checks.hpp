@@ -16,6 +16,7 @@
 #include <string>
 
 #include "idl/actuator_status.hpp"
+#include "idl/command_expiry.hpp"  // command_expired, command_input_at, kMaxPlanRows
 #include "idl/hil_types.h"
 
 namespace hil::dds {
@@ -24,7 +25,9 @@ namespace hil::dds {
 std::optional<std::string> check_force_vector(std::span<const double> force_N, std::span<const double> force_max_N,
                                               double limit_tolerance = 0.0);
 
-// mpc/command: the force vector above, and valid_until_ns >= stamp_ns.
+// mpc/command: the force vector above, and valid_until_ns >= stamp_ns; its plan (if any) at most
+// kMaxPlanRows rows of the force vector's length, each a force vector as above, and plan_step_ns > 0; a
+// plan_step_ns without a plan is refused too.
 std::optional<std::string> check_actuator_command(const msg::ActuatorCommand& c, std::span<const double> force_max_N,
                                                   double limit_tolerance = 0.0);
 
@@ -58,10 +61,5 @@ std::optional<std::string> check_model_info_matches(const msg::ModelInfo& info, 
 // system/fault: a target and a kind (not empty, no control characters), finite parameters, a finite
 // duration >= 0.
 std::optional<std::string> check_fault_command(const msg::FaultCommand& f);
-
-// The expiry rule of mpc/command, one for every consumer: a command with valid_until_ns (0 = none, as for
-// actuators/state) may be applied at time t_ns up to and including valid_until. plant_sim rejects a command
-// that arrives expired and replaces an expired one by zero forces; the estimator models the same.
-inline bool command_expired(uint64_t valid_until_ns, uint64_t t_ns) { return valid_until_ns != 0 && valid_until_ns < t_ns; }
 
 }  // namespace hil::dds

@@ -101,6 +101,11 @@ MpcController::MpcController(const hil::model::PhModel& model, const MpcConfig& 
   }
   previous_plan_N_ = Eigen::VectorXd::Zero(n_inputs());
   filter_state_N_ = Eigen::VectorXd::Zero(n_inputs());
+  if (config.plan_rows < 0 || config.plan_rows >= config.horizon_steps)
+    throw std::invalid_argument("mpc: planned inputs per command must be 0.." +
+                                std::to_string(config.horizon_steps - 1) + ", below the horizon of " +
+                                std::to_string(config.horizon_steps) + " steps (got " +
+                                std::to_string(config.plan_rows) + ")");
   if (config.command_delay_periods < 0 || config.command_delay_periods > kMaxCommandDelayPeriods)
     throw std::invalid_argument("mpc: the command delay must be 0.." + std::to_string(kMaxCommandDelayPeriods) +
                                 " periods (got " + std::to_string(config.command_delay_periods) + ")");
@@ -271,6 +276,17 @@ MpcStep MpcController::step(const Eigen::VectorXd& x, std::optional<uint64_t> st
     if (!healthy) ++out.excluded_actuators;
   }
   filter_state_N_ = out.force_N;
+  out.plan_N.resize(n_inputs(), config_.plan_rows);
+  for (int j = 0; j < config_.plan_rows; ++j) {
+    for (int i = 0; i < n_inputs(); ++i) {
+      const bool healthy = healthy_[static_cast<size_t>(i)];
+      double f = healthy ? plan_v_(i, j + 1) * u_max_(i) : measured_force_N_(i);
+      if (!std::isfinite(f)) f = 0.0;
+      const double before = j == 0 ? out.force_N(i) : out.plan_N(i, j - 1);
+      if (healthy && filter_b_ > 0.0) f = filter_b_ * before + (1.0 - filter_b_) * f;
+      out.plan_N(i, j) = std::clamp(f, -u_max_(i), u_max_(i));
+    }
+  }
   if (augmented_) note_command(out.force_N);
   ++commands_sent_;
   return out;

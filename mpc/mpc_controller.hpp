@@ -115,10 +115,17 @@ struct MpcConfig {
   bool load_prediction = false;
   LoadReference load_reference = LoadReference::kZero;
   double load_filter_time_constant_s = 0.0;  // >= 0; 0: each period's estimate as it is
+  // Planned inputs (packetized predictive control, docs/mpc.md "Planned inputs"): the plan's next plan_rows
+  // inputs beyond the command, for a consumer to apply while the next command is late. 0 .. horizon_steps - 1
+  // (mpc/command carries at most hil::dds::kMaxPlanRows, idl/sample_checks.hpp).
+  int plan_rows = 0;
 };
 
 struct MpcStep {
   Eigen::VectorXd force_N;       // the command, |force_N(i)| <= u_max(i), finite
+  // m x plan_rows: column j the input planned for the (j+1)-th period after the command's (MpcConfig::plan_rows;
+  // within the limits, finite, the command filter continued over them; a faulty actuator's measured force).
+  Eigen::MatrixXd plan_N;
   OcpSolution solution;          // of this period's solve
   bool budget_exhausted = false; // stopped by the iteration budget before convergence
   bool overrun = false;          // the solve took longer than solve_budget_s

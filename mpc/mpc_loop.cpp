@@ -224,6 +224,7 @@ MpcLoop::Poll MpcLoop::poll(MpcIo& io) {
 void MpcLoop::answer(MpcIo& io, const Queued& state) {
   const uint64_t stamp = state.stamp;
   Eigen::VectorXd force;
+  Eigen::MatrixXd plan;  // m x rows, period-major on the wire; none with a repeated command
   hil::msg::MpcDiagnostics diag;
   if (state.bad) {
     ++bad_states_;
@@ -238,6 +239,7 @@ void MpcLoop::answer(MpcIo& io, const Queued& state) {
         Eigen::Map<const Eigen::VectorXd>(state.x.data(), static_cast<Eigen::Index>(state.x.size()));
     const MpcStep step = controller_.step(x, stamp);  // the stamp: the load observer's pairs
     force = step.force_N;
+    plan = step.plan_N;
     solve_ms_.push_back(step.solution.solve_s * 1e3);
     diag.solve_us(static_cast<uint32_t>(step.solution.solve_s * 1e6));
     diag.iterations(static_cast<uint32_t>(step.solution.iterations));
@@ -263,6 +265,10 @@ void MpcLoop::answer(MpcIo& io, const Queued& state) {
   cmd.seq(seq_);
   cmd.force_N(std::vector<double>(force.data(), force.data() + force.size()));
   cmd.valid_until_ns(stamp + 2 * period_ns_);
+  if (plan.size() > 0) {  // column-major m x rows: row j's forces are contiguous
+    cmd.plan_force_N(std::vector<double>(plan.data(), plan.data() + plan.size()));
+    cmd.plan_step_ns(period_ns_);
+  }
   io.publish_command(cmd);
   diag.stamp_ns(stamp);
   diag.seq(seq_);

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "idl/reader_wait_cli.hpp"
+#include "idl/sample_checks.hpp"  // kMaxPlanRows
 
 namespace hil::mpc {
 
@@ -23,6 +24,10 @@ void add_mpc_options(CLI::App& app, MpcOptions& o) {
                  "whole control periods between a state's stamp and the period its command starts to act "
                  "(0 in lockstep, 1 in the real-time loop: docs/rig-guest.md)")
       ->check(CLI::Range(0, kMaxCommandDelayPeriods));
+  app.add_option("--plan-periods", o.plan_periods,
+                 "planned inputs sent with each command beyond the first, for a gateway to apply while the next "
+                 "command is late (packetized predictive control; 0: none; below the horizon's steps)")
+      ->check(CLI::Range(0, static_cast<int>(hil::dds::kMaxPlanRows)));
   app.add_option("--cost", o.cost, "ph: supplied energy u^T y (the paper's); lq: mu |u|^2")
       ->check(CLI::IsMember({"ph", "lq"}));
   app.add_option("--mu", o.mu, "quadratic cost weight (with --cost lq)")->check(CLI::PositiveNumber);
@@ -97,6 +102,7 @@ MpcConfig make_mpc_config(const MpcOptions& o, const hil::model::Building& build
   cfg.command_delay_periods = o.delay_periods;
   cfg.control_period_s = 1.0 / o.control_rate_hz;
   cfg.horizon_steps = std::max(1, static_cast<int>(std::lround(o.horizon_s * o.control_rate_hz)));
+  cfg.plan_rows = o.plan_periods.value_or(std::min(kDefaultPlanPeriods, cfg.horizon_steps - 1));
   cfg.cost = o.cost == "ph" ? ControlCost::kSuppliedEnergy : ControlCost::kQuadratic;
   cfg.mu = o.mu;
   cfg.weight = o.weight == "hamiltonian" ? StateWeight::hamiltonian()
@@ -138,7 +144,7 @@ std::string describe_mpc(const MpcOptions& o, const MpcConfig& cfg, bool lag, in
     << cfg.horizon_steps << " steps of " << cfg.control_period_s * 1e3 << " ms, " << n_inputs << " inputs, n_state "
     << n_state << ", budget " << o.budget_ms << " ms, actuators "
     << (lag ? "lag (tau " + describe_taus(cfg.actuator_time_constants_s) + ")" : std::string("ideal"))
-    << ", command delay " << o.delay_periods << " periods"
+    << ", command delay " << o.delay_periods << " periods, " << cfg.plan_rows << " planned inputs per command"
     << (o.supply_form == "difference" ? ", supplied energy in the difference form" : "")
     << (o.input_rate_weight_J > 0.0 ? ", input-rate weight " + std::to_string(o.input_rate_weight_J) + " J" : "")
     << (o.input_acceleration_weight_J > 0.0

@@ -23,6 +23,10 @@ namespace hil::mpc {
 // does not link; tests/mpc/mpc_options_test.cpp checks that the two are equal).
 inline constexpr double kDefaultActuatorTimeConstant_s = 0.005;
 
+// Planned inputs sent with each command beyond the first (MpcConfig::plan_rows): two cover a command up to
+// two periods late at the gateway (docs/mpc.md, "Planned inputs").
+inline constexpr int kDefaultPlanPeriods = 2;
+
 struct MpcOptions {
   std::string building = "deploy/buildings/paper-6storey.toml";
   std::string cost = "ph";              // ph | lq
@@ -35,6 +39,9 @@ struct MpcOptions {
   std::string actuator_model = "auto";  // auto | ideal | lag
   std::optional<double> actuator_tau_s; // --actuator-time-constant-s
   int delay_periods = 0;                // --command-delay-periods
+  // --plan-periods (docs/mpc.md, "Planned inputs"); not given: kDefaultPlanPeriods, fewer if the horizon is
+  // shorter (a value given and not below the horizon's steps is refused by the controller).
+  std::optional<int> plan_periods;
   bool json = false;
   // Smooth inputs (docs/mpc.md, "Smooth inputs"; all off by default, the paper's problem).
   std::string supply_form = "midpoint";  // --supply-form midpoint | difference

@@ -71,7 +71,9 @@ std::vector<TopicSpec> record_topics() {
       {std::string(t::kEstimate),
        {t_s, seq, wall_s, vec("x", kStateUnits), vec("std_dev", "as x"), scalar("residual", "1"),
         scalar("solve_us", "us"), text("method", 32)}},
-      {std::string(t::kCommand), {t_s, seq, wall_s, vec("force_N", "N"), scalar("valid_until_s", "s")}},
+      {std::string(t::kCommand),
+       {t_s, seq, wall_s, vec("force_N", "N"), scalar("valid_until_s", "s"),
+        vec("plan_force_N", "N (planned rows of force_N's length, period-major)"), scalar("plan_step_s", "s")}},
       {std::string(t::kActuatorState),
        {t_s, seq, wall_s, vec("force_N", "N"), vec("stroke_m", "m"),
         vec("status", "1 (status bits, idl/actuator_status.hpp)")}},
@@ -353,6 +355,8 @@ void RowWriter::row(const msg::ActuatorCommand& ac, double w) {
   common(tab, ac.stamp_ns(), ac.seq(), w);
   tab.vector("force_N", ac.force_N());
   tab.scalar("valid_until_s", hil::dds::stamp_to_s(ac.valid_until_ns()));
+  tab.vector("plan_force_N", ac.plan_force_N());
+  tab.scalar("plan_step_s", hil::dds::stamp_to_s(ac.plan_step_ns()));
   tab.end_row();
 }
 

@@ -134,6 +134,7 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   c.commands = 3;
   c.frames_sent = 90;
   c.syncs = 3;
+  c.planned_input_periods = 2;
   c.bus_load_percent = 12.34567;
   c.ticks = 7;
   c.tick_late_mean_us = 1.26;
@@ -153,7 +154,7 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   // text "%.3f" / "%.1f" printed before.
   EXPECT_EQ(hil::can::to_json(c),
             "{\"commands\":3,\"frames_sent\":90,\"frames_dropped\":0,\"frames_received\":0,"
-            "\"frames_rejected\":0,\"commands_dropped_at_recovery\":0,\"syncs\":3,\"states\":0,"
+            "\"frames_rejected\":0,\"commands_dropped_at_recovery\":0,\"syncs\":3,\"planned_input_periods\":2,\"states\":0,"
             "\"health_events\":0,\"bus_load_percent\":12.346,\"ticks\":7,\"periods_missed\":0,"
             "\"tick_late_mean_us\":1.3,\"tick_late_max_us\":10.0,\"period_ns\":10000000,"
             "\"tick_grid_realtime_ns\":1797000000000000000,\"sync_phase_moves\":4,\"sync_phase_moved_us\":2000.0,"

@@ -161,6 +161,73 @@ TEST(Gateway, WatchdogHoldsEveryCylinderWithinOnePeriodPastValidUntil) {
   EXPECT_EQ(b.nodes[2]->device_state(), DeviceState::kActive);
 }
 
+// Packetized predictive control: while no newer command comes, the k-th SYNC after a command carries its
+// (k-1)-th planned row, and the command lasts its plan's rows beyond valid_until (idl/command_expiry.hpp).
+TEST(Gateway, SendsTheCommandsPlannedInputsWhileTheNextIsLateThenHolds) {
+  Bench b;
+  CommandSample s;
+  s.stamp_ns = static_cast<uint64_t>(b.now);
+  s.seq = 7;
+  s.force_N = {100.0, 200.0, 300.0};
+  s.valid_until_ns = s.stamp_ns + 2 * kPeriodNs;
+  s.plan_force_N = {110.0, 210.0, 310.0, 120.0, 220.0, 5000.0};  // two rows; the last force beyond the limit
+  s.plan_step_ns = kPeriodNs;
+  b.deliver(b.gw.on_command(s, b.now));
+  for (auto& h : b.gw.take_health()) b.health.push_back(h);
+  EXPECT_TRUE(b.has(health::kCommandClamped));  // the planned 5000 N, clamped to 1000 N
+  auto setpoints = [&] {
+    std::vector<int32_t> f(3);
+    for (const Rpdo& p : b.last_rpdos()) f[p.node_id - 1u] = p.force_setpoint_N;
+    return f;
+  };
+  b.step();  // the first SYNC after the command: force_N
+  EXPECT_EQ(setpoints(), (std::vector<int32_t>{100, 200, 300}));
+  b.step();  // the next command is late: the plan's first row
+  EXPECT_EQ(setpoints(), (std::vector<int32_t>{110, 210, 310}));
+  b.step();
+  EXPECT_EQ(setpoints(), (std::vector<int32_t>{120, 220, 1000}));
+  EXPECT_EQ(b.gw.planned_input_periods(), 2u);
+  b.step();  // valid_until + 2 rows = stamp + 4 periods: the last row one period more, as force_N without a plan
+  EXPECT_EQ(setpoints(), (std::vector<int32_t>{120, 220, 1000}));
+  EXPECT_FALSE(b.has(health::kCommandStale));
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_FALSE(b.gw.holding(i));
+  b.step();  // past the plan's end: every cylinder to HOLD
+  EXPECT_TRUE(b.has(health::kCommandStale));
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_TRUE(b.gw.holding(i));
+  for (const Rpdo& p : b.last_rpdos()) EXPECT_TRUE(p.control.hold);
+  bool said_plan = false;
+  for (const auto& h : b.health) said_plan |= h.code == health::kCommandStale && h.text.find("+ 2 planned periods") != std::string::npos;
+  EXPECT_TRUE(said_plan);
+  // A newer command replaces the plan at once.
+  b.command({1.0, 2.0, 3.0}, 2 * kPeriodNs, 8);
+  b.step();
+  EXPECT_EQ(setpoints(), (std::vector<int32_t>{1, 2, 3}));
+}
+
+TEST(Gateway, RejectsAMalformedPlanAndKeepsThePreviousCommand) {
+  struct Case {
+    std::vector<double> plan;
+    uint64_t step_ns;
+  };
+  // Not whole rows; not finite; a plan without a step.
+  for (const Case& bad : {Case{{1.0, 2.0}, kPeriodNs}, Case{{1.0, std::nan(""), 3.0}, kPeriodNs}, Case{{1.0, 2.0, 3.0}, 0}}) {
+    Bench b;
+    b.command({100.0, 100.0, 100.0}, 2 * kPeriodNs, 1);
+    CommandSample s;
+    s.stamp_ns = static_cast<uint64_t>(b.now);
+    s.seq = 2;
+    s.force_N = {1.0, 2.0, 3.0};
+    s.valid_until_ns = s.stamp_ns + 2 * kPeriodNs;
+    s.plan_force_N = bad.plan;
+    s.plan_step_ns = bad.step_ns;
+    b.deliver(b.gw.on_command(s, b.now));
+    for (auto& h : b.gw.take_health()) b.health.push_back(h);
+    EXPECT_TRUE(b.has(health::kCommandRejected)) << bad.plan.size() << " planned forces, step " << bad.step_ns;
+    b.step();
+    for (const Rpdo& p : b.last_rpdos()) EXPECT_EQ(p.force_setpoint_N, 100);  // seq 1 still in force
+  }
+}
+
 TEST(Gateway, NeverSendsAStaleCommandAfterTheInterfaceComesBack) {
   Bench b;
   b.command({400.0, 400.0, 400.0}, 1000 * kPeriodNs);  // valid for a long time

@@ -465,6 +465,23 @@ class GuestClocks(unittest.TestCase):
         self.assertAlmostEqual(ev[2]["wall_s"], 5.2)
 
 
+class PlannedInputPeriods(unittest.TestCase):
+    """Each actuator_gw's stop line: SYNC periods that sent a planned input (docs/mpc.md, "Planned inputs")."""
+
+    def test_the_last_line_of_each_gateway_and_none_without_it(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            logs = Path(tmp)
+            (logs / "gw.log").write_text(
+                "[info] planned inputs: 1 SYNC periods sent one (the next mpc/command late)\n"
+                "[info] planned inputs: 17 SYNC periods sent one (the next mpc/command late; docs/mpc.md)\n")
+            (logs / "plant_sim.log").write_text("[info] plant_sim finished\n")
+            result = {"logs": {"gw_rig": str(logs / "gw.log"), "plant_sim": str(logs / "plant_sim.log"),
+                               "gone": str(logs / "missing.log")}}
+            self.assertEqual(report.planned_input_periods(result), {"gw_rig": 17})
+            rows = report.timing_and_memory({}, result, logs)
+            self.assertTrue(any("gw_rig: SYNC periods on a planned input" in r and "| 17 |" in r for r in rows), rows)
+
+
 class EndToEndLatency(unittest.TestCase):
     """OUT/rpdo.csv (actuator_gw) and t0_realtime_ns of plant_sim's final summary."""
     T0 = 1_797_490_181_000_000_017  # CLOCK_REALTIME ns: beyond a double's 53 bits

@@ -78,6 +78,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
             if (c.force_N().size() != kActuators || !all_finite(c.force_N())) return false;
             for (double f : c.force_N())
               if (std::abs(f) > 1e5) return false;
+            // The plan: whole rows, at most kMaxPlanRows, finite and within the limits, a step > 0 with it only.
+            const auto& plan = c.plan_force_N();
+            if (plan.size() % kActuators != 0 || plan.size() / kActuators > hil::dds::kMaxPlanRows) return false;
+            if (!all_finite(plan) || (plan.empty() != (c.plan_step_ns() == 0))) return false;
+            for (double f : plan)
+              if (std::abs(f) > 1e5) return false;
+            // Whatever the fields, the rule of which input is in force names one the command has.
+            const auto in = hil::dds::command_input_at(c.stamp_ns(), c.valid_until_ns(), c.plan_step_ns(),
+                                                       plan.size() / kActuators, c.valid_until_ns());
+            if (!in || *in > plan.size() / kActuators) return false;
             return c.valid_until_ns() >= c.stamp_ns();
           });
       break;

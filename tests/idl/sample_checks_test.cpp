@@ -44,6 +44,56 @@ TEST(SampleChecks, ActuatorCommand) {
   EXPECT_NE(e->find("valid_until_ns"), std::string::npos) << *e;
 }
 
+TEST(SampleChecks, ActuatorCommandPlan) {
+  const std::vector<double> lim = {100.0, 200.0};
+  auto c = command({1.0, 2.0});
+  c.plan_force_N({3.0, 4.0, 5.0, -200.0});  // two rows
+  c.plan_step_ns(10);
+  EXPECT_FALSE(check_actuator_command(c, lim));
+  c.plan_force_N({3.0, 4.0, 5.0});  // not whole rows
+  auto e = check_actuator_command(c, lim);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("not a multiple of force_N's 2"), std::string::npos) << *e;
+  c.plan_force_N({3.0, 4.0, 5.0, 200.5});  // row 1 beyond the limit
+  e = check_actuator_command(c, lim);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("plan_force_N row 1: force_N[1] = 200.5"), std::string::npos) << *e;
+  c.plan_force_N({3.0, kNaN});
+  e = check_actuator_command(c, lim);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("row 0"), std::string::npos) << *e;
+  c.plan_force_N({3.0, 4.0});
+  c.plan_step_ns(0);
+  e = check_actuator_command(c, lim);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("plan_step_ns is 0"), std::string::npos) << *e;
+  c.plan_force_N({});
+  c.plan_step_ns(10);  // a step without a plan
+  EXPECT_TRUE(check_actuator_command(c, lim));
+  c.plan_force_N(std::vector<double>(2 * (kMaxPlanRows + 1), 0.0));
+  e = check_actuator_command(c, lim);
+  ASSERT_TRUE(e);
+  EXPECT_NE(e->find("more than"), std::string::npos) << *e;
+}
+
+TEST(SampleChecks, CommandInputAt) {
+  // No plan: force_N up to and including valid_until, then expired (command_expired's rule).
+  EXPECT_EQ(command_input_at(100, 120, 0, 0, 120), std::size_t{0});
+  EXPECT_FALSE(command_input_at(100, 120, 0, 0, 121));
+  EXPECT_FALSE(command_input_at(100, 120, 10, 0, 121));
+  // Two planned rows, step 10, valid_until = stamp + 2 steps: force_N over (.., 110], row 0 over (110, 120],
+  // row 1 over (120, 130] and, as force_N without a plan, one more step: in force up to 140.
+  EXPECT_EQ(command_input_at(100, 120, 10, 2, 90), std::size_t{0});  // before the stamp (a clock behind)
+  EXPECT_EQ(command_input_at(100, 120, 10, 2, 110), std::size_t{0});
+  EXPECT_EQ(command_input_at(100, 120, 10, 2, 111), std::size_t{1});
+  EXPECT_EQ(command_input_at(100, 120, 10, 2, 120), std::size_t{1});
+  EXPECT_EQ(command_input_at(100, 120, 10, 2, 125), std::size_t{2});
+  EXPECT_EQ(command_input_at(100, 120, 10, 2, 140), std::size_t{2});
+  EXPECT_FALSE(command_input_at(100, 120, 10, 2, 141));
+  // Fields a fuzzer sends: no overflow past the end of the clock.
+  EXPECT_EQ(command_input_at(0, UINT64_MAX - 5, UINT64_MAX / 2, 3, UINT64_MAX), std::size_t{2});
+}
+
 TEST(SampleChecks, ActuatorState) {
   hil::msg::ActuatorState s;
   s.force_N({1.0, 2.0});
@@ -164,7 +214,7 @@ TEST(SampleChecks, CorpusValidSeedsDecodeAndPass) {
     EXPECT_FALSE(why) << e.path() << ": " << *why;
     ++seen;
   }
-  EXPECT_EQ(seen, 6);
+  EXPECT_EQ(seen, 7);  // one per type, two of ActuatorCommand (without and with a plan)
 }
 
 // A payload with a bad encapsulation header made the generated deserialize throw out of the DataReader

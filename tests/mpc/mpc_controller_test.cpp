@@ -3,6 +3,7 @@
 // force, and comes back; bad states are rejected.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "mpc/mpc_controller.hpp"
@@ -63,6 +64,37 @@ TEST(MpcController, FaultyActuatorLeavesTheProblemAndComesBack) {
   mpc.set_actuator_health(std::vector<bool>(static_cast<size_t>(m), true), measured);
   const auto back = mpc.step(model.x0);
   EXPECT_EQ(back.excluded_actuators, 0);
+}
+
+// Packetized predictive control (docs/mpc.md, "Planned inputs"): the step's plan is the solution's next inputs.
+TEST(MpcController, PlannedInputsAreTheSolutionsNextInputs) {
+  const auto frame = hil::mpc::test::make_shear_frame();
+  const auto& model = frame.model;
+  MpcConfig c = config();
+  c.plan_rows = 3;
+  MpcController mpc(model, c);
+  const int m = model.n_inputs();
+  const auto step = mpc.step(model.x0);
+  ASSERT_EQ(step.plan_N.rows(), m);
+  ASSERT_EQ(step.plan_N.cols(), 3);
+  for (int j = 0; j < 3; ++j)
+    for (int i = 0; i < m; ++i)
+      EXPECT_DOUBLE_EQ(step.plan_N(i, j), std::clamp(step.solution.v(i, j + 1) * model.u_max(i), -model.u_max(i),
+                                                      model.u_max(i)));
+  EXPECT_GT(step.plan_N.cwiseAbs().maxCoeff(), 1.0);
+  // A faulty actuator's planned inputs are its measured force, like its command.
+  std::vector<bool> ok(static_cast<size_t>(m), true);
+  ok[0] = false;
+  Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
+  measured(0) = 1234.5;
+  mpc.set_actuator_health(ok, measured);
+  const auto faulty = mpc.step(model.x0);
+  for (int j = 0; j < 3; ++j) EXPECT_DOUBLE_EQ(faulty.plan_N(0, j), 1234.5);
+  // No more rows than the horizon has beyond the first input.
+  c.plan_rows = c.horizon_steps;
+  EXPECT_THROW(MpcController(model, c), std::invalid_argument);
+  c.plan_rows = 0;
+  EXPECT_EQ(MpcController(model, c).step(model.x0).plan_N.cols(), 0);
 }
 
 TEST(MpcController, RejectsAStateOfTheWrongLength) {

@@ -94,6 +94,7 @@ class MpcLoopTest : public ::testing::Test {
     c.control_period_s = 1e-9 * kPeriodNs;
     c.horizon_steps = 10;
     c.solve_budget_s = 10.0;  // generous: the test checks behaviour, not speed
+    c.plan_rows = 2;
     return c;
   }
   const hil::model::PhModel& model() const { return frame_.model; }
@@ -160,6 +161,12 @@ TEST_F(MpcLoopTest, JoinsARunningLoopAndAnswersItsFirstStateWhateverTheStamp) {
     max_force = std::max(max_force, std::abs(c.force_N()[static_cast<std::size_t>(i)]));
   }
   EXPECT_GT(max_force, 0.0);  // the deflected frame is controlled
+  // Two planned rows for a late next command (docs/mpc.md, "Planned inputs"), each within the limits.
+  EXPECT_EQ(c.plan_step_ns(), kPeriodNs);
+  ASSERT_EQ(c.plan_force_N().size(), 2u * static_cast<std::size_t>(m()));
+  for (std::size_t k = 0; k < c.plan_force_N().size(); ++k)
+    EXPECT_LE(std::abs(c.plan_force_N()[k]), model().u_max(static_cast<int>(k % static_cast<std::size_t>(m()))));
+  EXPECT_NE(c.plan_force_N(), std::vector<double>(c.plan_force_N().size(), 0.0));
   ASSERT_EQ(io.diagnostics.size(), 1u);
   EXPECT_EQ(io.diagnostics[0].stamp_ns(), t);
   EXPECT_NE(io.diagnostics[0].status(), 2);
@@ -219,6 +226,8 @@ TEST_F(MpcLoopTest, ARejectedStateIsAnsweredWithThePreviousCommandButDoesNotCoun
   ASSERT_EQ(io.commands.size(), 2u);
   EXPECT_EQ(io.commands[1].stamp_ns(), 2 * kPeriodNs);  // the plant may wait for this tick
   EXPECT_EQ(io.commands[1].force_N(), previous);
+  EXPECT_TRUE(io.commands[1].plan_force_N().empty());  // a repeated command carries no plan
+  EXPECT_EQ(io.commands[1].plan_step_ns(), 0u);
   EXPECT_EQ(io.diagnostics[1].status(), 2);
   ASSERT_EQ(io.events(hil::mpc::kHealthMpcBadState).size(), 1u);
   EXPECT_EQ(io.events(hil::mpc::kHealthMpcBadState)[0].severity(), hil::msg::SEVERITY_ERROR);
@@ -292,6 +301,8 @@ TEST_F(MpcLoopTest, AQueueWithoutAValidSampleAnswersItsLastAsRejected) {
   ASSERT_EQ(io.commands.size(), 2u);
   EXPECT_EQ(io.commands[1].stamp_ns(), 2 * kPeriodNs);  // the last to arrive
   EXPECT_EQ(io.commands[1].force_N(), previous);
+  EXPECT_TRUE(io.commands[1].plan_force_N().empty());  // a repeated command carries no plan
+  EXPECT_EQ(io.commands[1].plan_step_ns(), 0u);
   EXPECT_EQ(io.diagnostics[1].status(), 2);
   EXPECT_EQ(io.events(hil::mpc::kHealthMpcBadState).size(), 2u);
   EXPECT_EQ(loop.last_answered_ns(), kPeriodNs);

@@ -117,6 +117,8 @@ TEST(MpcOptions, HorizonIsRoundedToWholeStepsAndAtLeastOne) {
   EXPECT_EQ(steps({"--horizon-s", "0.024"}), 2);                            // 2.4
   EXPECT_EQ(steps({"--horizon-s", "0.5", "--control-rate-hz", "333"}), 167);  // 166.5, half away from zero
   EXPECT_EQ(steps({"--horizon-s", "0.001"}), 1);                            // 0.1 rounds to 0: one step
+  // The default plan fits the horizon: no planned input beyond a one-step horizon.
+  EXPECT_EQ(hil::mpc::make_mpc_config(parse({"--horizon-s", "0.001"}), paper_building(), paper_model()).plan_rows, 0);
   const hil::mpc::MpcConfig c =
       hil::mpc::make_mpc_config(parse({"--control-rate-hz", "200"}), paper_building(), paper_model());
   EXPECT_EQ(c.control_period_s, 1.0 / 200.0);
@@ -133,6 +135,8 @@ TEST(MpcOptions, CostWeightBudgetDelayAndLoop) {
   EXPECT_EQ(c.mu, 2e-5);
   EXPECT_EQ(c.solve_budget_s, 12e-3);
   EXPECT_EQ(c.command_delay_periods, 1);
+  EXPECT_EQ(c.plan_rows, hil::mpc::kDefaultPlanPeriods);  // packetized predictive control, on by default
+  EXPECT_EQ(hil::mpc::make_mpc_config(parse({"--plan-periods", "5"}), paper_building(), paper_model()).plan_rows, 5);
   EXPECT_EQ(c.weight.kind, hil::mpc::StateWeight::Kind::kDofSubset);
   EXPECT_EQ(c.weight.dofs, hil::model::dofs_at_top_level(paper_model()));
   EXPECT_FALSE(c.weight.dofs.empty());
@@ -154,13 +158,14 @@ TEST(MpcOptions, DescribesTheTimeConstantsAndTheStartUp) {
   const hil::mpc::MpcConfig c = hil::mpc::make_mpc_config(o, paper_building(), paper_model());
   EXPECT_EQ(hil::mpc::describe_mpc(o, c, false, 28, 304),
             "cost ph, weight hamiltonian, 50 steps of 10 ms, 28 inputs, n_state 304, budget 5 ms, actuators ideal, "
-            "command delay 0 periods");
+            "command delay 0 periods, 2 planned inputs per command");
   const MpcOptions t = parse({"--cost", "lq", "--actuator-model", "lag", "--command-delay-periods", "1",
-                              "--state-source", "truth", "--solve-budget-ms", "1000"});
+                              "--state-source", "truth", "--solve-budget-ms", "1000", "--plan-periods", "0"});
   const hil::mpc::MpcConfig ct = hil::mpc::make_mpc_config(t, paper_building(), paper_model());
   EXPECT_EQ(hil::mpc::describe_mpc(t, ct, true, 28, 304),
             "cost lq mu=0.000001, weight hamiltonian, 50 steps of 10 ms, 28 inputs, n_state 304, budget 1000 ms, "
-            "actuators lag (tau 5 ms), command delay 1 periods [state from plant/truth: test mode]");
+            "actuators lag (tau 5 ms), command delay 1 periods, 0 planned inputs per command [state from plant/truth: "
+            "test mode]");
 }
 
 // Smooth inputs: off by default (the paper's problem), each option reaches the controller's configuration.

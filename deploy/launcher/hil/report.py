@@ -1043,6 +1043,22 @@ def machine_floor(result: dict) -> dict:
     return floors
 
 
+def planned_input_periods(result: dict) -> dict:
+    """{process: SYNC periods on a planned input} from each actuator_gw's stop line ("planned inputs: N SYNC
+    periods sent one", actuator_gw/gateway_loop.cpp): the periods the next mpc/command was late for and the
+    gateway sent the previous one's planned input instead (docs/mpc.md, "Planned inputs")."""
+    found = {}
+    for name, log in (result.get("logs") or {}).items():
+        try:
+            text = Path(log).read_text(errors="replace")
+        except OSError:
+            continue
+        m = re.findall(r"planned inputs: (\d+) SYNC periods sent one", text)
+        if m:
+            found[name] = int(m[-1])
+    return found
+
+
 def control_period_s(data: dict) -> float | None:
     """model/info control_period_s of the record (None when no model/info was recorded)."""
     if "model_info" not in data:
@@ -1399,6 +1415,8 @@ def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list
                 rows.append(f"| &nbsp;&nbsp;of which: {label} | {1e3 * np.median(part):.3f} ms | "
                             f"{1e3 * np.percentile(part, 99):.3f} ms | {1e3 * part.max():.3f} ms | {over} above one "
                             f"control period |")
+    for name, n in planned_input_periods(result).items():
+        rows.append(f"| {name}: SYNC periods on a planned input (the next command late) | - | - | - | {n} |")
     for name, floor in machine_floor(result).items():
         rows.append(f"| machine floor: {name} (bench_timer, empty loop at {floor['rate_hz']:g} Hz, same run) | "
                     f"{floor['median_ms']:.3f} ms | {floor['p99_ms']:.3f} ms | {floor['max_ms']:.3f} ms | "
