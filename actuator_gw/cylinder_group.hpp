@@ -62,6 +62,7 @@ class GroupGatewayIo final : public GatewayIo {
   int64_t now_ns() override { return inner_.now_ns(); }
   int64_t realtime_ns() override { return inner_.realtime_ns(); }
   bool stop_requested() override { return inner_.stop_requested(); }
+  std::optional<int64_t> command_clock_delta_min_ns() override { return inner_.command_clock_delta_min_ns(); }
 
  private:
   GatewayIo& inner_;

@@ -111,4 +111,81 @@ std::vector<ActuatorStateMerger::Event> ActuatorStateMerger::take_events() {
   return e;
 }
 
+NewestActuatorState::NewestActuatorState(std::size_t n_actuators, int64_t stale_timeout_ns)
+    : n_(n_actuators), stale_timeout_ns_(stale_timeout_ns), stamp_(n_actuators, 0), seen_ns_(n_actuators, -1),
+      lost_(n_actuators, false) {
+  state_.force_N(std::vector<double>(n_, 0.0));
+  state_.stroke_m(std::vector<double>(n_, 0.0));
+  state_.status(std::vector<uint8_t>(n_, kStatusNotCarried));
+}
+
+void NewestActuatorState::add(const msg::ActuatorState& s, int64_t now_ns) {
+  if (s.status().size() != n_ || s.force_N().size() != n_ || s.stroke_m().size() != n_) return;  // unchecked
+  ActuatorStateMerger::Event back{ActuatorStateMerger::Event::Kind::kBack, s.stamp_ns(), {}};
+  bool any = false;
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (actuator_status_not_carried(s.status()[i])) continue;
+    if (seen_ns_[i] >= 0 && s.stamp_ns() < stamp_[i]) {
+      ++late_;
+      continue;
+    }
+    if (lost_[i]) {
+      lost_[i] = false;
+      back.actuators.push_back(i);
+    }
+    stamp_[i] = s.stamp_ns();
+    seen_ns_[i] = now_ns;
+    state_.force_N()[i] = s.force_N()[i];
+    state_.stroke_m()[i] = s.stroke_m()[i];
+    state_.status()[i] = s.status()[i];
+    any = true;
+  }
+  if (!back.actuators.empty()) events_.push_back(std::move(back));
+  if (!any) return;
+  if (s.stamp_ns() >= state_.stamp_ns()) {
+    state_.stamp_ns(s.stamp_ns());
+    state_.seq(s.seq());
+  }
+  changed_ = true;
+}
+
+void NewestActuatorState::expire(int64_t now_ns) {
+  ActuatorStateMerger::Event lost{ActuatorStateMerger::Event::Kind::kLost, state_.stamp_ns(), {}};
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (lost_[i] || seen_ns_[i] < 0 || now_ns - seen_ns_[i] < stale_timeout_ns_) continue;
+    lost_[i] = true;
+    state_.force_N()[i] = 0.0;
+    state_.stroke_m()[i] = 0.0;
+    state_.status()[i] = kStatusNotCarried;
+    lost.actuators.push_back(i);
+  }
+  if (!lost.actuators.empty()) {
+    events_.push_back(std::move(lost));
+    changed_ = true;
+  }
+}
+
+std::optional<msg::ActuatorState> NewestActuatorState::take(int64_t now_ns) {
+  expire(now_ns);
+  if (!changed_) return std::nullopt;
+  changed_ = false;
+  return state_;
+}
+
+std::optional<int64_t> NewestActuatorState::next_deadline_ns() const {
+  std::optional<int64_t> d;
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (lost_[i] || seen_ns_[i] < 0) continue;
+    const int64_t t = seen_ns_[i] + stale_timeout_ns_;
+    if (!d || t < *d) d = t;
+  }
+  return d;
+}
+
+std::vector<ActuatorStateMerger::Event> NewestActuatorState::take_events() {
+  std::vector<ActuatorStateMerger::Event> e;
+  e.swap(events_);
+  return e;
+}
+
 }  // namespace hil::dds

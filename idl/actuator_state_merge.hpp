@@ -84,4 +84,44 @@ class ActuatorStateMerger {
   uint64_t late_ = 0, conflicts_ = 0;
 };
 
+// NewestActuatorState: the same merge for real time (plant_sim --mode realtime; docs/actuator_gw.md, "Several
+// gateways"). In real time each gateway stamps its state with its own SYNC's estimate of the simulation time
+// (the command's stamp plus the time since it came), so the parts of one period never share a stamp and
+// ActuatorStateMerger would wait for every one of them until its timeout. Here each cylinder keeps its newest
+// entry (sample and hold per cylinder), as the plant holds the newest single-gateway state.
+// Rules (tests/idl/actuator_state_merge_test.cpp):
+//   input     add() takes checked samples; each carried entry replaces its cylinder's when its stamp is not
+//             older (an older one is late for that cylinder: counted, ignored).
+//   output    take() hands out, once per change (a sample added, a cylinder lost), the full-width state of the
+//             newest entries: stamp and seq those of the newest sample, a lost cylinder at 0 N and not carried.
+//   lost      a cylinder no sample carried for stale_timeout_ns is lost (kLost event; from then 0 N), and back
+//             (kBack) once a sample carries it again. Before a cylinder's first sample it is not carried (0 N)
+//             and not reported lost. next_deadline_ns() is when the next carried cylinder goes stale.
+//   conflicts cannot be told from two gateways' periods here (the stamps differ anyway): not detected.
+class NewestActuatorState {
+ public:
+  NewestActuatorState(std::size_t n_actuators, int64_t stale_timeout_ns);
+
+  void add(const msg::ActuatorState& sample, int64_t now_ns);
+  std::optional<msg::ActuatorState> take(int64_t now_ns);
+  std::optional<int64_t> next_deadline_ns() const;
+  std::vector<ActuatorStateMerger::Event> take_events();
+
+  bool lost(std::size_t i) const { return lost_.at(i); }
+  uint64_t late_entries() const { return late_; }
+
+ private:
+  void expire(int64_t now_ns);
+
+  std::size_t n_;
+  int64_t stale_timeout_ns_;
+  msg::ActuatorState state_;        // the newest entries (lost ones: 0 N, not carried)
+  std::vector<uint64_t> stamp_;     // per cylinder: the stamp of its entry
+  std::vector<int64_t> seen_ns_;    // per cylinder: when a sample last carried it (monotonic; -1: never)
+  std::vector<bool> lost_;
+  bool changed_ = false;
+  std::vector<ActuatorStateMerger::Event> events_;
+  uint64_t late_ = 0;
+};
+
 }  // namespace hil::dds

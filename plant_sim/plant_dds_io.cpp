@@ -13,7 +13,7 @@
 namespace hil::plant {
 
 PlantDdsIo::PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::vector<std::string> actuator_names,
-                       std::chrono::nanoseconds gateway_timeout, bool watch_commands)
+                       std::chrono::nanoseconds gateway_timeout, bool watch_commands, TimeMode mode)
     : process_(process), sensors_(process.participant(), hil::dds::topics::kSensors),
       truth_(process.participant(), hil::dds::topics::kTruth), faults_(process.participant(), hil::dds::topics::kFault),
       names_(std::move(actuator_names)), n_actuators_(names_.size()), merger_(n_actuators_, gateway_timeout.count()) {
@@ -23,6 +23,8 @@ PlantDdsIo::PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::v
   else
     states_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorState>>(process.participant(),
                                                                         hil::dds::topics::kActuatorState);
+  if (states_ && mode == TimeMode::kRealTime)
+    newest_ = std::make_unique<hil::dds::NewestActuatorState>(n_actuators_, gateway_timeout.count());
   if (states_ && watch_commands)
     watched_commands_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorCommand>>(process.participant(),
                                                                                     hil::dds::topics::kCommand);
@@ -59,16 +61,23 @@ bool PlantDdsIo::next_force_input(ForceInput& in, std::chrono::nanoseconds timeo
   const auto now = [] { return std::chrono::steady_clock::now().time_since_epoch(); };
   const auto until = now() + timeout;
   while (true) {
-    for (auto& m : merger_.ready(now().count())) merged_.push_back(std::move(m));
-    merge_events();
-    if (!merged_.empty()) {
-      to_input(merged_.front());
-      merged_.pop_front();
-      return true;
+    if (newest_) {
+      const auto m = newest_->take(now().count());
+      merge_events(newest_->take_events());
+      if (m) return to_input(*m);
+    } else {
+      for (auto& m : merger_.ready(now().count())) merged_.push_back(std::move(m));
+      merge_events(merger_.take_events());
+      if (!merged_.empty()) {
+        to_input(merged_.front());
+        merged_.pop_front();
+        return true;
+      }
     }
-    // Wait for the next sample, at most until the timeout or the oldest partial stamp's deadline.
+    // Wait for the next sample, at most until the timeout or the merge's next deadline (a partial stamp's, or
+    // in real time the next cylinder to go stale).
     auto wait = until - now();
-    if (auto d = merger_.next_deadline_ns())
+    if (auto d = newest_ ? newest_->next_deadline_ns() : merger_.next_deadline_ns())
       wait = std::min(wait, std::chrono::nanoseconds(*d) - now());
     hil::msg::ActuatorState s;
     if (!states_->take(s, std::max(wait, std::chrono::nanoseconds(0)))) {
@@ -86,12 +95,15 @@ bool PlantDdsIo::next_force_input(ForceInput& in, std::chrono::nanoseconds timeo
                       static_cast<double>(s.stamp_ns()) * 1e-9, *why)));
       continue;
     }
-    merger_.add(s, now().count());
+    if (newest_)
+      newest_->add(s, now().count());
+    else
+      merger_.add(s, now().count());
   }
 }
 
-void PlantDdsIo::merge_events() {
-  for (const auto& e : merger_.take_events()) {
+void PlantDdsIo::merge_events(const std::vector<hil::dds::ActuatorStateMerger::Event>& events) {
+  for (const auto& e : events) {
     std::string names;
     for (std::size_t i : e.actuators) names += (names.empty() ? "" : ", ") + names_.at(i);
     const double t = static_cast<double>(e.stamp_ns) * 1e-9;
@@ -108,7 +120,8 @@ void PlantDdsIo::merge_events() {
         process_.publish_health(hil::dds::health_event(
             e.stamp_ns, "plant_sim", hil::msg::SEVERITY_WARNING, kHealthLockstepTimeout,
             fmt::format("actuators/state at t = {:.3f} s: no state of {} cylinder(s) ({}) within the gateway "
-                        "timeout (their gateway stopped?): 0 N applied to them; later ticks do not wait for them",
+                        "timeout (their gateway stopped?): 0 N applied to them; later ticks do not wait for them "
+                        "(real time: until a sample carries them again)",
                         t, e.actuators.size(), names)));
         break;
       case Kind::kBack:

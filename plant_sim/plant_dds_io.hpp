@@ -17,6 +17,11 @@
 //                      of one stamp with other values: an ERROR kHealthForceRejected, the first value kept.
 //                      A partial sample that fails check_actuator_state: an ERROR kHealthForceRejected, dropped.
 //                      A sample that carries every cylinder is the input as before (no merge).
+//                      In real time (mode kRealTime) the gateways' stamps differ (each its own SYNC's estimate of
+//                      the simulation time), so the merge is by cylinder instead (NewestActuatorState, the same
+//                      header): every partial sample makes an input of each cylinder's newest entry at once, and
+//                      a cylinder no sample carried for gateway_timeout is lost (0 N, the same WARNING) until
+//                      carried again (the same INFO).
 //   command_seen       CAN mode with watch_commands: an mpc/command has arrived (the real-time start handshake;
 //                      the plant applies actuators/state only)
 //   next_fault         system/fault (FaultCommand)
@@ -43,7 +48,8 @@ class PlantDdsIo final : public PlantIo {
   // partial states (above).
   // watch_commands (CAN mode, the real-time start handshake): also read mpc/command, for command_seen() only.
   PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::vector<std::string> actuator_names = {},
-             std::chrono::nanoseconds gateway_timeout = std::chrono::seconds(1), bool watch_commands = false);
+             std::chrono::nanoseconds gateway_timeout = std::chrono::seconds(1), bool watch_commands = false,
+             TimeMode mode = TimeMode::kLockstep);
 
   void publish_sensors(const hil::msg::SensorFrame& frame) override { sensors_.write(frame); }
   void publish_truth(const hil::msg::PlantTruth& truth) override { truth_.write(truth); }
@@ -78,7 +84,8 @@ class PlantDdsIo final : public PlantIo {
   std::size_t n_actuators_ = 0;
   hil::dds::ActuatorStateMerger merger_;
   std::deque<hil::msg::ActuatorState> merged_;  // merged states not handed to the loop yet
-  void merge_events();
+  std::unique_ptr<hil::dds::NewestActuatorState> newest_;  // real time: the merge by cylinder
+  void merge_events(const std::vector<hil::dds::ActuatorStateMerger::Event>& events);
 };
 
 }  // namespace hil::plant

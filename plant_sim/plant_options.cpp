@@ -45,7 +45,8 @@ void add_plant_options(CLI::App& app, PlantOptions& o) {
   app.add_option("--gateway-timeout-s", o.gateway_timeout_s,
                  "--actuators can with several gateways (actuator_gw --interface): a tick waits at most this for the "
                  "missing gateways' state after the first one's, then applies 0 N to their cylinders and stops waiting "
-                 "for them (0: half the lockstep timeout)")
+                 "for them; in real time a cylinder no state carried for this long gets 0 N (0: half the lockstep "
+                 "timeout)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--resend-ms", o.resend_ms, "lockstep: re-publish the tick's frame (same seq) this often while waiting")
       ->capture_default_str();

@@ -55,7 +55,8 @@ int main(int argc, char** argv) {
                                 config.realtime_start == plant::RealtimeStart::kFirstInput &&
                                 config.actuators == plant::ActuatorSource::kCan;
     plant::PlantDdsIo io(process, config.actuators, std::move(actuator_names),
-                         std::chrono::nanoseconds(static_cast<int64_t>(gateway_timeout_s * 1e9)), watch_commands);
+                         std::chrono::nanoseconds(static_cast<int64_t>(gateway_timeout_s * 1e9)), watch_commands,
+                         config.mode);
     plant::ZeroForcesIo zero_forces(io);  // --forces zero: the inputs' stamps, no force
     if (opt.loads.forces == "zero") spdlog::info("--forces zero: the force inputs are answered, no force acts");
     plant::PlantIo& loop_io = opt.loads.forces == "zero" ? static_cast<plant::PlantIo&>(zero_forces) : io;

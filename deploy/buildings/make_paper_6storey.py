@@ -2,7 +2,14 @@
 """Writes deploy/buildings/paper-6storey.toml, the paper's six-storey tower, from the facts in
 docs/paper-6storey.md (two 3-storey modules of ph_fem's examples/high_rise_building.m).
 The TOML is the source of truth that the model library reads; this script only documents how it was made
-and regenerates it: python3 deploy/buildings/make_paper_6storey.py > deploy/buildings/paper-6storey.toml"""
+and regenerates it: python3 deploy/buildings/make_paper_6storey.py > deploy/buildings/paper-6storey.toml
+With --buses N the same tower has its cylinders spread over N CAN interfaces (vcan0..), in order, node ids from
+1 on each (several gateways, docs/actuator_gw.md): the model is the same, bit for bit; only the CAN mapping and
+the name differ.
+    python3 deploy/buildings/make_paper_6storey.py --buses 2 > deploy/buildings/paper-6storey-2buses.toml"""
+import sys
+
+BUSES = int(sys.argv[sys.argv.index("--buses") + 1]) if "--buses" in sys.argv else 1
 
 STOREY_M = 3.0
 PLAN_M = 4.75
@@ -22,7 +29,9 @@ w("# deploy/buildings/make_paper_6storey.py from docs/paper-6storey.md. Format:"
 w('# docs/building-format.md, "Building file format (TOML)". Units SI. 28 nodes, 76 elements, 152 DOFs, state dimension 304.')
 w("")
 w("# Top-level arrays and inline tables come first: after a [table] header every key belongs to that table.")
-w('building = { name = "paper-6storey", description = "Six-storey tower of the paper: two 3-storey modules of ph_fem high_rise_building.m, 28 actuators" }')
+NAME = "paper-6storey" if BUSES == 1 else f"paper-6storey-{BUSES}buses"
+ON_BUSES = "" if BUSES == 1 else f", on {BUSES} CAN buses"
+w(f'building = {{ name = "{NAME}", description = "Six-storey tower of the paper: two 3-storey modules of ph_fem high_rise_building.m, 28 actuators{ON_BUSES}" }}')
 w("damping = { rayleigh_alpha_per_s = 0.05, rayleigh_beta_s = 0.005 }  # D = alpha M + beta K")
 w("")
 w("material = [")
@@ -77,10 +86,16 @@ w("")
 actuated = [i for i, e in enumerate(elements, start=1)
             if (e[5] == "column" and i <= 12) or e[5] == "facade_diagonal"]
 assert len(actuated) == 28
-w("# the 12 columns of storeys 1-3 and the 16 facade diagonals; one CAN bus, node ids 1..28")
+PER_BUS = -(-len(actuated) // BUSES)
+if BUSES == 1:
+    w("# the 12 columns of storeys 1-3 and the 16 facade diagonals; one CAN bus, node ids 1..28")
+else:
+    w(f"# the 12 columns of storeys 1-3 and the 16 facade diagonals; {BUSES} CAN buses vcan0..vcan{BUSES - 1}, "
+      f"{PER_BUS} cylinders each in order, node ids 1..{PER_BUS} on each")
 w("actuator = [")
 for n, el in enumerate(actuated, start=1):
-    w(f'  {{ name = "A{n:02d}", element = {el}, force_max_N = {ACTUATOR_FORCE_N:.1f}, can_interface = "vcan0", can_node_id = {n} }},')
+    bus, node = (n - 1) // PER_BUS, (n - 1) % PER_BUS + 1
+    w(f'  {{ name = "A{n:02d}", element = {el}, force_max_N = {ACTUATOR_FORCE_N:.1f}, can_interface = "vcan{bus}", can_node_id = {node} }},')
 w("]")
 w("")
 w("# Default sensor set; noise_std in the sensor's SI unit (docs/building-format.md, \"Default sensor set\"):")

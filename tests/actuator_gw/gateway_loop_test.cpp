@@ -108,6 +108,8 @@ struct FakeIo final : GatewayIo {
     return *bus;
   }
   void open_outputs() override { calls.push_back("open_outputs"); }
+  std::optional<int64_t> clock_delta_ns;  // what command_clock_delta_min_ns reports
+  std::optional<int64_t> command_clock_delta_min_ns() override { return clock_delta_ns; }
   void publish_state(const StateSample& s) override { states.push_back(s); }
   void publish_health(const HealthReport& r) override { health.push_back(r); }
   void report_started(const std::string& text) override {
@@ -553,6 +555,7 @@ TEST(GatewayLoop, AGatewayOfOneInterfaceGroupDrivesOnlyItsCylindersAndPublishesT
   io.commands_every_period(5, 400.0);                  // {400, -400, 400}: A 400 N, B -400 N
   io.queue[2].command.force_N = {1.0, 2.0};            // the width of the group, not the building's: rejected
   io.queue[3].command.force_N = {1.0, 2.0, 3.0, 4.0};  // wider than the building: rejected
+  io.clock_delta_ns = -30'600'000;
   GroupGatewayIo gio(io, group);
   GatewayLoopConfig lc;
   lc.duration_s = 0.05;
@@ -582,8 +585,26 @@ TEST(GatewayLoop, AGatewayOfOneInterfaceGroupDrivesOnlyItsCylindersAndPublishesT
   EXPECT_EQ(io.states.front().force_N[0], 400.0);
   EXPECT_EQ(io.states.front().force_N[1], -400.0);
   EXPECT_EQ(s.counters.commands, 5u);
+  // The clock figure of the report's clock offsets comes through the group (it was lost once: null).
+  EXPECT_EQ(s.counters.command_clock_delta_min_ns, std::optional<int64_t>(-30'600'000));
   EXPECT_THROW(CylinderGroup(building, {"vcan7"}), CanConfigError);
   EXPECT_THROW(CylinderGroup(building, {}), CanConfigError);
+}
+
+// The planned inputs (docs/mpc.md, "Planned inputs") are narrowed row by row like the command.
+TEST(GatewayLoop, AnInterfaceGroupTakesItsCylindersOfEveryPlannedRow) {
+  const CylinderGroup group(two_buses(), {"vcan1"});  // C only
+  CommandSample full;
+  full.force_N = {1.0, 2.0, 3.0};
+  full.plan_force_N = {11.0, 12.0, 13.0, 21.0, 22.0, 23.0};
+  full.plan_step_ns = 10'000'000;
+  const CommandSample g = group.narrow(full);
+  EXPECT_TRUE(g.rejected.empty());
+  EXPECT_EQ(g.force_N, (std::vector<double>{3.0}));
+  EXPECT_EQ(g.plan_force_N, (std::vector<double>{13.0, 23.0}));
+  EXPECT_EQ(g.plan_step_ns, 10'000'000u);
+  full.plan_force_N.pop_back();  // not whole rows of the building's width
+  EXPECT_NE(group.narrow(full).rejected.find("not whole rows of the building's 3 cylinders"), std::string::npos);
 }
 
 }  // namespace

@@ -154,3 +154,74 @@ TEST(ActuatorStateMerger, KeepsAtMostMaxPendingStamps) {
 }
 
 }  // namespace
+
+// --- real time: the newest entry per cylinder (NewestActuatorState) -------------------------------------------
+
+namespace {
+using hil::dds::NewestActuatorState;
+
+TEST(NewestActuatorState, TwoGatewaysOfOtherStampsMakeOneStateAtOnce) {
+  NewestActuatorState m(4, kTimeout);
+  EXPECT_FALSE(m.take(0));  // nothing yet
+  m.add(partial(10'003'000, 1, {0, 1}, 4, 100.0), 0);  // gateway 0's SYNC 3 ms after the tick
+  auto s = m.take(1);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->force_N(), (std::vector<double>{100.0, 101.0, 0.0, 0.0}));
+  EXPECT_EQ(s->status()[2], kStatusNotCarried);  // no sample of gateway 1 yet: not carried, not lost
+  EXPECT_FALSE(m.lost(2));
+  EXPECT_FALSE(m.take(2));  // handed out once per change
+  m.add(partial(10'007'500, 7, {2, 3}, 4, 200.0), 3);  // gateway 1's, another stamp
+  s = m.take(4);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->force_N(), (std::vector<double>{100.0, 101.0, 202.0, 203.0}));
+  EXPECT_EQ(s->stamp_ns(), 10'007'500u);  // the newest sample's stamp and seq
+  EXPECT_EQ(s->seq(), 7u);
+  // The next period of gateway 0 replaces its cylinders only.
+  m.add(partial(20'003'000, 2, {0, 1}, 4, 110.0), 5);
+  s = m.take(6);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->force_N(), (std::vector<double>{110.0, 111.0, 202.0, 203.0}));
+  EXPECT_TRUE(m.take_events().empty());
+}
+
+TEST(NewestActuatorState, AStoppedGatewaysCylindersAreLostAfterTheTimeoutAndBackWithItsNextSample) {
+  NewestActuatorState m(4, kTimeout);
+  m.add(partial(10, 1, {0, 1}, 4), 0);
+  m.add(partial(12, 1, {2, 3}, 4), 0);
+  ASSERT_TRUE(m.take(0));
+  EXPECT_EQ(m.next_deadline_ns(), kTimeout);
+  m.add(partial(20, 2, {0, 1}, 4), kTimeout / 2);  // gateway 1 stopped
+  ASSERT_TRUE(m.take(kTimeout / 2));
+  EXPECT_TRUE(m.take_events().empty());
+  auto s = m.take(kTimeout);  // gateway 1's last sample is a timeout old: its cylinders lost, without a sample
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->force_N(), (std::vector<double>{100.0, 101.0, 0.0, 0.0}));
+  EXPECT_EQ(s->status()[3], kStatusNotCarried);
+  EXPECT_TRUE(m.lost(2) && m.lost(3) && !m.lost(0));
+  auto e = m.take_events();
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_EQ(e[0].kind, Kind::kLost);
+  EXPECT_EQ(e[0].actuators, (std::vector<std::size_t>{2, 3}));
+  EXPECT_EQ(m.next_deadline_ns(), kTimeout / 2 + kTimeout);  // gateway 0's cylinders only
+  m.add(partial(30, 3, {2, 3}, 4, 300.0), kTimeout + 1);
+  s = m.take(kTimeout + 1);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->force_N()[2], 302.0);
+  e = m.take_events();
+  ASSERT_EQ(e.size(), 1u);
+  EXPECT_EQ(e[0].kind, Kind::kBack);
+  EXPECT_FALSE(m.lost(2));
+}
+
+TEST(NewestActuatorState, AnOlderEntryOfACylinderIsLateAndIgnored) {
+  NewestActuatorState m(2, kTimeout);
+  m.add(partial(20, 2, {0}, 2, 100.0), 0);
+  m.add(partial(10, 1, {0, 1}, 2, 500.0), 1);  // older for cylinder 0, the first for cylinder 1
+  auto s = m.take(2);
+  ASSERT_TRUE(s);
+  EXPECT_EQ(s->force_N(), (std::vector<double>{100.0, 501.0}));
+  EXPECT_EQ(s->stamp_ns(), 20u);  // never goes back
+  EXPECT_EQ(m.late_entries(), 1u);
+}
+
+}  // namespace

@@ -1359,8 +1359,14 @@ def end_to_end_latency(out: Path | None, result: dict) -> dict:
                           else "no t0_realtime_ns in plant_sim's summary (lockstep, or an older plant_sim)")
         return res
     st_ns = np.asarray(stamps, dtype=np.int64)
-    # rpdo.csv's times are the rig host's clock: put them on this host's (rig_clock_offset; 0 if not known).
-    clock = rig_clock_offset(result)
+    # rpdo.csv's times are the rig host's clock: put them on this host's (rig_clock_offset; 0 if not known). With
+    # several gateways OUT/rpdo.csv is the first's (actuator_gw0 of can-realtime-two-gateways.toml); plant_sim's
+    # d2 is then the minimum over every gateway's states, so with guests of different clocks the offset is only
+    # approximate (docs/actuator_gw.md, "Several gateways").
+    logs = result.get("logs") or {}
+    gateway = "actuator_gw" if "actuator_gw" in logs else next(
+        (n for n in sorted(logs) if n.startswith("actuator_gw")), "actuator_gw")
+    clock = rig_clock_offset(result, gateway)
     res["clock"] = clock
     offset = np.int64(clock.get("offset_ns", 0))
     res["stamp_s"] = st_ns * 1e-9
