@@ -648,6 +648,15 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
                                                  "epoch_s": self.T0 + fault_at_s}]
         return report.evaluate(sc, {}, dict(result or {"sim_s": 2.0}, events=events), {}, out=self.out)[0]
 
+    def test_a_grid_the_phase_lock_moves_loses_nothing_but_a_gap_still_counts(self):
+        # 400 periods of 10.02 ms (the grid moved by 8 ms in all, most of a period): no gap is a lost period.
+        t = self.T0 + np.cumsum(np.full(400, 0.01002))
+        self.assertEqual(report.sync_periods(t, self.PERIOD)["lost"], 0)
+        # One SYNC missing (a 20 ms gap) and one gap of 31 ms (two lost): three.
+        t2 = np.delete(t, 100)
+        t2[300:] += 0.021
+        self.assertEqual(report.sync_periods(t2, self.PERIOD)["lost"], 3)
+
     def test_the_sync_stamps(self):
         self.write(n=3)
         np.testing.assert_allclose(report.bus_sync_stamps(self.out / "can" / "vcan0.log")[[0, 2]],

@@ -1185,19 +1185,20 @@ def first_new_id_after(path: Path, t0: float) -> float | None:
 
 def sync_periods(stamps: np.ndarray, period_s: float) -> dict:
     """The SYNCs of a periodic gateway against its period: the gateway sends them on a grid of its own clock
-    (late ticks are sent late, skipped ones not at all), so the periods lost over a span are the grid's
-    periods in it, round((last - first) / period) + 1, less the SYNCs seen; also the gaps' median and maximum
-    and where the largest one ends."""
+    (late ticks are sent late, skipped ones not at all), so each gap between two SYNCs lost round(gap / period)
+    - 1 periods. Counted per gap, not as the span's periods less the SYNCs seen: the SYNC phase lock moves the
+    grid by a little now and then (actuator_gw/sync_phase_lock.hpp), and over a span those moves add up to half
+    a period and more, which the span's count took for a lost SYNC (can-flood-can-realtime: "1 lost" with no gap
+    longer than 13.1 ms). Also the gaps' median and maximum and where the largest one ends."""
     res = {"n": int(stamps.size), "lost": 0, "median_gap_s": float("nan"), "max_gap_s": float("nan"),
            "max_gap_at_s": float("nan")}
     if stamps.size < 2:
         return res
     t = np.sort(stamps)
     gaps = np.diff(t)
-    expected = int(round((t[-1] - t[0]) / period_s)) + 1
+    lost = int(np.sum(np.maximum(0, np.rint(gaps / period_s).astype(np.int64) - 1)))
     i = int(np.argmax(gaps))
-    res.update(lost=max(0, expected - int(t.size)), median_gap_s=float(np.median(gaps)), max_gap_s=float(gaps[i]),
-               max_gap_at_s=float(t[i + 1]))
+    res.update(lost=lost, median_gap_s=float(np.median(gaps)), max_gap_s=float(gaps[i]), max_gap_at_s=float(t[i + 1]))
     return res
 
 
