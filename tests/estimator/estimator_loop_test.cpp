@@ -380,6 +380,40 @@ TEST(EstimatorLoop, TheInputOfSeveralGatewaysIsTheirMergeAndAMissingGatewaysCyli
   EXPECT_LT(io.published_at.back() - std::chrono::steady_clock::time_point{}, 500ms) << "tick 20 did not wait again";
 }
 
+// In real time (arrival timing) two gateways' parts never share a stamp (each its own SYNC's): each cylinder's
+// newest entry is the input from its arrival on (NewestActuatorState, as plant_sim merges in real time); the
+// merge by stamp would have waited for a second part of the same stamp until the gateway timeout.
+TEST(EstimatorLoop, InRealTimeSeveralGatewaysPartsOfOtherStampsMergeByCylinder) {
+  using std::chrono::microseconds;
+  const auto part = [](uint64_t stamp_ns, std::size_t i, double force) {
+    auto s = actuator_state(stamp_ns, 0.0);
+    s.status(std::vector<uint8_t>(kInputs, hil::dds::kStatusNotCarried));
+    s.status()[i] = 1;
+    s.force_N()[i] = force;
+    return s;
+  };
+  RecordingEstimator est;
+  ScriptedIo io;
+  for (uint64_t f = 0; f <= 16; ++f) io.add_frame(frame(f), microseconds(1000 * f));
+  io.add_state(part(3'100'000, 0, 1.0), microseconds(3500));  // gateway 0's SYNC 3.1 ms after the tick
+  io.add_state(part(7'400'000, 1, 2.0), microseconds(7800));  // gateway 1's, 7.4 ms
+  io.add_state(part(13'100'000, 0, 5.0), microseconds(13500));
+  auto c = config(InputSource::kActuators, /*input_wait_ms=*/1000.0);
+  c.input_timing = InputTiming::kArrival;
+  c.gateway_timeout_ms = 1000.0;
+  EstimatorLoop loop(est, c);
+  loop.run(io);
+  ASSERT_EQ(est.frames.size(), 17u);
+  // Each part counts from about its arrival (ArrivalTiming... above), the other cylinder's newest entry kept.
+  EXPECT_TRUE(est.frames[2].u_N.isZero());
+  EXPECT_EQ(est.frames[6].u_N(0), 1.0);
+  EXPECT_EQ(est.frames[6].u_N(1), 0.0);
+  EXPECT_EQ(est.frames[11].u_N(0), 1.0);
+  EXPECT_EQ(est.frames[11].u_N(1), 2.0);
+  EXPECT_EQ(est.frames[16].u_N(0), 5.0);
+  EXPECT_EQ(est.frames[16].u_N(1), 2.0);
+}
+
 TEST(EstimatorLoop, RejectedInputsAreReportedAndNeverUsed) {
   RecordingEstimator est;
   ScriptedIo io;
