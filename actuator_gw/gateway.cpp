@@ -158,7 +158,6 @@ std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int6
     return {};
   }
   command_ = sample;
-  if (command_.plan_force_N.empty()) command_.plan_step_ns = 0;
   std::string clamped;
   auto clamp_row = [&](double* row, const std::string& what) {
     for (std::size_t i = 0; i < n; ++i) {
@@ -172,7 +171,7 @@ std::vector<OutgoingFrame> Gateway::on_command(const CommandSample& sample, int6
     }
   };
   clamp_row(command_.force_N.data(), "");
-  for (std::size_t r = 0; r < command_.plan_force_N.size() / n; ++r)
+  for (std::size_t r = 0; r < plan_rows(); ++r)
     clamp_row(command_.plan_force_N.data() + r * n, "planned " + std::to_string(r) + " ");
   if (!clamped.empty())
     report(HealthSeverity::kWarning, health::kCommandClamped, subject,
@@ -201,15 +200,14 @@ bool Gateway::evaluate_command(int64_t now_ns) {
     } else {
       // The simulation time now, as the gateway knows it: the command's stamp plus the wall time since it came.
       const uint64_t sim_now = command_.stamp_ns + static_cast<uint64_t>(elapsed_ns);
-      const std::size_t rows = command_.plan_step_ns > 0 ? command_.plan_force_N.size() / cylinders_.size() : 0;
       const auto input = hil::dds::command_input_at(command_.stamp_ns, command_.valid_until_ns, command_.plan_step_ns,
-                                                    rows, sim_now);
+                                                    plan_rows(), sim_now);
       valid = input.has_value();
       command_input_ = input.value_or(0);
     }
   }
   if (!valid && (command_valid_ || !stale_reported_)) {
-    const std::size_t rows = command_.plan_step_ns > 0 ? command_.plan_force_N.size() / cylinders_.size() : 0;
+    const std::size_t rows = plan_rows();
     const std::string why =
         have_command_ ? "mpc/command seq " + std::to_string(command_.seq) + " went stale (past valid_until_ns " +
                             std::to_string(command_.valid_until_ns) +

@@ -203,6 +203,8 @@ class Gateway final {
   uint8_t command_counter_ = 0;
   bool command_valid_ = false;
   std::size_t command_input_ = 0;  // idl/command_expiry.hpp's command_input_at: 0 force_N, j plan row j-1
+  // The command's planned rows (on_command took only whole rows, each with a step > 0).
+  std::size_t plan_rows() const { return command_.plan_force_N.size() / cylinders_.size(); }
   uint64_t planned_input_periods_ = 0;
   bool stale_reported_ = false;
   bool started_ = false;

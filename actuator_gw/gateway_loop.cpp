@@ -242,8 +242,6 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
   c.frames_rejected = gw.rejected_frames();
   c.syncs = gw.sync_count();
   c.planned_input_periods = gw.planned_input_periods();
-  spdlog::info("planned inputs: {} SYNC periods sent one (the next mpc/command late; docs/mpc.md, \"Planned inputs\")",
-               c.planned_input_periods);
   c.bus_load_percent = gw.bus_load_percent(0);
   c.ticks = ticks.ticks();
   c.periods_missed = ticks.missed();

@@ -102,7 +102,8 @@ class GatewayIo {
   virtual bool stop_requested() = 0;
   // The smallest (reception - source) CLOCK_REALTIME of the commands taken (idl/dds.hpp,
   // Reader::min_clock_delta_ns): the mpc host's clock to this one's plus the shortest transit; nullopt when none.
-  virtual std::optional<int64_t> command_clock_delta_min_ns() { return std::nullopt; }
+  // Pure like the rest, so that a wrapper (GroupGatewayIo) cannot lose it to a default.
+  virtual std::optional<int64_t> command_clock_delta_min_ns() = 0;
 };
 
 struct GatewaySummary {

@@ -90,28 +90,23 @@ void EstimatorLoop::accept_state(EstimatorIo& io, const hil::msg::ActuatorState&
     measured_.add(input_stamp(state.stamp_ns(), false), state.force_N());
     return;
   }
-  const double ms = config_.gateway_timeout_ms > 0 ? config_.gateway_timeout_ms
-                    : config_.input_wait_ms > 0   ? 0.5 * config_.input_wait_ms
-                                                  : 500.0;
-  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count();
-  if (config_.input_timing == InputTiming::kArrival) {  // real time: by cylinder, as plant_sim merges
-    if (!newest_) newest_.emplace(static_cast<std::size_t>(n_inputs_), static_cast<int64_t>(ms * 1e6));
-    newest_->add(state, now);
-  } else {
-    if (!merger_) merger_.emplace(static_cast<std::size_t>(n_inputs_), static_cast<int64_t>(ms * 1e6));
-    merger_->add(state, now);
+  if (!merger_) {
+    const double ms = config_.gateway_timeout_ms > 0 ? config_.gateway_timeout_ms
+                      : config_.input_wait_ms > 0   ? 0.5 * config_.input_wait_ms
+                                                    : 500.0;
+    // Counted from their arrival (real time) the gateways' parts merge by cylinder, as plant_sim's in real time.
+    merger_.emplace(static_cast<std::size_t>(n_inputs_), static_cast<int64_t>(ms * 1e6),
+                    config_.input_timing == InputTiming::kArrival ? hil::dds::PartialStateMerge::By::kCylinder
+                                                                  : hil::dds::PartialStateMerge::By::kStamp);
   }
+  merger_->add(state, std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count());
   take_merged(io);
 }
 
 // The merged states of several gateways that are ready (complete, or past the gateway timeout) become inputs.
 void EstimatorLoop::take_merged(EstimatorIo& io) {
-  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count();
-  if (newest_) {  // each change (a part, a cylinder lost after the gateway timeout) is an input at its arrival
-    if (const auto m = newest_->take(now)) measured_.add(input_stamp(m->stamp_ns(), false), m->force_N());
-    newest_->take_events();  // lost and back: plant_sim reports them (5002, 5010)
-  }
   if (!merger_) return;
+  const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(io.now().time_since_epoch()).count();
   for (const auto& m : merger_->ready(now)) measured_.add(input_stamp(m.stamp_ns(), false), m.force_N());
   for (const auto& e : merger_->take_events()) {
     if (e.kind != hil::dds::ActuatorStateMerger::Event::Kind::kConflict) continue;
@@ -198,7 +193,6 @@ EstimatorSummary EstimatorLoop::run(EstimatorIo& io) {
   measured_ = {};
   commanded_ = {};
   merger_.reset();
-  newest_.reset();
   have_seq_ = published_any_ = degraded_ = any_outlier_report_ = false;
   next_seq_ = first_frame_seq_ = valid_run_ = last_outlier_report_ns_ = 0;
 

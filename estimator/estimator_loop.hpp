@@ -192,10 +192,9 @@ class EstimatorLoop final {
   std::optional<uint64_t> newest_answered_ns_;  // the newest accepted command's own stamp (restart, join)
   // The stamp an input counts from (InputTiming): its own, or its arrival on the frames' clock.
   uint64_t input_stamp(uint64_t stamp_ns, bool command) const;
-  std::optional<hil::dds::ActuatorStateMerger> merger_;  // partial actuators/state of several gateways
-  // With InputTiming::kArrival (real time) the gateways' stamps differ: the merge is by cylinder instead, as
-  // plant_sim's in real time (idl/actuator_state_merge.hpp, NewestActuatorState).
-  std::optional<hil::dds::NewestActuatorState> newest_;
+  // Partial actuators/state of several gateways: merged by stamp, or by cylinder with InputTiming::kArrival
+  // (real time: the gateways' stamps differ), as plant_sim merges (idl/actuator_state_merge.hpp).
+  std::optional<hil::dds::PartialStateMerge> merger_;
   void take_merged(EstimatorIo& io);
   bool have_seq_ = false;       // a frame has been added
   uint64_t next_seq_ = 0;       // the seq expected next

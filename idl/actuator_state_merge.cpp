@@ -188,4 +188,33 @@ std::vector<ActuatorStateMerger::Event> NewestActuatorState::take_events() {
   return e;
 }
 
+PartialStateMerge::PartialStateMerge(std::size_t n_actuators, int64_t timeout_ns, By by) {
+  if (by == By::kStamp)
+    by_stamp_.emplace(n_actuators, timeout_ns);
+  else
+    by_cylinder_.emplace(n_actuators, timeout_ns);
+}
+
+void PartialStateMerge::add(const msg::ActuatorState& sample, int64_t now_ns) {
+  if (by_stamp_)
+    by_stamp_->add(sample, now_ns);
+  else
+    by_cylinder_->add(sample, now_ns);
+}
+
+std::vector<msg::ActuatorState> PartialStateMerge::ready(int64_t now_ns) {
+  if (by_stamp_) return by_stamp_->ready(now_ns);
+  std::vector<msg::ActuatorState> out;
+  if (auto s = by_cylinder_->take(now_ns)) out.push_back(std::move(*s));
+  return out;
+}
+
+std::optional<int64_t> PartialStateMerge::next_deadline_ns() const {
+  return by_stamp_ ? by_stamp_->next_deadline_ns() : by_cylinder_->next_deadline_ns();
+}
+
+std::vector<ActuatorStateMerger::Event> PartialStateMerge::take_events() {
+  return by_stamp_ ? by_stamp_->take_events() : by_cylinder_->take_events();
+}
+
 }  // namespace hil::dds

@@ -124,4 +124,23 @@ class NewestActuatorState {
   uint64_t late_ = 0;
 };
 
+// The merge a consumer of several gateways' partial states holds (plant_sim, the estimator): by stamp
+// (ActuatorStateMerger: lockstep, where every gateway answers the tick's command) or by cylinder
+// (NewestActuatorState: real time); one interface, so that the consumer does not branch on the mode.
+class PartialStateMerge {
+ public:
+  enum class By { kStamp, kCylinder };
+  PartialStateMerge(std::size_t n_actuators, int64_t timeout_ns, By by);
+
+  void add(const msg::ActuatorState& sample, int64_t now_ns);
+  // The merged states ready at now_ns, oldest first (by cylinder: at most one, the newest entries).
+  std::vector<msg::ActuatorState> ready(int64_t now_ns);
+  std::optional<int64_t> next_deadline_ns() const;
+  std::vector<ActuatorStateMerger::Event> take_events();
+
+ private:
+  std::optional<ActuatorStateMerger> by_stamp_;
+  std::optional<NewestActuatorState> by_cylinder_;
+};
+
 }  // namespace hil::dds

@@ -265,28 +265,31 @@ MpcStep MpcController::step(const Eigen::VectorXd& x, std::optional<uint64_t> st
     plan_v_ = start;  // the shifted previous plan
     out.used_shifted_plan = true;
   }
+  // The force sent for the plan's column k of input i: its planned force (a faulty actuator's measured one),
+  // finite; unclamped (previous_plan_N_ takes it before the filter) and sent (through the command filter from
+  // `before`, the force sent the period before, and within the limits).
+  const auto planned = [&](int i, int k) {
+    double f = healthy_[static_cast<size_t>(i)] ? plan_v_(i, k) * u_max_(i) : measured_force_N_(i);
+    return std::isfinite(f) ? f : 0.0;
+  };
+  const auto sent = [&](int i, double f, double before) {
+    if (healthy_[static_cast<size_t>(i)] && filter_b_ > 0.0) f = filter_b_ * before + (1.0 - filter_b_) * f;
+    return std::clamp(f, -u_max_(i), u_max_(i));
+  };
   out.force_N.resize(n_inputs());
   for (int i = 0; i < n_inputs(); ++i) {
     const bool healthy = healthy_[static_cast<size_t>(i)];
-    double f = healthy ? plan_v_(i, 0) * u_max_(i) : measured_force_N_(i);
-    if (!std::isfinite(f)) f = 0.0;
+    const double f = planned(i, 0);
     previous_plan_N_(i) = healthy ? std::clamp(f, -u_max_(i), u_max_(i)) : 0.0;
-    if (healthy && filter_b_ > 0.0) f = filter_b_ * filter_state_N_(i) + (1.0 - filter_b_) * f;
-    out.force_N(i) = std::clamp(f, -u_max_(i), u_max_(i));
+    out.force_N(i) = sent(i, f, filter_state_N_(i));
     if (!healthy) ++out.excluded_actuators;
   }
   filter_state_N_ = out.force_N;
+  // The next plan_rows columns, the command filter continued over them.
   out.plan_N.resize(n_inputs(), config_.plan_rows);
-  for (int j = 0; j < config_.plan_rows; ++j) {
-    for (int i = 0; i < n_inputs(); ++i) {
-      const bool healthy = healthy_[static_cast<size_t>(i)];
-      double f = healthy ? plan_v_(i, j + 1) * u_max_(i) : measured_force_N_(i);
-      if (!std::isfinite(f)) f = 0.0;
-      const double before = j == 0 ? out.force_N(i) : out.plan_N(i, j - 1);
-      if (healthy && filter_b_ > 0.0) f = filter_b_ * before + (1.0 - filter_b_) * f;
-      out.plan_N(i, j) = std::clamp(f, -u_max_(i), u_max_(i));
-    }
-  }
+  for (int j = 0; j < config_.plan_rows; ++j)
+    for (int i = 0; i < n_inputs(); ++i)
+      out.plan_N(i, j) = sent(i, planned(i, j + 1), j == 0 ? out.force_N(i) : out.plan_N(i, j - 1));
   if (augmented_) note_command(out.force_N);
   ++commands_sent_;
   return out;

@@ -117,7 +117,7 @@ struct MpcConfig {
   double load_filter_time_constant_s = 0.0;  // >= 0; 0: each period's estimate as it is
   // Planned inputs (packetized predictive control, docs/mpc.md "Planned inputs"): the plan's next plan_rows
   // inputs beyond the command, for a consumer to apply while the next command is late. 0 .. horizon_steps - 1
-  // (mpc/command carries at most hil::dds::kMaxPlanRows, idl/sample_checks.hpp).
+  // (mpc/command carries at most hil::dds::kMaxPlanRows, idl/command_expiry.hpp).
   int plan_rows = 0;
 };
 

@@ -6,7 +6,7 @@
 #include <sstream>
 
 #include "idl/reader_wait_cli.hpp"
-#include "idl/sample_checks.hpp"  // kMaxPlanRows
+#include "idl/command_expiry.hpp"  // kMaxPlanRows
 
 namespace hil::mpc {
 

@@ -16,15 +16,16 @@ PlantDdsIo::PlantDdsIo(hil::dds::Process& process, ActuatorSource source, std::v
                        std::chrono::nanoseconds gateway_timeout, bool watch_commands, TimeMode mode)
     : process_(process), sensors_(process.participant(), hil::dds::topics::kSensors),
       truth_(process.participant(), hil::dds::topics::kTruth), faults_(process.participant(), hil::dds::topics::kFault),
-      names_(std::move(actuator_names)), n_actuators_(names_.size()), merger_(n_actuators_, gateway_timeout.count()) {
+      names_(std::move(actuator_names)), n_actuators_(names_.size()),
+      merger_(n_actuators_, gateway_timeout.count(),
+              mode == TimeMode::kRealTime ? hil::dds::PartialStateMerge::By::kCylinder
+                                          : hil::dds::PartialStateMerge::By::kStamp) {
   if (source == ActuatorSource::kIdeal)
     commands_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorCommand>>(process.participant(),
                                                                             hil::dds::topics::kCommand);
   else
     states_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorState>>(process.participant(),
                                                                         hil::dds::topics::kActuatorState);
-  if (states_ && mode == TimeMode::kRealTime)
-    newest_ = std::make_unique<hil::dds::NewestActuatorState>(n_actuators_, gateway_timeout.count());
   if (states_ && watch_commands)
     watched_commands_ = std::make_unique<hil::dds::Reader<hil::msg::ActuatorCommand>>(process.participant(),
                                                                                     hil::dds::topics::kCommand);
@@ -61,23 +62,17 @@ bool PlantDdsIo::next_force_input(ForceInput& in, std::chrono::nanoseconds timeo
   const auto now = [] { return std::chrono::steady_clock::now().time_since_epoch(); };
   const auto until = now() + timeout;
   while (true) {
-    if (newest_) {
-      const auto m = newest_->take(now().count());
-      merge_events(newest_->take_events());
-      if (m) return to_input(*m);
-    } else {
-      for (auto& m : merger_.ready(now().count())) merged_.push_back(std::move(m));
-      merge_events(merger_.take_events());
-      if (!merged_.empty()) {
-        to_input(merged_.front());
-        merged_.pop_front();
-        return true;
-      }
+    for (auto& m : merger_.ready(now().count())) merged_.push_back(std::move(m));
+    merge_events();
+    if (!merged_.empty()) {
+      to_input(merged_.front());
+      merged_.pop_front();
+      return true;
     }
     // Wait for the next sample, at most until the timeout or the merge's next deadline (a partial stamp's, or
     // in real time the next cylinder to go stale).
     auto wait = until - now();
-    if (auto d = newest_ ? newest_->next_deadline_ns() : merger_.next_deadline_ns())
+    if (auto d = merger_.next_deadline_ns())
       wait = std::min(wait, std::chrono::nanoseconds(*d) - now());
     hil::msg::ActuatorState s;
     if (!states_->take(s, std::max(wait, std::chrono::nanoseconds(0)))) {
@@ -95,15 +90,12 @@ bool PlantDdsIo::next_force_input(ForceInput& in, std::chrono::nanoseconds timeo
                       static_cast<double>(s.stamp_ns()) * 1e-9, *why)));
       continue;
     }
-    if (newest_)
-      newest_->add(s, now().count());
-    else
-      merger_.add(s, now().count());
+    merger_.add(s, now().count());
   }
 }
 
-void PlantDdsIo::merge_events(const std::vector<hil::dds::ActuatorStateMerger::Event>& events) {
-  for (const auto& e : events) {
+void PlantDdsIo::merge_events() {
+  for (const auto& e : merger_.take_events()) {
     std::string names;
     for (std::size_t i : e.actuators) names += (names.empty() ? "" : ", ") + names_.at(i);
     const double t = static_cast<double>(e.stamp_ns) * 1e-9;

@@ -18,8 +18,8 @@
 //                      A partial sample that fails check_actuator_state: an ERROR kHealthForceRejected, dropped.
 //                      A sample that carries every cylinder is the input as before (no merge).
 //                      In real time (mode kRealTime) the gateways' stamps differ (each its own SYNC's estimate of
-//                      the simulation time), so the merge is by cylinder instead (NewestActuatorState, the same
-//                      header): every partial sample makes an input of each cylinder's newest entry at once, and
+//                      the simulation time), so the merge is by cylinder instead (PartialStateMerge::By::kCylinder,
+//                      NewestActuatorState, the same header): every partial sample makes an input of each cylinder's newest entry at once, and
 //                      a cylinder no sample carried for gateway_timeout is lost (0 N, the same WARNING) until
 //                      carried again (the same INFO).
 //   command_seen       CAN mode with watch_commands: an mpc/command has arrived (the real-time start handshake;
@@ -82,10 +82,9 @@ class PlantDdsIo final : public PlantIo {
   bool command_seen_ = false;
   std::vector<std::string> names_;
   std::size_t n_actuators_ = 0;
-  hil::dds::ActuatorStateMerger merger_;
+  hil::dds::PartialStateMerge merger_;  // by stamp in lockstep, by cylinder in real time
   std::deque<hil::msg::ActuatorState> merged_;  // merged states not handed to the loop yet
-  std::unique_ptr<hil::dds::NewestActuatorState> newest_;  // real time: the merge by cylinder
-  void merge_events(const std::vector<hil::dds::ActuatorStateMerger::Event>& events);
+  void merge_events();
 };
 
 }  // namespace hil::plant

@@ -466,15 +466,15 @@ class GuestClocks(unittest.TestCase):
 
 
 class PlannedInputPeriods(unittest.TestCase):
-    """Each actuator_gw's stop line: SYNC periods that sent a planned input (docs/mpc.md, "Planned inputs")."""
+    """Each actuator_gw's summary: SYNC periods that sent a planned input (docs/mpc.md, "Planned inputs")."""
 
-    def test_the_last_line_of_each_gateway_and_none_without_it(self):
+    def test_the_last_summary_of_each_gateway_and_none_without_it(self):
         with tempfile.TemporaryDirectory() as tmp:
             logs = Path(tmp)
             (logs / "gw.log").write_text(
-                "[info] planned inputs: 1 SYNC periods sent one (the next mpc/command late)\n"
-                "[info] planned inputs: 17 SYNC periods sent one (the next mpc/command late; docs/mpc.md)\n")
-            (logs / "plant_sim.log").write_text("[info] plant_sim finished\n")
+                '[info] actuator_gw: [824] {"commands":3,"planned_input_periods":1}\n'
+                '[info] actuator_gw: [824] {"commands":201,"syncs":220,"planned_input_periods":17}\n')
+            (logs / "plant_sim.log").write_text('[info] plant_sim: [5007] plant_sim finished: {"ticks": 1}\n')
             result = {"logs": {"gw_rig": str(logs / "gw.log"), "plant_sim": str(logs / "plant_sim.log"),
                                "gone": str(logs / "missing.log")}}
             self.assertEqual(report.planned_input_periods(result), {"gw_rig": 17})

@@ -89,6 +89,15 @@ hil::msg::ActuatorState actuator_state(uint64_t stamp_ns, double force) {
   return s;
 }
 
+// One gateway's part (actuator_gw --interface): cylinder i at `force`, the others not carried.
+hil::msg::ActuatorState part(uint64_t stamp_ns, std::size_t i, double force) {
+  auto s = actuator_state(stamp_ns, 0.0);
+  s.status(std::vector<uint8_t>(kInputs, hil::dds::kStatusNotCarried));
+  s.status()[i] = 1;
+  s.force_N()[i] = force;
+  return s;
+}
+
 // Samples become available at their arrival time on the simulated wall clock (0 = at once). A wait finds the
 // first sample that arrives within it (the clock jumps to its arrival) or lets the whole timeout pass.
 // The stop is requested when the loop asks for a frame and no scripted frame is left.
@@ -345,13 +354,6 @@ TEST(EstimatorLoop, LockstepWaitsForTheInputOfTheFramesTickAndCountsAWaitThatTim
 // one gateway's part does not come, the stamp's input after the gateway timeout has 0 N for its cylinder (as
 // plant_sim applies it), and the next stamp does not wait for it.
 TEST(EstimatorLoop, TheInputOfSeveralGatewaysIsTheirMergeAndAMissingGatewaysCylinderIsZero) {
-  const auto part = [](uint64_t stamp_ns, std::size_t i, double force) {
-    auto s = actuator_state(stamp_ns, 0.0);
-    s.status(std::vector<uint8_t>(kInputs, hil::dds::kStatusNotCarried));
-    s.status()[i] = 1;
-    s.force_N()[i] = force;
-    return s;
-  };
   RecordingEstimator est;
   ScriptedIo io;
   io.add_state(part(0, 0, 1.0));
@@ -385,13 +387,6 @@ TEST(EstimatorLoop, TheInputOfSeveralGatewaysIsTheirMergeAndAMissingGatewaysCyli
 // merge by stamp would have waited for a second part of the same stamp until the gateway timeout.
 TEST(EstimatorLoop, InRealTimeSeveralGatewaysPartsOfOtherStampsMergeByCylinder) {
   using std::chrono::microseconds;
-  const auto part = [](uint64_t stamp_ns, std::size_t i, double force) {
-    auto s = actuator_state(stamp_ns, 0.0);
-    s.status(std::vector<uint8_t>(kInputs, hil::dds::kStatusNotCarried));
-    s.status()[i] = 1;
-    s.force_N()[i] = force;
-    return s;
-  };
   RecordingEstimator est;
   ScriptedIo io;
   for (uint64_t f = 0; f <= 16; ++f) io.add_frame(frame(f), microseconds(1000 * f));

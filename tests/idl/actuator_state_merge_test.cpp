@@ -225,3 +225,24 @@ TEST(NewestActuatorState, AnOlderEntryOfACylinderIsLateAndIgnored) {
 }
 
 }  // namespace
+
+// The consumers' one interface (PartialStateMerge): by stamp waits for the stamp's other part, by cylinder does not.
+namespace {
+TEST(PartialStateMerge, ByStampWaitsForTheStampByCylinderHandsOutEachChange) {
+  using By = hil::dds::PartialStateMerge::By;
+  hil::dds::PartialStateMerge stamp(2, kTimeout, By::kStamp), cylinder(2, kTimeout, By::kCylinder);
+  for (auto* m : {&stamp, &cylinder}) m->add(partial(10, 1, {0}, 2), 0);
+  EXPECT_TRUE(stamp.ready(1).empty());
+  ASSERT_EQ(cylinder.ready(1).size(), 1u);
+  EXPECT_TRUE(cylinder.ready(2).empty());  // nothing new
+  for (auto* m : {&stamp, &cylinder}) m->add(partial(12, 1, {1}, 2), 3);  // the other gateway, another stamp
+  EXPECT_TRUE(stamp.ready(4).empty()) << "stamp 10 still lacks cylinder 1, stamp 12 cylinder 0";
+  const auto c = cylinder.ready(4);
+  ASSERT_EQ(c.size(), 1u);
+  EXPECT_EQ(c[0].force_N(), (std::vector<double>{100.0, 101.0}));
+  EXPECT_EQ(stamp.next_deadline_ns(), kTimeout);
+  EXPECT_EQ(cylinder.next_deadline_ns(), kTimeout);
+  EXPECT_TRUE(stamp.take_events().empty());
+  EXPECT_TRUE(cylinder.take_events().empty());
+}
+}  // namespace

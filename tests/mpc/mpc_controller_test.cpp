@@ -21,6 +21,15 @@ MpcConfig config() {
   return c;
 }
 
+// Actuator 0 faulty, its measured force measured_N (the others healthy at 0 N).
+void fault_first(MpcController& mpc, int m, double measured_N) {
+  std::vector<bool> ok(static_cast<size_t>(m), true);
+  ok[0] = false;
+  Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
+  measured(0) = measured_N;
+  mpc.set_actuator_health(ok, measured);
+}
+
 TEST(MpcController, ClosedLoopWithdrawsEnergyWithinLimits) {
   const auto frame = hil::mpc::test::make_shear_frame();
   const auto& model = frame.model;
@@ -47,21 +56,16 @@ TEST(MpcController, FaultyActuatorLeavesTheProblemAndComesBack) {
   const int m = model.n_inputs();
   const auto healthy = mpc.step(model.x0);
   ASSERT_EQ(healthy.excluded_actuators, 0);
-  std::vector<bool> ok(static_cast<size_t>(m), true);
-  ok[0] = false;
-  Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
-  measured(0) = 1234.5;
-  mpc.set_actuator_health(ok, measured);
+  fault_first(mpc, m, 1234.5);
   const auto faulty = mpc.step(model.x0);
   EXPECT_EQ(faulty.excluded_actuators, 1);
   EXPECT_DOUBLE_EQ(faulty.force_N(0), 1234.5);  // held at the measured force
   // A measured force beyond the limit is clamped: nothing out of limits is ever commanded.
-  measured(0) = 10 * model.u_max(0);
-  mpc.set_actuator_health(ok, measured);
+  fault_first(mpc, m, 10 * model.u_max(0));
   EXPECT_DOUBLE_EQ(mpc.step(model.x0).force_N(0), model.u_max(0));
   // The others compensate: the plan differs from the healthy one.
   EXPECT_GT((faulty.force_N.tail(m - 1) - healthy.force_N.tail(m - 1)).norm(), 1.0);
-  mpc.set_actuator_health(std::vector<bool>(static_cast<size_t>(m), true), measured);
+  mpc.set_actuator_health(std::vector<bool>(static_cast<size_t>(m), true), Eigen::VectorXd::Zero(m));
   const auto back = mpc.step(model.x0);
   EXPECT_EQ(back.excluded_actuators, 0);
 }
@@ -83,11 +87,7 @@ TEST(MpcController, PlannedInputsAreTheSolutionsNextInputs) {
                                                       model.u_max(i)));
   EXPECT_GT(step.plan_N.cwiseAbs().maxCoeff(), 1.0);
   // A faulty actuator's planned inputs are its measured force, like its command.
-  std::vector<bool> ok(static_cast<size_t>(m), true);
-  ok[0] = false;
-  Eigen::VectorXd measured = Eigen::VectorXd::Zero(m);
-  measured(0) = 1234.5;
-  mpc.set_actuator_health(ok, measured);
+  fault_first(mpc, m, 1234.5);
   const auto faulty = mpc.step(model.x0);
   for (int j = 0; j < 3; ++j) EXPECT_DOUBLE_EQ(faulty.plan_N(0, j), 1234.5);
   // No more rows than the horizon has beyond the first input.

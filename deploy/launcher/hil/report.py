@@ -1044,18 +1044,14 @@ def machine_floor(result: dict) -> dict:
 
 
 def planned_input_periods(result: dict) -> dict:
-    """{process: SYNC periods on a planned input} from each actuator_gw's stop line ("planned inputs: N SYNC
-    periods sent one", actuator_gw/gateway_loop.cpp): the periods the next mpc/command was late for and the
-    gateway sent the previous one's planned input instead (docs/mpc.md, "Planned inputs")."""
+    """{process: SYNC periods on a planned input} from each actuator_gw's summary (planned_input_periods of its
+    finished event, GATEWAY_SUMMARY_MARKER): the periods the next mpc/command was late for and the gateway sent
+    the previous one's planned input instead (docs/mpc.md, "Planned inputs")."""
     found = {}
-    for name, log in (result.get("logs") or {}).items():
-        try:
-            text = Path(log).read_text(errors="replace")
-        except OSError:
-            continue
-        m = re.findall(r"planned inputs: (\d+) SYNC periods sent one", text)
-        if m:
-            found[name] = int(m[-1])
+    for name in (result.get("logs") or {}):
+        summary = _last_json_object(result, name, GATEWAY_SUMMARY_MARKER)
+        if summary and "planned_input_periods" in summary:
+            found[name] = int(summary["planned_input_periods"])
     return found
 
 
