@@ -1,5 +1,7 @@
 #include "actuator_gw/cylinder_sim_loop.hpp"
 
+#include <time.h>
+
 #include <algorithm>
 #include <stdexcept>
 #include <utility>
@@ -119,6 +121,12 @@ CylinderSimSummary CylinderSimLoop::run(CanBus& bus, CylinderSimIo& io) {
   const double t_end = options_.duration_s > 0.0 ? io.now_s() + options_.duration_s : 0.0;
   std::vector<TransportError> errors;
   double now = io.now_s();
+  // The wall clock of the loop's stalls (LoopTiming's events), without another clock read per iteration.
+  struct timespec rt{};
+  ::clock_gettime(CLOCK_REALTIME, &rt);
+  const int64_t realtime_minus_now_ns =
+      static_cast<int64_t>(rt.tv_sec) * 1'000'000'000LL + rt.tv_nsec - static_cast<int64_t>(1e9 * now);
+  auto wall_ns = [&](double t) { return static_cast<int64_t>(1e9 * t) + realtime_minus_now_ns; };
   while (!io.stop_requested()) {
     if (t_end > 0.0 && now >= t_end) break;
     errors.clear();
@@ -126,7 +134,7 @@ CylinderSimSummary CylinderSimLoop::run(CanBus& bus, CylinderSimIo& io) {
     const auto received = bus.receive(kPollWaitNs, &errors);
     now = io.now_s();  // one clock read per iteration (a system call costs ~100 us in the user-mode guest)
     const double woke = now;
-    summary_.timing.wake_late.note_ns(static_cast<int64_t>(1e9 * (now - wake_by)));
+    summary_.timing.wake_late.note_ns(static_cast<int64_t>(1e9 * (now - wake_by)), wall_ns(now));
     summary_.frames_received += received.size();
     for (const auto& rf : received)
       for (auto& n : nodes_)
@@ -150,7 +158,7 @@ CylinderSimSummary CylinderSimLoop::run(CanBus& bus, CylinderSimIo& io) {
     send_batch(now);
     if (!received.empty()) {  // the work of a SYNC's answer (one more clock read, only then)
       now = io.now_s();
-      summary_.timing.work.note_ns(static_cast<int64_t>(1e9 * (now - woke)));
+      summary_.timing.work.note_ns(static_cast<int64_t>(1e9 * (now - woke)), wall_ns(now));
     }
   }
   spdlog::info("cylinder_sim: stopped");

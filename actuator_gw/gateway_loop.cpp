@@ -165,7 +165,7 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     // the frames, the commands and the tick of this iteration all use it.
     now = io.now_ns();
     const int64_t woke_ns = now;
-    c.timing.wake_late.note_ns(now - wake_by_ns);
+    c.timing.wake_late.note_ns(now - wake_by_ns, now + realtime_minus_monotonic);
     c.frames_received += received.size();
     for (const auto& rf : received) batch.add(gw.on_frame(rf, now));
     for (const auto& e : errors) gw.on_transport_error(e, now);
@@ -227,7 +227,7 @@ void GatewayLoop::run_can(GatewayIo& io, int64_t t_end) {
     // deadline, not later (only when this iteration did work; an idle wake-up costs one read).
     if (sent_any || tick || !received.empty()) {
       now = io.now_ns();
-      c.timing.work.note_ns(now - woke_ns);
+      c.timing.work.note_ns(now - woke_ns, now + realtime_minus_monotonic);
     }
   }
   for (std::size_t i = 0; i < bus.size(); ++i)

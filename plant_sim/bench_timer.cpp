@@ -5,7 +5,8 @@
 // empty loop sees too comes from the machine (a virtual CPU descheduled by its host), not from the loop.
 //   bench_timer --duration-s 120 --rate-hz 1000 --rt-priority 50
 // Prints median, p99, max lateness and the wake-ups later than 1 ms, 5 ms, 10 ms and --deadline-ms; the last
-// line is one JSON object ({"bench":"timer",...}). The soak scenario runs it beside the loop at the control
+// line is one JSON object ({"bench":"timer",...}; late_events: the first 32 wake-ups later than 5 ms, [[t_s, ms]],
+// t_s on CLOCK_REALTIME). The soak scenario runs it beside the loop at the control
 // rate, and hil-launch's report puts it in its Timing table as the machine's floor for the same run.
 #include <algorithm>
 #include <atomic>
@@ -48,6 +49,14 @@ int main(int argc, char** argv) {
   late.reserve(n);
   hil::plant::MonotonicPacer pacer;
   for (uint64_t k = 1; k <= n && !g_stop; ++k) late.push_back(pacer.sleep_until(k * period_ns));
+  // The first 32 wake-ups later than 5 ms, with their wall clock (CLOCK_REALTIME s, from the epoch's): to set
+  // beside a loop's own stalls in the same guest (actuator_gw's and cylinder_sim's wake_late_events).
+  hil::Json late_events = hil::Json::array();
+  for (std::size_t i = 0; i < late.size() && late_events.size() < 32; ++i) {
+    if (late[i] <= 5e-3) continue;
+    const double t_s = 1e-9 * static_cast<double>(pacer.epoch_realtime_ns()) + 1e-9 * static_cast<double>((i + 1) * period_ns) + late[i];
+    late_events.push_back({hil::json::rounded(t_s, 3), hil::json::rounded(late[i] * 1e3, 1)});
+  }
   if (late.empty()) late.push_back(0.0);
 
   auto count_above = [&](double s) { return std::count_if(late.begin(), late.end(), [s](double x) { return x > s; }); };
@@ -76,6 +85,7 @@ int main(int argc, char** argv) {
   j["over_10ms"] = over10;
   j["deadline_ms"] = hil::json::significant(deadline_ms, 6);
   j["over_deadline"] = over_deadline;
+  j["late_events"] = late_events;
   std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

@@ -17,6 +17,7 @@
 #include "actuator_gw/can_process.hpp"
 #include "actuator_gw/cylinder_faults.hpp"
 #include "actuator_gw/gateway_report.hpp"
+#include "actuator_gw/loop_timing.hpp"
 #include "actuator_gw/ideal_cylinders.hpp"
 #include "idl/registry.hpp"
 #include "tests/support/child_process.hpp"
@@ -129,6 +130,24 @@ TEST(CylinderFaults, TargetsKindsAndRejections) {
   EXPECT_TRUE(r.cylinders.empty());
 }
 
+TEST(LoopTiming, TheFirstStallsOverFiveMsKeptWithTheirWallClock) {
+  hil::can::LoopTiming t;
+  t.wake_late.note_ns(5'000'000, 1'000'000'000);  // exactly 5 ms: not above
+  t.wake_late.note_ns(4'000'000, 1'000'000'000);
+  EXPECT_EQ(t.wake_late.over_5ms, 0u);
+  EXPECT_TRUE(t.wake_late.events.empty());
+  for (int k = 0; k < 40; ++k) t.wake_late.note_ns(6'000'000 + k, 2'000'000'000 + k * 10'000'000LL);
+  EXPECT_EQ(t.wake_late.over_5ms, 40u) << "every one counted";
+  ASSERT_EQ(t.wake_late.events.size(), hil::can::LoopTiming::kMaxEvents) << "the first 32 kept";
+  EXPECT_EQ(t.wake_late.events.front(), (std::pair<int64_t, int64_t>{2'000'000'000, 6'000'000}));
+  t.work.note_ns(49'947'900, 1'798'204'466'546'000'000);
+  hil::Json j;
+  t.add_to(j);
+  EXPECT_EQ(j["work_events"].dump(), "[[1798204466.546,49.9]]");
+  EXPECT_EQ(j["wake_late_events"].size(), 32u);
+  EXPECT_EQ(j["wake_late_events"][1].dump(), "[2.01,6.0]");
+}
+
 TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   hil::can::GatewayCounters c;
   c.commands = 3;
@@ -145,8 +164,8 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
   c.sync_phase_moved_us = 2000.04;
   c.sync_lead_median_us = 1012.36;
   c.command_clock_delta_min_ns = -2'345'678;  // the guest's clock 2.3 ms behind, say
-  c.timing.wake_late.note_ns(16'332'440);
-  c.timing.wake_late.note_ns(6'000'000);
+  c.timing.wake_late.note_ns(16'332'440, 1'798'204'464'780'400'000);  // with the wall clock: an event
+  c.timing.wake_late.note_ns(6'000'000);                              // without: counted, not listed
   c.timing.wake_late.note_ns(-1'000);  // early: not late
   c.timing.work.note_ns(812'060);
   c.tx = {{"vcan0", 60, 1, 2, 3, 128, 10}, {"vcan1", 30, 0, 0, 0, 64, 64}};
@@ -159,7 +178,8 @@ TEST(GatewayReport, CountersAsOneJsonObjectAndTheRpdoLog) {
             "\"tick_late_mean_us\":1.3,\"tick_late_max_us\":10.0,\"period_ns\":10000000,"
             "\"tick_grid_realtime_ns\":1797000000000000000,\"sync_phase_moves\":4,\"sync_phase_moved_us\":2000.0,"
             "\"sync_lead_median_us\":1012.4,\"command_clock_delta_min_ns\":-2345678,\"wake_late_max_us\":16332.4,"
-            "\"wake_late_over_5ms\":2,\"work_max_us\":812.1,\"work_over_5ms\":0,\"tx\":[{\"interface\":\"vcan0\",\"sent\":60,"
+            "\"wake_late_over_5ms\":2,\"work_max_us\":812.1,\"work_over_5ms\":0,"
+            "\"wake_late_events\":[[1798204464.78,16.3]],\"work_events\":[],\"tx\":[{\"interface\":\"vcan0\",\"sent\":60,"
             "\"dropped_enobufs\":1,\"dropped_eagain\":2,\"dropped_other\":3,\"txqueuelen\":128,"
             "\"txqueuelen_at_open\":10},{\"interface\":\"vcan1\",\"sent\":30,\"dropped_enobufs\":0,"
             "\"dropped_eagain\":0,\"dropped_other\":0,\"txqueuelen\":64,\"txqueuelen_at_open\":64}]}");

@@ -83,6 +83,9 @@ class AgentTest(unittest.TestCase):
         (self.ctrl / "stop").touch()
         self.assertEqual(self.agent.wait(10), 0)
         self.assertEqual(job.poll(), -signal.SIGTERM)
+        # At the end the guest's network counters, the receive backlog's drops among them (this host's here).
+        err = self.agent.stderr.read()
+        self.assertRegex(err, r"guest_agent: backlog: processed \d+, dropped \d+, time squeezed \d+")
 
     def test_exec_passes_output_and_exit_status_on(self):
         r = subprocess.run([sys.executable, str(AGENT), "exec", str(self.ctrl), "--", "/bin/sh", "-c",

@@ -119,7 +119,7 @@ class UnknownKeys(Base):
     def test_in_a_host(self):
         self.refused('\n[host.rig]\naddress = "10.0.0.2/24"\nadress = "x"\n',
                      r"\[host.rig\] unknown key 'adress' \(did you mean address\?\); allowed: address, kind, "
-                     r"can_interfaces, rt_priority")
+                     r"can_interfaces, rt_priority, rt_runtime_us, softirq_rt_priority, agent_rt_priority")
 
     def test_a_top_level_table(self):
         self.refused("\n[varibles]\nx = 1\n", r"unknown table 'varibles' \(did you mean variables\?\); allowed: "
@@ -259,7 +259,7 @@ class References(Base):
                      r"assert\[0\]\.floor: 'plant_sim' runs plant_sim, not bench_timer")
         self.load(assertion("sync_periods_lost_at_most", 'period_s = 0.01\nfloor = "floor"\nafter_s = 1'))
         self.refused(assertion("sync_periods_lost_at_most", 'period_s = 0.01\nfault = "f"\nafter_s = 1'),
-                     r"after_s / until_s and fault exclude each other")
+                     r"after_s and fault exclude each other")
 
     def test_a_health_source_of_the_registry(self):
         self.refused(assertion("no_health_event", 'source = "actuatorgw"'),

@@ -740,6 +740,29 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         self.assertFalse(c["passed"])
         self.assertIn("its deadline is 5 ms, the SYNC period 10 ms", c["detail"])
 
+    def test_the_floor_s_own_stalls_in_the_window_by_the_gaps_rule(self):
+        # rig_floor's late_events (rig clock = the bus log's): one 24 ms stall at SYNC 50 (wake-ups 24.2 and 14.5 ms
+        # late: two above half a period, as the 34 ms SYNC gap it causes rounds to two lost periods), and a 40 ms
+        # stall before the fault's request, outside the window.
+        log = self.out / "rig_floor.log"
+        ev = [[self.T0 + 0.300, 40.5], [self.T0 + 0.301, 30.6], [self.T0 + 0.302, 20.7], [self.T0 + 0.303, 10.9],
+              [self.T0 + 0.500 + 0.0242, 24.2], [self.T0 + 0.510 + 0.0145, 14.5]]
+        log.write_text('{"bench":"timer","rate_hz":100.0,"wakeups":200,"median_ms":0.1,"p99_ms":0.5,"max_ms":40.5,'
+                       f'"deadline_ms":10.0,"over_deadline":5,"late_events":{json.dumps(ev)}}}\n')
+        result = {"events": [], "sim_s": 2.0, "logs": {"rig_floor": str(log)}}
+        self.write(skip={50, 51})
+        c = self.check(fault_at_s=0.4, fault="flood", result=result, floor="rig_floor")
+        self.assertTrue(c["passed"], c["detail"])
+        self.assertIn("bound 2 = at_most + floor rig_floor 2 wake-ups in the window later than half a period (5 ms)",
+                      c["detail"])
+        self.write(skip={50, 51, 52})
+        self.assertFalse(self.check(fault_at_s=0.4, fault="flood", result=result, floor="rig_floor")["passed"])
+        # A full list (32: some may be missing) falls back to the whole run's wake-ups later than the deadline.
+        full = ev + [[self.T0 + 1.9 + 1e-3 * k, 6.0] for k in range(32 - len(ev))]
+        log.write_text(log.read_text().replace(json.dumps(ev), json.dumps(full)))
+        c = self.check(fault_at_s=0.4, fault="flood", result=result, floor="rig_floor")
+        self.assertIn("floor rig_floor 5 of 200 wake-ups later than 10 ms", c["detail"])
+
     def test_the_run_s_window_leaves_start_up_and_shut_down_out(self):
         # Simulation time 0 at T0 + 0.5 s (plant_sim's t0_realtime_ns; this host's clock is the log's): the SYNCs
         # lost before 0.3 s and after 1.0 s of simulation time are outside the window.
@@ -762,10 +785,73 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         self.assertFalse(c["passed"])
         self.assertIn("t0_realtime_ns", c["detail"])
 
+    def test_a_fault_s_window_ends_at_until_s(self):
+        # The fault at T0 + 0.995 s; the run ends at simulation time 1.0 s = T0 + 1.5 s: SYNC 120 (T0 + 1.2 s) lost
+        # inside the window, 170/171 (T0 + 1.7 s, the shut-down) after its end.
+        self.write(skip={120, 170, 171})
+        log = self.out / "plant_sim.log"
+        log.write_text("[info] plant_sim: [5007] plant_sim finished: "
+                       + json.dumps({"ticks": 101, "t0_realtime_ns": int(round((self.T0 + 0.5) * 1e9))}) + "\n")
+        result = {"events": [], "sim_s": 1.0, "logs": {"plant_sim": str(log)}}
+        c = self.check(fault_at_s=0.995, result=result, fault="flood", until_s=1.0)
+        self.assertIn("1 SYNC periods lost from the last SYNC before fault flood to t = 1 s", c["detail"])
+        c = self.check(fault_at_s=0.995, result=result, fault="flood")
+        self.assertIn("3 SYNC periods lost from the last SYNC before fault flood to the end", c["detail"])
+        result["logs"] = {}
+        c = self.check(fault_at_s=0.995, result=result, fault="flood", until_s=1.0)
+        self.assertFalse(c["passed"])
+        self.assertIn("until_s needs plant_sim's t0_realtime_ns", c["detail"])
+
     def test_no_bus_log(self):
         c = self.check()
         self.assertFalse(c["passed"])
         self.assertIn("no bus log", c["detail"])
+
+
+class LoopStalls(unittest.TestCase):
+    """The loops' stalls with their wall clock (wake_late_events / work_events of actuator_gw and cylinder_sim,
+    late_events of bench_timer): grouped per 50 ms window, the floors that saw them named, tabled from the
+    plant's start."""
+    T0 = 1_798_204_460_000_000_000
+
+    def test_grouped_by_window_with_the_floors_named(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            logs = Path(tmp)
+            (logs / "gw.log").write_text(
+                '[info] actuator_gw: [824] {"wake_late_events":[[1798204464.780,31.0]],'
+                '"work_events":[[1798204466.546,49.9]]}\n')
+            (logs / "cyl.log").write_text(
+                '[info] cylinder_sim: [824] {"wake_late_events":[[1798204464.783,22.1],[1798204467.348,19.6]],'
+                '"work_events":[]}\n')
+            (logs / "rig_floor.log").write_text(
+                'wake-ups 400: ...\n{"bench":"timer","rate_hz":100.0,"wakeups":400,"median_ms":0.1,"p99_ms":0.3,'
+                '"max_ms":24.2,"over_deadline":1,"deadline_ms":10.0,'
+                '"late_events":[[1798204464.778,24.2],[1798204464.779,14.5],[1798204466.545,40.5]]}\n')
+            (logs / "plant_sim.log").write_text(
+                f'[info] plant_sim: [5007] plant_sim finished: {{"ticks": 1, "t0_realtime_ns": {self.T0}}}\n')
+            result = {"logs": {"actuator_gw": str(logs / "gw.log"), "cylinder_sim": str(logs / "cyl.log"),
+                               "rig_floor": str(logs / "rig_floor.log"), "plant_sim": str(logs / "plant_sim.log")}}
+            rows = report.loop_stalls(result)
+            self.assertEqual(len(rows), 3, rows)
+            # One stall that all three saw (the floor's two consecutive late wake-ups: the larger shown).
+            self.assertEqual(rows[0]["by"], {"rig_floor": "late 24.2 ms", "actuator_gw": "late 31.0 ms",
+                                             "cylinder_sim": "late 22.1 ms"})
+            self.assertEqual(rows[0]["floors"], ["rig_floor"])
+            self.assertEqual(rows[1]["by"], {"rig_floor": "late 40.5 ms", "actuator_gw": "work 49.9 ms"})
+            # cylinder_sim alone: no floor saw it.
+            self.assertEqual(rows[2]["by"], {"cylinder_sim": "late 19.6 ms"})
+            self.assertEqual(rows[2]["floors"], [])
+            md = report.timing_and_memory({}, result, logs)
+            self.assertIn("| +4.778 s | late 31.0 ms | late 22.1 ms | late 24.2 ms | rig_floor |", md)
+            self.assertIn("| +7.348 s | - | late 19.6 ms | - | - |", md)
+
+    def test_no_events_no_table(self):
+        with tempfile.TemporaryDirectory() as tmp:
+            logs = Path(tmp)
+            (logs / "gw.log").write_text('[info] actuator_gw: [824] {"wake_late_events":[],"work_events":[]}\n')
+            result = {"logs": {"actuator_gw": str(logs / "gw.log")}}
+            self.assertEqual(report.loop_stalls(result), [])
+            self.assertFalse(any("Stalls" in r for r in report.timing_and_memory({}, result, logs)))
 
 
 class Goal(unittest.TestCase):

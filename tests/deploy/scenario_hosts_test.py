@@ -5,6 +5,7 @@ command_loss refused in a guest host, which CAN interfaces live in a guest, and 
 import sys
 import tempfile
 import unittest
+import unittest.mock
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -75,6 +76,45 @@ class HostKinds(unittest.TestCase):
         with self.assertRaisesRegex(hl.ScenarioError, r"rt_priority: expected an integer in 0..99"):
             scenario(host_extra="rt_priority = 120")
         self.assertEqual(scenario(host_extra="rt_priority = 40").hosts["rig"]["rt_priority"], 40)
+
+    def test_rt_runtime_us_is_minus_one_or_a_runtime_and_reaches_the_guest(self):
+        for bad in ("-2", "1000001"):
+            with self.assertRaisesRegex(hl.ScenarioError, r"\[host.rig\].rt_runtime_us: expected -1 \(no real-time "
+                                        r"throttling in the guest\) or microseconds 0..1000000 per 1 s period, got"):
+                scenario(host_extra=f"rt_runtime_us = {bad}")
+        for bad in ("true", '"-1"'):
+            with self.assertRaisesRegex(hl.ScenarioError, r"\[host.rig\].rt_runtime_us: expected int"):
+                scenario(host_extra=f"rt_runtime_us = {bad}")
+        self.assertEqual(scenario(host_extra="rt_runtime_us = -1").hosts["rig"]["rt_runtime_us"], -1)
+        self.assertIsNone(scenario().hosts["rig"].get("rt_runtime_us"))
+        # The guest's vcan-run gets it as VCAN_RUN_RT_RUNTIME_US (deploy/vcan-run writes it to the guest's
+        # /proc/sys/kernel/sched_rt_runtime_us before the agent starts); unset, the variable is not passed.
+        from hil import guest_host
+        seen = {}
+
+        class Stop(Exception):
+            pass
+
+        def popen(argv, env=None, **kw):
+            seen.update(env)
+            raise Stop()
+        with tempfile.TemporaryDirectory() as tmp, unittest.mock.patch.object(guest_host.subprocess, "Popen", popen):
+            for value, prio, agent, expect in ((-1, 32, 1, ("-1", "32", "1")), (None, 0, 0, (None, None, None))):
+                seen.clear()
+                g = guest_host.GuestHost("rig", "10.204.0.2/24", ["vcan0"], "lan", "tap0", Path(tmp) / "ctrl",
+                                         Path(tmp), {"PATH": "/usr/bin"}, 60.0, 40, value, prio, agent)
+                with self.assertRaises(Stop):
+                    g.boot()
+                g._alive.set()
+                self.assertEqual((seen.get("VCAN_RUN_RT_RUNTIME_US"), seen.get("VCAN_RUN_SOFTIRQ_PRIORITY"),
+                                  seen.get("VCAN_RUN_COMMAND_RT_PRIORITY")), expect)
+
+    def test_softirq_rt_priority_must_be_a_priority(self):
+        with self.assertRaisesRegex(hl.ScenarioError, r"softirq_rt_priority: expected an integer in 0..99"):
+            scenario(host_extra="softirq_rt_priority = 100")
+        self.assertEqual(scenario(host_extra="softirq_rt_priority = 32").hosts["rig"]["softirq_rt_priority"], 32)
+        with self.assertRaisesRegex(hl.ScenarioError, r"agent_rt_priority: expected an integer in 0..99"):
+            scenario(host_extra="agent_rt_priority = -1")
 
     def test_command_loss_in_a_guest_host_is_refused(self):
         sc = scenario(faults='[[fault]]\nat_s = 0.1\nkind = "command_loss"\ntarget = "gw"\n')

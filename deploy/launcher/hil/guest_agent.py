@@ -172,6 +172,11 @@ class Agent:
                 f = rest.split()
                 self.log(f"link {name.strip()}: rx packets {f[1]} errs {f[2]} drop {f[3]}, tx packets {f[9]} "
                          f"errs {f[10]} drop {f[11]}")
+            # The receive backlog (netif_rx: every vcan frame passes it, to every socket and the bus log): a
+            # frame dropped there for a full backlog (netdev_max_backlog) is lost without any sender's error.
+            cols = [ln.split() for ln in Path("/proc/net/softnet_stat").read_text().splitlines() if ln.strip()]
+            self.log(f"backlog: processed {sum(int(c[0], 16) for c in cols)}, dropped {sum(int(c[1], 16) for c in cols)}, "
+                     f"time squeezed {sum(int(c[2], 16) for c in cols)}")
         except (OSError, IndexError) as e:
             self.log(f"network counters: {e}")
 

@@ -623,6 +623,10 @@ def _memory_growth_at_most(a: dict, sc, result: dict) -> tuple[bool, str]:
     return ok, f"growth over the second half, MiB/min (bound {bound:g}): " + (", ".join(rows) or "no process sampled")
 
 
+# bench_timer lists its first 32 wake-ups later than 5 ms (late_events); a full list may have lost some.
+FLOOR_LATE_EVENTS_KEPT = 32
+
+
 def _floor_summary(result: dict | None, name: str) -> tuple[dict | None, str]:
     """The bench_timer summary of the run's process `name` (machine_floor), or None and what is missing."""
     floor = machine_floor(result or {}).get(name)
@@ -1043,6 +1047,57 @@ def machine_floor(result: dict) -> dict:
     return floors
 
 
+def _loop_events(result: dict) -> dict:
+    """{process: [(t_realtime_s, ms, "late" | "work"), ...]}: the stalls each loop listed in its summary, the
+    first 32 over 5 ms with the wall clock at which they ended (actuator_gw's and cylinder_sim's
+    wake_late_events / work_events, actuator_gw/loop_timing.hpp; bench_timer's late_events). From the last
+    line of each log whose JSON object carries them."""
+    found = {}
+    for name, log in (result.get("logs") or {}).items():
+        try:
+            lines = Path(log).read_text(errors="replace").splitlines()
+        except OSError:
+            continue
+        for line in reversed(lines):
+            if "late_events" not in line:
+                continue
+            try:
+                obj, _ = json.JSONDecoder().raw_decode(line[line.index("{"):])
+            except (ValueError, json.JSONDecodeError):
+                continue
+            if not isinstance(obj, dict):
+                continue
+            ev = [(float(t), float(ms), "late") for t, ms in obj.get("wake_late_events", obj.get("late_events", []))]
+            ev += [(float(t), float(ms), "work") for t, ms in obj.get("work_events", [])]
+            found[name] = sorted(ev)
+            break
+    return found
+
+
+def loop_stalls(result: dict, window_s: float = 0.05) -> list[dict]:
+    """The loops' stalls over 5 ms grouped into one row where they end within window_s of each other:
+    [{"t_realtime_s": first end, "by": {process: "late 40.5 ms" / "work 49.9 ms"}, "floors": [names]}], where
+    floors names the bench_timers (empty loops: timer_floor on this host, rig_floor above the rig's loops in
+    its guest) late in the same window: where one on the loop's own host is, the host stalled, not the loop
+    (docs/rig-guest.md, "Stalls in the guest"). Each host's own clock (a guest's is within a few ms of this
+    host's)."""
+    events = _loop_events(result)
+    floors = set(machine_floor(result))
+    flat = sorted((t, ms, kind, name) for name, ev in events.items() for t, ms, kind in ev)
+    rows = []
+    for t, ms, kind, name in flat:
+        if not rows or t - rows[-1]["t_realtime_s"] > window_s:
+            rows.append({"t_realtime_s": t, "by": {}, "floors": []})
+        row = rows[-1]
+        text = f"{kind} {ms:.1f} ms"
+        prev = row["by"].get(name)
+        if prev is None or float(prev.split()[1]) < ms:  # a floor's consecutive late wake-ups: the largest
+            row["by"][name] = text
+        if name in floors and name not in row["floors"]:
+            row["floors"].append(name)
+    return rows
+
+
 def planned_input_periods(result: dict) -> dict:
     """{process: SYNC periods on a planned input} from each actuator_gw's summary (planned_input_periods of its
     finished event, GATEWAY_SUMMARY_MARKER): the periods the next mpc/command was late for and the gateway sent
@@ -1209,12 +1264,16 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
     beyond the rate the log lost before the fault's request (lost / grid periods there, rounded up over the
     window's periods): what the fault cost, not the machine (another process at a higher priority, a loaded
     host), as deadline_misses_within_floor does for the plant. floor = PROCESS: a bench_timer of the same run on
-    the rig's host (at a priority above the rig's loops, with the control period as its deadline) whose
-    wake-ups later than one period are added to the bound: a period in which even that timer could not run on
-    time is the machine's, not the gateway's (a stall of N periods costs the timer N late wake-ups and the bus N
-    SYNCs). after_s / until_s (simulation time; without `fault`): only the SYNCs from the last one before
-    after_s to the first one after until_s, the run's window without its start-up and its shut-down (plant_sim's
-    t0_realtime_ns put on the bus log's clock). The request's time (this host's clock) is put on the bus log's
+    the rig's host (at a priority above the rig's loops, at the control rate) whose wake-ups in the window later
+    than half a period (its late_events, on the rig's clock as the bus log) are added to the bound: a period in
+    which even that timer could not run on time is the machine's, not the gateway's (a stall of S costs the
+    timer round(S / period) such wake-ups and the bus as many SYNCs, by the gaps' rule of sync_periods). A
+    summary without late_events, or with the full 32, falls back to its wake-ups later than its deadline (which
+    must then be one period) over the whole run. after_s / until_s (simulation time; without `fault`): only the
+    SYNCs from the last one before after_s to the first one after until_s, the run's window without its start-up
+    and its shut-down (plant_sim's t0_realtime_ns put on the bus log's clock); with `fault`, until_s alone ends
+    the fault's window there (the processes' stop after the plant's end stalls the guest: not the fault's). The
+    request's time (this host's clock) is put on the bus log's
     (bus_log_clock_offset: a guest host's can_log stamps with the guest's clock)."""
     ifaces = list(getattr(sc, "can_interfaces", None) or [])
     iface = a.get("interface") or (ifaces[0] if ifaces else None)
@@ -1245,6 +1304,14 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
             t0 = first
         before = np.nonzero(t <= t0)[0]
         t = t[before[-1]:] if before.size else t
+        if a.get("until_s") is not None:  # and only to the run's end: the shut-down after it is not the fault's
+            t0_ns = int((plant_summary(result or {}) or {}).get("t0_realtime_ns") or 0)
+            if t0_ns <= 0:
+                return False, "until_s needs plant_sim's t0_realtime_ns (a real-time run's summary)"
+            hi = _num(a["until_s"], sc)
+            last = np.nonzero(t >= t0_ns * 1e-9 + log_offset + hi)[0]
+            t = t[:last[0] + 1] if last.size else t
+            where = where.replace("to the end", f"to t = {hi:g} s")
     elif a.get("after_s") is not None or a.get("until_s") is not None:
         summary = plant_summary(result or {})
         t0_ns = int((summary or {}).get("t0_realtime_ns") or 0)
@@ -1277,11 +1344,21 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
         floor, missing = _floor_summary(result, name)
         if floor is None:
             return False, f"floor: {missing}"
-        if abs(float(floor.get("deadline_ms", 1e3 * period)) - 1e3 * period) > 1e-9:
-            return False, f"floor {name}: its deadline is {floor['deadline_ms']:g} ms, the SYNC period {1e3 * period:g} ms"
-        bound += int(floor["over_deadline"])
-        background += (f" = at_most + floor {name} {floor['over_deadline']} of {floor.get('wakeups', '?')} wake-ups "
-                       f"later than {floor['deadline_ms']:g} ms")
+        events, half = floor.get("late_events"), 0.5 * period
+        if events is not None and len(events) < FLOOR_LATE_EVENTS_KEPT and half >= 5e-3 - 1e-12:
+            # The window's own stalls, by the gaps' rule: a wake-up later than half a period is a SYNC gap that
+            # rounds to one more period (a stall of S costs the timer round(S / period) such wake-ups).
+            n = sum(1 for te, ms in events if t[0] <= float(te) <= t[-1] + period and 1e-3 * float(ms) > half)
+            bound += n
+            background += (f" = at_most + floor {name} {n} wake-ups in the window later than half a period "
+                           f"({1e3 * half:g} ms)")
+        else:
+            if abs(float(floor.get("deadline_ms", 1e3 * period)) - 1e3 * period) > 1e-9:
+                return False, (f"floor {name}: its deadline is {floor['deadline_ms']:g} ms, the SYNC period "
+                               f"{1e3 * period:g} ms")
+            bound += int(floor["over_deadline"])
+            background += (f" = at_most + floor {name} {floor['over_deadline']} of {floor.get('wakeups', '?')} "
+                           f"wake-ups later than {floor['deadline_ms']:g} ms")
     ok = w["lost"] <= bound
     return ok, (f"{w['lost']} SYNC periods lost {where} ({w['n']} SYNCs; gap median {1e3 * w['median_gap_s']:.2f} ms, "
                 f"max {1e3 * w['max_gap_s']:.1f} ms{at}; bound {bound}{background}); whole log: {whole['lost']} lost "
@@ -1427,6 +1504,24 @@ def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list
     if rows:
         md += ["## Timing", "", "| quantity | median | p99 | max | deadline misses |", "|---|---|---|---|---|"]
         md += rows + [""]
+    stalls = loop_stalls(result)
+    if stalls:
+        names = sorted({n for r in stalls for n in r["by"]})
+        plant = plant_summary(result) or {}
+        t0 = plant.get("t0_realtime_ns")
+        md += ["## Stalls (loop wake-ups later than 5 ms and iterations longer than 5 ms)", "",
+               "Each loop's first 32, grouped where they ended within 50 ms of each other, on each host's clock "
+               "(t from the plant's start); *floors* names the bench_timers (empty loops) late in the same window: "
+               "one on the loop's own host means that the host stalled, not the loop "
+               "(docs/rig-guest.md, \"Stalls in the guest\").", "",
+               "| t | " + " | ".join(names) + " | floors |", "|---|" + "---|" * len(names) + "---|"]
+        for r in stalls[:40]:
+            when = (f"{r['t_realtime_s'] - 1e-9 * int(t0):+.3f} s" if t0 else f"{r['t_realtime_s']:.3f} s (wall)")
+            md.append(f"| {when} | " + " | ".join(r["by"].get(n, "-") for n in names) +
+                      f" | {', '.join(r['floors']) or '-'} |")
+        if len(stalls) > 40:
+            md.append(f"| ({len(stalls) - 40} more) |" + " |" * (len(names) + 1))
+        md.append("")
     mem = result.get("memory_kB", {})
     if mem:
         md += ["## Memory (VmRSS, sampled once per second)", "",

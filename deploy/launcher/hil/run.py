@@ -141,7 +141,9 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
             if spec["kind"] != "uml":
                 continue
             g = GuestHost(h, spec["address"], spec.get("can_interfaces", []), netns["local"], netns["tap:" + h],
-                          out / f".guest-{h}", log_dir, env, sc.timeout_s, spec.get("rt_priority", 0))
+                          out / f".guest-{h}", log_dir, env, sc.timeout_s, spec.get("rt_priority", 0),
+                          spec.get("rt_runtime_us"), spec.get("softirq_rt_priority", 0),
+                          spec.get("agent_rt_priority", 0))
             guests[h] = g
             boot_s = g.boot()
             for iface in g.can_interfaces:

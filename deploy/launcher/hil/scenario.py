@@ -214,6 +214,10 @@ HOST_KEYS = {
     "kind": Key("str", default="netns"),
     "can_interfaces": Key("list[str]", default=[], check=_ifnames),
     "rt_priority": Key("int", default=0),
+    "rt_runtime_us": Key("int", default=None, doc="a uml guest's kernel.sched_rt_runtime_us: -1 no real-time "
+                         "throttling, else 0..1000000 per 1 s (unset: the kernel's 950000)"),
+    "softirq_rt_priority": Key("int", default=0, doc="a uml guest's ksoftirqd under SCHED_FIFO (0: normal)"),
+    "agent_rt_priority": Key("int", default=0, doc="a uml guest's agent and its jobs under SCHED_FIFO (0: normal)"),
 }
 ASSERT_COMMON = {
     "kind": Key("str", required=True),
@@ -481,8 +485,9 @@ def _check_assert_references(kind: str, a: dict, wa: str, processes: list[str], 
                                 f"({', '.join(processes)})")
         if Path(exe).name != "bench_timer" and "{" not in exe:
             raise ScenarioError(f"{wa}.{floor_key}: '{a[floor_key]}' runs {exe}, not bench_timer (the machine floor)")
-    if kind == "sync_periods_lost_at_most" and "fault" in a and ("after_s" in a or "until_s" in a):
-        raise ScenarioError(f"{wa}: after_s / until_s and fault exclude each other (the window starts at the fault)")
+    if kind == "sync_periods_lost_at_most" and "fault" in a and "after_s" in a:
+        raise ScenarioError(f"{wa}: after_s and fault exclude each other (the window starts at the fault; until_s "
+                            f"may end it)")
     if "reference" in a and a["reference"] not in references:
         raise ScenarioError(f"{wa}.reference: '{a['reference']}' is not an entry of [reference] "
                             f"({', '.join(references) or 'the scenario has none'})")
@@ -692,6 +697,17 @@ def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
         if not isinstance(prio, int) or isinstance(prio, bool) or not 0 <= prio <= 99:
             raise ScenarioError(f"{where}: [host.{h}].rt_priority: expected an integer in 0..99 (SCHED_FIFO of a "
                                 f"guest host; 0: normal scheduling), got {prio!r}")
+        for key, what in (("softirq_rt_priority", "the guest's ksoftirqd"),
+                          ("agent_rt_priority", "the guest's agent and the jobs it starts")):
+            p = spec.get(key, 0)
+            if not isinstance(p, int) or isinstance(p, bool) or not 0 <= p <= 99:
+                raise ScenarioError(f"{where}: [host.{h}].{key}: expected an integer in 0..99 (SCHED_FIFO of {what}; "
+                                    f"0: normal scheduling), got {p!r}")
+        rt_runtime = spec.get("rt_runtime_us")
+        if rt_runtime is not None and (not isinstance(rt_runtime, int) or isinstance(rt_runtime, bool)
+                                       or not (rt_runtime == -1 or 0 <= rt_runtime <= 1_000_000)):
+            raise ScenarioError(f"{where}: [host.{h}].rt_runtime_us: expected -1 (no real-time throttling in the "
+                                f"guest) or microseconds 0..1000000 per 1 s period, got {rt_runtime!r}")
         kind = spec.get("kind", "netns")
         if not isinstance(kind, str) or (kind not in HOST_KINDS and not (kind.startswith("{") and kind.endswith("}"))):
             raise ScenarioError(f"{where}: [host.{h}].kind: {kind!r} is not one of {', '.join(HOST_KINDS)} "
