@@ -368,6 +368,14 @@ TEST(GatewayLoop, PeriodicReportsLostPeriodsAndKeepsTheGrid) {
   EXPECT_EQ((t.back() - kT0) % kPeriodNs, 0);
   EXPECT_EQ(s.counters.periods_missed, 24u);
   EXPECT_EQ(s.counters.ticks + s.counters.periods_missed, 50u);
+  // The stall is the one wake-up later than 5 ms, listed with the realtime clock at which the loop woke.
+  const auto& ev = s.counters.timing.wake_late.events;
+  ASSERT_EQ(ev.size(), 1u);
+  EXPECT_EQ(s.counters.timing.wake_late.over_5ms, 1u);
+  EXPECT_GT(ev[0].second, 240 * kMs);
+  EXPECT_LE(ev[0].second, 250 * kMs);
+  EXPECT_GE(ev[0].first - kRealtimeOffset, kT0 + 55 * kMs + 250 * kMs);
+  EXPECT_LE(ev[0].first - kRealtimeOffset, kT0 + 320 * kMs);
 }
 
 // The phase lock (the default): commands arriving 1 ms after each free grid point (9 ms before the next SYNC)
