@@ -693,11 +693,7 @@ def _check_hosts(hosts: dict, where: str, can_interfaces: list[str]):
     seen = set()
     moved: dict[str, str] = {}
     for h, spec in hosts.items():
-        prio = spec.get("rt_priority", 0)
-        if not isinstance(prio, int) or isinstance(prio, bool) or not 0 <= prio <= 99:
-            raise ScenarioError(f"{where}: [host.{h}].rt_priority: expected an integer in 0..99 (SCHED_FIFO of a "
-                                f"guest host; 0: normal scheduling), got {prio!r}")
-        for key, what in (("softirq_rt_priority", "the guest's ksoftirqd"),
+        for key, what in (("rt_priority", "a guest host"), ("softirq_rt_priority", "the guest's ksoftirqd"),
                           ("agent_rt_priority", "the guest's agent and the jobs it starts")):
             p = spec.get(key, 0)
             if not isinstance(p, int) or isinstance(p, bool) or not 0 <= p <= 99:
