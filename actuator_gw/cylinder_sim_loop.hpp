@@ -47,7 +47,7 @@
 #include "actuator_gw/can_bus.hpp"
 #include "actuator_gw/can_config.hpp"
 #include "actuator_gw/cylinder_faults.hpp"
-#include "actuator_gw/loop_timing.hpp"
+#include "idl/loop_timing.hpp"
 #include "actuator_gw/cylinder_node.hpp"
 #include "actuator_gw/frame_batch.hpp"
 #include "actuator_gw/health_codes.hpp"
@@ -91,7 +91,7 @@ struct CylinderSimSummary {
   uint64_t frames_received = 0, frames_sent = 0, frames_dropped = 0;
   uint64_t faults_injected = 0, faults_cleared = 0, fault_commands_rejected = 0;
   uint64_t health_events = 0;  // published, "started" included
-  LoopTiming timing;  // as actuator_gw's (actuator_gw/loop_timing.hpp); work: iterations that received frames
+  hil::LoopTiming timing;  // as actuator_gw's (idl/loop_timing.hpp); work: iterations that received frames
   // The text of kFinished: {"cylinders":..,"interfaces":..,"frames_received":..,"frames_sent":..,
   // "frames_dropped":..,"faults_injected":..,"faults_cleared":..,"fault_commands_rejected":..,"health_events":..,
   // "wake_late_max_us":..,"wake_late_over_5ms":..,"work_max_us":..,"work_over_5ms":..}

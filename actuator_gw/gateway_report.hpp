@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "actuator_gw/loop_timing.hpp"
+#include "idl/loop_timing.hpp"
 
 namespace hil::can {
 
@@ -31,7 +31,7 @@ struct GatewayCounters {
   // GatewayIo::command_clock_delta_min_ns (null in the JSON when no command came): with plant_sim's
   // input_clock_delta_min_ns the report puts this host's CLOCK_REALTIME (the --rpdo-log times) on the plant's.
   std::optional<int64_t> command_clock_delta_min_ns;
-  LoopTiming timing;  // where a late SYNC comes from (periodic mode; actuator_gw/loop_timing.hpp)
+  hil::LoopTiming timing;  // where a late SYNC comes from (periodic mode; idl/loop_timing.hpp)
   std::vector<Tx> tx;
 };
 // {"commands":N,...,"tx":[{"interface":"vcan0",...}]} (hil::Json, idl/json.hpp: one compact line): the keys

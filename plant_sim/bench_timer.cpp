@@ -6,10 +6,11 @@
 //   bench_timer --duration-s 120 --rate-hz 1000 --rt-priority 50
 // Prints median, p99, max lateness and the wake-ups later than 1 ms, 5 ms, 10 ms and --deadline-ms; the last
 // line is one JSON object ({"bench":"timer",...}; late_events: the first 32 wake-ups later than 5 ms, [[t_s, ms]],
-// t_s on CLOCK_REALTIME). The soak scenario runs it beside the loop at the control
+// t_s on CLOCK_REALTIME, idl/loop_timing.hpp). The soak scenario runs it beside the loop at the control
 // rate, and hil-launch's report puts it in its Timing table as the machine's floor for the same run.
 #include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <vector>
@@ -18,6 +19,7 @@
 
 #include "idl/cli_parse.hpp"
 #include "idl/json.hpp"
+#include "idl/loop_timing.hpp"
 #include "idl/realtime.hpp"
 #include "plant_sim/plant_loop.hpp"
 
@@ -49,13 +51,12 @@ int main(int argc, char** argv) {
   late.reserve(n);
   hil::plant::MonotonicPacer pacer;
   for (uint64_t k = 1; k <= n && !g_stop; ++k) late.push_back(pacer.sleep_until(k * period_ns));
-  // The first 32 wake-ups later than 5 ms, with their wall clock (CLOCK_REALTIME s, from the epoch's): to set
-  // beside a loop's own stalls in the same guest (actuator_gw's and cylinder_sim's wake_late_events).
-  hil::Json late_events = hil::Json::array();
-  for (std::size_t i = 0; i < late.size() && late_events.size() < 32; ++i) {
-    if (late[i] <= 5e-3) continue;
-    const double t_s = 1e-9 * static_cast<double>(pacer.epoch_realtime_ns()) + 1e-9 * static_cast<double>((i + 1) * period_ns) + late[i];
-    late_events.push_back({hil::json::rounded(t_s, 3), hil::json::rounded(late[i] * 1e3, 1)});
+  // The first wake-ups later than 5 ms with their wall clock (CLOCK_REALTIME, from the epoch's), by the rule of
+  // actuator_gw's and cylinder_sim's wake_late_events (idl/loop_timing.hpp): to set beside their stalls.
+  hil::LoopTiming::Figure stalls;
+  for (std::size_t i = 0; i < late.size(); ++i) {
+    const auto late_ns = static_cast<int64_t>(std::llround(late[i] * 1e9));
+    stalls.note_ns(late_ns, pacer.epoch_realtime_ns() + static_cast<int64_t>((i + 1) * period_ns) + late_ns);
   }
   if (late.empty()) late.push_back(0.0);
 
@@ -85,7 +86,7 @@ int main(int argc, char** argv) {
   j["over_10ms"] = over10;
   j["deadline_ms"] = hil::json::significant(deadline_ms, 6);
   j["over_deadline"] = over_deadline;
-  j["late_events"] = late_events;
+  j["late_events"] = hil::LoopTiming::events_json(stalls);
   std::printf("%s\n", hil::json::dump(j).c_str());
   return 0;
 }

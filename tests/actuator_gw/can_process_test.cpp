@@ -17,7 +17,7 @@
 #include "actuator_gw/can_process.hpp"
 #include "actuator_gw/cylinder_faults.hpp"
 #include "actuator_gw/gateway_report.hpp"
-#include "actuator_gw/loop_timing.hpp"
+#include "idl/loop_timing.hpp"
 #include "actuator_gw/ideal_cylinders.hpp"
 #include "idl/registry.hpp"
 #include "tests/support/child_process.hpp"
@@ -131,14 +131,14 @@ TEST(CylinderFaults, TargetsKindsAndRejections) {
 }
 
 TEST(LoopTiming, TheFirstStallsOverFiveMsKeptWithTheirWallClock) {
-  hil::can::LoopTiming t;
+  hil::LoopTiming t;
   t.wake_late.note_ns(5'000'000, 1'000'000'000);  // exactly 5 ms: not above
   t.wake_late.note_ns(4'000'000, 1'000'000'000);
   EXPECT_EQ(t.wake_late.over_5ms, 0u);
   EXPECT_TRUE(t.wake_late.events.empty());
   for (int k = 0; k < 40; ++k) t.wake_late.note_ns(6'000'000 + k, 2'000'000'000 + k * 10'000'000LL);
   EXPECT_EQ(t.wake_late.over_5ms, 40u) << "every one counted";
-  ASSERT_EQ(t.wake_late.events.size(), hil::can::LoopTiming::kMaxEvents) << "the first 32 kept";
+  ASSERT_EQ(t.wake_late.events.size(), hil::LoopTiming::kMaxEvents) << "the first 32 kept";
   EXPECT_EQ(t.wake_late.events.front(), (std::pair<int64_t, int64_t>{2'000'000'000, 6'000'000}));
   t.work.note_ns(49'947'900, 1'798'204'466'546'000'000);
   hil::Json j;

@@ -465,20 +465,28 @@ class GuestClocks(unittest.TestCase):
         self.assertAlmostEqual(ev[2]["wall_s"], 5.2)
 
 
+def process_logs(tmp, texts: dict) -> dict:
+    """The run's result["logs"] for processes whose log texts are given: each written to TMP/NAME.log."""
+    logs = {}
+    for name, text in texts.items():
+        path = Path(tmp) / f"{name}.log"
+        path.write_text(text)
+        logs[name] = str(path)
+    return logs
+
+
 class PlannedInputPeriods(unittest.TestCase):
     """Each actuator_gw's summary: SYNC periods that sent a planned input (docs/mpc.md, "Planned inputs")."""
 
     def test_the_last_summary_of_each_gateway_and_none_without_it(self):
         with tempfile.TemporaryDirectory() as tmp:
-            logs = Path(tmp)
-            (logs / "gw.log").write_text(
-                '[info] actuator_gw: [824] {"commands":3,"planned_input_periods":1}\n'
-                '[info] actuator_gw: [824] {"commands":201,"syncs":220,"planned_input_periods":17}\n')
-            (logs / "plant_sim.log").write_text('[info] plant_sim: [5007] plant_sim finished: {"ticks": 1}\n')
-            result = {"logs": {"gw_rig": str(logs / "gw.log"), "plant_sim": str(logs / "plant_sim.log"),
-                               "gone": str(logs / "missing.log")}}
+            result = {"logs": process_logs(tmp, {
+                "gw_rig": '[info] actuator_gw: [824] {"commands":3,"planned_input_periods":1}\n'
+                          '[info] actuator_gw: [824] {"commands":201,"syncs":220,"planned_input_periods":17}\n',
+                "plant_sim": '[info] plant_sim: [5007] plant_sim finished: {"ticks": 1}\n'})}
+            result["logs"]["gone"] = str(Path(tmp) / "missing.log")
             self.assertEqual(report.planned_input_periods(result), {"gw_rig": 17})
-            rows = report.timing_and_memory({}, result, logs)
+            rows = report.timing_and_memory({}, result, Path(tmp))
             self.assertTrue(any("gw_rig: SYNC periods on a planned input" in r and "| 17 |" in r for r in rows), rows)
 
 
@@ -800,7 +808,7 @@ class SyncPeriodsLostAtMost(unittest.TestCase):
         result["logs"] = {}
         c = self.check(fault_at_s=0.995, result=result, fault="flood", until_s=1.0)
         self.assertFalse(c["passed"])
-        self.assertIn("until_s needs plant_sim's t0_realtime_ns", c["detail"])
+        self.assertIn("after_s / until_s need plant_sim's t0_realtime_ns", c["detail"])
 
     def test_no_bus_log(self):
         c = self.check()
@@ -817,29 +825,24 @@ class LoopStalls(unittest.TestCase):
     def test_grouped_by_window_with_the_floors_named(self):
         with tempfile.TemporaryDirectory() as tmp:
             logs = Path(tmp)
-            (logs / "gw.log").write_text(
-                '[info] actuator_gw: [824] {"wake_late_events":[[1798204464.780,31.0]],'
-                '"work_events":[[1798204466.546,49.9]]}\n')
-            (logs / "cyl.log").write_text(
-                '[info] cylinder_sim: [824] {"wake_late_events":[[1798204464.783,22.1],[1798204467.348,19.6]],'
-                '"work_events":[]}\n')
-            (logs / "rig_floor.log").write_text(
-                'wake-ups 400: ...\n{"bench":"timer","rate_hz":100.0,"wakeups":400,"median_ms":0.1,"p99_ms":0.3,'
-                '"max_ms":24.2,"over_deadline":1,"deadline_ms":10.0,'
-                '"late_events":[[1798204464.778,24.2],[1798204464.779,14.5],[1798204466.545,40.5]]}\n')
-            (logs / "plant_sim.log").write_text(
-                f'[info] plant_sim: [5007] plant_sim finished: {{"ticks": 1, "t0_realtime_ns": {self.T0}}}\n')
-            result = {"logs": {"actuator_gw": str(logs / "gw.log"), "cylinder_sim": str(logs / "cyl.log"),
-                               "rig_floor": str(logs / "rig_floor.log"), "plant_sim": str(logs / "plant_sim.log")}}
+            result = {"logs": process_logs(tmp, {
+                "actuator_gw": '[info] actuator_gw: [824] {"wake_late_events":[[1798204464.780,31.0]],'
+                               '"work_events":[[1798204466.546,49.9]]}\n',
+                "cylinder_sim": '[info] cylinder_sim: [824] {"wake_late_events":[[1798204464.783,22.1],'
+                                '[1798204467.348,19.6]],"work_events":[]}\n',
+                "rig_floor": 'wake-ups 400: ...\n{"bench":"timer","rate_hz":100.0,"wakeups":400,"median_ms":0.1,'
+                             '"p99_ms":0.3,"max_ms":24.2,"over_deadline":1,"deadline_ms":10.0,'
+                             '"late_events":[[1798204464.778,24.2],[1798204464.779,14.5],[1798204466.545,40.5]]}\n',
+                "plant_sim": f'[info] plant_sim: [5007] plant_sim finished: {{"ticks": 1, "t0_realtime_ns": {self.T0}}}\n'})}
             rows = report.loop_stalls(result)
             self.assertEqual(len(rows), 3, rows)
             # One stall that all three saw (the floor's two consecutive late wake-ups: the larger shown).
-            self.assertEqual(rows[0]["by"], {"rig_floor": "late 24.2 ms", "actuator_gw": "late 31.0 ms",
-                                             "cylinder_sim": "late 22.1 ms"})
+            self.assertEqual(rows[0]["by"], {"rig_floor": ("late", 24.2), "actuator_gw": ("late", 31.0),
+                                             "cylinder_sim": ("late", 22.1)})
             self.assertEqual(rows[0]["floors"], ["rig_floor"])
-            self.assertEqual(rows[1]["by"], {"rig_floor": "late 40.5 ms", "actuator_gw": "work 49.9 ms"})
+            self.assertEqual(rows[1]["by"], {"rig_floor": ("late", 40.5), "actuator_gw": ("work", 49.9)})
             # cylinder_sim alone: no floor saw it.
-            self.assertEqual(rows[2]["by"], {"cylinder_sim": "late 19.6 ms"})
+            self.assertEqual(rows[2]["by"], {"cylinder_sim": ("late", 19.6)})
             self.assertEqual(rows[2]["floors"], [])
             md = report.timing_and_memory({}, result, logs)
             self.assertIn("| +4.778 s | late 31.0 ms | late 22.1 ms | late 24.2 ms | rig_floor |", md)
@@ -847,11 +850,10 @@ class LoopStalls(unittest.TestCase):
 
     def test_no_events_no_table(self):
         with tempfile.TemporaryDirectory() as tmp:
-            logs = Path(tmp)
-            (logs / "gw.log").write_text('[info] actuator_gw: [824] {"wake_late_events":[],"work_events":[]}\n')
-            result = {"logs": {"actuator_gw": str(logs / "gw.log")}}
+            result = {"logs": process_logs(tmp, {
+                "actuator_gw": '[info] actuator_gw: [824] {"wake_late_events":[],"work_events":[]}\n'})}
             self.assertEqual(report.loop_stalls(result), [])
-            self.assertFalse(any("Stalls" in r for r in report.timing_and_memory({}, result, logs)))
+            self.assertFalse(any("Stalls" in r for r in report.timing_and_memory({}, result, Path(tmp))))
 
 
 class Goal(unittest.TestCase):

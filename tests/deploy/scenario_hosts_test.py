@@ -88,7 +88,8 @@ class HostKinds(unittest.TestCase):
         self.assertEqual(scenario(host_extra="rt_runtime_us = -1").hosts["rig"]["rt_runtime_us"], -1)
         self.assertIsNone(scenario().hosts["rig"].get("rt_runtime_us"))
         # The guest's vcan-run gets it as VCAN_RUN_RT_RUNTIME_US (deploy/vcan-run writes it to the guest's
-        # /proc/sys/kernel/sched_rt_runtime_us before the agent starts); unset, the variable is not passed.
+        # /proc/sys/kernel/sched_rt_runtime_us before the agent starts); unset, the variable is not passed (a
+        # priority of 0 is, and vcan-run leaves that thread alone).
         from hil import guest_host
         seen = {}
 
@@ -99,10 +100,13 @@ class HostKinds(unittest.TestCase):
             seen.update(env)
             raise Stop()
         with tempfile.TemporaryDirectory() as tmp, unittest.mock.patch.object(guest_host.subprocess, "Popen", popen):
-            for value, prio, agent, expect in ((-1, 32, 1, ("-1", "32", "1")), (None, 0, 0, (None, None, None))):
+            for kernel, expect in (({"rt_runtime_us": -1, "softirq_rt_priority": 32, "agent_rt_priority": 1},
+                                    ("-1", "32", "1")),
+                                   ({"rt_runtime_us": None, "softirq_rt_priority": 0}, (None, "0", None)),
+                                   (None, (None, None, None))):
                 seen.clear()
                 g = guest_host.GuestHost("rig", "10.204.0.2/24", ["vcan0"], "lan", "tap0", Path(tmp) / "ctrl",
-                                         Path(tmp), {"PATH": "/usr/bin"}, 60.0, 40, value, prio, agent)
+                                         Path(tmp), {"PATH": "/usr/bin"}, 60.0, 40, kernel)
                 with self.assertRaises(Stop):
                     g.boot()
                 g._alive.set()

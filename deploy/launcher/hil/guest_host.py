@@ -78,17 +78,23 @@ def kill_session(pid: int):
             pass
 
 
+# The [host.*] keys that set the guest's kernel up, and deploy/vcan-run's variable for each (docs/rig-guest.md,
+# "Stalls in the guest"): rt_runtime_us its real-time throttling (-1: none); softirq_rt_priority its ksoftirqd,
+# which delivers the frames once the kernel defers it, above the loops (at normal priority they keep it off the
+# CPU and the receive backlog overflows); agent_rt_priority the agent and its jobs (a fault's generator, the
+# bus log) above the guest's normal tasks. 0 for a priority (vcan-run leaves it alone) or unset: as the kernel has it.
+GUEST_KERNEL_KEYS = {"rt_runtime_us": "VCAN_RUN_RT_RUNTIME_US", "softirq_rt_priority": "VCAN_RUN_SOFTIRQ_PRIORITY",
+                     "agent_rt_priority": "VCAN_RUN_COMMAND_RT_PRIORITY"}
+
+
 class GuestHost:
     """One booted guest: boot() waits until its agent is ready; shutdown() ends its jobs and powers it off."""
 
     def __init__(self, name: str, address: str, can_interfaces: list[str], lan_ns: str, tap: str, ctrl: Path,
-                 log_dir: Path, env: dict, timeout_s: float, rt_priority: int = 0, rt_runtime_us: int | None = None,
-                 softirq_rt_priority: int = 0, agent_rt_priority: int = 0):
+                 log_dir: Path, env: dict, timeout_s: float, rt_priority: int = 0, kernel: dict | None = None):
         self.name, self.address, self.can_interfaces = name, address, can_interfaces
         self.rt_priority = rt_priority
-        self.rt_runtime_us = rt_runtime_us
-        self.softirq_rt_priority = softirq_rt_priority
-        self.agent_rt_priority = agent_rt_priority
+        self.kernel = kernel or {}  # GUEST_KERNEL_KEYS of its [host.*] table
         self.lan_ns, self.tap, self.ctrl, self.log_dir, self.env = lan_ns, tap, ctrl, log_dir, env
         self.timeout_s = timeout_s
         self.log_path = log_dir / f"guest-{name}.log"
@@ -113,17 +119,7 @@ class GuestHost:
         env = dict(self.env, VCAN_RUN_MODE="uml", VCAN_RUN_TAP=self.tap, VCAN_RUN_ADDRESS=self.address,
                    VCAN_RUN_INTERFACES=" ".join(self.can_interfaces) or "vcan0",
                    VCAN_RUN_TIMEOUT_S=str(int(self.timeout_s + 300)))
-        # rt_runtime_us: the guest kernel's real-time throttling (-1: none; docs/rig-guest.md, "Stalls in the guest");
-        # softirq_rt_priority: the guest's ksoftirqd, which delivers the frames once the kernel defers it, above
-        # the loops (at normal priority they keep it off the CPU and the receive backlog overflows);
-        # agent_rt_priority: the agent and its jobs (a fault's generator, the bus log) above the guest's normal
-        # tasks, so that they start and run without the throttling's share.
-        if self.rt_runtime_us is not None:
-            env["VCAN_RUN_RT_RUNTIME_US"] = str(self.rt_runtime_us)
-        if self.softirq_rt_priority > 0:
-            env["VCAN_RUN_SOFTIRQ_PRIORITY"] = str(self.softirq_rt_priority)
-        if self.agent_rt_priority > 0:
-            env["VCAN_RUN_COMMAND_RT_PRIORITY"] = str(self.agent_rt_priority)
+        env.update({GUEST_KERNEL_KEYS[k]: str(v) for k, v in self.kernel.items() if v is not None})
         # rt_priority: the whole guest (its kernel and every process in it are host threads) under SCHED_FIFO,
         # as a rig PC has its CPU to itself; 0 leaves it under the normal scheduler.
         chrt = ["chrt", "-f", str(self.rt_priority)] if self.rt_priority > 0 else []

@@ -1047,12 +1047,12 @@ def machine_floor(result: dict) -> dict:
     return floors
 
 
-def _loop_events(result: dict) -> dict:
-    """{process: [(t_realtime_s, ms, "late" | "work"), ...]}: the stalls each loop listed in its summary, the
-    first 32 over 5 ms with the wall clock at which they ended (actuator_gw's and cylinder_sim's
-    wake_late_events / work_events, actuator_gw/loop_timing.hpp; bench_timer's late_events). From the last
-    line of each log whose JSON object carries them."""
-    found = {}
+def _loop_events(result: dict) -> tuple[dict, set]:
+    """({process: [(t_realtime_s, ms, "late" | "work"), ...]}, the processes among them that are floors): the
+    stalls each loop listed in its summary, the first 32 over 5 ms with the wall clock at which they ended
+    (actuator_gw's and cylinder_sim's wake_late_events / work_events, bench_timer's late_events: the same rule,
+    idl/loop_timing.hpp). From the last line of each log whose JSON object carries them."""
+    found, floors = {}, set()
     for name, log in (result.get("logs") or {}).items():
         try:
             lines = Path(log).read_text(errors="replace").splitlines()
@@ -1070,29 +1070,28 @@ def _loop_events(result: dict) -> dict:
             ev = [(float(t), float(ms), "late") for t, ms in obj.get("wake_late_events", obj.get("late_events", []))]
             ev += [(float(t), float(ms), "work") for t, ms in obj.get("work_events", [])]
             found[name] = sorted(ev)
+            if obj.get("bench") == "timer":
+                floors.add(name)
             break
-    return found
+    return found, floors
 
 
 def loop_stalls(result: dict, window_s: float = 0.05) -> list[dict]:
     """The loops' stalls over 5 ms grouped into one row where they end within window_s of each other:
-    [{"t_realtime_s": first end, "by": {process: "late 40.5 ms" / "work 49.9 ms"}, "floors": [names]}], where
+    [{"t_realtime_s": first end, "by": {process: ("late" | "work", ms)}, "floors": [names]}], where
     floors names the bench_timers (empty loops: timer_floor on this host, rig_floor above the rig's loops in
     its guest) late in the same window: where one on the loop's own host is, the host stalled, not the loop
     (docs/rig-guest.md, "Stalls in the guest"). Each host's own clock (a guest's is within a few ms of this
     host's)."""
-    events = _loop_events(result)
-    floors = set(machine_floor(result))
+    events, floors = _loop_events(result)
     flat = sorted((t, ms, kind, name) for name, ev in events.items() for t, ms, kind in ev)
     rows = []
     for t, ms, kind, name in flat:
         if not rows or t - rows[-1]["t_realtime_s"] > window_s:
             rows.append({"t_realtime_s": t, "by": {}, "floors": []})
         row = rows[-1]
-        text = f"{kind} {ms:.1f} ms"
-        prev = row["by"].get(name)
-        if prev is None or float(prev.split()[1]) < ms:  # a floor's consecutive late wake-ups: the largest
-            row["by"][name] = text
+        if name not in row["by"] or row["by"][name][1] < ms:  # a floor's consecutive late wake-ups: the largest
+            row["by"][name] = (kind, ms)
         if name in floors and name not in row["floors"]:
             row["floors"].append(name)
     return rows
@@ -1304,28 +1303,23 @@ def _sync_periods_lost(a: dict, sc, fault_events: dict, out: Path | None,
             t0 = first
         before = np.nonzero(t <= t0)[0]
         t = t[before[-1]:] if before.size else t
-        if a.get("until_s") is not None:  # and only to the run's end: the shut-down after it is not the fault's
-            t0_ns = int((plant_summary(result or {}) or {}).get("t0_realtime_ns") or 0)
-            if t0_ns <= 0:
-                return False, "until_s needs plant_sim's t0_realtime_ns (a real-time run's summary)"
-            hi = _num(a["until_s"], sc)
-            last = np.nonzero(t >= t0_ns * 1e-9 + log_offset + hi)[0]
-            t = t[:last[0] + 1] if last.size else t
-            where = where.replace("to the end", f"to t = {hi:g} s")
-    elif a.get("after_s") is not None or a.get("until_s") is not None:
-        summary = plant_summary(result or {})
-        t0_ns = int((summary or {}).get("t0_realtime_ns") or 0)
+    if a.get("after_s") is not None or a.get("until_s") is not None:
+        # The run's window in simulation time (after_s only without a fault: the fault's window starts at it;
+        # until_s ends either, the shut-down after the run being neither the run's nor the fault's).
+        t0_ns = int((plant_summary(result or {}) or {}).get("t0_realtime_ns") or 0)
         if t0_ns <= 0:
             return False, "after_s / until_s need plant_sim's t0_realtime_ns (a real-time run's summary)"
         sim0 = t0_ns * 1e-9 + log_offset  # simulation time 0 on the bus log's clock
-        lo = _num(a.get("after_s", 0), sc)
+        lo = None if a.get("fault") else _num(a.get("after_s", 0), sc)
         hi = _num(a["until_s"], sc) if a.get("until_s") is not None else None
-        first = np.nonzero(t <= sim0 + lo)[0]
-        t = t[first[-1]:] if first.size else t
+        if lo is not None:
+            first = np.nonzero(t <= sim0 + lo)[0]
+            t = t[first[-1]:] if first.size else t
+            where = f"from t = {lo:g} s to the end"
         if hi is not None:
             last = np.nonzero(t >= sim0 + hi)[0]
             t = t[:last[0] + 1] if last.size else t
-        where = f"from t = {lo:g} s" + (f" to {hi:g} s" if hi is not None else " to the end")
+            where = where.replace("to the end", f"to t = {hi:g} s" if lo is None else f"to {hi:g} s")
     w = sync_periods(t, period)
     if w["n"] < 2:
         return False, f"{w['n']} SYNC frames in {path.name} ({where})"
@@ -1517,7 +1511,8 @@ def timing_and_memory(data: dict, result: dict, out: Path | None = None) -> list
                "| t | " + " | ".join(names) + " | floors |", "|---|" + "---|" * len(names) + "---|"]
         for r in stalls[:40]:
             when = (f"{r['t_realtime_s'] - 1e-9 * int(t0):+.3f} s" if t0 else f"{r['t_realtime_s']:.3f} s (wall)")
-            md.append(f"| {when} | " + " | ".join(r["by"].get(n, "-") for n in names) +
+            by = {n: f"{kind} {ms:.1f} ms" for n, (kind, ms) in r["by"].items()}
+            md.append(f"| {when} | " + " | ".join(by.get(n, "-") for n in names) +
                       f" | {', '.join(r['floors']) or '-'} |")
         if len(stalls) > 40:
             md.append(f"| ({len(stalls) - 40} more) |" + " |" * (len(names) + 1))

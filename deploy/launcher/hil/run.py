@@ -19,7 +19,7 @@ from .buslog import start_bus_logs, stop_bus_logs
 from .dds_qos import best_effort_profiles, profiles_source
 from .domains import claim_domain
 from .faults import FaultContext, inject
-from .guest_host import GuestHost, GuestProcess
+from .guest_host import GUEST_KERNEL_KEYS, GuestHost, GuestProcess
 from .hosts import setup_hosts, teardown_hosts
 from .scenario import Scenario, ScenarioError, expand, resolve_variables, scheduled
 from .supervise import MemorySampler, Recorder, ShmTracker, Supervised, clean_shm
@@ -142,8 +142,7 @@ def run(sc: Scenario, out: Path, bin_dir: Path) -> int:
                 continue
             g = GuestHost(h, spec["address"], spec.get("can_interfaces", []), netns["local"], netns["tap:" + h],
                           out / f".guest-{h}", log_dir, env, sc.timeout_s, spec.get("rt_priority", 0),
-                          spec.get("rt_runtime_us"), spec.get("softirq_rt_priority", 0),
-                          spec.get("agent_rt_priority", 0))
+                          {k: spec.get(k) for k in GUEST_KERNEL_KEYS})
             guests[h] = g
             boot_s = g.boot()
             for iface in g.can_interfaces:

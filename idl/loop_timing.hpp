@@ -1,12 +1,13 @@
 #pragma once
-// Where a periodic loop's lateness comes from (actuator_gw's and cylinder_sim's loops; docs/rig-guest.md,
-// "Priorities inside the guest"), from clock reads the loops make anyway: wake_late, how much later than it
+// Where a periodic loop's lateness comes from (actuator_gw's and cylinder_sim's loops, and bench_timer's empty
+// one: docs/rig-guest.md, "Priorities inside the guest" and "Stalls in the guest"), from clock reads the loops
+// make anyway: wake_late, how much later than it
 // asked a loop got the CPU back after a wait (its timeout, or a frame or command that came before it); work,
 // wake-up to the end of an iteration that did something. Of each the largest (us) and how many were above
 // 5 ms; in the summary JSON as wake_late_max_us, wake_late_over_5ms, work_max_us, work_over_5ms. The first
 // kMaxEvents above 5 ms of each are kept with the wall clock (CLOCK_REALTIME) at which they ended, as
 // wake_late_events / work_events: [[t_s, ms], ...], so that one loop's stall can be set beside another's and
-// beside rig_floor's (bench_timer --json lists its late wake-ups the same way) in the same guest. Pure.
+// beside rig_floor's (bench_timer's late_events, the same Figure) in the same guest. Pure.
 #include <algorithm>
 #include <cstdint>
 #include <utility>
@@ -14,7 +15,7 @@
 
 #include "idl/json.hpp"
 
-namespace hil::can {
+namespace hil {
 
 struct LoopTiming {
   static constexpr std::size_t kMaxEvents = 32;
@@ -53,4 +54,4 @@ struct LoopTiming {
   }
 };
 
-}  // namespace hil::can
+}  // namespace hil
