@@ -623,7 +623,8 @@ def _memory_growth_at_most(a: dict, sc, result: dict) -> tuple[bool, str]:
     return ok, f"growth over the second half, MiB/min (bound {bound:g}): " + (", ".join(rows) or "no process sampled")
 
 
-# bench_timer lists its first 32 wake-ups later than 5 ms (late_events); a full list may have lost some.
+# bench_timer lists its first 32 wake-ups later than 5 ms (late_events; LoopTiming::kMaxEvents of
+# idl/loop_timing.hpp); a full list may have lost some.
 FLOOR_LATE_EVENTS_KEPT = 32
 
 
